@@ -1,0 +1,138 @@
+"""Checking a stream of steps against a compiled spec, for ``rvspec check``.
+
+The monitor runs over the whole stream in constant memory and the report
+keeps, per property, the first violation only; per mission, the final status,
+where it died, and (when asked) the changes of its goals.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from .errors import TraceError
+
+
+@dataclass
+class PropertyResult:
+    name: str
+    location: str  # spec file:line:col
+    holds: bool = True
+    step: int | None = None  # 0-based step of the first violation
+    time: float | None = None
+    line: int | None = None  # trace line of that step
+
+    def as_json(self) -> dict:
+        d = {"property": self.name, "location": self.location, "holds": self.holds}
+        if not self.holds:
+            d.update(step=self.step, time=self.time, line=self.line)
+        return d
+
+
+@dataclass
+class MissionResult:
+    name: str
+    location: str
+    matched: bool = False
+    alive: bool = True
+    died_step: int | None = None
+    died_line: int | None = None
+    rounds: int = 0
+    goals: list[tuple[int, list[str]]] = field(default_factory=list)  # (step, goals) changes
+
+    def as_json(self, with_goals: bool) -> dict:
+        d = {"mission": self.name, "location": self.location, "matched": self.matched,
+             "alive": self.alive, "rounds": self.rounds}
+        if self.died_step is not None:
+            d.update(died_step=self.died_step, died_line=self.died_line)
+        if with_goals:
+            d["goals"] = [{"step": s, "goals": g} for s, g in self.goals]
+        return d
+
+
+@dataclass
+class Report:
+    trace: str
+    steps: int
+    properties: list[PropertyResult]
+    missions: list[MissionResult]
+
+    @property
+    def ok(self) -> bool:
+        return (all(p.holds for p in self.properties)
+                and all(m.alive for m in self.missions))
+
+
+def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
+              properties: Iterable[str] | None = None, goals: bool = False) -> Report:
+    """Run the module's monitor over (line, state) pairs."""
+    wanted = tuple(properties) if properties else module.PROPERTIES + module.MISSIONS
+    unknown = [p for p in wanted if p not in module.PROPERTIES + module.MISSIONS]
+    if unknown:
+        known = ", ".join(module.PROPERTIES + module.MISSIONS)
+        raise TraceError(f"no property or mission named {unknown[0]!r} (the spec has: {known})",
+                         module.SPEC_FILE)
+    spec = module.SPEC_FILE
+
+    def where(name):
+        line, col = module.SOURCE_LOCATIONS.get(name, (None, None))
+        return f"{spec}:{line}:{col}" if line else spec
+
+    props = [PropertyResult(n, where(n)) for n in module.PROPERTIES if n in wanted]
+    missions = [MissionResult(n, where(n)) for n in module.MISSIONS if n in wanted]
+    mon = module.Monitor()
+    for m in missions:
+        m.goals.append((0, sorted(mon.goals(m.name))))
+    pending = list(props)
+    step = 0
+    for lineno, state in steps:
+        try:
+            verdicts = mon.step(state)
+        except module.MonitorInputError as e:
+            raise TraceError(str(e).split(": ", 1)[-1] if e.step is not None else str(e),
+                             trace_name, lineno) from None
+        if pending:
+            still = []
+            for p in pending:
+                if verdicts[p.name]:
+                    still.append(p)
+                else:
+                    p.holds, p.step, p.line = False, step, lineno
+                    p.time = state.get("time") if isinstance(state.get("time"),
+                                                              (int, float)) else None
+            pending = still
+        for m in missions:
+            status = verdicts[m.name]
+            m.matched, m.rounds = status.matched, status.rounds
+            if m.alive and not status.alive:
+                m.alive, m.died_step, m.died_line = False, step, lineno
+            if goals:
+                g = sorted(status.goals)
+                if g != m.goals[-1][1]:
+                    m.goals.append((step + 1, g))
+        step += 1
+    return Report(trace_name, step, props, missions)
+
+
+def format_report(report: Report, with_goals: bool = False) -> str:
+    lines = [f"{report.trace}: {report.steps} step{'' if report.steps == 1 else 's'}"]
+    for p in report.properties:
+        if p.holds:
+            lines.append(f"  {p.name}: holds  ({p.location})")
+        else:
+            at = f"step {p.step}"
+            if p.time is not None:
+                at += f", time {p.time:g}"
+            if p.line is not None:
+                at += f", {report.trace}:{p.line}"
+            lines.append(f"  {p.name}: VIOLATED at {at}  ({p.location})")
+    for m in report.missions:
+        state = "matched" if m.matched else ("alive, not matched" if m.alive else "dead")
+        text = f"  {m.name}: {state}, {m.rounds} round{'' if m.rounds == 1 else 's'}"
+        if not m.alive:
+            text += f"; died at step {m.died_step}, {report.trace}:{m.died_line}"
+        lines.append(text + f"  ({m.location})")
+        if with_goals:
+            seq = " -> ".join("{" + ",".join(g) + "}" + f"@{s}" for s, g in m.goals)
+            lines.append(f"    goals: {seq}")
+    return "\n".join(lines)

@@ -1,0 +1,149 @@
+"""The ``rvspec`` command line: compile, check, simulate.
+
+Exit status: 0 all properties hold, 1 a violation, 2 bad input (spec, trace,
+route or scenario), 3 an internal error. Bad input is reported as
+``file:line:col: error: ...`` and never as a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import traceback
+from pathlib import Path
+
+import click
+
+from . import __version__
+from .errors import RvspecError
+
+EXIT_VIOLATION, EXIT_BAD_INPUT, EXIT_INTERNAL = 1, 2, 3
+
+
+def _fail(e: Exception) -> None:
+    click.echo(e.format() if isinstance(e, RvspecError) else str(e), err=True)
+    sys.exit(EXIT_BAD_INPUT)
+
+
+def _input_errors() -> tuple[type[Exception], ...]:
+    try:
+        from .nav.scenario import ScenarioError
+    except ImportError:
+        return (RvspecError,)
+    return (RvspecError, ScenarioError)
+
+
+class _Group(click.Group):
+    """Turns every error into a message and an exit status."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except _input_errors() as e:
+            _fail(e)
+        except click.exceptions.Exit:
+            raise
+        except (click.ClickException, click.Abort, SystemExit):
+            raise
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+        except Exception as e:  # noqa: BLE001 - the last line of defence
+            if ctx.obj and ctx.obj.get("debug"):
+                traceback.print_exc()
+            click.echo(f"rvspec: internal error: {type(e).__name__}: {e} "
+                       "(run with --debug for the traceback, and please report it)", err=True)
+            sys.exit(EXIT_INTERNAL)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="rvspec")
+@click.option("--debug", is_flag=True, hidden=True, help="Show tracebacks of internal errors.")
+@click.pass_context
+def main(ctx, debug):
+    """Formal specifications compiled into runtime monitors for robot navigation."""
+    ctx.obj = {"debug": debug}
+
+
+def module_name(spec_path: str) -> str:
+    stem = re.sub(r"\W", "_", Path(spec_path).stem)
+    if not stem or stem[0].isdigit():
+        stem = "spec_" + stem
+    return stem + "_monitor"
+
+
+@main.command()
+@click.argument("specs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("-o", "--out", "out_dir", default=".", show_default=True,
+              type=click.Path(file_okay=False), help="Directory for the generated modules.")
+def compile(specs, out_dir):
+    """Compile each SPEC file into a standalone monitor module SPEC_monitor.py."""
+    from .compile import compile_file
+
+    out = Path(out_dir)
+    sources = [(spec, compile_file(spec)) for spec in specs]  # all errors before any write
+    out.mkdir(parents=True, exist_ok=True)
+    for spec, source in sources:
+        target = out / (module_name(spec) + ".py")
+        target.write_text(source, encoding="utf-8")
+        click.echo(f"{spec} -> {target}")
+
+
+@main.command()
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("--trace", "trace_path", metavar="FILE",
+              help="Trace to check: JSON Lines, CSV, MonPoly or DejaVu log; '-' for stdin.")
+@click.option("--route", metavar="N1,N2,...", help="Check a route: one step {visit: {Ni}} per node.")
+@click.option("--input-format", "input_format", type=click.Choice(
+    ["jsonl", "csv", "monpoly", "dejavu"]), help="Trace format (default: from the extension).")
+@click.option("--property", "-p", "properties", multiple=True,
+              help="Check only this property or mission (repeatable).")
+@click.option("--goals", is_flag=True, help="Print each mission's sequence of goals.")
+@click.option("--format", "out_format", type=click.Choice(["text", "json"]), default="text",
+              show_default=True)
+def check(spec, trace_path, route, input_format, properties, goals, out_format):
+    """Check a trace or a route against the properties and missions of SPEC."""
+    from .check import format_report, run_check
+    from .compile import load_spec
+    from .errors import TraceError
+    from .traces import Schema, read_trace, route_trace
+
+    if (trace_path is None) == (route is None):
+        raise TraceError("give exactly one of --trace FILE and --route N1,N2,...")
+    module = load_spec(spec)
+    if route is not None:
+        steps, name = route_trace(route), "route"
+    else:
+        steps = read_trace(trace_path, Schema.of_module(module), input_format)
+        name = "<stdin>" if trace_path == "-" else trace_path
+    report = run_check(module, steps, name, properties, goals)
+    if out_format == "json":
+        click.echo(json.dumps({
+            "trace": report.trace, "steps": report.steps, "ok": report.ok,
+            "properties": [p.as_json() for p in report.properties],
+            "missions": [m.as_json(goals) for m in report.missions],
+        }, indent=2))
+    else:
+        click.echo(format_report(report, goals))
+    sys.exit(0 if report.ok else EXIT_VIOLATION)
+
+
+@main.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--duration", type=float, help="Simulated seconds (default: the scenario's).")
+@click.option("--out", "out_dir", default="out", show_default=True,
+              type=click.Path(file_okay=False), help="Directory for the results.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def simulate(scenario, duration, out_dir, quiet):
+    """Run a multi-robot SCENARIO (YAML); write trajectories, events, metrics, picture."""
+    from .nav.simulate import run_scenario
+
+    if duration is not None and not duration > 0:
+        raise click.BadParameter("must be positive", param_hint="--duration")
+    metrics = run_scenario(scenario, duration=duration, out_dir=out_dir, progress=not quiet)
+    click.echo(json.dumps(metrics, indent=2))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

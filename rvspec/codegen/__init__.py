@@ -1,0 +1,1 @@
+"""Code generation: resolved IR -> a standalone Python monitor module."""

@@ -1,0 +1,523 @@
+"""Code generation: a resolved, optimised Spec -> a standalone Python module.
+
+The module evaluates every subformula once per step, in DAG order, as
+straight-line code over local variables; temporal operators keep their state
+in ``__slots__`` of the ``Monitor``. The same DAG is generated a second time
+as numpy code over (N, T) arrays for ``batch``. Spec identifiers and
+constants only ever reach the generated text through ``repr`` (in string
+literals) or ``comment_text`` (in comments), never as Python names.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+from .. import __version__, ir
+from ..errors import SpecError
+from ..passes.share import Dag
+from .runtime import runtime_source
+from .writer import CodeWriter, comment_text
+
+_CMP_OPS = {"<", "<=", ">", ">=", "==", "!="}
+
+
+@dataclass
+class Inputs:
+    """What a spec reads from each step, and which properties read it."""
+
+    booleans: dict[str, list[str]]
+    numbers: dict[str, list[str]]
+    predicates: dict[str, tuple[int, list[str]]]  # name -> (arity, readers)
+    uses_time: bool
+    uses_steps: bool
+
+
+class ModuleGenerator:
+    """Writes the generated module for one spec.
+
+    ``components`` are extra parts with their own state (missions); each
+    provides ``formulas()``, ``slots()``, ``emit_reset(w)``, ``emit_copy(w)``,
+    ``emit_step(w, local_of)`` returning {name: expression}, and
+    ``emit_module(w)``.
+    """
+
+    def __init__(self, spec: ir.Spec, source_text: str | None = None, components=()):
+        self.spec = spec
+        self.source_text = source_text
+        self.components = list(components)
+        self.w = CodeWriter()
+        self.dag = Dag()
+        self.roots: dict[str, int] = {}
+        for p in spec.properties:
+            self.roots[p.name] = self.dag.add(p.formula)
+        self.component_roots: list[int] = []
+        for c in self.components:
+            for f in c.formulas():
+                self.component_roots.append(self.dag.add(f))
+        self.inputs = self._collect_inputs()
+        self.slots: list[tuple[str, str]] = []  # (slot name, initial value expression)
+        self.windows: set[str] = set()
+        for node in self.dag.nodes:
+            if isinstance(node, ir.Quantifier):
+                self._plan_state(-1, node)
+        for k, node in enumerate(self.dag.nodes):
+            self._plan_state(k, node)
+        for c in self.components:
+            self.slots.extend(c.slots())
+
+    # ------------------------------------------------------------ analysis
+
+    def _readers(self) -> dict[int, set[str]]:
+        """For each DAG node, the properties (and missions) that depend on it."""
+        readers: dict[int, set[str]] = {k: set() for k in range(len(self.dag.nodes))}
+
+        def mark(k: int, name: str):
+            if name in readers[k]:
+                return
+            readers[k].add(name)
+            for child in ir.children(self.dag.nodes[k]):
+                if child in self.dag.ids:
+                    mark(self.dag.ids[child], name)
+
+        for name, k in self.roots.items():
+            mark(k, name)
+        for c in self.components:
+            for f in c.formulas():
+                mark(self.dag.ids[f], c.name)
+        return readers
+
+    def _collect_inputs(self) -> Inputs:
+        readers = self._readers()
+        booleans: dict[str, set[str]] = {}
+        numbers: dict[str, set[str]] = {}
+        predicates: dict[str, tuple[int, set[str]]] = {}
+        uses_time = uses_steps = False
+        for k, node in enumerate(self.dag.nodes):
+            match node:
+                case ir.BoolSignal(name=n):
+                    booleans.setdefault(n, set()).update(readers[k])
+                case ir.NumSignal(name=n):
+                    numbers.setdefault(n, set()).update(readers[k])
+                case ir.Pred(name=n, args=args):
+                    arity, rs = predicates.setdefault(n, (len(args), set()))
+                    rs.update(readers[k])
+            interval = getattr(node, "interval", None)
+            if interval is not None:
+                if interval.unit == "seconds":
+                    uses_time = True
+                else:
+                    uses_steps = True
+        if "time" in booleans or "time" in predicates:
+            raise SpecError("'time' is the trace's clock: it can only be used as a number",
+                            self.spec.path, source=self.source_text)
+        return Inputs(
+            {n: sorted(r) for n, r in booleans.items()},
+            {n: sorted(r) for n, r in numbers.items()},
+            {n: (a, sorted(r)) for n, (a, r) in predicates.items()},
+            uses_time, uses_steps)
+
+    def _plan_state(self, k: int, node: ir.Node) -> None:
+        match node:
+            case ir.Previously() | ir.Once(interval=None) | ir.Since(interval=None):
+                self.slots.append((f"_s{k}", "False"))
+            case ir.Historically(interval=None):
+                self.slots.append((f"_s{k}", "True"))
+            case ir.Once(interval=i) | ir.Historically(interval=i) | ir.Since(interval=i):
+                hi = "None" if i.hi is None else repr(float(i.hi))
+                self.slots.append((f"_s{k}", f"_window({float(i.lo)!r}, {hi})"))
+                self.windows.add(f"_s{k}")
+            case ir.Quantifier():
+                raise SpecError.at(node.span, "quantifiers without 'in DOMAIN' (over every "
+                                   "value, seen or not) are not supported by this compiler "
+                                   "yet; give the domain, e.g. 'forall X in {a, b}.'",
+                                   self.source_text)
+            case ir.TermCompare() | ir.Pred() if _has_var(node):
+                raise SpecError.at(node.span, "a variable here is not bound by a quantifier",
+                                   self.source_text)
+
+    # ------------------------------------------------------------ module
+
+    def generate(self) -> str:
+        w = self.w
+        self._header()
+        w.raw(runtime_source())
+        w.line()
+        self._constants()
+        for c in self.components:
+            c.emit_module(w)
+        w.line()
+        self._monitor_class()
+        return w.source()
+
+    def _header(self) -> None:
+        w = self.w
+        digest = hashlib.sha256((self.source_text or "").encode("utf-8")).hexdigest()[:16]
+        w.comment(f"Generated by rvspec {__version__} from {self.spec.path} "
+                  f"(sha256 {digest}). Do not edit: edit the spec and recompile.")
+        for p in self.spec.properties:
+            w.comment(f"property {p.name}: {p.span}")
+        for m in self.spec.missions:
+            w.comment(f"mission {m.name}: {m.span}")
+        w.line('"""Runtime monitor generated by rvspec from ' + repr(comment_text(self.spec.path))[1:-1]
+               .replace('"', "'") + '.')
+        w.line()
+        w.line("Monitor().step(state) checks one step; batch(inputs) checks candidate")
+        w.line("futures; the module imports nothing from rvspec.")
+        w.line('"""')
+
+    def _constants(self) -> None:
+        w = self.w
+        props = tuple(p.name for p in self.spec.properties)
+        missions = tuple(m.name for m in self.spec.missions)
+        w.line(f"PROPERTIES = {props!r}")
+        w.line(f"MISSIONS = {missions!r}")
+        w.line(f"SPEC_FILE = {self.spec.path!r}")
+        locs = {p.name: (p.span.line, p.span.column) for p in self.spec.properties if p.span}
+        locs.update({m.name: (m.span.line, m.span.column) for m in self.spec.missions if m.span})
+        w.line(f"SOURCE_LOCATIONS = {locs!r}")
+        inputs = self.inputs
+        w.line(f"BOOLEAN_SIGNALS = {tuple(sorted(inputs.booleans))!r}")
+        w.line(f"NUMERIC_SIGNALS = {tuple(sorted(inputs.numbers))!r}")
+        preds = {n: a for n, (a, _) in inputs.predicates.items()}
+        w.line(f"PREDICATES = {dict(sorted(preds.items()))!r}")
+        w.line(f"USES_TIME = {inputs.uses_time!r}")
+        readers = {n: tuple(r) for n, r in inputs.booleans.items()}
+        readers.update({n: tuple(r) for n, r in inputs.numbers.items()})
+        readers.update({n: tuple(r) for n, (_, r) in inputs.predicates.items()})
+        if inputs.uses_time:
+            readers.setdefault("time", tuple(sorted(self._time_readers())))
+        w.line(f"_READERS = {dict(sorted(readers.items()))!r}")
+        batch_names = sorted(set(inputs.booleans) | set(inputs.numbers) | set(inputs.predicates))
+        w.line(f"_BATCH_NAMES = {tuple(batch_names)!r}")
+
+    def _time_readers(self):
+        names = set()
+        for p in self.spec.properties:
+            if _uses_seconds(p.formula):
+                names.add(p.name)
+        return names or {p.name for p in self.spec.properties}
+
+    # ------------------------------------------------------------ class
+
+    def _monitor_class(self) -> None:
+        w = self.w
+        slot_names = ["_n", "_t"] + [s for s, _ in self.slots]
+        w.line("class Monitor:")
+        with w.indent():
+            w.line('"""One monitor for every property and mission of the spec."""')
+            w.line()
+            w.line(f"__slots__ = {tuple(slot_names)!r}")
+            w.line()
+            w.line("def __init__(self):")
+            with w.indent():
+                w.line("self.reset()")
+            w.line()
+            w.line("def reset(self):")
+            with w.indent():
+                w.line('"""Back to the state before the first step."""')
+                w.line("self._n = 0")
+                w.line("self._t = None")
+                for name, init in self.slots:
+                    w.line(f"self.{name} = {init}")
+                for c in self.components:
+                    c.emit_reset(w)
+            w.line()
+            w.line("def copy(self):")
+            with w.indent():
+                w.line('"""An independent monitor in the same state."""')
+                w.line("m = Monitor.__new__(Monitor)")
+                for name in slot_names:
+                    if name in self.windows:
+                        w.line(f"m.{name} = self.{name}.copy()")
+                    else:
+                        w.line(f"m.{name} = self.{name}")
+                for c in self.components:
+                    c.emit_copy(w)
+                w.line("return m")
+            w.line()
+            w.line("@property")
+            w.line("def steps(self):")
+            with w.indent():
+                w.line('"""How many steps the monitor has seen."""')
+                w.line("return self._n")
+            w.line()
+            self._step_method()
+            w.line()
+            self._batch_methods()
+
+    # ------------------------------------------------------------ step
+
+    def _step_method(self) -> None:
+        w = self.w
+        inputs = self.inputs
+        w.line("def step(self, state):")
+        with w.indent():
+            w.line('"""Check one step; return {property: holds now, mission: status}."""')
+            w.line("n = self._n")
+            w.line("if state.__class__ is not dict:")
+            with w.indent():
+                w.line("state = _as_state(state, n)")
+            self.local: dict[str, str] = {}
+            needs = [n for n in sorted(inputs.booleans)] + [n for n in sorted(inputs.numbers)]
+            if inputs.uses_time:
+                needs.append("time")
+            if needs:
+                w.line("try:")
+                with w.indent():
+                    for i, name in enumerate(needs):
+                        var = f"i{i}"
+                        self.local[name] = var
+                        w.line(f"{var} = state[{name!r}]")
+                w.line("except KeyError as e:")
+                with w.indent():
+                    w.line("raise _missing(e.args[0], n, _READERS[e.args[0]]) from None")
+            for name in sorted(inputs.booleans):
+                var = self.local[name]
+                w.line(f"if {var} is not True and {var} is not False:")
+                with w.indent():
+                    w.line(f"{var} = _as_bool({var}, {name!r}, n)")
+            numeric = sorted(inputs.numbers) + (["time"] if inputs.uses_time else [])
+            for name in numeric:
+                var = self.local[name]
+                w.line(f"if {var}.__class__ is not float and {var}.__class__ is not int "
+                       f"or {var} != {var}:")
+                with w.indent():
+                    w.line(f"{var} = _as_number({var}, {name!r}, n)")
+            if inputs.uses_time:
+                w.line(f"self._t = _check_time({self.local['time']}, self._t, n)")
+            for i, (name, (arity, _)) in enumerate(sorted(inputs.predicates.items())):
+                var = f"p{i}"
+                self.local["pred:" + name] = var
+                w.line(f"{var} = state.get({name!r}, _EMPTY)")
+                w.line(f"if {var}.__class__ not in _SETS:")
+                with w.indent():
+                    w.line(f"{var} = _as_collection({var}, {name!r}, {arity}, n)")
+                if arity > 1:
+                    w.line(f"elif {var}:")
+                    with w.indent():
+                        w.line(f"_check_arity({var}, {name!r}, {arity}, n)")
+            last_line = None
+            self.leaf: dict[int, str] = {}
+            for k, node in enumerate(self.dag.nodes):
+                if node.span is not None and node.span.line != last_line and not isinstance(
+                        node, (ir.Number, ir.BoolConst, ir.BoolSignal, ir.NumSignal)):
+                    w.comment(f"{node.span} {self._snippet(node)}")
+                    last_line = node.span.line
+                self._scalar_node(k, node)
+            results = {name: self._v(self.dag.nodes[k]) for name, k in self.roots.items()}
+            local_of = {f: self._v(f) for c in self.components for f in c.formulas()}
+            for c in self.components:
+                results.update(c.emit_step(w, local_of))
+            w.line("self._n = n + 1")
+            items = ", ".join(f"{name!r}: {expr}" for name, expr in results.items())
+            w.line(f"return {{{items}}}")
+
+    def _snippet(self, node) -> str:
+        if self.source_text is None or node.span is None:
+            return ""
+        lines = self.source_text.splitlines()
+        s = node.span
+        if s.line != s.end_line or s.line > len(lines):
+            text = lines[s.line - 1][s.column - 1:] if s.line <= len(lines) else ""
+            return text.strip() + " ..."
+        return lines[s.line - 1][s.column - 1: s.end_column - 1]
+
+    def _v(self, node) -> str:
+        k = self.dag.ids[node]
+        return self.leaf.get(k, f"v{k}")
+
+    def _scalar_node(self, k: int, node: ir.Node) -> None:
+        w, v = self.w, f"v{k}"
+        span = node.span
+        match node:
+            # Leaves are used in place, not copied into locals.
+            case ir.BoolConst(value=b):
+                self.leaf[k] = repr(b)
+            case ir.BoolSignal(name=n) | ir.NumSignal(name=n):
+                self.leaf[k] = self.local[n]
+            case ir.Number(value=x):
+                self.leaf[k] = repr(float(x))
+            case ir.Pred(name=n, args=args):
+                values = tuple(a.value for a in args)
+                key = values[0] if len(values) == 1 else values
+                w.line(f"{v} = {key!r} in {self.local['pred:' + n]}", span)
+            case ir.Compare(op=op, left=a, right=b):
+                w.line(f"{v} = {self._v(a)} {op} {self._v(b)}", span)
+            case ir.Arith(op="/", left=a, right=b):
+                where = repr(f"{span}" if span else "a division")
+                w.line(f"{v} = _div({self._v(a)}, {self._v(b)}, {where}, n)", span)
+            case ir.Arith(op=op, left=a, right=b):
+                w.line(f"{v} = {self._v(a)} {op} {self._v(b)}", span)
+            case ir.Neg(arg=a):
+                w.line(f"{v} = -{self._v(a)}", span)
+            case ir.Abs(arg=a):
+                w.line(f"{v} = abs({self._v(a)})", span)
+            case ir.Not(arg=a):
+                w.line(f"{v} = not {self._v(a)}", span)
+            case ir.And(args=xs):
+                w.line(f"{v} = {' and '.join(self._v(x) for x in xs)}", span)
+            case ir.Or(args=xs):
+                w.line(f"{v} = {' or '.join(self._v(x) for x in xs)}", span)
+            case ir.Implies(left=a, right=b):
+                w.line(f"{v} = not {self._v(a)} or {self._v(b)}", span)
+            case ir.Iff(left=a, right=b):
+                w.line(f"{v} = {self._v(a)} == {self._v(b)}", span)
+            case ir.Previously(arg=a):
+                w.line(f"{v} = self._s{k}", span)
+                w.line(f"self._s{k} = {self._v(a)}")
+            case ir.Once(arg=a, interval=None):
+                w.line(f"{v} = self._s{k} = self._s{k} or {self._v(a)}", span)
+            case ir.Historically(arg=a, interval=None):
+                w.line(f"{v} = self._s{k} = self._s{k} and {self._v(a)}", span)
+            case ir.Since(left=a, right=b, interval=None):
+                w.line(f"{v} = self._s{k} = {self._v(b)} or ({self._v(a)} and self._s{k})",
+                       span)
+            case ir.Once(arg=a, interval=i):
+                w.line(f"{v} = self._s{k}.update({self._clock(i)}, True, {self._v(a)})", span)
+            case ir.Historically(arg=a, interval=i):
+                w.line(f"{v} = not self._s{k}.update({self._clock(i)}, True, "
+                       f"not {self._v(a)})", span)
+            case ir.Since(left=a, right=b, interval=i):
+                w.line(f"{v} = self._s{k}.update({self._clock(i)}, {self._v(a)}, "
+                       f"{self._v(b)})", span)
+            case _:
+                raise SpecError.at(span, f"cannot generate code for {type(node).__name__}",
+                                   self.source_text)
+
+    def _clock(self, interval: ir.Interval) -> str:
+        return self.local["time"] if interval.unit == "seconds" else "n"
+
+    # ------------------------------------------------------------ batch
+
+    def _batch_methods(self) -> None:
+        w = self.w
+        inputs = self.inputs
+        w.line("def batch_verdicts(self, inputs, time=None):")
+        with w.indent():
+            w.line('"""Verdicts of every property over N candidate futures of T steps from')
+            w.line("the current state, which is left as it is: {property: bool array (N, T)}.")
+            w.line("``inputs`` maps signals to (N, T) arrays (or arrays that broadcast to")
+            w.line('it) and predicates to {value: bool array}; ``time`` gives the clock."""')
+            w.line("if not isinstance(inputs, dict):")
+            with w.indent():
+                w.line("raise MonitorInputError('batch inputs must be a dict of arrays')")
+            w.line("shape = _batch_shape(inputs, _BATCH_NAMES)" if self._batch_names()
+                   else "shape = _np.shape(time) if time is not None else (1, 1)")
+            w.line("zeros = _np.zeros(shape, dtype=bool)")
+            self.blocal: dict[str, str] = {}
+            for i, name in enumerate(sorted(inputs.booleans)):
+                self.blocal[name] = f"i{i}"
+                w.line(f"i{i} = _batch_bool(inputs, {name!r}, shape, _READERS[{name!r}])")
+            for i, name in enumerate(sorted(inputs.numbers)):
+                self.blocal[name] = f"x{i}"
+                w.line(f"x{i} = _batch_num(inputs, {name!r}, shape, _READERS[{name!r}])")
+            if inputs.uses_steps:
+                w.line("c_steps = _batch_clock(self._n, shape, None, None)")
+            if inputs.uses_time:
+                w.line("if time is None:")
+                with w.indent():
+                    w.line("raise MonitorInputError('this spec measures time: batch needs "
+                           "time=', None, 'time')")
+                w.line("c_time = _batch_clock(0, shape, time, self._t)")
+            self.bleaf: dict[int, str] = {}
+            for k, node in enumerate(self.dag.nodes):
+                self._batch_node(k, node)
+            items = ", ".join(f"{name!r}: {self._bv(self.dag.nodes[k])}"
+                              for name, k in self.roots.items())
+            w.line(f"return {{{items}}}")
+        w.line()
+        w.line("def batch(self, inputs, time=None):")
+        with w.indent():
+            w.line('"""For each property, the first step (0..T-1) at which each candidate')
+            w.line('future fails it, or -1 where it holds throughout: int array (N,)."""')
+            w.line("verdicts = self.batch_verdicts(inputs, time)")
+            w.line("return {name: _first_false(v) for name, v in verdicts.items()}")
+
+    def _batch_names(self):
+        i = self.inputs
+        return bool(i.booleans or i.numbers or i.predicates)
+
+    def _bv(self, node) -> str:
+        k = self.dag.ids[node]
+        return self.bleaf.get(k, f"v{k}")
+
+    def _batch_node(self, k: int, node: ir.Node) -> None:
+        w, v = self.w, f"v{k}"
+        span = node.span
+        match node:
+            case ir.BoolConst(value=b):
+                w.line(f"{v} = _np.full(shape, {b!r})", span)
+            case ir.BoolSignal(name=n) | ir.NumSignal(name=n):
+                self.bleaf[k] = self.blocal[n]
+            case ir.Number(value=x):
+                self.bleaf[k] = repr(float(x))
+            case ir.Pred(name=n, args=args):
+                values = tuple(a.value for a in args)
+                key = values[0] if len(values) == 1 else values
+                w.line(f"{v} = _batch_pred(inputs, {n!r}, {key!r}, shape, zeros)", span)
+            case ir.Compare(op=op, left=a, right=b):
+                w.line(f"{v} = _np.broadcast_to({self._bv(a)} {op} {self._bv(b)}, shape)",
+                       span)
+            case ir.Arith(op="/", left=a, right=b):
+                where = repr(f"{span}" if span else "a division")
+                w.line(f"{v} = _batch_div({self._bv(a)}, {self._bv(b)}, {where})", span)
+            case ir.Arith(op=op, left=a, right=b):
+                w.line(f"{v} = {self._bv(a)} {op} {self._bv(b)}", span)
+            case ir.Neg(arg=a):
+                w.line(f"{v} = -{self._bv(a)}", span)
+            case ir.Abs(arg=a):
+                w.line(f"{v} = _np.abs({self._bv(a)})", span)
+            case ir.Not(arg=a):
+                w.line(f"{v} = ~{self._bv(a)}", span)
+            case ir.And(args=xs):
+                w.line(f"{v} = {' & '.join(self._bv(x) for x in xs)}", span)
+            case ir.Or(args=xs):
+                w.line(f"{v} = {' | '.join(self._bv(x) for x in xs)}", span)
+            case ir.Implies(left=a, right=b):
+                w.line(f"{v} = ~{self._bv(a)} | {self._bv(b)}", span)
+            case ir.Iff(left=a, right=b):
+                w.line(f"{v} = {self._bv(a)} == {self._bv(b)}", span)
+            case ir.Previously(arg=a):
+                w.line(f"{v} = _b_prev({self._bv(a)}, self._s{k})", span)
+            case ir.Once(arg=a, interval=None):
+                w.line(f"{v} = _b_once({self._bv(a)}, self._s{k})", span)
+            case ir.Historically(arg=a, interval=None):
+                w.line(f"{v} = _b_hist({self._bv(a)}, self._s{k})", span)
+            case ir.Since(left=a, right=b, interval=None):
+                w.line(f"{v} = _b_since({self._bv(a)}, {self._bv(b)}, self._s{k})", span)
+            case ir.Once(arg=a, interval=i):
+                w.line(f"{v} = _b_since_window(_np.full(shape, True), {self._bv(a)}, "
+                       f"{self._bclock(i)}, {self._bounds(i)}, self._s{k}.candidates())", span)
+            case ir.Historically(arg=a, interval=i):
+                w.line(f"{v} = ~_b_since_window(_np.full(shape, True), ~{self._bv(a)}, "
+                       f"{self._bclock(i)}, {self._bounds(i)}, self._s{k}.candidates())", span)
+            case ir.Since(left=a, right=b, interval=i):
+                w.line(f"{v} = _b_since_window({self._bv(a)}, {self._bv(b)}, "
+                       f"{self._bclock(i)}, {self._bounds(i)}, self._s{k}.candidates())", span)
+            case _:
+                raise SpecError.at(span, f"cannot generate batch code for {type(node).__name__}",
+                                   self.source_text)
+
+    def _bclock(self, interval: ir.Interval) -> str:
+        return "c_time" if interval.unit == "seconds" else "c_steps"
+
+    def _bounds(self, interval: ir.Interval) -> str:
+        hi = "None" if interval.hi is None else repr(float(interval.hi))
+        return f"{float(interval.lo)!r}, {hi}"
+
+
+def _has_var(node) -> bool:
+    match node:
+        case ir.Pred(args=args):
+            return any(isinstance(a, ir.Var) for a in args)
+        case ir.TermCompare(left=a, right=b):
+            return isinstance(a, ir.Var) or isinstance(b, ir.Var)
+    return False
+
+
+def _uses_seconds(node) -> bool:
+    interval = getattr(node, "interval", None)
+    if interval is not None and interval.unit == "seconds":
+        return True
+    return any(_uses_seconds(c) for c in ir.children(node))

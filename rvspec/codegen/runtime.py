@@ -1,0 +1,355 @@
+"""The runtime every generated monitor module carries, copied in verbatim.
+
+This file is real, importable Python so that it is linted and tested like the
+rest of rvspec, but it must stay self-contained: the standard library and
+numpy only, never rvspec. Code generation pastes it between the generated
+header and the generated ``Monitor`` class.
+"""
+
+# --- rvspec runtime begins ---
+import math as _math
+from collections import deque as _deque
+
+import numpy as _np
+
+
+class MonitorInputError(ValueError):
+    """A step or batch lacks a signal the spec reads, or gives a bad value.
+
+    ``step`` is the 0-based step index (None for batch inputs), ``signal``
+    the name of the input at fault.
+    """
+
+    def __init__(self, message, step=None, signal=None):
+        super().__init__(message)
+        self.step = step
+        self.signal = signal
+
+
+_EMPTY = frozenset()
+_SETS = (set, frozenset)
+
+
+def _as_state(state, step):
+    """A step's state as a dict (the fast path takes dicts as they are)."""
+    try:
+        return dict(state)
+    except (TypeError, ValueError):
+        raise MonitorInputError(
+            f"{_where(step)}a step must be a mapping from signal names to values, "
+            f"got {state!r}", step) from None
+
+
+def _where(step):
+    return "" if step is None else f"step {step}: "
+
+
+def _missing(name, step, readers):
+    return MonitorInputError(
+        f"{_where(step)}missing signal '{name}' (read by {', '.join(readers)})", step, name)
+
+
+def _as_bool(value, name, step):
+    if isinstance(value, _np.bool_):
+        return bool(value)
+    raise MonitorInputError(
+        f"{_where(step)}signal '{name}' must be true or false, got {value!r}", step, name)
+
+
+def _as_number(value, name, step):
+    if isinstance(value, (bool, _np.bool_)) or not isinstance(value, (int, float, _np.number)):
+        raise MonitorInputError(
+            f"{_where(step)}signal '{name}' must be a number, got {value!r}", step, name)
+    value = float(value)
+    if value != value:
+        raise MonitorInputError(f"{_where(step)}signal '{name}' is NaN", step, name)
+    return value
+
+
+def _as_collection(value, name, arity, step):
+    """The values a predicate holds for, as a frozenset, checked for shape."""
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        raise MonitorInputError(
+            f"{_where(step)}predicate '{name}' must be given a collection of the values it "
+            f"holds for, got {value!r}", step, name)
+    try:
+        out = frozenset(value)
+    except TypeError:
+        raise MonitorInputError(
+            f"{_where(step)}predicate '{name}' values must be hashable, got {value!r}",
+            step, name) from None
+    _check_arity(out, name, arity, step)
+    return out
+
+
+def _check_arity(values, name, arity, step):
+    for v in values:
+        if arity == 1:
+            bad = isinstance(v, tuple)
+        else:
+            bad = not isinstance(v, tuple) or len(v) != arity
+        if bad:
+            raise MonitorInputError(
+                f"{_where(step)}predicate '{name}' takes {arity} argument"
+                f"{'' if arity == 1 else 's'}, got the value {v!r}", step, name)
+    return values
+
+
+def _div(a, b, where, step):
+    if b == 0:
+        raise MonitorInputError(f"{_where(step)}division by zero in {where}", step)
+    return a / b
+
+
+def _check_time(t, last, step):
+    if last is not None and not t > last:
+        raise MonitorInputError(
+            f"{_where(step)}time must increase strictly, got {t!r} after {last!r}", step,
+            "time")
+    return t
+
+
+class _Recent:
+    """``a since[0:hi] b`` (and ``once[0:hi] b``): the newest candidate is all
+    that matters, so the state is one clock value."""
+
+    __slots__ = ("hi", "last")
+
+    def __init__(self, hi):
+        self.hi = hi
+        self.last = None
+
+    def update(self, c, a, b):
+        if b:
+            self.last = c
+        elif not a:
+            self.last = None
+        return self.last is not None and c - self.last <= self.hi
+
+    def copy(self):
+        w = _Recent(self.hi)
+        w.last = self.last
+        return w
+
+    def candidates(self):
+        return [] if self.last is None else [self.last]
+
+
+class _Oldest:
+    """``a since[lo:] b``: with no upper bound only the oldest live candidate
+    matters, so the state is one clock value."""
+
+    __slots__ = ("lo", "first")
+
+    def __init__(self, lo):
+        self.lo = lo
+        self.first = None
+
+    def update(self, c, a, b):
+        if not a:
+            self.first = None
+        if b and self.first is None:
+            self.first = c
+        return self.first is not None and c - self.first >= self.lo
+
+    def copy(self):
+        w = _Oldest(self.lo)
+        w.first = self.first
+        return w
+
+    def candidates(self):
+        return [] if self.first is None else [self.first]
+
+
+class _Window:
+    """``a since[lo:hi] b`` with 0 < lo <= hi < inf: the clock values of the
+    steps where ``b`` held and ``a`` has held since, too young to count yet
+    (within ``lo``), plus at most one already eligible."""
+
+    __slots__ = ("lo", "hi", "cands")
+
+    def __init__(self, lo, hi):
+        self.lo = lo
+        self.hi = hi
+        self.cands = _deque()
+
+    def update(self, c, a, b):
+        cands = self.cands
+        if not a:
+            cands.clear()
+        if b:
+            cands.append(c)
+        while cands and c - cands[0] > self.hi:
+            cands.popleft()
+        # An eligible candidate makes every older one redundant.
+        while len(cands) > 1 and c - cands[1] >= self.lo:
+            cands.popleft()
+        return bool(cands) and c - cands[0] >= self.lo
+
+    def copy(self):
+        w = _Window(self.lo, self.hi)
+        w.cands = _deque(self.cands)
+        return w
+
+    def candidates(self):
+        return list(self.cands)
+
+
+def _window(lo, hi):
+    if hi is None:
+        return _Oldest(lo)
+    if lo == 0:
+        return _Recent(hi)
+    return _Window(lo, hi)
+
+
+# ---- batch: arrays of shape (N, T), one row per candidate future
+
+
+def _batch_shape(inputs, names):
+    for name in names:
+        x = inputs.get(name)
+        if isinstance(x, dict):
+            x = next(iter(x.values()), None)
+        if x is not None and _np.ndim(x) == 2:
+            return _np.shape(x)
+    raise MonitorInputError(
+        "batch inputs must include at least one (N, T) array among: " + ", ".join(names))
+
+
+def _batch_bool(inputs, name, shape, readers):
+    try:
+        x = inputs[name]
+    except KeyError:
+        raise _missing(name, None, readers) from None
+    x = _np.asarray(x)
+    if x.dtype != _np.bool_:
+        raise MonitorInputError(f"signal '{name}' must be a Boolean array, got {x.dtype}",
+                                None, name)
+    return _np.broadcast_to(x, shape)
+
+
+def _batch_num(inputs, name, shape, readers):
+    try:
+        x = inputs[name]
+    except KeyError:
+        raise _missing(name, None, readers) from None
+    x = _np.asarray(x)
+    if x.dtype == _np.bool_ or x.dtype.kind not in "iuf":
+        raise MonitorInputError(f"signal '{name}' must be a numeric array, got {x.dtype}",
+                                None, name)
+    x = _np.broadcast_to(x.astype(float, copy=False), shape)
+    if _np.isnan(x).any():
+        raise MonitorInputError(f"signal '{name}' has NaN", None, name)
+    return x
+
+
+def _batch_pred(inputs, name, value, shape, zeros):
+    table = inputs.get(name)
+    if table is None:
+        return zeros
+    if not isinstance(table, dict):
+        raise MonitorInputError(
+            f"predicate '{name}' must be given a dict from values to Boolean arrays", None, name)
+    x = table.get(value)
+    if x is None:
+        return zeros
+    x = _np.asarray(x)
+    if x.dtype != _np.bool_:
+        raise MonitorInputError(
+            f"predicate '{name}({value})' must be a Boolean array, got {x.dtype}", None, name)
+    return _np.broadcast_to(x, shape)
+
+
+def _batch_div(a, b, where):
+    if _np.any(_np.asarray(b) == 0):
+        raise MonitorInputError(f"division by zero in {where}")
+    return a / b
+
+
+def _batch_clock(start, shape, time, last):
+    """Clock values (N, T): step indices from ``start``, or the given times."""
+    if time is None:
+        return _np.broadcast_to(_np.arange(start, start + shape[1], dtype=float), shape)
+    t = _np.broadcast_to(_np.asarray(time, dtype=float), shape)
+    if _np.isnan(t).any():
+        raise MonitorInputError("batch time has NaN", None, "time")
+    if shape[1] > 1 and not (_np.diff(t, axis=1) > 0).all():
+        raise MonitorInputError("batch time must increase strictly along each row",
+                                None, "time")
+    if last is not None and not (t[:, 0] > last).all():
+        raise MonitorInputError(f"batch time must start after the last step's time {last!r}",
+                                None, "time")
+    return t
+
+
+def _b_prev(a, s0):
+    out = _np.empty(a.shape, dtype=bool)
+    out[:, 0] = s0
+    out[:, 1:] = a[:, :-1]
+    return out
+
+
+def _b_once(a, s0):
+    out = _np.logical_or.accumulate(a, axis=1)
+    return out | s0 if s0 else out
+
+
+def _b_hist(a, s0):
+    out = _np.logical_and.accumulate(a, axis=1)
+    return out if s0 else _np.zeros(a.shape, dtype=bool)
+
+
+def _last_index(mask, none):
+    idx = _np.arange(mask.shape[1])
+    return _np.maximum.accumulate(_np.where(mask, idx, none), axis=1)
+
+
+def _b_since(a, b, s0):
+    fail = _last_index(~a, -1)
+    out = _last_index(b, -2) >= fail
+    if s0:
+        out |= fail == -1
+    return out
+
+
+def _b_since_window(a, b, clock, lo, hi, history):
+    """Bounded since over a batch: ``history`` are the clock values of the
+    past candidates still live in the scalar state."""
+    n, t = a.shape
+    fail = _last_index(~a, -1)  # (N, T)
+    j = _np.arange(t)
+    dist = clock[:, :, None] - clock[:, None, :]  # (N, T, T): dist[n, i, j] = c_i - c_j
+    ok = (j[None, None, :] <= j[None, :, None]) & (j[None, None, :] >= fail[:, :, None])
+    ok &= b[:, None, :] & (dist >= lo)
+    if hi is not None:
+        ok &= dist <= hi
+    out = ok.any(axis=2)
+    if history:
+        h = _np.asarray(history, dtype=float)
+        age = clock[:, :, None] - h[None, None, :]
+        live = age >= lo
+        if hi is not None:
+            live &= age <= hi
+        out |= live.any(axis=2) & (fail == -1)
+    return out
+
+
+def _first_false(v):
+    bad = ~v
+    return _np.where(bad.any(axis=1), bad.argmax(axis=1), -1)
+# --- rvspec runtime ends ---
+
+
+def runtime_source() -> str:
+    """The text pasted into generated modules."""
+    import inspect
+    import sys
+
+    text = inspect.getsource(sys.modules[__name__])
+    begin = text.index("# --- rvspec runtime begins ---")
+    end = text.index("# --- rvspec runtime ends ---") + len("# --- rvspec runtime ends ---")
+    return text[begin:end] + "\n"
+
+
+_ = _math  # kept for generated code (abs, inf)

@@ -1,0 +1,87 @@
+"""Errors that reach users: ``file:line:col: error: message``, the line, a caret.
+
+Every stage raises one of these for bad input; the CLI prints ``format()`` and
+exits with status 2. Nothing else should escape to a user.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .ir import Span
+
+
+class RvspecError(Exception):
+    """Bad input, located in a file. ``line``/``column`` are 1-based or None."""
+
+    def __init__(
+        self,
+        message: str,
+        file: str | None = None,
+        line: int | None = None,
+        column: int | None = None,
+        source: str | None = None,
+        notes: tuple[str, ...] = (),
+    ):
+        super().__init__(message)
+        self.message = message
+        self.file = file
+        self.line = line
+        self.column = column
+        self.source = source
+        self.notes = notes
+
+    @classmethod
+    def at(cls, span: Span | None, message: str, source: str | None = None, notes=()):
+        if span is None:
+            return cls(message, source=source, notes=notes)
+        return cls(message, span.file, span.line, span.column, source, notes)
+
+    def location(self) -> str:
+        parts = [self.file or "<input>"]
+        if self.line is not None:
+            parts.append(str(self.line))
+            if self.column is not None:
+                parts.append(str(self.column))
+        return ":".join(parts)
+
+    def format(self) -> str:
+        out = [f"{self.location()}: error: {self.message}"]
+        text = self._line_text()
+        if text is not None:
+            out.append("    " + text)
+            if self.column is not None:
+                prefix = text[: self.column - 1]
+                # Keep tabs so the caret lines up under the offending character.
+                pad = "".join(c if c == "\t" else " " for c in prefix)
+                out.append("    " + pad + "^")
+        for note in self.notes:
+            out.append(f"note: {note}")
+        return "\n".join(out)
+
+    def _line_text(self) -> str | None:
+        if self.line is None:
+            return None
+        source = self.source
+        if source is None and self.file:
+            try:
+                source = Path(self.file).read_text(encoding="utf-8", errors="replace")
+            except OSError:
+                return None
+        if source is None:
+            return None
+        lines = source.splitlines()
+        if 1 <= self.line <= len(lines):
+            return lines[self.line - 1].rstrip("\n")
+        return None
+
+    def __str__(self) -> str:
+        return self.format()
+
+
+class SpecError(RvspecError):
+    """A spec file is malformed or ill-typed."""
+
+
+class TraceError(RvspecError):
+    """A trace, route or event log is malformed or lacks what the spec reads."""

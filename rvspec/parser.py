@@ -1,0 +1,223 @@
+"""Spec text -> Lark parse tree, with syntax errors said in words."""
+
+from __future__ import annotations
+
+import functools
+from importlib import resources
+from pathlib import Path
+
+import lark
+from lark import Lark, Tree
+
+from .errors import SpecError
+
+# What each terminal is, for "expected ..." messages.
+TERMINAL_WORDS = {
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "INT": "an integer",
+    "STRING": "a string",
+    "UNIT": "a unit (s or ms)",
+    "LPAR": "'('",
+    "RPAR": "')'",
+    "LSQB": "'['",
+    "RSQB": "']'",
+    "LBRACE": "'{'",
+    "RBRACE": "'}'",
+    "COMMA": "','",
+    "COLON": "':'",
+    "DOT": "'.'",
+    "EQUAL": "'='",
+    "CMPOP": "a comparison",
+    "PLUS": "'+'",
+    "MINUS": "'-'",
+    "STAR": "'*'",
+    "SLASH": "'/'",
+    "RSTAR": "'*'",
+    "RPLUS": "'+'",
+    "STAR_BRACES": "'{*}'",
+    "QMARK": "'?'",
+    "BAR": "'|'",
+    "SEMI": "';'",
+    "QUANT": "'forall' or 'exists'",
+    "NOT": "'not'",
+    "PREVIOUSLY": "'previously'",
+    "ONCE": "'once'",
+    "HISTORICALLY": "'historically'",
+    "NEVER": "'never'",
+    "SINCE": "'since'",
+    "AND": "'and'",
+    "OR": "'or'",
+    "IMPLIES": "'implies'",
+    "IFF": "'iff'",
+    "TRUE": "'true'",
+    "FALSE": "'false'",
+    "ABS": "'abs'",
+    "IN": "'in'",
+    "DEF": "'def'",
+    "PROPERTY": "'property'",
+    "MISSION": "'mission'",
+    "DOMAIN": "'domain'",
+    "GOAL": "'goal'",
+    "$END": "the end of the file",
+}
+
+ITEM_KEYWORDS = {"DEF", "PROPERTY", "MISSION", "DOMAIN", "GOAL"}
+OPERAND_STARTS = {"NAME", "NUMBER", "LPAR", "MINUS", "NOT", "PREVIOUSLY", "ONCE",
+                  "HISTORICALLY", "NEVER", "TRUE", "FALSE", "ABS", "QUANT"}
+BINARY_OPERATORS = {"AND", "OR", "IMPLIES", "IFF", "SINCE", "CMPOP", "PLUS", "MINUS",
+                    "STAR", "SLASH", "BAR", "SEMI", "RSTAR", "RPLUS", "QMARK", "STAR_BRACES"}
+
+
+@functools.cache
+def grammar_text() -> str:
+    """The grammar shipped in the package (``grammar/`` in a source checkout)."""
+    try:
+        return resources.files("rvspec.grammar").joinpath("rvspec.lark").read_text("utf-8")
+    except ModuleNotFoundError:
+        checkout = Path(__file__).resolve().parent.parent / "grammar" / "rvspec.lark"
+        return checkout.read_text("utf-8")
+
+
+@functools.cache
+def _parser() -> Lark:
+    return Lark(
+        grammar_text(),
+        parser="lalr",
+        lexer="contextual",
+        propagate_positions=True,
+        maybe_placeholders=False,
+    )
+
+
+def parse(text: str, file: str = "<spec>") -> Tree:
+    """Parse spec text; raise SpecError at the offending place."""
+    try:
+        return _parser().parse(text)
+    except lark.UnexpectedCharacters as e:
+        raise _error(text, file, e.line, e.column,
+                     f"unexpected character {text[e.pos_in_stream]!r}",
+                     e.allowed) from None
+    except lark.UnexpectedToken as e:
+        tok = e.token
+        if tok.type == "$END":
+            line, col = _end_position(text)
+            return_what = "unexpected end of file"
+        else:
+            line, col = tok.line, tok.column
+            return_what = f"unexpected {_describe_token(tok)}"
+        raise _error(text, file, line, col, return_what, e.expected) from None
+    except lark.UnexpectedEOF as e:
+        line, col = _end_position(text)
+        raise _error(text, file, line, col, "unexpected end of file", e.expected) from None
+
+
+def _describe_token(tok) -> str:
+    if tok.type in ("NAME", "NUMBER", "INT", "STRING"):
+        return f"{TERMINAL_WORDS[tok.type][2:] if tok.type != 'INT' else 'integer'} {tok.value!r}"
+    return repr(str(tok.value))
+
+
+def _end_position(text: str) -> tuple[int, int]:
+    stripped = text.rstrip()
+    lines = stripped.split("\n")
+    return len(lines), len(lines[-1]) + 1
+
+
+def _error(text, file, line, col, what, expected) -> SpecError:
+    expected = set(expected or ())
+    unclosed = _unclosed_bracket(text, line, col)
+    message = what
+    notes: list[str] = []
+    if unclosed is not None and ("RPAR" in expected or "RSQB" in expected
+                                 or "RBRACE" in expected or _is_item_boundary(text, line, col)):
+        ch, uline, ucol = unclosed
+        closer = {"(": "')'", "[": "']'", "{": "'}'"}[ch]
+        message = f"{what}: missing {closer} to close the {ch!r} at line {uline}, column {ucol}"
+    elif expected:
+        message = f"{what}; expected {_expected_words(expected)}"
+    if unclosed is None and "RPAR" not in expected and _stray_closer(text, line, col):
+        message = f"{what}: this ')' closes nothing"
+    return SpecError(message, file, line, col, source=text, notes=tuple(notes))
+
+
+def _expected_words(expected: set[str]) -> str:
+    kinds = set(expected)
+    words: list[str] = []
+    if kinds & ITEM_KEYWORDS and kinds >= ITEM_KEYWORDS:
+        words.append("a new item (def, property, mission, domain or goal)")
+        kinds -= ITEM_KEYWORDS
+    if len(kinds & OPERAND_STARTS) >= 4:
+        words.append("a formula or expression")
+        kinds -= OPERAND_STARTS
+    if len(kinds & BINARY_OPERATORS) >= 4:
+        words.append("an operator")
+        kinds -= BINARY_OPERATORS
+    seen = set(words)
+    for k in sorted(kinds):
+        w = TERMINAL_WORDS.get(k, k.lower())
+        if w not in seen:
+            seen.add(w)
+            words.append(w)
+    if len(words) == 1:
+        return words[0]
+    return ", ".join(words[:-1]) + " or " + words[-1]
+
+
+def _scan_brackets(text: str, stop_line: int, stop_col: int):
+    """Yield (char, line, col) for each bracket before the stop position,
+    skipping comments and strings."""
+    line, col = 1, 1
+    i, n = 0, len(text)
+    while i < n:
+        if (line, col) >= (stop_line, stop_col):
+            return
+        c = text[i]
+        if c == "#":
+            while i < n and text[i] != "\n":
+                i += 1
+            continue
+        if c in "\"'":
+            j = i + 1
+            while j < n and text[j] not in (c, "\n"):
+                j += 2 if text[j] == "\\" else 1
+            col += j + 1 - i
+            i = j + 1
+            continue
+        if c == "{" and text.startswith("{*}", i):
+            i += 3
+            col += 3
+            continue
+        if c in "()[]{}":
+            yield c, line, col
+        if c == "\n":
+            line, col = line + 1, 1
+        else:
+            col += 1
+        i += 1
+
+
+def _unclosed_bracket(text: str, line: int, col: int):
+    """The innermost bracket opened before (line, col) in the current item
+    and not closed, or None."""
+    stack: list[tuple[str, int, int]] = []
+    pairs = {")": "(", "]": "[", "}": "{"}
+    for c, bl, bc in _scan_brackets(text, line, col):
+        if c in "([{":
+            stack.append((c, bl, bc))
+        elif stack and stack[-1][0] == pairs[c]:
+            stack.pop()
+    return stack[-1] if stack else None
+
+
+def _stray_closer(text: str, line: int, col: int) -> bool:
+    lines = text.split("\n")
+    return 1 <= line <= len(lines) and lines[line - 1][col - 1: col] == ")"
+
+
+def _is_item_boundary(text: str, line: int, col: int) -> bool:
+    lines = text.split("\n")
+    if line > len(lines):
+        return True
+    rest = lines[line - 1][col - 1:]
+    return rest == "" or rest.split(" ", 1)[0] in ("def", "property", "mission", "domain", "goal")

@@ -1,0 +1,1 @@
+"""Compiler passes between the parsed IR and code generation, one per module."""

@@ -1,0 +1,349 @@
+"""Name resolution and type checking: SpecFile -> Spec.
+
+Decides what every name is (definition, Boolean or numeric signal, predicate,
+quantified variable, constant), inlines definitions with their arguments,
+wraps regex atoms, and rejects: unknown domains, wrong arity, recursion,
+Booleans used as numbers and numbers as Booleans, regex operators inside
+formulas, duplicate names, and a name used as two different kinds of input.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .. import ir
+from ..errors import SpecError
+
+BOOL, NUM, REGEX = "Boolean", "number", "regex"
+
+
+@dataclass
+class _Scope:
+    """What the names in the expression being resolved stand for."""
+
+    args: dict[str, ir.Var | ir.Value] = field(default_factory=dict)  # definition parameters
+    variables: frozenset[str] = frozenset()  # quantified variables in scope
+    expanding: tuple[str, ...] = ()  # definitions being inlined, for recursion
+
+    def bind_var(self, name: str) -> _Scope:
+        args = {k: v for k, v in self.args.items() if k != name}
+        return _Scope(args, self.variables | {name}, self.expanding)
+
+
+class _Resolver:
+    def __init__(self, spec: ir.SpecFile, text: str | None):
+        self.spec = spec
+        self.text = text
+        self.definitions: dict[str, ir.Definition] = {}
+        self.domains: dict[str, ir.DomainDecl] = {}
+        self.goal_predicates: set[str] = set()
+        # name -> (kind, span): kind is Boolean signal, numeric signal or predicate/arity.
+        self.inputs: dict[str, tuple[str, ir.Span | None]] = {}
+
+    def error(self, span, message, notes=()) -> SpecError:
+        return SpecError.at(span, message, self.text, notes)
+
+    # ------------------------------------------------------------ items
+
+    def run(self) -> ir.Spec:
+        items_by_name: dict[str, ir.Node] = {}
+        for item in self.spec.items:
+            name = getattr(item, "name", None)
+            if name is not None:
+                if name in items_by_name:
+                    first = items_by_name[name]
+                    raise self.error(item.span, f"'{name}' is already declared",
+                                     (f"first declared at {first.span}",))
+                items_by_name[name] = item
+            match item:
+                case ir.Definition():
+                    self.definitions[item.name] = item
+                case ir.DomainDecl():
+                    self.domains[item.name] = item
+                case ir.GoalDecl():
+                    self.goal_predicates.update(item.predicates)
+        properties, missions = [], []
+        for item in self.spec.items:
+            match item:
+                case ir.PropertyDecl():
+                    f = self.formula(item.body, _Scope())
+                    properties.append(ir.Property(item.name, f, span=item.span))
+                case ir.MissionDecl():
+                    r = self.regex(item.body, _Scope())
+                    missions.append(ir.Mission(item.name, r, span=item.span))
+                case ir.Definition():
+                    self.check_definition(item)
+        for pred in sorted(self.goal_predicates):
+            kind = self.inputs.get(pred)
+            if kind is not None and not kind[0].startswith("predicate"):
+                raise self.error(self._goal_span(pred), f"goal '{pred}' must be a predicate "
+                                 f"of one argument, but it is a {kind[0]}")
+        return ir.Spec(self.spec.path, tuple(properties), tuple(missions),
+                       frozenset(self.goal_predicates), span=self.spec.span)
+
+    def _goal_span(self, pred):
+        for item in self.spec.items:
+            if isinstance(item, ir.GoalDecl) and pred in item.predicates:
+                return item.span
+        return None
+
+    def check_definition(self, d: ir.Definition) -> None:
+        """Resolve an unused definition once, so its errors are not hidden."""
+        scope = _Scope({p: ir.Value(p) for p in d.params}, frozenset(), (d.name,))
+        kind = self.kind_of(d.body, scope)
+        saved = dict(self.inputs)
+        if kind == REGEX:
+            self.regex(d.body, scope)
+        elif kind == NUM:
+            self.numeric(d.body, scope)
+        else:
+            self.formula(d.body, scope)
+        # Parameters were stand-in constants: they must not fix input kinds.
+        self.inputs = saved
+
+    # ------------------------------------------------------------ kinds
+
+    def kind_of(self, node: ir.Node, scope: _Scope) -> str | None:
+        """The kind an expression has syntactically; None if a bare signal
+        (whose kind its use decides)."""
+        match node:
+            case ir.ReSeq() | ir.ReAlt() | ir.ReStar() | ir.RePlus() | ir.ReOpt():
+                return REGEX
+            case ir.Number() | ir.Arith() | ir.Neg() | ir.Abs():
+                return NUM
+            case ir.Name(name=n):
+                if n in scope.args or n in scope.variables:
+                    return "value"
+                d = self.definitions.get(n)
+                if d is not None and not d.params and n not in scope.expanding:
+                    return self.kind_of(d.body, _Scope(expanding=scope.expanding + (n,)))
+                return None
+            case ir.Apply(name=n):
+                d = self.definitions.get(n)
+                if d is not None and n not in scope.expanding:
+                    inner = _Scope({p: ir.Value(p) for p in d.params}, frozenset(),
+                                   scope.expanding + (n,))
+                    return self.kind_of(d.body, inner)
+                return BOOL
+        return BOOL
+
+    # ------------------------------------------------------------ inputs
+
+    def note_input(self, name: str, kind: str, span) -> None:
+        known = self.inputs.get(name)
+        if known is None:
+            self.inputs[name] = (kind, span)
+            return
+        if known[0] != kind:
+            raise self.error(span, f"'{name}' is used here as a {kind}, but as a "
+                             f"{known[0]} elsewhere", (f"first used at {known[1]}",))
+
+    # ------------------------------------------------------------ formulas
+
+    def formula(self, node: ir.Node, scope: _Scope) -> ir.Formula:
+        match node:
+            case ir.BoolConst():
+                return node
+            case ir.Name(name=n):
+                return self.bool_name(node, n, scope)
+            case ir.Apply():
+                return self.apply(node, scope, BOOL)
+            case ir.RawCompare():
+                return self.compare(node, scope)
+            case ir.Not(arg=a):
+                return ir.Not(self.formula(a, scope), span=node.span)
+            case ir.And(args=xs):
+                return ir.And(tuple(self.formula(x, scope) for x in xs), span=node.span)
+            case ir.Or(args=xs):
+                return ir.Or(tuple(self.formula(x, scope) for x in xs), span=node.span)
+            case ir.Implies(left=l, right=r):
+                return ir.Implies(self.formula(l, scope), self.formula(r, scope), span=node.span)
+            case ir.Iff(left=l, right=r):
+                return ir.Iff(self.formula(l, scope), self.formula(r, scope), span=node.span)
+            case ir.Previously(arg=a):
+                return ir.Previously(self.formula(a, scope), span=node.span)
+            case ir.Once(arg=a, interval=i):
+                return ir.Once(self.formula(a, scope), i, span=node.span)
+            case ir.Historically(arg=a, interval=i):
+                return ir.Historically(self.formula(a, scope), i, span=node.span)
+            case ir.Since(left=l, right=r, interval=i):
+                return ir.Since(self.formula(l, scope), self.formula(r, scope), i,
+                                span=node.span)
+            case ir.Quantifier():
+                return self.quantifier(node, scope)
+            case ir.ReSeq() | ir.ReAlt() | ir.ReStar() | ir.RePlus() | ir.ReOpt():
+                raise self.error(node.span, f"a regular expression ({_regex_word(node)}) is "
+                                 "not a formula: regex operators belong in missions")
+            case ir.Number() | ir.Arith() | ir.Neg() | ir.Abs():
+                raise self.error(node.span, "a number is used here as a Boolean "
+                                 "(compare it, e.g. x > 0)")
+        raise self.error(node.span, f"unexpected {type(node).__name__} in a formula")
+
+    def bool_name(self, node: ir.Name, n: str, scope: _Scope) -> ir.Formula:
+        if n in scope.args or n in scope.variables:
+            raise self.error(node.span, f"'{n}' is a value (a parameter or quantified "
+                             "variable), not a formula; use it as a predicate's argument "
+                             f"or compare it, e.g. {n} == c")
+        d = self.definitions.get(n)
+        if d is not None:
+            return self.inline(d, (), node, scope, BOOL)
+        if n in self.domains:
+            raise self.error(node.span, f"'{n}' is a domain, not a formula")
+        self.note_input(n, "Boolean signal", node.span)
+        return ir.BoolSignal(n, span=node.span)
+
+    def apply(self, node: ir.Apply, scope: _Scope, want: str):
+        args = tuple(self.term(a, scope) for a in node.args)
+        d = self.definitions.get(node.name)
+        if d is not None:
+            return self.inline(d, args, node, scope, want)
+        if want == NUM:
+            raise self.error(node.span, f"predicate '{node.name}' is a Boolean, used here "
+                             "as a number")
+        self.note_input(node.name, f"predicate of {len(args)} argument"
+                        f"{'' if len(args) == 1 else 's'}", node.span)
+        return ir.Pred(node.name, args, span=node.span)
+
+    def term(self, node, scope: _Scope) -> ir.Var | ir.Value:
+        if isinstance(node, ir.Value):
+            return node
+        n = node.name
+        if n in scope.args:
+            return scope.args[n]
+        if n in scope.variables:
+            return ir.Var(n, span=node.span)
+        return ir.Value(n, span=node.span)
+
+    def inline(self, d: ir.Definition, args, node, scope: _Scope, want: str):
+        if d.name in scope.expanding:
+            chain = " -> ".join(scope.expanding[scope.expanding.index(d.name):] + (d.name,))
+            raise self.error(node.span, f"definition '{d.name}' is recursive ({chain})",
+                             (f"'{d.name}' is defined at {d.span}",))
+        if len(args) != len(d.params):
+            raise self.error(node.span, f"'{d.name}' takes {len(d.params)} argument"
+                             f"{'' if len(d.params) == 1 else 's'}, given {len(args)}",
+                             (f"'{d.name}' is defined at {d.span}",))
+        inner = _Scope(dict(zip(d.params, args, strict=True)), scope.variables,
+                       scope.expanding + (d.name,))
+        kind = self.kind_of(d.body, inner)
+        if want == BOOL and kind == REGEX:
+            raise self.error(node.span, f"'{d.name}' is a regular expression, used here as "
+                             "a formula", (f"'{d.name}' is defined at {d.span}",))
+        if want == BOOL and kind == NUM:
+            raise self.error(node.span, f"'{d.name}' is a number, used here as a Boolean",
+                             (f"'{d.name}' is defined at {d.span}",))
+        if want == NUM and kind in (BOOL, REGEX):
+            raise self.error(node.span, f"'{d.name}' is a {kind}, used here as a number",
+                             (f"'{d.name}' is defined at {d.span}",))
+        if want == REGEX:
+            return self.regex(d.body, inner)
+        if want == NUM:
+            return self.numeric(d.body, inner)
+        return self.formula(d.body, inner)
+
+    def compare(self, node: ir.RawCompare, scope: _Scope) -> ir.Formula:
+        l_val = self.is_value(node.left, scope)
+        r_val = self.is_value(node.right, scope)
+        if l_val or r_val:
+            if node.op not in ("==", "!="):
+                raise self.error(node.span, f"values can only be compared with == and !=, "
+                                 f"not {node.op}")
+            left = self.value_operand(node.left, scope)
+            right = self.value_operand(node.right, scope)
+            return ir.TermCompare(node.op, left, right, span=node.span)
+        return ir.Compare(node.op, self.numeric(node.left, scope),
+                          self.numeric(node.right, scope), span=node.span)
+
+    def is_value(self, node, scope: _Scope) -> bool:
+        return isinstance(node, ir.Name) and (node.name in scope.args
+                                              or node.name in scope.variables)
+
+    def value_operand(self, node, scope: _Scope):
+        if isinstance(node, ir.Name):
+            return self.term(ir.Ident(node.name, span=node.span), scope)
+        if isinstance(node, ir.Number) and node.value == int(node.value):
+            return ir.Value(int(node.value), span=node.span)
+        raise self.error(node.span, "a variable can only be compared with another variable "
+                         "or a constant")
+
+    def quantifier(self, node: ir.Quantifier, scope: _Scope) -> ir.Quantifier:
+        domain = node.domain
+        if isinstance(domain, ir.DomainRef):
+            decl = self.domains.get(domain.name)
+            if decl is None:
+                known = ", ".join(sorted(self.domains)) or "none is declared"
+                raise self.error(domain.span, f"unknown domain '{domain.name}' "
+                                 f"(known domains: {known})")
+            domain = decl.values
+        if domain is not None:
+            domain = tuple(self.term(v, scope) if isinstance(v, ir.Ident) else v for v in domain)
+        body = self.formula(node.body, scope.bind_var(node.var))
+        return ir.Quantifier(node.kind, node.var, domain, body, span=node.span)
+
+    # ------------------------------------------------------------ numbers
+
+    def numeric(self, node: ir.Node, scope: _Scope) -> ir.NumExpr:
+        match node:
+            case ir.Number():
+                return node
+            case ir.Arith(op=op, left=l, right=r):
+                return ir.Arith(op, self.numeric(l, scope), self.numeric(r, scope),
+                                span=node.span)
+            case ir.Neg(arg=a):
+                return ir.Neg(self.numeric(a, scope), span=node.span)
+            case ir.Abs(arg=a):
+                return ir.Abs(self.numeric(a, scope), span=node.span)
+            case ir.Name(name=n):
+                if n in scope.args or n in scope.variables:
+                    raise self.error(node.span, f"'{n}' is a value (a parameter or "
+                                     "quantified variable), not a number")
+                d = self.definitions.get(n)
+                if d is not None:
+                    return self.inline(d, (), node, scope, NUM)
+                self.note_input(n, "numeric signal", node.span)
+                return ir.NumSignal(n, span=node.span)
+            case ir.Apply():
+                return self.apply(node, scope, NUM)
+            case ir.BoolConst():
+                raise self.error(node.span, "a Boolean is used here as a number")
+            case ir.ReSeq() | ir.ReAlt() | ir.ReStar() | ir.RePlus() | ir.ReOpt():
+                raise self.error(node.span, "a regular expression is used here as a number")
+        raise self.error(node.span, "a Boolean is used here as a number")
+
+    # ------------------------------------------------------------ regexes
+
+    def regex(self, node: ir.Node, scope: _Scope) -> ir.Regex:
+        match node:
+            case ir.ReSeq(items=xs):
+                return ir.ReSeq(tuple(self.regex(x, scope) for x in xs), span=node.span)
+            case ir.ReAlt(items=xs):
+                return ir.ReAlt(tuple(self.regex(x, scope) for x in xs), span=node.span)
+            case ir.ReStar(item=x):
+                return ir.ReStar(self.regex(x, scope), span=node.span)
+            case ir.RePlus(item=x):
+                return ir.RePlus(self.regex(x, scope), span=node.span)
+            case ir.ReOpt(item=x):
+                return ir.ReOpt(self.regex(x, scope), span=node.span)
+            case ir.Name(name=n) if n in self.definitions:
+                return self.regex_or_atom(self.definitions[n], (), node, scope)
+            case ir.Apply(name=n) if n in self.definitions:
+                args = tuple(self.term(a, scope) for a in node.args)
+                return self.regex_or_atom(self.definitions[n], args, node, scope)
+        return ir.ReAtom(self.formula(node, scope), span=node.span)
+
+    def regex_or_atom(self, d, args, node, scope):
+        inner = _Scope({p: a for p, a in zip(d.params, args, strict=False)}, scope.variables,
+                       scope.expanding + (d.name,))
+        if len(args) == len(d.params) and self.kind_of(d.body, inner) == REGEX:
+            return self.inline(d, args, node, scope, REGEX)
+        return ir.ReAtom(self.inline(d, args, node, scope, BOOL), span=node.span)
+
+
+def _regex_word(node) -> str:
+    return {ir.ReSeq: "';'", ir.ReAlt: "'|'", ir.ReStar: "'*'", ir.RePlus: "'+'",
+            ir.ReOpt: "'?'"}[type(node)]
+
+
+def resolve(spec: ir.SpecFile, text: str | None = None) -> ir.Spec:
+    """Resolve names and check types; raise SpecError at the first problem."""
+    return _Resolver(spec, text).run()
