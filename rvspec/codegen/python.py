@@ -36,10 +36,14 @@ class Inputs:
 class ModuleGenerator:
     """Writes the generated module for one spec.
 
-    ``components`` are extra parts with their own state (missions); each
-    provides ``formulas()``, ``slots()``, ``emit_reset(w)``, ``emit_copy(w)``,
-    ``emit_step(w, local_of)`` returning {name: expression}, and
-    ``emit_module(w)``.
+    ``components`` are extra parts with their own state (missions); each has
+    a ``name`` and provides ``formulas()`` (the formulas it reads each step,
+    evaluated with the rest of the DAG), ``slots()`` ([(slot, initial value
+    expression)], copied by reference in ``copy``), ``emit_reset(w)`` and
+    ``emit_copy(w)`` (extra lines; ``m`` is the copy), ``emit_step(w, local_of)``
+    returning {name: result expression} (``local_of`` maps each of its formulas
+    to the expression holding its value), ``emit_module(w)`` (module-level
+    code) and ``emit_methods(w)`` (extra ``Monitor`` methods).
     """
 
     def __init__(self, spec: ir.Spec, source_text: str | None = None, components=()):
@@ -245,6 +249,8 @@ class ModuleGenerator:
             self._step_method()
             w.line()
             self._batch_methods()
+            for c in self.components:
+                c.emit_methods(w)
 
     # ------------------------------------------------------------ step
 
