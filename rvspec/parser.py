@@ -127,6 +127,11 @@ def _end_position(text: str) -> tuple[int, int]:
 def _error(text, file, line, col, what, expected) -> SpecError:
     expected = set(expected or ())
     unclosed = _unclosed_bracket(text, line, col)
+    # The LALR tables may list closing brackets that nothing opened: only the
+    # closer of the innermost open bracket can really come next.
+    open_closer = {"(": "RPAR", "[": "RSQB", "{": "RBRACE"}[unclosed[0]] if unclosed else None
+    expected = {k for k in expected
+                if k not in ("RPAR", "RSQB", "RBRACE") or k == open_closer}
     message = what
     notes: list[str] = []
     if unclosed is not None and ("RPAR" in expected or "RSQB" in expected
