@@ -8,6 +8,7 @@ resolution pass's business.
 from __future__ import annotations
 
 from lark import Token, Transformer, Tree, v_args
+from lark.exceptions import VisitError
 
 from . import ir
 from .errors import SpecError
@@ -17,7 +18,14 @@ from .parser import parse
 def build(text: str, file: str = "<spec>") -> ir.SpecFile:
     """Parse spec text into a SpecFile of unresolved items."""
     tree = parse(text, file)
-    return _Builder(file, text).transform(tree)
+    try:
+        return _Builder(file, text).transform(tree)
+    except VisitError as e:
+        # Lark wraps what a transformer callback raises; a SpecError is the
+        # user's error and must reach them as such (not as an internal error).
+        if isinstance(e.orig_exc, SpecError):
+            raise e.orig_exc from None
+        raise
 
 
 def _is_op(x) -> bool:
