@@ -1,0 +1,149 @@
+"""The trajectory layer: a dynamic window approach whose safety check is a compiled monitor.
+
+Every control step: sample velocity commands in the dynamic window, roll each out over the
+horizon, label all rollouts as (N, T) arrays, drop those the safety monitor rejects (one batch
+call from the robot's current monitor state) and pick the best of the rest by the paper's
+weighted heuristics: final speed, final distance to the sub-goal, minimum distance to
+obstacles. When no candidate is safe the robot brakes fully.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import rollout, rollout_profile
+from .labelling import Labeller, Labels, MovingObstacles, batch_inputs
+from .scenario import PlannerSpec, RobotSpec
+from .world import DistanceField, World
+
+
+@dataclass
+class Decision:
+    """The command chosen for one control step and the pose it leads to."""
+
+    v: float
+    omega: float
+    x: float
+    y: float
+    heading: float
+    braked: bool
+    candidates: int
+    safe: int
+    labels: Labels  # labels of the chosen rollout's first step, shape (1, 1)
+
+
+class TrajectoryPlanner:
+    """DWA for one robot; `plan` is the hot path."""
+
+    def __init__(
+        self, world: World, robot: RobotSpec, planner: PlannerSpec, dt: float,
+        observed: set[str] | None = None,
+    ):
+        """`observed`: the region names the safety monitor reads (None: label every region)."""
+        self.world = world
+        self.dt = dt
+        self.steps = max(1, round(planner.horizon / dt))
+        self.v_max = robot.max_speed
+        self.a_max = robot.max_accel
+        self.w_max = math.radians(robot.max_turn_rate)
+        self.alpha_max = math.radians(robot.max_turn_accel)
+        self.labeller = Labeller(world, robot.radius, planner.safety_margin, observed, planner.clearance_cap)
+        n_w, n_v = planner.velocity_grid
+        dw = np.linspace(-1.0, 1.0, n_w) if n_w > 1 else np.zeros(1)
+        # small heading corrections must stay possible: inside a one-way region a constant turn
+        # held over the whole horizon may change the heading by less than the allowed band
+        dw = np.sign(dw) * np.abs(dw) ** planner.angular_grid_exponent
+        dv = np.linspace(-1.0, 1.0, n_v) if n_v > 1 else np.zeros(1)
+        gw, gv = np.meshgrid(dw * self.alpha_max * dt, dv * self.a_max * dt)
+        self.delta_v = gv.ravel()
+        self.delta_w = gw.ravel()
+        self.horizon_length = self.v_max * self.steps * dt
+        # map parts farther than this from the robot cannot matter to any rollout
+        self.reach_beyond_travel = robot.radius + planner.safety_margin + planner.clearance_cap
+        self.reach = self.horizon_length + self.reach_beyond_travel
+        self.w_speed = planner.weight_speed
+        self.w_goal = planner.weight_goal_distance
+        self.w_clear = planner.weight_clearance
+        self.clearance_cap = planner.clearance_cap
+
+    @property
+    def candidate_count(self) -> int:
+        return self.delta_v.size
+
+    def window(self, v: float, omega: float) -> tuple[np.ndarray, np.ndarray]:
+        """Commands of the dynamic window."""
+        vs = np.clip(v + self.delta_v, 0.0, self.v_max)
+        ws = np.clip(omega + self.delta_w, -self.w_max, self.w_max)
+        return vs, ws
+
+    def rollouts(self, x, y, heading, v, omega):
+        """Rollouts of the window's N commands: rows 0..N-1 hold each command for the whole
+        horizon; rows N..2N-1 apply it for one step and then brake fully; row 2N is a full
+        brake now. Returns (vs, ws, xs, ys, hs); vs, ws the first step's commands (2N + 1,)."""
+        vs, ws = self.window(v, omega)
+        steps = self.steps
+        xs, ys, hs = rollout(x, y, heading, vs, ws, self.dt, steps)
+        k = np.arange(steps)[None, :]
+        # "apply, then brake" rows: (N + 1, T) per-step commands, the last row braking from now
+        v0 = np.append(vs, max(0.0, v - self.a_max * self.dt))[:, None]
+        w0 = np.append(ws, math.copysign(max(0.0, abs(omega) - self.alpha_max * self.dt), omega))[:, None]
+        bv = np.maximum(0.0, v0 - self.a_max * self.dt * k)
+        bw = np.sign(w0) * np.maximum(0.0, np.abs(w0) - self.alpha_max * self.dt * k)
+        bx, by, bh = rollout_profile(x, y, heading, bv, bw, self.dt)
+        return (
+            np.concatenate([vs, v0[:, 0]]), np.concatenate([ws, w0[:, 0]]),
+            np.vstack([xs, bx]), np.vstack([ys, by]), np.vstack([hs, bh]),
+        )
+
+    def plan(
+        self,
+        x: float,
+        y: float,
+        heading: float,
+        v: float,
+        omega: float,
+        goal: DistanceField,
+        obstacles: MovingObstacles,
+        safety,
+    ) -> Decision:
+        """Choose the next command. `safety` is the robot's `SafetyMonitor` (not advanced).
+
+        A command is admissible (as in Fox et al.'s DWA) when holding it over the horizon is
+        safe and so is braking fully right after its first step; so the brake stays safe at
+        the next step, whatever the robot then chooses.
+        """
+        vs, ws, xs, ys, hs = self.rollouts(x, y, heading, v, omega)
+        n = (vs.size - 1) // 2
+        travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
+        labels = self.labeller.label_rollouts(xs, ys, hs, obstacles, travel + self.reach_beyond_travel)
+        first_fail = safety.first_failures(batch_inputs(labels, self.labeller.batch_region_names))
+        safe = (first_fail[:n] < 0) & (first_fail[n : 2 * n] < 0)
+        n_safe = int(np.count_nonzero(safe))
+        if n_safe:
+            score = self.score(vs[:n], xs[:n, -1], ys[:n, -1], labels.clearance[:n], goal, x, y)
+            score = np.where(safe, score, -np.inf)
+            i = int(np.argmax(score))
+            braked = False
+        else:
+            i = 2 * n
+            braked = True
+        chosen = Labels(
+            labels.orientation[i : i + 1, :1],
+            {k: a[i : i + 1, :1] for k, a in labels.inside.items()},
+            labels.dangerously_close[i : i + 1, :1],
+            labels.clearance[i : i + 1, :1],
+        )
+        return Decision(
+            float(vs[i]), float(ws[i]), float(xs[i, 0]), float(ys[i, 0]), float(hs[i, 0]),
+            braked, n, n_safe, chosen,
+        )
+
+    def score(self, vs, x_end, y_end, clearance, goal: DistanceField, x: float, y: float) -> np.ndarray:
+        """The paper's weighted heuristics, each scaled to about [-1, 1]."""
+        progress = (goal(np.array(x), np.array(y)) - goal(x_end, y_end)) / self.horizon_length
+        speed = vs / self.v_max
+        clear = np.minimum(clearance.min(axis=1), self.clearance_cap) / self.clearance_cap
+        return self.w_speed * speed + self.w_goal * progress + self.w_clear * clear

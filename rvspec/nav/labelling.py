@@ -1,0 +1,171 @@
+"""Observations for the specs, computed for arrays of poses at once.
+
+The same code labels the robot's real state (one pose) and the planners' candidate rollouts
+(N x T poses), so a chosen rollout's first step and the real step are labelled identically.
+
+Signals produced (the names the specs use):
+  inside      set of region names containing the robot's centre (rooms, locations, one-ways)
+  outside     every region name the robot is not inside
+  orientation compass heading in degrees, [0, 360): 0 north (+y), 90 east (+x)
+  dangerously_close  {"obstacles"} when the footprint grown by the safety margin touches a
+              wall or another robot's footprint, else the empty set
+  visit       {node} (route checks only; see routes.py)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import compass_degrees
+from .world import Region, SegmentSet, World
+
+OBSTACLES = "obstacles"
+
+
+@dataclass
+class MovingObstacles:
+    """Other robots' predicted centres over the horizon: x, y of shape (M, T); radius (M,)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    radius: np.ndarray
+
+    @classmethod
+    def none(cls, steps: int) -> MovingObstacles:
+        return cls(np.zeros((0, steps)), np.zeros((0, steps)), np.zeros(0))
+
+    @classmethod
+    def constant_velocity(cls, states, dt: float, steps: int) -> MovingObstacles:
+        """Predict (x, y, heading_rad, v, radius) states straight ahead at constant velocity."""
+        if not states:
+            return cls.none(steps)
+        a = np.asarray(states, dtype=float)
+        t = dt * np.arange(1, steps + 1)[None, :]
+        x = a[:, 0:1] + a[:, 3:4] * np.sin(a[:, 2:3]) * t
+        y = a[:, 1:2] + a[:, 3:4] * np.cos(a[:, 2:3]) * t
+        return cls(x, y, a[:, 4])
+
+
+@dataclass
+class Labels:
+    """Labels of poses of shape S (e.g. (N, T)), plus the clearances the DWA scores."""
+
+    orientation: np.ndarray  # degrees
+    inside: dict[str, np.ndarray]  # only regions that can be reached; the rest are all-False
+    dangerously_close: np.ndarray
+    clearance: np.ndarray  # free distance from the footprint to the nearest wall or robot
+
+
+class Labeller:
+    """Labels poses of one robot in one world."""
+
+    def __init__(
+        self, world: World, radius: float, margin: float, observed: set[str] | None = None,
+        clearance_cap: float = 0.0,
+    ):
+        """`observed`: the region names the rollouts' monitor reads (None: all of them);
+        clearances beyond `clearance_cap` (but at least the margin) need not be exact."""
+        self.world = world
+        self.radius = radius
+        self.margin = margin
+        self.clearance_cap = max(clearance_cap, margin)
+        self.observed = None if observed is None else set(observed) & set(world.regions)
+        self.batch_region_names = (
+            world.region_names if observed is None else tuple(n for n in world.region_names if n in self.observed)
+        )
+
+    def label(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        heading: np.ndarray,
+        walls: SegmentSet,
+        regions: list[Region],
+        obstacles: MovingObstacles,
+    ) -> Labels:
+        """Label poses x, y, heading (radians) of shape (N, T) against the given walls/regions.
+
+        Obstacle positions are per time step: obstacles.x[:, t] is compared with x[:, t].
+        The map index answers points far from walls and region boundaries; the rest get the
+        exact segment-distance and point-in-polygon tests.
+        """
+        index = self.world.index
+        cells = index.cells(x, y)
+        on_grid = cells >= 0
+        safe_cells = np.where(on_grid, cells, 0)
+        far = on_grid & (index.wall_distance[safe_cells] - index.slack > self.radius + self.clearance_cap)
+        wall_gap = index.wall_distance[safe_cells] - self.radius
+        near = ~far
+        if near.any():
+            wall_gap[near] = walls.distance(x[near], y[near]) - self.radius
+        close = wall_gap <= self.margin
+        if obstacles.radius.size:
+            dx = x[:, :, None] - obstacles.x.T[None, :, :]
+            dy = y[:, :, None] - obstacles.y.T[None, :, :]
+            robot_gap = np.sqrt(dx * dx + dy * dy) - (self.radius + obstacles.radius)
+            robot_gap = robot_gap.min(axis=-1)
+            close = close | (robot_gap <= self.margin)
+            clearance = np.minimum(wall_gap, robot_gap)
+        else:
+            clearance = wall_gap
+        inside = {}
+        for reg in regions:
+            status = np.where(on_grid, index.region_status[reg.name][safe_cells], 2)
+            a = status == 1
+            unsure = status == 2
+            if unsure.any():
+                a[unsure] = reg.contains(x[unsure], y[unsure])
+            inside[reg.name] = a
+        return Labels(compass_degrees(heading), inside, close, clearance)
+
+    def label_rollouts(self, x, y, heading, obstacles: MovingObstacles, reach: float) -> Labels:
+        """Label rollouts starting near (x[0, 0], y[0, 0]), using only map parts within reach."""
+        x0, y0 = float(x[0, 0]), float(y[0, 0])
+        walls = self.world.walls_near(x0, y0, reach)
+        regions = self.world.regions_near(x0, y0, reach)
+        if self.observed is not None:
+            regions = [r for r in regions if r.name in self.observed]
+        return self.label(x, y, heading, walls, regions, obstacles)
+
+    def observe(self, x: float, y: float, heading: float, obstacles: MovingObstacles) -> dict:
+        """The monitor state of one real pose (obstacles of shape (M, 1))."""
+        xs = np.array([[x]])
+        ys = np.array([[y]])
+        labels = self.label(
+            xs, ys, np.array([[heading]]), self.world.walls, self.world.regions_near(x, y, 0.0), obstacles
+        )
+        return step_state(labels, self.world.region_names, (0, 0))
+
+
+def batch_inputs(labels: Labels, region_names: tuple[str, ...]) -> dict:
+    """`Monitor.batch` inputs for labelled rollouts (N, T)."""
+    shape = labels.orientation.shape
+    false = np.zeros(shape, dtype=bool)
+    true = np.ones(shape, dtype=bool)
+    inside = {}
+    outside = {}
+    for name in region_names:
+        a = labels.inside.get(name)
+        if a is None:
+            inside[name], outside[name] = false, true
+        else:
+            inside[name], outside[name] = a, ~a
+    return {
+        "orientation": labels.orientation,
+        "inside": inside,
+        "outside": outside,
+        "dangerously_close": {OBSTACLES: labels.dangerously_close},
+    }
+
+
+def step_state(labels: Labels, region_names: tuple[str, ...], index) -> dict:
+    """`Monitor.step` state for one labelled pose."""
+    inside = {name for name, a in labels.inside.items() if a[index]}
+    return {
+        "orientation": float(labels.orientation[index]),
+        "inside": inside,
+        "outside": set(region_names) - inside,
+        "dangerously_close": {OBSTACLES} if labels.dangerously_close[index] else set(),
+    }

@@ -1,0 +1,120 @@
+"""The one interface between the navigation stack and the compiled monitors.
+
+Each layer loads its spec file with `rvspec.compile.load_spec` and talks to the generated
+module's `Monitor` only through the small classes here.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+import numpy as np
+
+from .scenario import ScenarioError, SpecRef
+
+
+def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) -> ModuleType:
+    """Compile and import `ref.file`; check that it defines every name the layer uses.
+
+    `kind` is "properties" or "missions"; problems are reported as `ScenarioError` naming
+    the scenario key `where` (e.g. "specs.trajectory").
+    """
+    try:
+        from rvspec.compile import load_spec
+    except ImportError as exc:  # the compiler is a separate part of rvspec
+        raise ScenarioError(f"{scenario_file}: {where}.file: the spec compiler is unavailable ({exc})") from None
+    try:
+        module = load_spec(str(ref.file))
+    except Exception as exc:  # a compile error must read as a scenario problem, not a traceback
+        raise ScenarioError(f"{scenario_file}: {where}.file: cannot compile {ref.file}: {exc}") from None
+    available = tuple(getattr(module, kind.upper(), ()))
+    for i, name in enumerate(ref.names):
+        if name not in available:
+            raise ScenarioError(
+                f"{scenario_file}: {where}.{kind}[{i}]: {ref.file} defines no {kind[:-1]} {name!r} "
+                f"(it has {', '.join(available) or 'none'})"
+            )
+    return module
+
+
+def observed_regions(module: ModuleType) -> set[str] | None:
+    """The region names a spec module reads through `inside`/`outside`, if it says so.
+
+    Reads the module's optional PREDICATE_VALUES ({predicate: tuple of constant arguments, or
+    None when read under a quantifier}); None means "any region may matter".
+    """
+    values = getattr(module, "PREDICATE_VALUES", None)
+    if values is None:
+        return None
+    names: set[str] = set()
+    for pred in ("inside", "outside"):
+        if pred in getattr(module, "PREDICATES", {}):
+            v = values.get(pred)
+            if v is None:
+                return None
+            names.update(v)
+    return names
+
+
+class SafetyMonitor:
+    """The trajectory layer's monitor of one robot: checks rollouts, then steps for real."""
+
+    def __init__(self, module: ModuleType, properties: tuple[str, ...]):
+        self.properties = properties
+        self.monitor = module.Monitor()
+
+    def first_failures(self, inputs: dict) -> np.ndarray:
+        """Earliest step (0..T-1) at which any property fails on each candidate, -1 if none."""
+        result = self.monitor.batch(inputs)
+        big = np.iinfo(np.int64).max
+        first = None
+        for name in self.properties:
+            f = np.asarray(result[name])
+            f = np.where(f < 0, big, f)
+            first = f if first is None else np.minimum(first, f)
+        return np.where(first == big, -1, first)
+
+    def step(self, state: dict) -> list[str]:
+        """Advance with the robot's actual observations; returns the violated properties."""
+        verdicts = self.monitor.step(state)
+        return [name for name in self.properties if not verdicts[name]]
+
+
+class RouteMonitor:
+    """The route layer's monitor: checks candidate routes node by node."""
+
+    def __init__(self, module: ModuleType, properties: tuple[str, ...]):
+        self.module = module
+        self.properties = properties
+
+    def fresh(self):
+        return self.module.Monitor()
+
+    def violations(self, monitor, node: str) -> list[str]:
+        """Step `monitor` with a visit of `node`; returns the violated properties."""
+        verdicts = monitor.step({"visit": {node}})
+        return [name for name in self.properties if not verdicts[name]]
+
+    def accepts(self, nodes: list[str], monitor=None) -> bool:
+        """Whether every property holds at every node of the route, fed after `monitor`'s past."""
+        m = self.fresh() if monitor is None else monitor.copy()
+        return all(not self.violations(m, node) for node in nodes)
+
+
+class MissionMonitor:
+    """The mission layer's monitor of one robot and its mission."""
+
+    def __init__(self, module: ModuleType, mission: str):
+        self.mission = mission
+        self.monitor = module.Monitor()
+        self.goals: frozenset[str] = frozenset(self.monitor.goals(mission))
+        self.rounds = 0
+        self.alive = True
+
+    def step(self, state: dict):
+        """Advance with the robot's actual observations; updates goals, rounds, alive."""
+        status = self.monitor.step(state)[self.mission]
+        self.goals = frozenset(status.goals)
+        self.rounds = int(status.rounds)
+        self.alive = bool(status.alive)
+        return status

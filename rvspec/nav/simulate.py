@@ -1,0 +1,388 @@
+"""The multi-robot simulation loop and its outputs.
+
+Per robot and control step: the mission monitor's goals pick the goal location (mission
+layer), a monitor-checked route over the graph gives the sub-goals (route layer), and a
+monitor-checked DWA picks the velocity command (trajectory layer). All robots plan from the
+same instant, then all move; then each robot's monitors step once with what it actually did.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import random
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from .dwa import Decision, TrajectoryPlanner
+from .dynamics import compass_degrees
+from .labelling import MovingObstacles
+from .mission import choose_goal
+from .monitors import MissionMonitor, RouteMonitor, SafetyMonitor, load_spec_module
+from .routes import RoutePlanner
+from .scenario import RobotSpec, Scenario, load_scenario
+from .world import DistanceField, World
+
+# cells closer than this to a wall are not free space for the distance fields; with 8-connected
+# grid steps it must exceed half a cell diagonal so paths cannot slip through thin walls
+_FIELD_CLEARANCE_CELLS = 1.2
+
+
+@dataclass
+class Robot:
+    """One robot's state, its three layers and its running statistics."""
+
+    spec: RobotSpec
+    planner: TrajectoryPlanner
+    safety: SafetyMonitor
+    mission: MissionMonitor
+    x: float
+    y: float
+    heading: float  # radians, compass, unwrapped
+    v: float = 0.0
+    omega: float = 0.0
+    goal: str | None = None
+    route: list[str] = field(default_factory=list)
+    target: int = 0  # index in route of the current sub-goal
+    leg_monitor: object = None  # route monitor state of the current leg (real visits)
+    best_distance: float = math.inf
+    progress_time: float = 0.0
+    yield_node: str | None = None
+    yield_until: float = -1.0
+    braking: bool = False
+    inside: set = field(default_factory=set)
+    distance: float = 0.0
+    min_wall_clearance: float = math.inf
+    min_robot_distance: float = math.inf
+    violations: int = 0
+    brakes: int = 0
+    brake_steps: int = 0
+    reached: list = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def sub_goal(self) -> str | None:
+        return self.route[self.target] if self.route else None
+
+
+class Simulation:
+    """A scenario being simulated; `run` drives it, `step` advances one control step."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        file = str(scenario.path)
+        self.world = World.from_scenario(scenario)
+        self.dt = scenario.simulation.time_step
+        self.planner_spec = scenario.planner
+        self.rng = random.Random(scenario.simulation.seed)
+        traj_module = load_spec_module(scenario.trajectory_spec, "specs.trajectory", "properties", file)
+        route_module = load_spec_module(scenario.route_spec, "specs.route", "properties", file)
+        mission_module = load_spec_module(scenario.mission_spec, "specs.mission", "missions", file)
+        self.route_monitor = RouteMonitor(route_module, scenario.route_spec.names)
+        self.routes = RoutePlanner(scenario.graph, self.route_monitor)
+        self.locations = set(scenario.map.locations)
+        self._fields: dict[str, DistanceField] = {}
+        self.robots = [
+            Robot(
+                spec=r,
+                planner=TrajectoryPlanner(self.world, r, scenario.planner, self.dt),
+                safety=SafetyMonitor(traj_module, scenario.trajectory_spec.names),
+                mission=MissionMonitor(mission_module, r.mission),
+                x=r.start[0],
+                y=r.start[1],
+                heading=math.radians(r.start[2]),
+            )
+            for r in scenario.robots
+        ]
+        self.time = 0.0
+        self.steps = 0
+        self.events: list[dict] = []
+        self.rows: list[tuple] = []
+        self._observe_all()
+
+    # --- helpers -------------------------------------------------------------------------
+
+    def field(self, node: str) -> DistanceField:
+        """The geodesic distance field to a graph node (computed once, on first use)."""
+        f = self._fields.get(node)
+        if f is None:
+            res = self.planner_spec.grid_resolution
+            f = DistanceField(self.world, self.scenario.graph.nodes[node], res, _FIELD_CLEARANCE_CELLS * res)
+            self._fields[node] = f
+        return f
+
+    def event(self, robot: Robot | None, kind: str, **data) -> None:
+        rec = {"time": round(self.time, 6), "robot": robot.name if robot else None, "event": kind}
+        rec.update(data)
+        self.events.append(rec)
+
+    def _nearest_node(self, robot: Robot, exclude: str | None = None) -> str:
+        """The nearest graph node in straight sight of the robot (geodesically nearest if none)."""
+        nodes = self.scenario.graph.nodes
+        names = sorted(nodes, key=lambda n: math.dist((robot.x, robot.y), nodes[n]))
+        for n in names:
+            if n == exclude:
+                continue
+            sight = shapely.LineString([(robot.x, robot.y), nodes[n]])
+            if not sight.intersects(self.world.walls_geometry):
+                return n
+        return min((n for n in nodes if n != exclude), key=lambda n: float(self.field(n)(robot.x, robot.y)))
+
+    def _obstacles_for(self, robot: Robot, steps: int) -> MovingObstacles:
+        reach = robot.planner.reach + robot.planner.horizon_length
+        states = [
+            (o.x, o.y, o.heading, o.v, o.spec.radius)
+            for o in self.robots
+            if o is not robot and math.dist((o.x, o.y), (robot.x, robot.y)) <= reach
+        ]
+        return MovingObstacles.constant_velocity(states, self.dt, steps)
+
+    def _reached(self, robot: Robot, node: str) -> bool:
+        if node in self.locations:
+            return node in robot.inside
+        return math.dist((robot.x, robot.y), self.scenario.graph.nodes[node]) <= self.planner_spec.waypoint_radius
+
+    def _set_route(self, robot: Robot, route: list[str], reason: str) -> None:
+        robot.route = route
+        robot.target = 0
+        robot.best_distance = math.inf
+        robot.progress_time = self.time
+        self.event(robot, "route", reason=reason, goal=robot.goal, route=route,
+                   length=round(self.routes.length(route), 3))
+
+    # --- the layers ------------------------------------------------------------------------
+
+    def _mission_layer(self, robot: Robot) -> None:
+        goals = robot.mission.goals
+        if robot.goal is not None and robot.goal in goals:
+            return
+        if not goals:
+            if robot.goal is not None:
+                self.event(robot, "goal", goal=None, goals=[])
+            robot.goal, robot.route = None, []
+            return
+        source = next((n for n in sorted(robot.inside) if n in self.scenario.graph.nodes), None)
+        if source is None:
+            source = self._nearest_node(robot)
+        choice = choose_goal(goals, source, self.routes, self.rng)
+        if choice is None:
+            self.event(robot, "no_route", source=source, goals=sorted(goals))
+            robot.goal, robot.route = None, []
+            return
+        robot.goal, route = choice
+        self.event(robot, "goal", goal=robot.goal, goals=sorted(goals), source=source)
+        robot.leg_monitor = self.route_monitor.fresh()
+        self._set_route(robot, route, "goal")
+
+    def _route_layer(self, robot: Robot) -> None:
+        while robot.route and self._reached(robot, robot.sub_goal):
+            node = robot.sub_goal
+            bad = self.route_monitor.violations(robot.leg_monitor, node)
+            if bad:
+                robot.violations += len(bad)
+                self.event(robot, "violation", layer="route", properties=bad, node=node)
+            if robot.target + 1 >= len(robot.route):
+                robot.route = []  # the goal location itself; the mission layer moves on
+                break
+            robot.target += 1
+            robot.best_distance = math.inf
+            robot.progress_time = self.time
+
+    def _check_progress(self, robot: Robot, distance: float) -> None:
+        if distance < robot.best_distance - 0.5:
+            robot.best_distance = distance
+            robot.progress_time = self.time
+            return
+        if self.time - robot.progress_time < self.planner_spec.stuck_time:
+            return
+        robot.progress_time = self.time
+        robot.best_distance = distance
+        self.event(robot, "stuck", sub_goal=robot.sub_goal)
+        near = [
+            o for o in self.robots
+            if o is not robot
+            and math.dist((o.x, o.y), (robot.x, robot.y)) <= 4 * (o.spec.radius + robot.spec.radius)
+        ]
+        if near and all(o.yield_until <= self.time for o in near):
+            retreat = robot.route[robot.target - 1] if robot.target > 0 else self._nearest_node(robot, exclude=robot.sub_goal)
+            robot.yield_node = retreat
+            robot.yield_until = self.time + self.planner_spec.stuck_time * self.rng.uniform(0.5, 1.5)
+            self.event(robot, "yield", to=retreat, until=round(robot.yield_until, 3),
+                       to_let_pass=[o.name for o in near])
+            return
+        # blocked without anyone to yield to: re-plan from the last node reached
+        if robot.target > 0 and robot.goal is not None:
+            last = robot.route[robot.target - 1]
+            route = self._replan(robot, last)
+            if route is not None and route[1:] != robot.route[robot.target:]:
+                self._set_route(robot, route, "stuck")
+                robot.target = 1
+
+    def _replan(self, robot: Robot, last: str) -> list[str] | None:
+        """A route from `last` (already visited this leg) avoiding the current edge if possible."""
+        g = self.routes.graph
+        edge = (last, robot.sub_goal)
+        import networkx as nx  # local: only needed on this rare path
+
+        view = nx.restricted_view(g, [], [edge])
+        try:
+            paths = nx.shortest_simple_paths(view, last, robot.goal, weight="length")
+            for path in paths:
+                if self.route_monitor.accepts(path[1:], robot.leg_monitor):
+                    return list(path)
+        except (nx.NetworkXNoPath, nx.NodeNotFound):
+            return None
+        return None
+
+    def _decide(self, robot: Robot) -> Decision:
+        self._mission_layer(robot)
+        self._route_layer(robot)
+        if robot.goal is not None and not robot.route:
+            # inside the goal location while the mission monitor has not yet moved on
+            node = robot.goal
+        else:
+            node = robot.sub_goal
+        if node is None:
+            node = self._nearest_node(robot)
+        if robot.yield_until > self.time and robot.yield_node is not None:
+            active = robot.yield_node
+        else:
+            if robot.yield_node is not None:
+                robot.yield_node = None
+                robot.best_distance = math.inf
+                robot.progress_time = self.time
+            active = node
+            if robot.route:
+                self._check_progress(robot, float(self.field(node)(robot.x, robot.y)))
+        goal_field = self.field(active)
+        obstacles = self._obstacles_for(robot, robot.planner.steps)
+        return robot.planner.plan(
+            robot.x, robot.y, robot.heading, robot.v, robot.omega, goal_field, obstacles, robot.safety
+        )
+
+    # --- the loop --------------------------------------------------------------------------
+
+    def step(self) -> None:
+        """One control step for all robots."""
+        decisions = [self._decide(r) for r in self.robots]
+        self.time = (self.steps + 1) * self.dt
+        self.steps += 1
+        for robot, d in zip(self.robots, decisions, strict=True):
+            robot.distance += math.dist((robot.x, robot.y), (d.x, d.y))
+            robot.x, robot.y, robot.heading = d.x, d.y, d.heading
+            robot.v, robot.omega = d.v, d.omega
+            if d.braked:
+                robot.brake_steps += 1
+                if not robot.braking:
+                    robot.brakes += 1
+                    self.event(robot, "brake", candidates=d.candidates, v=round(d.v, 4))
+            robot.braking = d.braked
+        self._observe_all()
+
+    def _observe_all(self) -> None:
+        for robot in self.robots:
+            others = [(o.x, o.y, o.heading, 0.0, o.spec.radius) for o in self.robots if o is not robot]
+            obstacles = MovingObstacles.constant_velocity(others, 0.0, 1)
+            state = robot.planner.labeller.observe(robot.x, robot.y, robot.heading, obstacles)
+            robot.inside = state["inside"]
+            bad = robot.safety.step(state)
+            if bad:
+                robot.violations += len(bad)
+                self.event(robot, "violation", layer="trajectory", properties=bad,
+                           x=round(robot.x, 4), y=round(robot.y, 4), orientation=round(state["orientation"], 3))
+            before = robot.mission.rounds
+            robot.mission.step(state)
+            if robot.goal is not None and robot.goal in robot.inside and (not robot.reached or robot.reached[-1] != robot.goal):
+                robot.reached.append(robot.goal)
+                self.event(robot, "reached", location=robot.goal)
+            if robot.mission.rounds != before:
+                self.event(robot, "round", mission=robot.spec.mission, rounds=robot.mission.rounds)
+            if not robot.mission.alive:
+                self.event(robot, "mission_dead", mission=robot.spec.mission)
+            robot.min_wall_clearance = min(robot.min_wall_clearance, self.world.wall_clearance(robot.x, robot.y) - robot.spec.radius)
+            for o in self.robots:
+                if o is not robot:
+                    robot.min_robot_distance = min(robot.min_robot_distance, math.dist((o.x, o.y), (robot.x, robot.y)))
+            self.rows.append((
+                round(self.time, 6), robot.name, robot.x, robot.y,
+                float(compass_degrees(robot.heading)), robot.v, math.degrees(robot.omega),
+            ))
+
+    def run(self, duration: float, progress: bool = False) -> None:
+        steps = int(round(duration / self.dt))
+        report_every = max(1, steps // 100)
+        for k in range(steps):
+            self.step()
+            if progress and (k % report_every == 0 or k == steps - 1):
+                print(f"\rsimulating {self.scenario.name}: {self.time:7.1f} / {duration:g} s",
+                      end="", file=sys.stderr, flush=True)
+        if progress:
+            print(file=sys.stderr)
+
+    def metrics(self) -> dict:
+        return {
+            "scenario": self.scenario.name,
+            "simulated_time": round(self.time, 6),
+            "steps": self.steps,
+            "time_step": self.dt,
+            "seed": self.scenario.simulation.seed,
+            "robots": {
+                r.name: {
+                    "mission": r.spec.mission,
+                    "rounds": r.mission.rounds,
+                    "locations_reached": len(r.reached),
+                    "distance": round(r.distance, 4),
+                    "min_wall_clearance": round(r.min_wall_clearance, 4),
+                    "min_robot_distance": round(r.min_robot_distance, 4),
+                    "violations": r.violations,
+                    "brakes": r.brakes,
+                    "brake_steps": r.brake_steps,
+                }
+                for r in self.robots
+            },
+        }
+
+    def write(self, out_dir: str | Path, extra: dict | None = None) -> dict:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / "trajectories.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["time", "robot", "x", "y", "heading_deg", "v", "omega"])
+            for t, name, x, y, h, v, om in self.rows:
+                w.writerow([f"{t:.6g}", name, f"{x:.6f}", f"{y:.6f}", f"{h:.4f}", f"{v:.5f}", f"{om:.4f}"])
+        with open(out / "events.jsonl", "w") as f:
+            for e in self.events:
+                f.write(json.dumps(e) + "\n")
+        metrics = self.metrics()
+        if extra:
+            metrics.update(extra)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        from .plot import plot_trajectories
+
+        plot_trajectories(self, out / "trajectories.png")
+        return metrics
+
+    def trajectory(self, name: str) -> np.ndarray:
+        """Rows (time, x, y, heading_deg, v, omega) of one robot."""
+        return np.array([row[:1] + row[2:] for row in self.rows if row[1] == name])
+
+
+def run_scenario(path, duration: float | None = None, out_dir="out", progress: bool = True) -> dict:
+    """Simulate a scenario file and write trajectories.csv, events.jsonl, metrics.json and
+    trajectories.png to `out_dir`; returns the metrics. Deterministic for the scenario's seed."""
+    scenario = load_scenario(path)
+    start = time.perf_counter()
+    sim = Simulation(scenario)
+    sim.run(scenario.simulation.duration if duration is None else duration, progress=progress)
+    wall = time.perf_counter() - start
+    return sim.write(out_dir, {"wall_time": round(wall, 3),
+                               "realtime_factor": round(sim.time / wall, 2) if wall > 0 else None})
