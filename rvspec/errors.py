@@ -22,6 +22,7 @@ class RvspecError(Exception):
         column: int | None = None,
         source: str | None = None,
         notes: tuple[str, ...] = (),
+        line_text: str | None = None,
     ):
         super().__init__(message)
         self.message = message
@@ -30,6 +31,9 @@ class RvspecError(Exception):
         self.column = column
         self.source = source
         self.notes = notes
+        # The text of line ``line`` itself, for inputs read line by line (a
+        # trace on stdin, a huge file) where ``source`` is not at hand.
+        self.line_text = line_text
 
     @classmethod
     def at(cls, span: Span | None, message: str, source: str | None = None, notes=()):
@@ -62,6 +66,8 @@ class RvspecError(Exception):
     def _line_text(self) -> str | None:
         if self.line is None:
             return None
+        if self.line_text is not None:
+            return self.line_text.rstrip("\r\n")
         source = self.source
         if source is None and self.file:
             try:

@@ -150,10 +150,10 @@ def _jsonl(stream, name: str, schema: Schema):
             obj = json.loads(line)
         except json.JSONDecodeError as e:
             raise TraceError(f"invalid JSON: {e.msg}", name, lineno, e.colno,
-                             source=line) from None
+                             line_text=line) from None
         if not isinstance(obj, dict):
             raise TraceError(f"each line must be a JSON object, got {type(obj).__name__}",
-                             name, lineno, 1, source=line)
+                             name, lineno, 1, line_text=line)
         state: dict = {}
         for key, value in obj.items():
             pred = split_pred_key(key) if "(" in key else None
@@ -161,18 +161,18 @@ def _jsonl(stream, name: str, schema: Schema):
                 pname, arg = pred
                 if not isinstance(value, bool):
                     raise TraceError(f"'{key}' must be true or false, got {value!r}",
-                                     name, lineno, _col(line, key), source=line)
+                                     name, lineno, _col(line, key), line_text=line)
                 current = state.setdefault(pname, set())
                 if not isinstance(current, set):
                     raise TraceError(f"predicate '{pname}' is given twice", name, lineno,
-                                     _col(line, key), source=line)
+                                     _col(line, key), line_text=line)
                 if value:
                     current.add(arg)
             elif key in schema.predicates:
                 if not isinstance(value, list):
                     raise TraceError(f"predicate '{key}' must be a list of the values it "
                                      f"holds for, got {value!r}", name, lineno,
-                                     _col(line, key), source=line)
+                                     _col(line, key), line_text=line)
                 state.setdefault(key, set()).update(_json_value(v) for v in value)
             else:
                 state[key] = value
@@ -295,11 +295,11 @@ def _monpoly(stream, name: str, schema: Schema):
         col0 = line.index(text[0]) + 1
         if not text.startswith("@"):
             raise TraceError("a MonPoly line starts with @timestamp", name, lineno, col0,
-                             source=line)
+                             line_text=line)
         m = re.match(r"@\s*([0-9]+(?:\.[0-9]+)?)", text)
         if not m:
             raise TraceError("expected a timestamp after '@'", name, lineno, col0 + 1,
-                             source=line)
+                             line_text=line)
         ts = float(m.group(1))
         pos = m.end()
         events: dict[str, set] = {}
@@ -310,7 +310,7 @@ def _monpoly(stream, name: str, schema: Schema):
             if not em or em.end() == pos:
                 raise TraceError("expected an event such as p(a,b)", name, lineno,
                                  col0 + pos + (len(text[pos:]) - len(text[pos:].lstrip())),
-                                 source=line)
+                                 line_text=line)
             pname, tuples = em.group(1), em.group(2)
             values = events.setdefault(pname, set())
             for t in _TUPLE.findall(tuples):
