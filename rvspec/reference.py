@@ -55,7 +55,12 @@ class Evaluator:
         return interval.lo <= d <= hi
 
     def values(self, formula) -> list:
-        """Every value the quantifiers range over, seen or fresh."""
+        """Every value the quantifiers range over, seen or fresh (the same
+        objects on every call, so that fresh values compare equal to
+        themselves across nested quantifiers)."""
+        known = self.memo.get(("universe", formula))
+        if known is not None:
+            return known
         seen = set()
         for state in self.trace:
             for v in state.values():
@@ -65,7 +70,8 @@ class Evaluator:
         seen.update(_constants(formula))
         depth = _quantifier_depth(formula)
         ordered = sorted(seen, key=repr)
-        return ordered + [_Fresh(k) for k in range(depth)]
+        universe = self.memo[("universe", formula)] = ordered + [_Fresh(k) for k in range(depth)]
+        return universe
 
     # -- evaluation
 

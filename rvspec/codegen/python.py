@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from .. import __version__, ir
 from ..errors import SpecError
 from ..passes.share import Dag
+from .first_order import ScopePlanner, ScopeWriter, uses_clock
 from .runtime import runtime_source
 from .writer import CodeWriter, comment_text
 
@@ -51,7 +52,8 @@ class ModuleGenerator:
         self.source_text = source_text
         self.components = list(components)
         self.w = CodeWriter()
-        self.dag = Dag()
+        self.planner = ScopePlanner(source_text)
+        self.dag = Dag(on_quantifier=self.planner.top_level)
         self.roots: dict[str, int] = {}
         for p in spec.properties:
             self.roots[p.name] = self.dag.add(p.formula)
@@ -62,9 +64,6 @@ class ModuleGenerator:
         self.inputs = self._collect_inputs()
         self.slots: list[tuple[str, str]] = []  # (slot name, initial value expression)
         self.windows: set[str] = set()
-        for node in self.dag.nodes:
-            if isinstance(node, ir.Quantifier):
-                self._plan_state(-1, node)
         for k, node in enumerate(self.dag.nodes):
             self._plan_state(k, node)
         for c in self.components:
@@ -97,7 +96,12 @@ class ModuleGenerator:
         numbers: dict[str, set[str]] = {}
         predicates: dict[str, tuple[int, set[str]]] = {}
         uses_time = uses_steps = False
-        for k, node in enumerate(self.dag.nodes):
+        nodes = [(k, node) for k, node in enumerate(self.dag.nodes)]
+        for k, node in list(nodes):
+            scope = self.planner.scopes.get(node)
+            if scope is not None:
+                nodes.extend((k, inner) for inner in scope.all_nodes())
+        for k, node in nodes:
             match node:
                 case ir.BoolSignal(name=n):
                     booleans.setdefault(n, set()).update(readers[k])
@@ -132,10 +136,10 @@ class ModuleGenerator:
                 self.slots.append((f"_s{k}", f"_window({float(i.lo)!r}, {hi})"))
                 self.windows.add(f"_s{k}")
             case ir.Quantifier():
-                raise SpecError.at(node.span, "quantifiers without 'in DOMAIN' (over every "
-                                   "value, seen or not) are not supported by this compiler "
-                                   "yet; give the domain, e.g. 'forall X in {a, b}.'",
-                                   self.source_text)
+                scope = self.planner.scopes[node]
+                self.slots.append((f"_s{k}", f"_Quant({node.kind == 'forall'!r}, "
+                                   f"_qbody{scope.key}, _qtouch{scope.key}, _qinit{scope.key})"))
+                self.windows.add(f"_s{k}")
             case ir.TermCompare() | ir.Pred() if _has_var(node):
                 raise SpecError.at(node.span, "a variable here is not bound by a quantifier",
                                    self.source_text)
@@ -148,6 +152,7 @@ class ModuleGenerator:
         w.raw(runtime_source())
         w.line()
         self._constants()
+        self._scopes()
         for c in self.components:
             c.emit_module(w)
         w.line()
@@ -194,6 +199,39 @@ class ModuleGenerator:
         w.line(f"_READERS = {dict(sorted(readers.items()))!r}")
         batch_names = sorted(set(inputs.booleans) | set(inputs.numbers) | set(inputs.predicates))
         w.line(f"_BATCH_NAMES = {tuple(batch_names)!r}")
+
+    def _input_tuple(self):
+        """The names in ``I``, the step's inputs handed to quantifier bodies."""
+        names = ["pred:" + n for n in sorted(self.inputs.predicates)] + ["steps"]
+        if self.inputs.uses_time:
+            names.append("seconds")
+        return names
+
+    def _scopes(self) -> None:
+        if not self.planner.scopes:
+            return
+        names = self._input_tuple()
+        preds = {n[5:]: i for i, n in enumerate(names) if n.startswith("pred:")}
+        clocks = {n: i for i, n in enumerate(names) if not n.startswith("pred:")}
+        writer = ScopeWriter(self.w, preds, clocks, self._snippet)
+        self.w.line()
+        for scope in self.planner.scopes.values():
+            writer.write(scope)
+
+    def _context(self, scope, ref) -> str:
+        """The shared context of a scope: what the body reads that is the same
+        for every binding; a change in it re-evaluates every binding."""
+        items = [ref(h) for h in scope.hoisted]
+        names = self._input_tuple()
+        for unit in ("steps", "seconds"):
+            if uses_clock(scope, unit):
+                items.append(f"I[{names.index(unit)}]")
+        for inner in _descendant_scopes(scope):
+            for n in inner.nodes:
+                if isinstance(n, ir.Pred) and scope.var not in {
+                        a.name for a in n.args if isinstance(a, ir.Var)}:
+                    items.append(f"I[{names.index('pred:' + n.name)}]")
+        return "(" + "".join(i + ", " for i in items) + ")"
 
     def _time_readers(self):
         names = set()
@@ -303,6 +341,11 @@ class ModuleGenerator:
                     w.line(f"elif {var}:")
                     with w.indent():
                         w.line(f"_check_arity({var}, {name!r}, {arity}, n)")
+            if self.planner.scopes:
+                parts = [self.local[n] if n.startswith("pred:") else
+                         ("n" if n == "steps" else self.local["time"])
+                         for n in self._input_tuple()]
+                w.line(f"I = ({''.join(p + ', ' for p in parts)})")
             last_line = None
             self.leaf: dict[int, str] = {}
             for k, node in enumerate(self.dag.nodes):
@@ -387,6 +430,10 @@ class ModuleGenerator:
             case ir.Since(left=a, right=b, interval=i):
                 w.line(f"{v} = self._s{k}.update({self._clock(i)}, {self._v(a)}, "
                        f"{self._v(b)})", span)
+            case ir.Quantifier():
+                scope = self.planner.scopes[node]
+                w.line(f"{v} = self._s{k}.step((), I, {self._context(scope, self._v)})[0]",
+                       span)
             case _:
                 raise SpecError.at(span, f"cannot generate code for {type(node).__name__}",
                                    self.source_text)
@@ -408,6 +455,12 @@ class ModuleGenerator:
             w.line("if not isinstance(inputs, dict):")
             with w.indent():
                 w.line("raise MonitorInputError('batch inputs must be a dict of arrays')")
+            if self.planner.scopes:
+                w.line("# quantifiers over every value: candidates are stepped, not vectorised")
+                w.line("return _batch_by_stepping(self, inputs, time, _BATCH_NAMES)")
+        if self.planner.scopes:
+            return self._batch_first_false()
+        with w.indent():
             w.line("shape = _batch_shape(inputs, _BATCH_NAMES)" if self._batch_names()
                    else "shape = _np.shape(time) if time is not None else (1, 1)")
             w.line("zeros = _np.zeros(shape, dtype=bool)")
@@ -432,6 +485,10 @@ class ModuleGenerator:
             items = ", ".join(f"{name!r}: {self._bv(self.dag.nodes[k])}"
                               for name, k in self.roots.items())
             w.line(f"return {{{items}}}")
+        self._batch_first_false()
+
+    def _batch_first_false(self) -> None:
+        w = self.w
         w.line()
         w.line("def batch(self, inputs, time=None):")
         with w.indent():
@@ -511,6 +568,12 @@ class ModuleGenerator:
     def _bounds(self, interval: ir.Interval) -> str:
         hi = "None" if interval.hi is None else repr(float(interval.hi))
         return f"{float(interval.lo)!r}, {hi}"
+
+
+def _descendant_scopes(scope):
+    for s in scope.nested.values():
+        yield s
+        yield from _descendant_scopes(s)
 
 
 def _has_var(node) -> bool:

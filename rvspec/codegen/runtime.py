@@ -203,6 +203,179 @@ def _window(lo, hi):
     return _Window(lo, hi)
 
 
+def _w_since(state, c, a, b, lo, hi):
+    """``a since[lo:hi] b`` as a pure function of an immutable state (for
+    per-binding state in quantifier bodies): (new state, verdict)."""
+    if hi is None:  # the oldest live candidate
+        first = None if not a else state
+        if b and first is None:
+            first = c
+        return first, first is not None and c - first >= lo
+    if lo == 0:  # the newest candidate
+        last = c if b else (None if not a else state)
+        return last, last is not None and c - last <= hi
+    cands = () if (not a or state is None) else state
+    if b:
+        cands = cands + (c,)
+    i = 0
+    while i < len(cands) and c - cands[i] > hi:
+        i += 1
+    while i + 1 < len(cands) and c - cands[i + 1] >= lo:
+        i += 1
+    cands = cands[i:]
+    return (cands or None), bool(cands) and c - cands[0] >= lo
+
+
+class _Quant:
+    """A quantifier over every value: the state of each value seen so far and
+    one shared state for all the values not seen yet.
+
+    ``body(bits, x, env, I, C)`` is one binding's step, returning (new bits,
+    verdict, changed); ``touch(env, I)`` the values this step's events single
+    out. A step re-evaluates the touched values and those that changed last
+    step; the rest are at a fixed point of the step (their inputs are those
+    of an unseen value, and the shared context ``C`` is unchanged), so their
+    verdicts stand. ``nbad`` counts seen values whose verdict decides the
+    quantifier (False under forall, True under exists).
+    """
+
+    __slots__ = ("forall", "body", "touch", "init", "unseen", "default", "dverdict", "dlive",
+                 "states", "verdicts", "nbad", "active", "ctx", "result")
+
+    def __init__(self, forall, body, touch, init):
+        self.forall = forall
+        self.body = body
+        self.touch = touch
+        self.init = init
+        self.unseen = object()  # the value standing for every value not seen yet
+        self.default = init()
+        self.dverdict = forall
+        self.dlive = True
+        self.states = {}
+        self.verdicts = {}
+        self.nbad = 0
+        self.active = set()
+        self.ctx = None
+        self.result = forall
+
+    def copy(self):
+        q = _Quant.__new__(_Quant)
+        q.forall, q.body, q.touch, q.init = self.forall, self.body, self.touch, self.init
+        q.unseen = self.unseen
+        q.default = _copy_bits(self.default)
+        q.dverdict, q.dlive = self.dverdict, self.dlive
+        q.states = {v: _copy_bits(b) for v, b in self.states.items()}
+        q.verdicts = dict(self.verdicts)
+        q.nbad = self.nbad
+        q.active = set(self.active)
+        q.ctx = self.ctx
+        q.result = self.result
+        return q
+
+    def step(self, env, I, C):
+        touched = self.touch(env, I)
+        fresh = C != self.ctx
+        if not (fresh or touched or self.active or self.dlive):
+            return self.result, False  # every binding is at a fixed point
+        self.ctx = C
+        states = self.states
+        if fresh:
+            todo = set(states)
+            todo |= touched
+        elif self.active:
+            todo = self.active | touched if touched else self.active
+        else:
+            todo = touched
+        bad = not self.forall
+        old_default = self.default
+        verdicts = self.verdicts
+        body = self.body
+        active = set()
+        changed = False
+        for v in todo:
+            bits = states.get(v)
+            if bits is None:
+                nb, verdict, ch = body(_copy_bits(old_default), v, env, I, C)
+                ch = True
+                if verdict == bad:
+                    self.nbad += 1
+            else:
+                nb, verdict, ch = body(bits, v, env, I, C)
+                was = verdicts[v]
+                if verdict != was:
+                    self.nbad += 1 if verdict == bad else -1
+                    ch = True
+            states[v] = nb
+            verdicts[v] = verdict
+            if ch or v in touched:
+                active.add(v)
+                changed = True
+        if fresh or self.dlive:
+            nb, verdict, ch = body(old_default, self.unseen, env, I, C)
+            self.default = nb
+            self.dlive = ch or verdict != self.dverdict
+            self.dverdict = verdict
+            changed = changed or self.dlive
+        # A value back in the state of the unseen ones is one of them again
+        # (states holding nested quantifiers never compare equal: kept).
+        default, dverdict = self.default, self.dverdict
+        for v in todo:
+            if v not in touched and verdicts[v] == dverdict and states[v] == default:
+                del states[v]
+                del verdicts[v]
+                active.discard(v)
+                if dverdict == bad:
+                    self.nbad -= 1
+        self.active = active
+        if self.forall:
+            result = self.dverdict and self.nbad == 0
+        else:
+            result = self.dverdict or self.nbad > 0
+        changed = changed or result != self.result
+        self.result = result
+        return result, changed
+
+    def seen(self):
+        """How many values have a state of their own."""
+        return len(self.states)
+
+
+def _copy_bits(bits):
+    return tuple(b.copy() if b.__class__ is _Quant else b for b in bits)
+
+
+def _batch_by_stepping(monitor, inputs, time, names):
+    """Batch verdicts by stepping a copy of the monitor through each candidate
+    (specs whose quantifiers range over every value are not vectorised)."""
+    shape = _batch_shape(inputs, names) if names else _np.shape(time)
+    arrays = {}
+    for key, x in inputs.items():
+        if isinstance(x, dict):
+            arrays[key] = {v: _np.broadcast_to(_np.asarray(a), shape) for v, a in x.items()}
+        else:
+            arrays[key] = _np.broadcast_to(_np.asarray(x), shape)
+    times = None if time is None else _np.broadcast_to(_np.asarray(time, dtype=float), shape)
+    out = None
+    for i in range(shape[0]):
+        m = monitor.copy()
+        for t in range(shape[1]):
+            state = {}
+            for key, x in arrays.items():
+                if isinstance(x, dict):
+                    state[key] = {v for v, a in x.items() if a[i, t]}
+                else:
+                    state[key] = x[i, t].item()
+            if times is not None:
+                state["time"] = float(times[i, t])
+            verdicts = m.step(state)
+            if out is None:
+                out = {k: _np.zeros(shape, dtype=bool) for k in verdicts
+                       if isinstance(verdicts[k], bool)}
+            for k in out:
+                out[k][i, t] = verdicts[k]
+    return out or {}
+
+
 # ---- batch: arrays of shape (N, T), one row per candidate future
 
 

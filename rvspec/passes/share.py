@@ -2,11 +2,15 @@
 
 Nodes compare equal regardless of spans, so a dictionary keyed by node is all
 hash-consing needs. The DAG lists nodes children first, which is the order
-code generation evaluates them in.
+code generation evaluates them in. A quantifier over every value is a leaf:
+its body is evaluated per binding in a scope of its own, and ``on_quantifier``
+returns the nodes of the body that do not depend on the quantified variable,
+which this DAG evaluates first and hands to the quantifier.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from .. import ir
@@ -14,6 +18,7 @@ from .. import ir
 
 @dataclass
 class Dag:
+    on_quantifier: Callable[[ir.Quantifier], list[ir.Node]] | None = None
     nodes: list[ir.Node] = field(default_factory=list)
     ids: dict[ir.Node, int] = field(default_factory=dict)
 
@@ -22,8 +27,11 @@ class Dag:
         known = self.ids.get(node)
         if known is not None:
             return known
-        for child in ir.children(node):
-            if not isinstance(child, ir.Regex.__args__):
+        if isinstance(node, ir.Quantifier) and node.domain is None and self.on_quantifier:
+            for prerequisite in self.on_quantifier(node):
+                self.add(prerequisite)
+        else:
+            for child in ir.children(node):
                 self.add(child)
         self.ids[node] = len(self.nodes)
         self.nodes.append(node)
@@ -31,9 +39,3 @@ class Dag:
 
     def id(self, node: ir.Node) -> int:
         return self.ids[node]
-
-
-def share(formulas) -> tuple[Dag, list[int]]:
-    """One DAG for all ``formulas``; returns it and each formula's root id."""
-    dag = Dag()
-    return dag, [dag.add(f) for f in formulas]

@@ -1,0 +1,314 @@
+"""Code generation for quantifiers over every value (``forall X.`` without a
+domain): one body function per quantifier, evaluated per binding.
+
+At run time each quantifier is a ``_Quant`` (see the runtime): the state of
+every value seen so far, plus one shared state for all values not seen yet
+(they have the same history). Each step re-evaluates only the values the step
+touches (they occur in an event the body reads) and the values whose state
+changed last step; every other value is at a fixed point of the step and
+keeps its verdict. When an input the body shares with every binding changes,
+all seen values are re-evaluated that step.
+
+Scopes: a node of the body that does not mention the variable is computed
+once, by the enclosing scope, and passed in (``C``); the nodes that do are
+the scope's own, in dependency order. A nested quantifier is a node of its
+parent's scope, with a state per binding of the parent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .. import ir
+from ..errors import SpecError
+from .writer import CodeWriter, comment_text
+
+
+def free_vars(node: ir.Node) -> frozenset[str]:
+    match node:
+        case ir.Var(name=n):
+            return frozenset({n})
+        case ir.Pred(args=args):
+            return frozenset(a.name for a in args if isinstance(a, ir.Var))
+        case ir.TermCompare(left=a, right=b):
+            return free_vars(a) | free_vars(b)
+        case ir.Quantifier(var=v, body=b):
+            return free_vars(b) - {v}
+    out: frozenset[str] = frozenset()
+    for c in ir.children(node):
+        out |= free_vars(c)
+    return out
+
+
+@dataclass
+class Scope:
+    """The body of one quantifier over every value."""
+
+    key: str  # names the generated functions: _qbody<key>, _qtouch<key>, _qinit<key>
+    node: ir.Quantifier
+    env: tuple[str, ...]  # the enclosing quantifiers' variables, outermost first
+    hoisted: list[ir.Node] = field(default_factory=list)  # passed in as C[i]
+    nodes: list[ir.Node] = field(default_factory=list)  # the scope's own, in order
+    ids: dict[ir.Node, int] = field(default_factory=dict)
+    nested: dict[ir.Node, Scope] = field(default_factory=dict)
+
+    @property
+    def var(self) -> str:
+        return self.node.var
+
+    def all_nodes(self):
+        """Every node this scope and its nested scopes evaluate."""
+        yield from self.nodes
+        for s in self.nested.values():
+            yield from s.all_nodes()
+
+
+class ScopePlanner:
+    """Splits quantifier bodies into scopes; the DAG's ``on_quantifier``."""
+
+    def __init__(self, source_text: str | None):
+        self.source_text = source_text
+        self.scopes: dict[ir.Node, Scope] = {}  # the closed, top-level ones
+        self.count = 0
+
+    def top_level(self, node: ir.Quantifier) -> list[ir.Node]:
+        scope = self.scopes.get(node)
+        if scope is None:
+            scope = self.scopes[node] = self.build(node, ())
+        return scope.hoisted
+
+    def build(self, node: ir.Quantifier, env: tuple[str, ...]) -> Scope:
+        scope = Scope(str(self.count), node, env)
+        self.count += 1
+        self._add(scope, node.body)
+        return scope
+
+    def _add(self, scope: Scope, node: ir.Node) -> None:
+        if node in scope.ids:
+            return
+        if scope.var not in free_vars(node):
+            if node not in scope.hoisted:
+                scope.hoisted.append(node)
+            return
+        if isinstance(node, ir.Quantifier):
+            if node.domain is not None:  # pragma: no cover - expanded by the passes
+                raise SpecError.at(node.span, "a domain quantifier reached code generation",
+                                   self.source_text)
+            inner = self.build(node, scope.env + (scope.var,))
+            scope.nested[node] = inner
+            for h in inner.hoisted:
+                self._add(scope, h)
+        else:
+            for child in ir.children(node):
+                self._add(scope, child)
+        scope.ids[node] = len(scope.nodes)
+        scope.nodes.append(node)
+
+
+def is_temporal(node) -> bool:
+    return isinstance(node, (ir.Previously, ir.Once, ir.Historically, ir.Since))
+
+
+class ScopeWriter:
+    """Writes the module-level functions of a scope (and of its nested ones)."""
+
+    def __init__(self, w: CodeWriter, pred_index: dict[str, int], clock_index: dict[str, int],
+                 snippet):
+        self.w = w
+        self.pred_index = pred_index  # predicate name -> index in I
+        self.clock_index = clock_index  # "steps"/"seconds" -> index in I
+        self.snippet = snippet
+
+    def write(self, scope: Scope) -> None:
+        for inner in scope.nested.values():
+            self.write(inner)
+        self._init(scope)
+        self._touch(scope)
+        self._body(scope)
+
+    # -- state layout: one entry per temporal node and nested quantifier
+
+    def layout(self, scope: Scope) -> list[int]:
+        return [k for k, n in enumerate(scope.nodes)
+                if is_temporal(n) or isinstance(n, ir.Quantifier)]
+
+    def _init(self, scope: Scope) -> None:
+        w = self.w
+        items = []
+        for k in self.layout(scope):
+            n = scope.nodes[k]
+            if isinstance(n, ir.Quantifier):
+                inner = scope.nested[n]
+                items.append(f"_Quant({n.kind == 'forall'!r}, _qbody{inner.key}, "
+                             f"_qtouch{inner.key}, _qinit{inner.key})")
+            elif getattr(n, "interval", None) is not None:
+                items.append("None")
+            else:
+                items.append("True" if isinstance(n, ir.Historically) else "False")
+        w.line(f"def _qinit{scope.key}():")
+        with w.indent():
+            w.line(f"return ({''.join(i + ', ' for i in items)})")
+        w.line()
+
+    def _term(self, scope: Scope, t) -> str:
+        if isinstance(t, ir.Value):
+            return repr(t.value)
+        if t.name == scope.var:
+            return "x"
+        return f"env[{scope.env.index(t.name)}]"
+
+    def _touch(self, scope: Scope) -> None:
+        """The values of the variable that this step's events single out."""
+        w = self.w
+        w.line(f"def _qtouch{scope.key}(env, I):")
+        with w.indent():
+            w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
+            w.line("out = set()")
+            seen = set()
+            bound_inside = {s.var for s in _descendants(scope)}
+            for node in scope.all_nodes():
+                if isinstance(node, ir.Pred):
+                    positions = [i for i, a in enumerate(node.args)
+                                 if isinstance(a, ir.Var) and a.name == scope.var]
+                    if not positions:
+                        continue
+                    key = (node.name, tuple(
+                        ("x" if isinstance(a, ir.Var) and a.name == scope.var else
+                         "*" if isinstance(a, ir.Var) and a.name in bound_inside else
+                         ("env", scope.env.index(a.name)) if isinstance(a, ir.Var) else
+                         ("c", a.value)) for a in node.args))
+                    if key in seen:
+                        continue
+                    seen.add(key)
+                    self._touch_pred(node, key[1])
+                elif isinstance(node, ir.TermCompare):
+                    for a, b in ((node.left, node.right), (node.right, node.left)):
+                        if isinstance(a, ir.Var) and a.name == scope.var:
+                            if isinstance(b, ir.Value):
+                                w.line(f"out.add({b.value!r})")
+                            elif b.name in scope.env:
+                                w.line(f"out.add(env[{scope.env.index(b.name)}])")
+            w.line("return out")
+        w.line()
+
+    def _touch_pred(self, node: ir.Pred, pattern) -> None:
+        w = self.w
+        src = f"I[{self.pred_index[node.name]}]"
+        if len(pattern) == 1:
+            w.line(f"out.update({src})")
+            return
+        checks = []
+        for i, p in enumerate(pattern):
+            if p == "x" or p == "*":
+                continue
+            if p[0] == "env":
+                checks.append(f"t[{i}] == env[{p[1]}]")
+            else:
+                checks.append(f"t[{i}] == {p[1]!r}")
+        x_pos = [i for i, p in enumerate(pattern) if p == "x"]
+        first, rest = x_pos[0], x_pos[1:]
+        checks.extend(f"t[{i}] == t[{first}]" for i in rest)
+        w.line(f"for t in {src}:")
+        with w.indent():
+            if checks:
+                w.line(f"if {' and '.join(checks)}:")
+                with w.indent():
+                    w.line(f"out.add(t[{first}])")
+            else:
+                w.line(f"out.add(t[{first}])")
+
+    def _body(self, scope: Scope) -> None:
+        w = self.w
+        layout = self.layout(scope)
+        slot_of = {k: j for j, k in enumerate(layout)}
+        w.line(f"def _qbody{scope.key}(bits, x, env, I, C):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step; '
+                   '(new bits, verdict, changed)."""')
+            ref = {}
+            for j, h in enumerate(scope.hoisted):
+                ref[h] = f"C[{j}]"
+            news = {}
+            changed = []
+            last_line = None
+            for k, node in enumerate(scope.nodes):
+                if node.span is not None and node.span.line != last_line:
+                    w.comment(f"{node.span} {self.snippet(node)}")
+                    last_line = node.span.line
+                v = f"v{k}"
+                ref[node] = v
+
+                def r(n):
+                    return ref[n]
+                match node:
+                    case ir.Pred(name=name, args=args):
+                        terms = [self._term(scope, a) for a in args]
+                        key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
+                        w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                    case ir.TermCompare(op=op, left=a, right=b):
+                        w.line(f"{v} = {self._term(scope, a)} {op} {self._term(scope, b)}")
+                    case ir.Not(arg=a):
+                        w.line(f"{v} = not {r(a)}")
+                    case ir.And(args=xs):
+                        w.line(f"{v} = {' and '.join(r(x) for x in xs)}")
+                    case ir.Or(args=xs):
+                        w.line(f"{v} = {' or '.join(r(x) for x in xs)}")
+                    case ir.Iff(left=a, right=b):
+                        w.line(f"{v} = {r(a)} == {r(b)}")
+                    case ir.Previously(arg=a):
+                        w.line(f"{v} = bits[{slot_of[k]}]")
+                        news[k] = r(a)
+                    case ir.Once(arg=a, interval=None):
+                        w.line(f"{v} = bits[{slot_of[k]}] or {r(a)}")
+                        news[k] = v
+                    case ir.Historically(arg=a, interval=None):
+                        w.line(f"{v} = bits[{slot_of[k]}] and {r(a)}")
+                        news[k] = v
+                    case ir.Since(left=a, right=b, interval=None):
+                        w.line(f"{v} = {r(b)} or ({r(a)} and bits[{slot_of[k]}])")
+                        news[k] = v
+                    case ir.Once(arg=a, interval=i):
+                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                               f"True, {r(a)}, {self._bounds(i)})")
+                        news[k] = f"s{k}"
+                    case ir.Historically(arg=a, interval=i):
+                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                               f"True, not {r(a)}, {self._bounds(i)})")
+                        w.line(f"{v} = not {v}")
+                        news[k] = f"s{k}"
+                    case ir.Since(left=a, right=b, interval=i):
+                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                               f"{r(a)}, {r(b)}, {self._bounds(i)})")
+                        news[k] = f"s{k}"
+                    case ir.Quantifier():
+                        inner = scope.nested[node]
+                        args = "".join(ref[h] + ", " for h in inner.hoisted)
+                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].step(env + (x,), I, ({args}))")
+                        news[k] = f"bits[{slot_of[k]}]"
+                        changed.append(f"ch{k}")
+                    case _:
+                        raise SpecError.at(node.span, "cannot generate first-order code for "
+                                           f"{type(node).__name__}")
+            new_bits = "".join(news[k] + ", " for k in layout)
+            w.line(f"nb = ({new_bits})")
+            root = ref[scope.node.body]
+            w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
+        w.line()
+
+    def _clock(self, interval: ir.Interval) -> str:
+        return f"I[{self.clock_index[interval.unit]}]"
+
+    def _bounds(self, interval: ir.Interval) -> str:
+        hi = "None" if interval.hi is None else repr(float(interval.hi))
+        return f"{float(interval.lo)!r}, {hi}"
+
+
+def _descendants(scope: Scope):
+    for s in scope.nested.values():
+        yield s
+        yield from _descendants(s)
+
+
+def uses_clock(scope: Scope, unit: str) -> bool:
+    return any(getattr(n, "interval", None) is not None and n.interval.unit == unit
+               for n in scope.all_nodes())
