@@ -230,11 +230,11 @@ class _Quant:
     """A quantifier over every value: the state of each value seen so far and
     one shared state for all the values not seen yet.
 
-    ``body(bits, x, env, I, C)`` is one binding's step, returning (new bits,
-    verdict, changed); ``touch(env, I)`` the values this step's events single
-    out. A step re-evaluates the touched values and those that changed last
+    ``body(bits, x, env, inputs, ctx)`` is one binding's step, returning (new
+    bits, verdict, changed); ``touch(env, inputs)`` the values this step's
+    events single out. A step re-evaluates the touched values and those that changed last
     step; the rest are at a fixed point of the step (their inputs are those
-    of an unseen value, and the shared context ``C`` is unchanged), so their
+    of an unseen value, and the shared context ``ctx`` is unchanged), so their
     verdicts stand. ``nbad`` counts seen values whose verdict decides the
     quantifier (False under forall, True under exists).
     """
@@ -272,12 +272,12 @@ class _Quant:
         q.result = self.result
         return q
 
-    def step(self, env, I, C):
-        touched = self.touch(env, I)
-        fresh = C != self.ctx
+    def step(self, env, inputs, ctx):
+        touched = self.touch(env, inputs)
+        fresh = ctx != self.ctx
         if not (fresh or touched or self.active or self.dlive):
             return self.result, False  # every binding is at a fixed point
-        self.ctx = C
+        self.ctx = ctx
         states = self.states
         if fresh:
             todo = set(states)
@@ -295,12 +295,12 @@ class _Quant:
         for v in todo:
             bits = states.get(v)
             if bits is None:
-                nb, verdict, ch = body(_copy_bits(old_default), v, env, I, C)
+                nb, verdict, ch = body(_copy_bits(old_default), v, env, inputs, ctx)
                 ch = True
                 if verdict == bad:
                     self.nbad += 1
             else:
-                nb, verdict, ch = body(bits, v, env, I, C)
+                nb, verdict, ch = body(bits, v, env, inputs, ctx)
                 was = verdicts[v]
                 if verdict != was:
                     self.nbad += 1 if verdict == bad else -1
@@ -311,7 +311,7 @@ class _Quant:
                 active.add(v)
                 changed = True
         if fresh or self.dlive:
-            nb, verdict, ch = body(old_default, self.unseen, env, I, C)
+            nb, verdict, ch = body(old_default, self.unseen, env, inputs, ctx)
             self.default = nb
             self.dlive = ch or verdict != self.dverdict
             self.dverdict = verdict
