@@ -110,7 +110,6 @@ def test_resolve_error_golden(name, golden):
 
 COMPILE_ERRORS = {
     "time_as_boolean": "property P = time\n",
-    "unbounded_quantifier": "property P = forall X. at(X)\n",
 }
 
 

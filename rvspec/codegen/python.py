@@ -461,8 +461,7 @@ class ModuleGenerator:
         if self.planner.scopes:
             return self._batch_first_false()
         with w.indent():
-            w.line("shape = _batch_shape(inputs, _BATCH_NAMES)" if self._batch_names()
-                   else "shape = _np.shape(time) if time is not None else (1, 1)")
+            w.line("shape = _batch_shape(inputs, _BATCH_NAMES, time)")
             w.line("zeros = _np.zeros(shape, dtype=bool)")
             self.blocal: dict[str, str] = {}
             for i, name in enumerate(sorted(inputs.booleans)):
@@ -496,10 +495,6 @@ class ModuleGenerator:
             w.line('future fails it, or -1 where it holds throughout: int array (N,)."""')
             w.line("verdicts = self.batch_verdicts(inputs, time)")
             w.line("return {name: _first_false(v) for name, v in verdicts.items()}")
-
-    def _batch_names(self):
-        i = self.inputs
-        return bool(i.booleans or i.numbers or i.predicates)
 
     def _bv(self, node) -> str:
         k = self.dag.ids[node]

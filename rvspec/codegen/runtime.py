@@ -347,7 +347,7 @@ def _copy_bits(bits):
 def _batch_by_stepping(monitor, inputs, time, names):
     """Batch verdicts by stepping a copy of the monitor through each candidate
     (specs whose quantifiers range over every value are not vectorised)."""
-    shape = _batch_shape(inputs, names) if names else _np.shape(time)
+    shape = _batch_shape(inputs, names, time)
     arrays = {}
     for key, x in inputs.items():
         if isinstance(x, dict):
@@ -379,15 +379,24 @@ def _batch_by_stepping(monitor, inputs, time, names):
 # ---- batch: arrays of shape (N, T), one row per candidate future
 
 
-def _batch_shape(inputs, names):
-    for name in names:
-        x = inputs.get(name)
-        if isinstance(x, dict):
-            x = next(iter(x.values()), None)
-        if x is not None and _np.ndim(x) == 2:
-            return _np.shape(x)
+def _batch_shape(inputs, names, time=None):
+    """(N, T) from the first 2-D array among the inputs the spec reads, else
+    among any inputs, else ``time``."""
+    def arrays(keys):
+        for key in keys:
+            x = inputs.get(key)
+            for a in (x.values() if isinstance(x, dict) else (x,)):
+                if a is not None and _np.ndim(a) == 2:
+                    yield _np.shape(a)
+    for shape in arrays(names):
+        return shape
+    for shape in arrays(list(inputs)):
+        return shape
+    if time is not None and _np.ndim(time) == 2:
+        return _np.shape(time)
     raise MonitorInputError(
-        "batch inputs must include at least one (N, T) array among: " + ", ".join(names))
+        "batch inputs must include at least one (N, T) array"
+        + (" among: " + ", ".join(names) if names else ""))
 
 
 def _batch_bool(inputs, name, shape, readers):

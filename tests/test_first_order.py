@@ -1,0 +1,220 @@
+"""First-order monitors: quantifiers over a domain and over every value.
+
+The generated monitors are compared with the reference semantics on random
+first-order formulas (nested quantifiers, several variables, predicates of
+several arguments mixing variables and constants, X == Y and X != c,
+quantifiers under temporal operators and temporal operators under
+quantifiers) and random event traces.
+"""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from rvspec.check import run_check
+from rvspec.compile import analyse, load_spec, load_spec_text
+from rvspec.reference import evaluate
+from rvspec.traces import Schema, read_trace, route_trace
+
+VALUES = ["a", "b", "c"]  # c is also a spec constant
+PREDS = {"p": 1, "q": 1, "r": 2}
+
+
+@st.composite
+def fo_formula(draw, bound: tuple[str, ...] = (), depth: int = 0):
+    """Formula text over p/1, q/1, r/2, signal s, the variables in ``bound``
+    and the constant c."""
+    terms = list(bound) + ["c"]
+    names = ["X", "Y", "Z"]
+    leaf_choices = ["s"]
+    leaf = st.one_of(
+        st.sampled_from(["p", "q"]).flatmap(
+            lambda n: st.sampled_from(terms).map(lambda t: f"{n}({t})")),
+        st.tuples(st.sampled_from(terms), st.sampled_from(terms)).map(
+            lambda t: f"r({t[0]}, {t[1]})"),
+        st.sampled_from(leaf_choices),
+    )
+    if bound:
+        leaf = st.one_of(leaf, st.tuples(st.sampled_from(bound), st.sampled_from(["==", "!="]),
+                                         st.sampled_from(terms)).map(
+            lambda t: f"{t[0]} {t[1]} {t[2]}"))
+    if depth >= 4 or draw(st.integers(0, 3)) == 0:
+        return draw(leaf)
+    kind = draw(st.sampled_from(["not", "and", "or", "implies", "pre", "once", "hist", "since",
+                                 "once_b", "quant", "quant", "quant"]))
+    sub = fo_formula(bound, depth + 1)
+    if kind == "not":
+        return f"not ({draw(sub)})"
+    if kind in ("and", "or", "implies"):
+        return f"({draw(sub)}) {kind} ({draw(sub)})"
+    if kind == "pre":
+        return f"previously ({draw(sub)})"
+    if kind == "once":
+        return f"once ({draw(sub)})"
+    if kind == "hist":
+        return f"historically ({draw(sub)})"
+    if kind == "since":
+        return f"({draw(sub)}) since ({draw(sub)})"
+    if kind == "once_b":
+        lo = draw(st.integers(0, 2))
+        return f"once[{lo}:{lo + draw(st.integers(0, 2))}] ({draw(sub)})"
+    free = [n for n in names if n not in bound]
+    if not free:
+        return draw(leaf)
+    var = draw(st.sampled_from(free))
+    q = draw(st.sampled_from(["forall", "exists"]))
+    domain = draw(st.sampled_from(["", "", "", " in {a, c}"]))
+    return f"{q} {var}{domain}. ({draw(fo_formula(bound + (var,), depth + 1))})"
+
+
+@st.composite
+def event_trace(draw, max_len: int = 10):
+    n = draw(st.integers(1, max_len))
+    trace = []
+    for _ in range(n):
+        step = {"s": draw(st.booleans())}
+        for name, arity in PREDS.items():
+            if arity == 1:
+                step[name] = set(draw(st.lists(st.sampled_from(VALUES), max_size=2)))
+            else:
+                step[name] = set(draw(st.lists(st.tuples(st.sampled_from(VALUES),
+                                                         st.sampled_from(VALUES)), max_size=2)))
+        trace.append(step)
+    return trace
+
+
+def verdicts(module, trace, copy_at=None):
+    mon = module.Monitor()
+    out = {name: [] for name in module.PROPERTIES}
+    for i, step in enumerate(trace):
+        if i == copy_at:
+            mon = mon.copy()
+        for name, v in mon.step(step).items():
+            out[name].append(v)
+    return out
+
+
+@given(fo_formula(), event_trace(), st.integers(0, 9))
+def test_monitor_matches_reference(formula, trace, copy_at):
+    text = f"property P = {formula}\n"
+    module = load_spec_text(text, "fo.rv")
+    spec = analyse(text, "fo.rv")
+    got = verdicts(module, trace, copy_at)["P"]
+    assert got == evaluate(spec.properties[0].formula, trace), text
+
+
+@given(fo_formula(), event_trace(), event_trace(max_len=4))
+def test_batch_equals_stepping(formula, prefix, future):
+    text = f"property P = {formula}\n"
+    module = load_spec_text(text, "fo.rv")
+    mon = module.Monitor()
+    for step in prefix:
+        mon.step(step)
+    T = len(future)
+    inputs = {"s": np.array([[st_["s"] for st_ in future]])}
+    for name in PREDS:
+        table = {}
+        for t, st_ in enumerate(future):
+            for v in st_[name]:
+                table.setdefault(v, np.zeros((1, T), dtype=bool))[0, t] = True
+        inputs[name] = table
+    batch = mon.batch_verdicts(inputs)["P"][0].tolist()
+    copy = mon.copy()
+    stepped = [copy.step(st_)["P"] for st_ in future]
+    assert batch == stepped
+    assert mon.steps == len(prefix)  # batch left the state alone
+
+
+FILE = "property FILE = forall f. close(f) -> exists m. previously (not close(f) since open(f, m))"
+
+
+def test_file_property_by_hand():
+    module = load_spec_text(FILE, "file.rv")
+    mon = module.Monitor()
+    steps = [{"open": {("f1", "r")}}, {"close": {"f1"}}, {"close": {"f1"}},
+             {"open": {("f2", "w")}}, {"open": {("f3", "r")}}, {"close": {"f2"}},
+             {"close": {"f4"}}]
+    assert [mon.step(s)["FILE"] for s in steps] == [True, True, False, True, True, True, False]
+
+
+def test_memory_grows_with_values_not_with_trace_length():
+    module = load_spec_text(FILE, "file.rv")
+    mon = module.Monitor()
+    rng = random.Random(3)
+    files = [f"f{i}" for i in range(20)]
+    sizes = []
+    for i in range(20000):
+        f = rng.choice(files)
+        mon.step({"open": {(f, rng.choice("rw"))}} if rng.random() < 0.5 else {"close": {f}})
+        if i % 5000 == 4999:
+            quant = mon._s0
+            inner = sum(b[0].seen() for b in quant.states.values())
+            sizes.append(quant.seen() + inner)
+    # at most every file and every (file, mode) pair: bounded by the values, not the steps
+    assert max(sizes) <= 20 + 20 * 2
+    assert sizes[-1] <= sizes[1] + 20 * 3
+
+
+def test_closed_values_are_forgotten():
+    """A value back in the state of the unseen values costs no memory."""
+    module = load_spec_text("property SP = forall X. visit(X) -> not previously once "
+                            "visit(X)\nproperty Q = forall X. p(X) -> previously q(X)", "m.rv")
+    mon = module.Monitor()
+    for i in range(1000):
+        mon.step({"p": {f"v{i}"}, "q": {f"v{i}"}, "visit": set()})
+    qs = [getattr(mon, s) for s in mon.__slots__ if s.startswith("_s")]
+    assert min(q.seen() for q in qs) <= 2  # Q keeps only the values of the last steps
+
+
+def test_domain_quantifier_expands_and_shares():
+    module = load_spec("specs/safety.rv")
+    rng = random.Random(5)
+    mon = module.Monitor()
+    for _ in range(2000):
+        state = {"orientation": rng.choice([90.0, 270.0, 10.0, 100.0, 260.0]),
+                 "inside": set(rng.sample(["eastway", "westway", "R1"], rng.randint(0, 2))),
+                 "dangerously_close": set()}
+        r = mon.step(state)
+        assert r["OW"] == (r["OWE"] and r["OWW"])
+
+
+def test_unknown_domain_and_unbound_variable_are_errors():
+    from rvspec.errors import SpecError
+
+    with pytest.raises(SpecError, match="unknown domain 'regions'"):
+        load_spec_text("property P = forall X in regions. p(X)", "d.rv")
+    with pytest.raises(SpecError, match="not a formula"):
+        load_spec_text("property P = forall X. X", "d.rv")
+
+
+@pytest.mark.parametrize("route, nd, sp", [
+    ("D,D1,N13,N15,D6A,A", False, True),
+    ("D,D1,N13,N15,N09,N11,D6B,A", True, True),
+    ("D,D1,D4,D1,N13", True, False),
+])
+def test_route_properties(route, nd, sp):
+    module = load_spec("specs/routes.rv")
+    report = run_check(module, route_trace(route), "route")
+    holds = {p.name: p.holds for p in report.properties}
+    assert holds == {"ND": nd, "SP": sp}
+
+
+def test_monpoly_and_dejavu_logs(tmp_path):
+    spec = tmp_path / "file.rv"
+    spec.write_text(FILE + "\n")
+    module = load_spec(spec)
+    monpoly = tmp_path / "t.log"
+    monpoly.write_text("@0 open(f1,r)\n@1 close(f1) open(f2,w)(f3,r)\n@2 close(f2)\n"
+                       "@3 close(f1)\n")
+    dejavu = tmp_path / "t.dejavu"
+    dejavu.write_text("open,f1,r\nclose,f1\nopen,f2,w\nclose,f2\nclose,f2\n")
+    schema = Schema.of_module(module)
+    r1 = run_check(module, read_trace(str(monpoly), schema, "monpoly"), str(monpoly))
+    r2 = run_check(module, read_trace(str(dejavu), schema, "dejavu"), str(dejavu))
+    assert (r1.properties[0].holds, r1.properties[0].step, r1.properties[0].line) == (False, 3, 4)
+    assert (r2.properties[0].holds, r2.properties[0].step, r2.properties[0].line) == (False, 4, 5)
