@@ -282,8 +282,6 @@ def test_batch_broadcasts_rows():
     assert out["P"].tolist() == [[True, True, False], [True, True, True]]
 
 
-@pytest.mark.xfail(strict=True, reason="codegen writes repr(float) for numbers, so an "
-                   "infinite constant becomes the undefined name 'inf' (NameError at step)")
 def test_infinite_constant_in_generated_code():
     m = load_spec_text("property P = x < 1e300 * 1e300")
     assert m.Monitor().step({"x": 1.0}) == {"P": True}

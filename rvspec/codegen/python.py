@@ -386,7 +386,7 @@ class ModuleGenerator:
             case ir.BoolSignal(name=n) | ir.NumSignal(name=n):
                 self.leaf[k] = self.local[n]
             case ir.Number(value=x):
-                self.leaf[k] = repr(float(x))
+                self.leaf[k] = _float_literal(x)
             case ir.Pred(name=n, args=args):
                 values = tuple(a.value for a in args)
                 key = values[0] if len(values) == 1 else values
@@ -509,7 +509,7 @@ class ModuleGenerator:
             case ir.BoolSignal(name=n) | ir.NumSignal(name=n):
                 self.bleaf[k] = self.blocal[n]
             case ir.Number(value=x):
-                self.bleaf[k] = repr(float(x))
+                self.bleaf[k] = _float_literal(x)
             case ir.Pred(name=n, args=args):
                 values = tuple(a.value for a in args)
                 key = values[0] if len(values) == 1 else values
@@ -563,6 +563,16 @@ class ModuleGenerator:
     def _bounds(self, interval: ir.Interval) -> str:
         hi = "None" if interval.hi is None else repr(float(interval.hi))
         return f"{float(interval.lo)!r}, {hi}"
+
+
+def _float_literal(x: float) -> str:
+    """Python source for a float, infinities and NaN included."""
+    x = float(x)
+    if x != x:
+        return "_math.nan"
+    if x in (float("inf"), float("-inf")):
+        return "_math.inf" if x > 0 else "-_math.inf"
+    return repr(x)
 
 
 def _descendant_scopes(scope):
