@@ -181,6 +181,10 @@ class _Builder(Transformer):
             raise self._error(span, "an interval's bounds must both count steps or both "
                                     "measure time (give both a unit, or neither)")
         unit = units.pop()
+        for v, _ in [lo] + ([hi] if hi else []):
+            if v == float("inf"):
+                raise self._error(span, "an interval bound must be finite "
+                                        "(write [a:] for no upper bound)")
         if unit == "steps":
             for v, _ in [lo] + ([hi] if hi else []):
                 if v != int(v):

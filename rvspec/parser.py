@@ -143,6 +143,9 @@ def _error(text, file, line, col, what, expected) -> SpecError:
         message = f"{what}; expected {_expected_words(expected)}"
     if unclosed is None and "RPAR" not in expected and _stray_closer(text, line, col):
         message = f"{what}: this ')' closes nothing"
+    if _after_quantifier_word(text, line, col):
+        message = (f"{what}: a quantifier stands at the start of a formula, after '->' "
+                   "or '.', or in parentheses, e.g. 'a and (forall X. p(X))'")
     return SpecError(message, file, line, col, source=text, notes=tuple(notes))
 
 
@@ -218,6 +221,14 @@ def _unclosed_bracket(text: str, line: int, col: int):
 def _stray_closer(text: str, line: int, col: int) -> bool:
     lines = text.split("\n")
     return 1 <= line <= len(lines) and lines[line - 1][col - 1: col] == ")"
+
+
+def _after_quantifier_word(text: str, line: int, col: int) -> bool:
+    lines = text.split("\n")
+    if not 1 <= line <= len(lines):
+        return False
+    before = lines[line - 1][: col - 1].rstrip().split()
+    return bool(before) and before[-1] in ("forall", "exists")
 
 
 def _is_item_boundary(text: str, line: int, col: int) -> bool:

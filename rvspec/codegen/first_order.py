@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from .. import ir
 from ..errors import SpecError
 from .writer import CodeWriter, comment_text
+from .writer import float_literal as _float_literal
 
 
 def free_vars(node: ir.Node) -> frozenset[str]:
@@ -299,8 +300,8 @@ class ScopeWriter:
         return f"I[{self.clock_index[interval.unit]}]"
 
     def _bounds(self, interval: ir.Interval) -> str:
-        hi = "None" if interval.hi is None else repr(float(interval.hi))
-        return f"{float(interval.lo)!r}, {hi}"
+        hi = "None" if interval.hi is None else _float_literal(interval.hi)
+        return f"{_float_literal(interval.lo)}, {hi}"
 
 
 def _descendants(scope: Scope):

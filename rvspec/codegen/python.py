@@ -19,6 +19,7 @@ from ..passes.share import Dag
 from .first_order import ScopePlanner, ScopeWriter, uses_clock
 from .runtime import runtime_source
 from .writer import CodeWriter, comment_text
+from .writer import float_literal as _float_literal
 
 _CMP_OPS = {"<", "<=", ">", ">=", "==", "!="}
 
@@ -132,8 +133,8 @@ class ModuleGenerator:
             case ir.Historically(interval=None):
                 self.slots.append((f"_s{k}", "True"))
             case ir.Once(interval=i) | ir.Historically(interval=i) | ir.Since(interval=i):
-                hi = "None" if i.hi is None else repr(float(i.hi))
-                self.slots.append((f"_s{k}", f"_window({float(i.lo)!r}, {hi})"))
+                hi = "None" if i.hi is None else _float_literal(i.hi)
+                self.slots.append((f"_s{k}", f"_window({_float_literal(i.lo)}, {hi})"))
                 self.windows.add(f"_s{k}")
             case ir.Quantifier():
                 scope = self.planner.scopes[node]
@@ -561,18 +562,8 @@ class ModuleGenerator:
         return "c_time" if interval.unit == "seconds" else "c_steps"
 
     def _bounds(self, interval: ir.Interval) -> str:
-        hi = "None" if interval.hi is None else repr(float(interval.hi))
-        return f"{float(interval.lo)!r}, {hi}"
-
-
-def _float_literal(x: float) -> str:
-    """Python source for a float, infinities and NaN included."""
-    x = float(x)
-    if x != x:
-        return "_math.nan"
-    if x in (float("inf"), float("-inf")):
-        return "_math.inf" if x > 0 else "-_math.inf"
-    return repr(x)
+        hi = "None" if interval.hi is None else _float_literal(interval.hi)
+        return f"{_float_literal(interval.lo)}, {hi}"
 
 
 def _descendant_scopes(scope):

@@ -20,6 +20,17 @@ def comment_text(text: str) -> str:
     return "".join(out)
 
 
+def float_literal(x: float) -> str:
+    """Python source for a float, infinities and NaN included."""
+    x = float(x)
+    if x != x:
+        return "_math.nan"
+    if x in (float("inf"), float("-inf")):
+        return "_math.inf" if x > 0 else "-_math.inf"
+    return repr(x)
+
+
+
 class CodeWriter:
     def __init__(self):
         self.lines: list[str] = []
