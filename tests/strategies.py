@@ -121,12 +121,12 @@ def comparisons(num_signals, max_leaves: int = 3) -> st.SearchStrategy[str]:
 # ---------------------------------------------------------------- intervals
 
 
-def step_interval(max_bound: int = 4) -> st.SearchStrategy[str]:
-    """``[a:b]`` or ``[a:]`` counting steps, a <= b."""
+def step_interval(max_bound: int = 4, open_ok: bool = True) -> st.SearchStrategy[str]:
+    """``[a:b]`` or ``[a:]`` (if ``open_ok``) counting steps, a <= b."""
     @st.composite
     def one(draw):
         lo = draw(st.integers(0, max_bound))
-        if draw(st.booleans()) and draw(st.booleans()):
+        if open_ok and draw(st.booleans()) and draw(st.booleans()):
             return f"[{lo}:]"
         hi = draw(st.integers(lo, max_bound + 1))
         return f"[{lo}:{hi}]"
@@ -155,18 +155,21 @@ def time_interval() -> st.SearchStrategy[str]:
 
 def formula_text(leaves: st.SearchStrategy[str], steps: bool = True, seconds: bool = True,
                  max_leaves: int = 8, unbounded: bool = True,
-                 extra=None) -> st.SearchStrategy[str]:
+                 extra=None, previously: bool = True,
+                 open_intervals: bool = True) -> st.SearchStrategy[str]:
     """Random formula text over ``leaves`` with every Boolean and temporal
     operator in every spelling. Composite subformulas are parenthesised, so
     the structure is the one drawn (precedence is tested separately).
 
     ``steps``/``seconds`` allow bounded operators with step/time intervals;
-    ``unbounded`` allows the interval-free temporal operators. ``extra`` is an
+    ``unbounded`` allows the interval-free temporal operators, ``previously``
+    the previous-step operator, ``open_intervals`` intervals ``[a:]``
+    (these switches carve out fragments for peer tools). ``extra`` is an
     optional function from the inner strategy to more constructors (the lead's
     quantifiers, for instance), so that callers can add operators."""
     intervals = []
     if steps:
-        intervals.append(step_interval())
+        intervals.append(step_interval(open_ok=open_intervals))
     if seconds:
         intervals.append(time_interval())
     ivl = st.one_of(*intervals) if intervals else None
@@ -182,9 +185,10 @@ def formula_text(leaves: st.SearchStrategy[str], steps: bool = True, seconds: bo
             st.tuples(inner, _pick(IMPLIES), inner).map(lambda t: p(t[0]) + t[1] + p(t[2])),
             st.tuples(inner, _pick(IFF), inner).map(lambda t: p(t[0]) + t[1] + p(t[2])),
         ]
+        if previously:
+            options.append(st.tuples(_pick(PREVIOUSLY), inner).map(lambda t: t[0] + p(t[1])))
         if unbounded:
             options += [
-                st.tuples(_pick(PREVIOUSLY), inner).map(lambda t: t[0] + p(t[1])),
                 inner.map(lambda a: "once " + p(a)),
                 st.tuples(_pick(HISTORICALLY), inner).map(lambda t: t[0] + " " + p(t[1])),
                 inner.map(lambda a: "never " + p(a)),
