@@ -82,7 +82,7 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
     missions = [MissionResult(n, where(n)) for n in module.MISSIONS if n in wanted]
     mon = module.Monitor()
     for m in missions:
-        m.goals.append((0, sorted(mon.goals(m.name))))
+        m.goals.append((0, sorted(mon.goals(m.name), key=repr)))
     pending = list(props)
     step = 0
     for lineno, state in steps:
@@ -103,11 +103,13 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
             pending = still
         for m in missions:
             status = verdicts[m.name]
-            m.matched, m.rounds = status.matched, status.rounds
+            m.matched = status.matched
+            if status.alive:  # a dead mission keeps the rounds it had completed
+                m.rounds = status.rounds
             if m.alive and not status.alive:
                 m.alive, m.died_step, m.died_line = False, step, lineno
             if goals:
-                g = sorted(status.goals)
+                g = sorted(status.goals, key=repr)
                 if g != m.goals[-1][1]:
                     m.goals.append((step + 1, g))
         step += 1

@@ -138,6 +138,10 @@ def _error(text, file, line, col, what, expected) -> SpecError:
                                  or "RBRACE" in expected or _is_item_boundary(text, line, col)):
         ch, uline, ucol = unclosed
         closer = {"(": "')'", "[": "']'", "{": "'}'"}[ch]
+        if _is_item_boundary(text, line, col):
+            # Point where the closer is missing: the end of the unfinished item.
+            line, col = _end_of_text_before(text, line, col)
+            what = "unexpected end of the item"
         message = f"{what}: missing {closer} to close the {ch!r} at line {uline}, column {ucol}"
     elif expected:
         message = f"{what}; expected {_expected_words(expected)}"
@@ -229,6 +233,33 @@ def _after_quantifier_word(text: str, line: int, col: int) -> bool:
         return False
     before = lines[line - 1][: col - 1].rstrip().split()
     return bool(before) and before[-1] in ("forall", "exists")
+
+
+def _end_of_text_before(text: str, line: int, col: int) -> tuple[int, int]:
+    """The position just after the last character of code before (line, col)."""
+    lines = text.split("\n")
+    cur_line, cur_col = line, col
+    while cur_line >= 1:
+        src = lines[cur_line - 1] if cur_line <= len(lines) else ""
+        code = _strip_comment(src[: cur_col - 1]).rstrip()
+        if code:
+            return cur_line, len(code) + 1
+        cur_line -= 1
+        cur_col = len(lines[cur_line - 1]) + 1 if cur_line >= 1 else 1
+    return line, col
+
+
+def _strip_comment(src: str) -> str:
+    quote = None
+    for i, c in enumerate(src):
+        if quote:
+            if c == quote:
+                quote = None
+        elif c in "\"'":
+            quote = c
+        elif c == "#":
+            return src[:i]
+    return src
 
 
 def _is_item_boundary(text: str, line: int, col: int) -> bool:
