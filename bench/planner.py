@@ -43,7 +43,7 @@ def bench_trajectory_layer(scenario, grid: tuple[int, int], repeat: int) -> floa
     cases = []
     for (x, y, h, v), node, other in _CASES:
         field = DistanceField(world, scenario.graph.nodes[node], res, 1.2 * res)
-        states = [] if other is None else [(other[0], other[1], math.radians(other[2]), other[3], robot.radius)]
+        states = [] if other is None else [(other[0], other[1], math.radians(other[2]), other[3], robot.radius, 0.0)]
         obstacles = MovingObstacles.constant_velocity(states, dt, planner.steps)
         safety = SafetyMonitor(module, scenario.trajectory_spec.names)
         cases.append((x, y, math.radians(h), v, field, obstacles, safety))

@@ -133,15 +133,16 @@ specs:
     titles: {M1: "(C;(B|D);A)*", M2: "(A;B;C)*", M3: "A;(D;B;C)*", M4: "(A;B;(C|D))*"}
 
 simulation:
-  time_step: 0.1          # s, one control step
+  time_step: 0.2          # s, one control step
   duration: 600           # s
   seed: 7
 
 planner:
   velocity_grid: [5, 9]   # changes of angular x forward velocity (paper: 5 x 9)
+  angular_grid_exponent: 3  # spacing of the angular changes: 1 even, 3 fine near "no change"
   horizon: 2.0            # s of rollout per candidate
   safety_margin: 0.25     # dm the footprint is grown by for dangerously_close
-  weights: {speed: 0.3, goal_distance: 4.0, clearance: 0.5}
+  weights: {speed: 0.3, goal_distance: 4.0, clearance: 0.5, heading: 0.5}
   clearance_cap: 3.0      # dm; clearance beyond this earns nothing more
   waypoint_radius: 2.5    # dm; a sub-goal node counts as reached within this
   stuck_time: 4.0         # s without progress before the robot re-plans / yields

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamics import rollout, rollout_profile
-from .labelling import Labeller, Labels, MovingObstacles, batch_inputs
+from .labelling import Labeller, MovingObstacles, batch_inputs
 from .scenario import PlannerSpec, RobotSpec
 from .world import DistanceField, World
 
@@ -32,7 +32,6 @@ class Decision:
     braked: bool
     candidates: int
     safe: int
-    labels: Labels  # labels of the chosen rollout's first step, shape (1, 1)
 
 
 class TrajectoryPlanner:
@@ -67,6 +66,7 @@ class TrajectoryPlanner:
         self.w_speed = planner.weight_speed
         self.w_goal = planner.weight_goal_distance
         self.w_clear = planner.weight_clearance
+        self.w_heading = planner.weight_heading
         self.clearance_cap = planner.clearance_cap
 
     @property
@@ -80,22 +80,24 @@ class TrajectoryPlanner:
         return vs, ws
 
     def rollouts(self, x, y, heading, v, omega):
-        """Rollouts of the window's N commands: rows 0..N-1 hold each command for the whole
-        horizon; rows N..2N-1 apply it for one step and then brake fully; row 2N is a full
-        brake now. Returns (vs, ws, xs, ys, hs); vs, ws the first step's commands (2N + 1,)."""
+        """Futures of the window's N commands, each applied for the first step: rows 0..N-1
+        then hold it; rows N..2N-1 keep the speed and stop turning (at the angular limit);
+        rows 2N..3N-1 brake fully; row 3N brakes fully from now. Returns (vs, ws, xs, ys,
+        hs); vs, ws (3N + 1,) are the first step's commands."""
         vs, ws = self.window(v, omega)
         steps = self.steps
         xs, ys, hs = rollout(x, y, heading, vs, ws, self.dt, steps)
         k = np.arange(steps)[None, :]
-        # "apply, then brake" rows: (N + 1, T) per-step commands, the last row braking from now
         v0 = np.append(vs, max(0.0, v - self.a_max * self.dt))[:, None]
         w0 = np.append(ws, math.copysign(max(0.0, abs(omega) - self.alpha_max * self.dt), omega))[:, None]
-        bv = np.maximum(0.0, v0 - self.a_max * self.dt * k)
-        bw = np.sign(w0) * np.maximum(0.0, np.abs(w0) - self.alpha_max * self.dt * k)
-        bx, by, bh = rollout_profile(x, y, heading, bv, bw, self.dt)
+        fading = np.sign(w0) * np.maximum(0.0, np.abs(w0) - self.alpha_max * self.dt * k)
+        braking = np.maximum(0.0, v0 - self.a_max * self.dt * k)
+        pv = np.vstack([np.broadcast_to(v0[:-1], (vs.size, steps)), braking])
+        pw = np.vstack([fading[:-1], fading])
+        px, py, ph = rollout_profile(x, y, heading, pv, pw, self.dt)
         return (
-            np.concatenate([vs, v0[:, 0]]), np.concatenate([ws, w0[:, 0]]),
-            np.vstack([xs, bx]), np.vstack([ys, by]), np.vstack([hs, bh]),
+            np.concatenate([vs, vs, v0[:, 0]]), np.concatenate([ws, ws, w0[:, 0]]),
+            np.vstack([xs, px]), np.vstack([ys, py]), np.vstack([hs, ph]),
         )
 
     def plan(
@@ -111,39 +113,46 @@ class TrajectoryPlanner:
     ) -> Decision:
         """Choose the next command. `safety` is the robot's `SafetyMonitor` (not advanced).
 
-        A command is admissible (as in Fox et al.'s DWA) when holding it over the horizon is
-        safe and so is braking fully right after its first step; so the brake stays safe at
-        the next step, whatever the robot then chooses.
+        A command is admissible when one of its futures (hold it; or keep the speed and stop
+        turning) is safe, and braking fully right after its first step is safe too (as in Fox
+        et al.'s DWA: the robot can always still stop, so the brake stays safe next step). It
+        scores as its best safe future.
         """
         vs, ws, xs, ys, hs = self.rollouts(x, y, heading, v, omega)
-        n = (vs.size - 1) // 2
+        n = (vs.size - 1) // 3
         travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
         labels = self.labeller.label_rollouts(xs, ys, hs, obstacles, travel + self.reach_beyond_travel)
         first_fail = safety.first_failures(batch_inputs(labels, self.labeller.batch_region_names))
-        safe = (first_fail[:n] < 0) & (first_fail[n : 2 * n] < 0)
+        ok = first_fail[: 2 * n] < 0
+        can_stop = first_fail[2 * n : 3 * n] < 0
+        safe = (ok[:n] | ok[n:]) & can_stop
         n_safe = int(np.count_nonzero(safe))
         if n_safe:
-            score = self.score(vs[:n], xs[:n, -1], ys[:n, -1], labels.clearance[:n], goal, x, y)
-            score = np.where(safe, score, -np.inf)
-            i = int(np.argmax(score))
+            score = self.score(
+                vs[: 2 * n], xs[: 2 * n, -1], ys[: 2 * n, -1], hs[: 2 * n, -1],
+                labels.clearance[: 2 * n], goal, x, y,
+            )
+            score = np.where(ok & np.concatenate([can_stop, can_stop]), score, -np.inf)
+            i = int(np.argmax(score)) % n
             braked = False
         else:
-            i = 2 * n
+            i = 3 * n
             braked = True
-        chosen = Labels(
-            labels.orientation[i : i + 1, :1],
-            {k: a[i : i + 1, :1] for k, a in labels.inside.items()},
-            labels.dangerously_close[i : i + 1, :1],
-            labels.clearance[i : i + 1, :1],
-        )
         return Decision(
             float(vs[i]), float(ws[i]), float(xs[i, 0]), float(ys[i, 0]), float(hs[i, 0]),
-            braked, n, n_safe, chosen,
+            braked, n, n_safe,
         )
 
-    def score(self, vs, x_end, y_end, clearance, goal: DistanceField, x: float, y: float) -> np.ndarray:
-        """The paper's weighted heuristics, each scaled to about [-1, 1]."""
-        progress = (goal(np.array(x), np.array(y)) - goal(x_end, y_end)) / self.horizon_length
+    def score(self, vs, x_end, y_end, h_end, clearance, goal: DistanceField, x: float, y: float) -> np.ndarray:
+        """The paper's weighted heuristics, each scaled to about [-1, 1]: final speed, progress
+        in (geodesic) distance to the sub-goal, clearance; plus, when weighted, how well the
+        final heading points along the way to the sub-goal (the paper's three heuristics
+        give a robot turning on the spot no reason to stop turning)."""
+        way = goal.way_and_distance(x_end, y_end)
+        progress = (goal(np.array(x), np.array(y)) - way[2]) / self.horizon_length
         speed = vs / self.v_max
         clear = np.minimum(clearance.min(axis=1), self.clearance_cap) / self.clearance_cap
-        return self.w_speed * speed + self.w_goal * progress + self.w_clear * clear
+        score = self.w_speed * speed + self.w_goal * progress + self.w_clear * clear
+        if self.w_heading:
+            score += self.w_heading * (np.sin(h_end) * way[0] + np.cos(h_end) * way[1])
+        return score

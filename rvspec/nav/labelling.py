@@ -14,6 +14,7 @@ Signals produced (the names the specs use):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,11 +39,15 @@ class MovingObstacles:
 
     @classmethod
     def constant_velocity(cls, states, dt: float, steps: int) -> MovingObstacles:
-        """Predict (x, y, heading_rad, v, radius) states straight ahead at constant velocity."""
+        """Predict robots straight ahead at constant velocity over steps 1..steps of dt.
+
+        Each state is (x, y, heading_rad, v, radius, t0): the robot is at (x, y) at time t0
+        (0: now; dt: a robot whose next pose is already decided).
+        """
         if not states:
             return cls.none(steps)
         a = np.asarray(states, dtype=float)
-        t = dt * np.arange(1, steps + 1)[None, :]
+        t = dt * np.arange(1, steps + 1)[None, :] - a[:, 5:6]
         x = a[:, 0:1] + a[:, 3:4] * np.sin(a[:, 2:3]) * t
         y = a[:, 1:2] + a[:, 3:4] * np.cos(a[:, 2:3]) * t
         return cls(x, y, a[:, 4])
@@ -129,14 +134,25 @@ class Labeller:
             regions = [r for r in regions if r.name in self.observed]
         return self.label(x, y, heading, walls, regions, obstacles)
 
-    def observe(self, x: float, y: float, heading: float, obstacles: MovingObstacles) -> dict:
-        """The monitor state of one real pose (obstacles of shape (M, 1))."""
-        xs = np.array([[x]])
-        ys = np.array([[y]])
-        labels = self.label(
-            xs, ys, np.array([[heading]]), self.world.walls, self.world.regions_near(x, y, 0.0), obstacles
-        )
-        return step_state(labels, self.world.region_names, (0, 0))
+    def observe(self, x: float, y: float, heading: float, others) -> dict:
+        """The monitor state of one real pose; `others` are (x, y, radius) of other robots.
+
+        Same tests as `label`, written for a single point (this runs once per robot and step).
+        """
+        world = self.world
+        px = np.array([x])
+        py = np.array([y])
+        close = float(world.walls.distance(px, py)[0]) - self.radius <= self.margin
+        if not close:
+            reach = self.radius + self.margin
+            close = any(math.hypot(x - ox, y - oy) - (reach + orad) <= 0.0 for ox, oy, orad in others)
+        inside = {reg.name for reg in world.regions_near(x, y, 0.0) if reg.contains(px, py)[0]}
+        return {
+            "orientation": float(compass_degrees(heading)),
+            "inside": inside,
+            "outside": set(world.region_names) - inside,
+            "dangerously_close": {OBSTACLES} if close else set(),
+        }
 
 
 def batch_inputs(labels: Labels, region_names: tuple[str, ...]) -> dict:
@@ -157,15 +173,4 @@ def batch_inputs(labels: Labels, region_names: tuple[str, ...]) -> dict:
         "inside": inside,
         "outside": outside,
         "dangerously_close": {OBSTACLES: labels.dangerously_close},
-    }
-
-
-def step_state(labels: Labels, region_names: tuple[str, ...], index) -> dict:
-    """`Monitor.step` state for one labelled pose."""
-    inside = {name for name, a in labels.inside.items() if a[index]}
-    return {
-        "orientation": float(labels.orientation[index]),
-        "inside": inside,
-        "outside": set(region_names) - inside,
-        "dangerously_close": {OBSTACLES} if labels.dangerously_close[index] else set(),
     }

@@ -94,6 +94,7 @@ class PlannerSpec:
     weight_speed: float
     weight_goal_distance: float
     weight_clearance: float
+    weight_heading: float
     clearance_cap: float
     waypoint_radius: float
     stuck_time: float
@@ -397,7 +398,7 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
         raise r.fail("planner.velocity_grid", f"expected [angular_steps, forward_steps], got {_show(grid)}")
     n_w = r.integer(grid[0], "planner.velocity_grid[0]", minimum=1)
     n_v = r.integer(grid[1], "planner.velocity_grid[1]", minimum=1)
-    w = r.mapping(p["weights"], "planner.weights", {"speed", "goal_distance", "clearance"})
+    w = r.mapping(p["weights"], "planner.weights", {"speed", "goal_distance", "clearance"}, {"heading"})
     return PlannerSpec(
         velocity_grid=(n_w, n_v),
         angular_grid_exponent=r.number(p["angular_grid_exponent"], "planner.angular_grid_exponent", positive=True),
@@ -406,6 +407,7 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
         weight_speed=r.number(w["speed"], "planner.weights.speed", non_negative=True),
         weight_goal_distance=r.number(w["goal_distance"], "planner.weights.goal_distance", non_negative=True),
         weight_clearance=r.number(w["clearance"], "planner.weights.clearance", non_negative=True),
+        weight_heading=r.number(w.get("heading", 0.0), "planner.weights.heading", non_negative=True),
         clearance_cap=r.number(p["clearance_cap"], "planner.clearance_cap", positive=True),
         waypoint_radius=r.number(p["waypoint_radius"], "planner.waypoint_radius", positive=True),
         stuck_time=r.number(p["stuck_time"], "planner.stuck_time", positive=True),

@@ -32,6 +32,10 @@ from .world import DistanceField, World
 # cells closer than this to a wall are not free space for the distance fields; with 8-connected
 # grid steps it must exceed half a cell diagonal so paths cannot slip through thin walls
 _FIELD_CLEARANCE_CELLS = 1.2
+# a door is passed through two points on its normal, one each side: the robot lines up with the
+# door before it enters and is clear of it (and of what lies right behind it) when it leaves
+_DOOR_POINT_RADIUS = 1.0
+_DOOR_POINT_BEYOND_FOOTPRINT = 0.75
 
 
 @dataclass
@@ -53,6 +57,7 @@ class Robot:
     leg_monitor: object = None  # route monitor state of the current leg (real visits)
     best_distance: float = math.inf
     progress_time: float = 0.0
+    passage: tuple | None = None  # (door, side, phase) while the sub-goal is a door
     yield_node: str | None = None
     yield_until: float = -1.0
     braking: bool = False
@@ -91,6 +96,7 @@ class Simulation:
         self.routes = RoutePlanner(scenario.graph, self.route_monitor)
         self.locations = set(scenario.map.locations)
         self._fields: dict[str, DistanceField] = {}
+        self.doors = self.world.doors()
         self.robots = [
             Robot(
                 spec=r,
@@ -111,14 +117,32 @@ class Simulation:
 
     # --- helpers -------------------------------------------------------------------------
 
-    def field(self, node: str) -> DistanceField:
-        """The geodesic distance field to a graph node (computed once, on first use)."""
+    def field(self, node: str, point: tuple[float, float] | None = None) -> DistanceField:
+        """The geodesic distance field to a graph node, or to `point` under the name `node`
+        (computed once, on first use)."""
         f = self._fields.get(node)
         if f is None:
             res = self.planner_spec.grid_resolution
-            f = DistanceField(self.world, self.scenario.graph.nodes[node], res, _FIELD_CLEARANCE_CELLS * res)
+            target = self.scenario.graph.nodes[node] if point is None else point
+            f = DistanceField(self.world, target, res, _FIELD_CLEARANCE_CELLS * res)
             self._fields[node] = f
         return f
+
+    def _target(self, robot: Robot) -> tuple[str, tuple[float, float], float] | None:
+        """The point the trajectory layer steers to now: (field name, point, reach radius)."""
+        node = robot.sub_goal
+        if node is None:
+            return None
+        door = self.doors.get(node)
+        if door is None:
+            radius = self.planner_spec.waypoint_radius
+            return node, self.scenario.graph.nodes[node], radius
+        if robot.passage is None or robot.passage[0] != node:
+            robot.passage = (node, self._approach_side(robot, door), 0)
+        _, side, phase = robot.passage
+        side = side if phase == 0 else -side
+        offset = robot.spec.radius + self.planner_spec.safety_margin + _DOOR_POINT_BEYOND_FOOTPRINT
+        return f"{node}{side:+d}@{offset:.3f}", door.side_point(side, offset), _DOOR_POINT_RADIUS
 
     def event(self, robot: Robot | None, kind: str, **data) -> None:
         rec = {"time": round(self.time, 6), "robot": robot.name if robot else None, "event": kind}
@@ -137,23 +161,61 @@ class Simulation:
                 return n
         return min((n for n in nodes if n != exclude), key=lambda n: float(self.field(n)(robot.x, robot.y)))
 
-    def _obstacles_for(self, robot: Robot, steps: int) -> MovingObstacles:
+    def _obstacles_for(self, robot: Robot, steps: int, decided: dict) -> MovingObstacles:
+        """Other robots as moving obstacles: those that already chose their command this step
+        from their decided next pose, the others from now, both at constant velocity."""
         reach = robot.planner.reach + robot.planner.horizon_length
-        states = [
-            (o.x, o.y, o.heading, o.v, o.spec.radius)
-            for o in self.robots
-            if o is not robot and math.dist((o.x, o.y), (robot.x, robot.y)) <= reach
-        ]
+        states = []
+        for o in self.robots:
+            if o is robot or math.dist((o.x, o.y), (robot.x, robot.y)) > reach:
+                continue
+            d = decided.get(o.name)
+            if d is None:
+                states.append((o.x, o.y, o.heading, o.v, o.spec.radius, 0.0))
+            else:
+                states.append((d.x, d.y, d.heading, d.v, o.spec.radius, self.dt))
         return MovingObstacles.constant_velocity(states, self.dt, steps)
 
+    def _approach_side(self, robot: Robot, door) -> int:
+        """The side of `door` to enter it from: away from where the route goes next."""
+        offset = robot.spec.radius + self.planner_spec.safety_margin + _DOOR_POINT_BEYOND_FOOTPRINT
+        if robot.target + 1 < len(robot.route):
+            after = self.field(robot.route[robot.target + 1])
+            plus = float(after(*door.side_point(1, offset)))
+            minus = float(after(*door.side_point(-1, offset)))
+            return -1 if plus < minus else 1
+        dx, dy = robot.x - door.position[0], robot.y - door.position[1]
+        return 1 if dx * door.normal[0] + dy * door.normal[1] >= 0 else -1
+
     def _reached(self, robot: Robot, node: str) -> bool:
+        """Whether the robot has got to its sub-goal `node` (through it, for a door)."""
         if node in self.locations:
             return node in robot.inside
-        return math.dist((robot.x, robot.y), self.scenario.graph.nodes[node]) <= self.planner_spec.waypoint_radius
+        while True:
+            _, point, radius = self._target(robot)
+            if robot.passage is not None and robot.passage[2] == 0:
+                door = self.doors[node]
+                dx, dy = robot.x - door.position[0], robot.y - door.position[1]
+                if (dx * door.normal[0] + dy * door.normal[1]) * robot.passage[1] < 0:
+                    # already beyond the door (a route that starts at it): nothing to pass
+                    robot.passage = None
+                    return True
+            if math.dist((robot.x, robot.y), point) > radius:
+                return False
+            if robot.passage is None:
+                return True
+            door, side, phase = robot.passage
+            if phase == 1:
+                robot.passage = None
+                return True
+            robot.passage = (door, side, 1)
+            robot.best_distance = math.inf
+            robot.progress_time = self.time
 
     def _set_route(self, robot: Robot, route: list[str], reason: str) -> None:
         robot.route = route
         robot.target = 0
+        robot.passage = None
         robot.best_distance = math.inf
         robot.progress_time = self.time
         self.event(robot, "route", reason=reason, goal=robot.goal, route=route,
@@ -206,14 +268,14 @@ class Simulation:
             return
         robot.progress_time = self.time
         robot.best_distance = distance
-        self.event(robot, "stuck", sub_goal=robot.sub_goal)
+        self.event(robot, "stuck", sub_goal=robot.sub_goal, x=round(robot.x, 2), y=round(robot.y, 2))
         near = [
             o for o in self.robots
             if o is not robot
             and math.dist((o.x, o.y), (robot.x, robot.y)) <= 4 * (o.spec.radius + robot.spec.radius)
         ]
         if near and all(o.yield_until <= self.time for o in near):
-            retreat = robot.route[robot.target - 1] if robot.target > 0 else self._nearest_node(robot, exclude=robot.sub_goal)
+            retreat = self._retreat_node(robot, near)
             robot.yield_node = retreat
             robot.yield_until = self.time + self.planner_spec.stuck_time * self.rng.uniform(0.5, 1.5)
             self.event(robot, "yield", to=retreat, until=round(robot.yield_until, 3),
@@ -226,6 +288,22 @@ class Simulation:
             if route is not None and route[1:] != robot.route[robot.target:]:
                 self._set_route(robot, route, "stuck")
                 robot.target = 1
+
+    def _retreat_node(self, robot: Robot, blockers: list[Robot]) -> str:
+        """A nearby node to back off to, out of the blockers' way: far from them, near to me."""
+        nodes = self.scenario.graph.nodes
+        best, best_value = None, -math.inf
+        for n in sorted(nodes):
+            if n == robot.sub_goal:
+                continue
+            mine = float(self.field(n)(robot.x, robot.y))
+            if mine > 25.0:
+                continue
+            theirs = min(math.dist(nodes[n], (o.x, o.y)) for o in blockers)
+            value = theirs - mine
+            if value > best_value:
+                best, best_value = n, value
+        return best if best is not None else self._nearest_node(robot, exclude=robot.sub_goal)
 
     def _replan(self, robot: Robot, last: str) -> list[str] | None:
         """A route from `last` (already visited this leg) avoiding the current edge if possible."""
@@ -243,28 +321,25 @@ class Simulation:
             return None
         return None
 
-    def _decide(self, robot: Robot) -> Decision:
+    def _decide(self, robot: Robot, decided: dict) -> Decision:
         self._mission_layer(robot)
         self._route_layer(robot)
-        if robot.goal is not None and not robot.route:
+        target = self._target(robot)
+        if target is None:
             # inside the goal location while the mission monitor has not yet moved on
-            node = robot.goal
-        else:
-            node = robot.sub_goal
-        if node is None:
-            node = self._nearest_node(robot)
+            node = robot.goal if robot.goal is not None else self._nearest_node(robot)
+            target = (node, self.scenario.graph.nodes[node], 0.0)
         if robot.yield_until > self.time and robot.yield_node is not None:
-            active = robot.yield_node
+            goal_field = self.field(robot.yield_node)
         else:
             if robot.yield_node is not None:
                 robot.yield_node = None
                 robot.best_distance = math.inf
                 robot.progress_time = self.time
-            active = node
+            goal_field = self.field(target[0], target[1])
             if robot.route:
-                self._check_progress(robot, float(self.field(node)(robot.x, robot.y)))
-        goal_field = self.field(active)
-        obstacles = self._obstacles_for(robot, robot.planner.steps)
+                self._check_progress(robot, float(goal_field(robot.x, robot.y)))
+        obstacles = self._obstacles_for(robot, robot.planner.steps, decided)
         return robot.planner.plan(
             robot.x, robot.y, robot.heading, robot.v, robot.omega, goal_field, obstacles, robot.safety
         )
@@ -272,8 +347,15 @@ class Simulation:
     # --- the loop --------------------------------------------------------------------------
 
     def step(self) -> None:
-        """One control step for all robots."""
-        decisions = [self._decide(r) for r in self.robots]
+        """One control step for all robots.
+
+        Robots choose in turn and each sees the next poses already chosen by the robots before
+        it, so that two robots cannot both take the last free gap between them.
+        """
+        decided: dict[str, Decision] = {}
+        for r in self.robots:
+            decided[r.name] = self._decide(r, decided)
+        decisions = [decided[r.name] for r in self.robots]
         self.time = (self.steps + 1) * self.dt
         self.steps += 1
         for robot, d in zip(self.robots, decisions, strict=True):
@@ -290,15 +372,18 @@ class Simulation:
 
     def _observe_all(self) -> None:
         for robot in self.robots:
-            others = [(o.x, o.y, o.heading, 0.0, o.spec.radius) for o in self.robots if o is not robot]
-            obstacles = MovingObstacles.constant_velocity(others, 0.0, 1)
-            state = robot.planner.labeller.observe(robot.x, robot.y, robot.heading, obstacles)
+            others = [(o.x, o.y, o.spec.radius) for o in self.robots if o is not robot]
+            state = robot.planner.labeller.observe(robot.x, robot.y, robot.heading, others)
             robot.inside = state["inside"]
             bad = robot.safety.step(state)
             if bad:
                 robot.violations += len(bad)
                 self.event(robot, "violation", layer="trajectory", properties=bad,
                            x=round(robot.x, 4), y=round(robot.y, 4), orientation=round(state["orientation"], 3))
+                # CA and OW are past-time safety properties: once violated they stay false, and
+                # every candidate would fail from step 0 on. The violation is recorded; the
+                # monitor restarts so the planner can tell futures apart again.
+                robot.safety.monitor.reset()
             before = robot.mission.rounds
             robot.mission.step(state)
             if robot.goal is not None and robot.goal in robot.inside and (not robot.reached or robot.reached[-1] != robot.goal):

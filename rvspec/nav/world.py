@@ -110,6 +110,20 @@ class SegmentSet:
         return np.sqrt(np.min(ex * ex + ey * ey, axis=-1))
 
 
+@dataclass(frozen=True)
+class Door:
+    """A graph node in a door: the gap between two wall ends, of `width`, with unit `normal`."""
+
+    node: str
+    position: tuple[float, float]
+    normal: tuple[float, float]
+    width: float
+
+    def side_point(self, side: float, offset: float) -> tuple[float, float]:
+        """The point `offset` from the door along side * normal."""
+        return (self.position[0] + side * offset * self.normal[0], self.position[1] + side * offset * self.normal[1])
+
+
 class World:
     """The map of a scenario: walls, regions and the graph nodes' places."""
 
@@ -150,6 +164,35 @@ class World:
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> World:
         return cls(scenario.map, scenario.graph.nodes)
+
+    def doors(self, max_width: float = 8.0, tolerance: float = 0.6) -> dict[str, Door]:
+        """Graph nodes that sit in a gap between two wall ends (a door), with the gap's normal."""
+        ends = {p for wall in self.spec.walls for p in (wall[0], wall[-1])}
+        ends |= {p for wall in self.spec.walls for p in wall}
+        ends = sorted(ends)
+        out: dict[str, Door] = {}
+        for name, pos in self.nodes.items():
+            node = shapely.Point(pos)
+            best = None
+            for i, p in enumerate(ends):
+                for q in ends[i + 1 :]:
+                    width = math.dist(p, q)
+                    if not 0 < width <= max_width:
+                        continue
+                    gap = shapely.LineString([p, q])
+                    if gap.distance(node) > tolerance:
+                        continue
+                    # a gap, not a wall: only its two ends touch the walls
+                    inner = shapely.LineString([p, q]).interpolate(0.5, normalized=True)
+                    if self.walls_geometry.distance(inner) < 1e-6:
+                        continue
+                    if best is None or width < best[0]:
+                        best = (width, p, q)
+            if best is not None:
+                width, p, q = best
+                nx, ny = (q[1] - p[1]) / width, -(q[0] - p[0]) / width
+                out[name] = Door(name, pos, (nx, ny), width)
+        return out
 
     def walls_near(self, x: float, y: float, reach: float) -> SegmentSet:
         """The wall segments within `reach` of (x, y)."""
@@ -222,6 +265,23 @@ class MapIndex:
         return np.where(ok, i * self.nx + j, -1)
 
 
+def _crosses_walls(x: np.ndarray, y: np.ndarray, goal, walls: SegmentSet) -> np.ndarray:
+    """Whether the segment from each point to `goal` properly crosses a wall segment."""
+    gx, gy = goal
+    dx, dy = gx - x[:, None], gy - y[:, None]  # (K, 1)
+    ax, ay, ex, ey = walls.ax, walls.ay, walls.dx, walls.dy  # (S,)
+
+    def side(px, py, qx, qy, rx, ry):
+        return (qx - px) * (ry - py) - (qy - py) * (rx - px)
+
+    # the wall's ends on either side of the sight line, and the sight line's ends either side of the wall
+    s1 = dx * (ay - y[:, None]) - dy * (ax - x[:, None])
+    s2 = dx * (ay + ey - y[:, None]) - dy * (ax + ex - x[:, None])
+    s3 = side(ax, ay, ax + ex, ay + ey, x[:, None], y[:, None])
+    s4 = side(ax, ay, ax + ex, ay + ey, gx, gy)
+    return ((s1 * s2 <= 0) & (s3 * s4 <= 0)).any(axis=1)
+
+
 def _chunked(fn, x: np.ndarray, y: np.ndarray, size: int = 20000) -> np.ndarray:
     return np.concatenate([fn(x[k : k + size], y[k : k + size]) for k in range(0, x.size, size)])
 
@@ -252,13 +312,24 @@ class DistanceField:
         gx, gy = np.meshgrid(xs, ys)  # (ny, nx)
         free = world.free_mask(gx, gy, clearance)
         dist = np.full((ny, nx), np.inf)
-        # seed: free cells near the goal get their straight-line distance
-        near = free & ((gx - goal[0]) ** 2 + (gy - goal[1]) ** 2 <= (2.5 * resolution + clearance) ** 2)
-        if not near.any():
+        move_cost = self._move_costs(world, gx, gy, resolution)
+        # seed: free cells in sight of the goal get their straight-line distance (exact, and
+        # without the 8-neighbour grid's bias of directions towards multiples of 45 degrees)
+        sight = ~_crosses_walls(gx.ravel(), gy.ravel(), goal, world.walls).reshape(gx.shape)
+        # a line through a one-way region only counts if it runs its way (within 15 degrees)
+        bearing = np.degrees(np.arctan2(goal[0] - gx, goal[1] - gy)) % 360.0
+        for lane in (r for r in world.regions.values() if r.kind == "oneway"):
+            touches = _crosses_walls(gx.ravel(), gy.ravel(), goal, SegmentSet(lane.edges)).reshape(gx.shape)
+            touches |= lane.contains(gx, gy) | bool(lane.contains(np.array([goal[0]]), np.array([goal[1]]))[0])
+            off = np.abs((bearing - world.oneway_heading[lane.name] + 180.0) % 360.0 - 180.0)
+            sight &= ~touches | (off < 15.0)
+        near = (gx - goal[0]) ** 2 + (gy - goal[1]) ** 2 <= (1.5 * resolution) ** 2
+        seeds = free & (sight | near)
+        if not seeds.any():
             d2 = np.where(free, (gx - goal[0]) ** 2 + (gy - goal[1]) ** 2, np.inf)
-            near = d2 == d2.min()
-        dist[near] = np.hypot(gx[near] - goal[0], gy[near] - goal[1])
-        steps = [(di, dj, c * resolution) for di, dj, c in self._STEPS]
+            seeds = d2 == d2.min()
+        dist[seeds] = np.hypot(gx[seeds] - goal[0], gy[seeds] - goal[1])
+        steps = [(di, dj, cost) for (di, dj, _), cost in zip(self._STEPS, move_cost, strict=True)]
         padded = np.full((ny + 2, nx + 2), np.inf)
         blocked = ~free
         while True:
@@ -270,6 +341,7 @@ class DistanceField:
             if np.array_equal(best, dist):
                 break
             dist = best
+        steps = [(di, dj, c * resolution) for di, dj, c in self._STEPS]
         # cells next to walls take a neighbour's value (+ the step), so that interpolation near
         # walls stays finite; they never propagate back into free space
         for _ in range(3):
@@ -282,16 +354,53 @@ class DistanceField:
         self.unreachable = float(dist[finite].max() * 2 + 100) if finite.any() else 1e6
         self.grid = np.where(finite, dist, self.unreachable)
         self.nx, self.ny = nx, ny
+        # the way to the goal: minus the gradient, normalised (zero where the field is flat)
+        gy, gx = np.gradient(self.grid, resolution)
+        norm = np.hypot(gx, gy)
+        norm[norm == 0] = 1.0
+        self.way = np.stack([-gx / norm, -gy / norm, self.grid])  # (3, ny, nx)
 
-    def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear interpolation of the field at points (any shape)."""
+    # inside a one-way region a robot may only head within a few degrees of the lane's
+    # direction: grid moves along it cost their length, moves 45 degrees off it cost this much
+    # more (they stand for a long shallow drift), other moves are not allowed
+    _OBLIQUE_FACTOR = 3.0
+
+    @classmethod
+    def _move_costs(cls, world: World, gx, gy, resolution: float) -> list:
+        """Per grid move, its cost from each cell (scalar, or an array where lanes restrict it)."""
+        lanes = [(r, world.oneway_heading[r.name]) for r in world.regions.values() if r.kind == "oneway"]
+        inside = [(r.contains(gx, gy), heading) for r, heading in lanes]
+        costs = []
+        for di, dj, length in cls._STEPS:
+            base = length * resolution
+            angle = math.degrees(math.atan2(dj, di)) % 360.0
+            cost = None
+            for mask, heading in inside:
+                off = abs((angle - heading + 180.0) % 360.0 - 180.0)
+                if off <= 22.5:
+                    continue
+                value = base * cls._OBLIQUE_FACTOR if off <= 67.5 else np.inf
+                if cost is None:
+                    cost = np.full(gx.shape, base)
+                cost[mask] = value
+            costs.append(base if cost is None else cost)
+        return costs
+
+    def _interpolate(self, grids: np.ndarray, x, y) -> np.ndarray:
         fx = np.clip((np.asarray(x) - self.x0) / self.res, 0, self.nx - 1.000001)
         fy = np.clip((np.asarray(y) - self.y0) / self.res, 0, self.ny - 1.000001)
         i = fy.astype(np.intp)
         j = fx.astype(np.intp)
         ty = fy - i
         tx = fx - j
-        g = self.grid
-        top = g[i, j] * (1 - tx) + g[i, j + 1] * tx
-        bottom = g[i + 1, j] * (1 - tx) + g[i + 1, j + 1] * tx
+        top = grids[..., i, j] * (1 - tx) + grids[..., i, j + 1] * tx
+        bottom = grids[..., i + 1, j] * (1 - tx) + grids[..., i + 1, j + 1] * tx
         return top * (1 - ty) + bottom * ty
+
+    def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Bilinear interpolation of the field at points (any shape)."""
+        return self._interpolate(self.grid, x, y)
+
+    def way_and_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """(3, ...) array: the unit direction (x, y) towards the goal, and the distance."""
+        return self._interpolate(self.way, x, y)
