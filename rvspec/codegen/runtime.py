@@ -240,7 +240,7 @@ class _Quant:
     """
 
     __slots__ = ("forall", "body", "touch", "init", "unseen", "default", "dverdict", "dlive",
-                 "states", "verdicts", "nbad", "active", "ctx", "result")
+                 "states", "verdicts", "nbad", "active", "ctx", "result", "nested")
 
     def __init__(self, forall, body, touch, init):
         self.forall = forall
@@ -249,6 +249,7 @@ class _Quant:
         self.init = init
         self.unseen = object()  # the value standing for every value not seen yet
         self.default = init()
+        self.nested = any(b.__class__ is _Quant for b in self.default)
         self.dverdict = forall
         self.dlive = True
         self.states = {}
@@ -261,10 +262,11 @@ class _Quant:
     def copy(self):
         q = _Quant.__new__(_Quant)
         q.forall, q.body, q.touch, q.init = self.forall, self.body, self.touch, self.init
-        q.unseen = self.unseen
-        q.default = _copy_bits(self.default)
+        q.unseen, q.nested = self.unseen, self.nested
+        q.default = _copy_bits(self.default) if self.nested else self.default
         q.dverdict, q.dlive = self.dverdict, self.dlive
-        q.states = {v: _copy_bits(b) for v, b in self.states.items()}
+        q.states = ({v: _copy_bits(b) for v, b in self.states.items()} if self.nested
+                    else dict(self.states))
         q.verdicts = dict(self.verdicts)
         q.nbad = self.nbad
         q.active = set(self.active)
@@ -274,34 +276,49 @@ class _Quant:
 
     def step(self, env, inputs, ctx):
         touched = self.touch(env, inputs)
-        fresh = ctx != self.ctx
-        if not (fresh or touched or self.active or self.dlive):
-            return self.result, False  # every binding is at a fixed point
-        self.ctx = ctx
-        states = self.states
-        if fresh:
-            todo = set(states)
-            todo |= touched
-        elif self.active:
-            todo = self.active | touched if touched else self.active
+        if ctx != self.ctx:
+            self.ctx = ctx
+            todo = set(self.states)
+            todo.update(touched)
+            fresh = True
         else:
-            todo = touched
+            fresh = False
+            active = self.active
+            if active:
+                todo = active | touched if touched else active
+            elif touched:
+                todo = touched
+            elif self.dlive:
+                todo = ()
+            else:
+                return self.result, False  # every binding is at a fixed point
         bad = not self.forall
-        old_default = self.default
+        default = self.default
+        dverdict = self.dverdict
+        states = self.states
         verdicts = self.verdicts
         body = self.body
+        nested = self.nested
         active = set()
         changed = False
         for v in todo:
             bits = states.get(v)
             if bits is None:
-                nb, verdict, ch = body(_copy_bits(old_default), v, env, inputs, ctx)
+                nb, verdict, ch = body(_copy_bits(default) if nested else default,
+                                       v, env, inputs, ctx)
                 ch = True
                 if verdict == bad:
                     self.nbad += 1
             else:
-                nb, verdict, ch = body(bits, v, env, inputs, ctx)
                 was = verdicts[v]
+                if was == dverdict and v not in touched and bits == default:
+                    # Back in the state of the unseen values: one of them again.
+                    del states[v]
+                    del verdicts[v]
+                    if was == bad:
+                        self.nbad -= 1
+                    continue
+                nb, verdict, ch = body(bits, v, env, inputs, ctx)
                 if verdict != was:
                     self.nbad += 1 if verdict == bad else -1
                     ch = True
@@ -311,21 +328,11 @@ class _Quant:
                 active.add(v)
                 changed = True
         if fresh or self.dlive:
-            nb, verdict, ch = body(old_default, self.unseen, env, inputs, ctx)
+            nb, verdict, ch = body(default, self.unseen, env, inputs, ctx)
             self.default = nb
-            self.dlive = ch or verdict != self.dverdict
+            self.dlive = ch or verdict != dverdict
             self.dverdict = verdict
             changed = changed or self.dlive
-        # A value back in the state of the unseen ones is one of them again
-        # (states holding nested quantifiers never compare equal: kept).
-        default, dverdict = self.default, self.dverdict
-        for v in todo:
-            if v not in touched and verdicts[v] == dverdict and states[v] == default:
-                del states[v]
-                del verdicts[v]
-                active.discard(v)
-                if dverdict == bad:
-                    self.nbad -= 1
         self.active = active
         if self.forall:
             result = self.dverdict and self.nbad == 0
@@ -338,6 +345,15 @@ class _Quant:
     def seen(self):
         """How many values have a state of their own."""
         return len(self.states)
+
+    def __eq__(self, other):
+        # Same verdicts now and ever after: the same states for the same values
+        # (what ``ctx`` and ``active`` record only saves work).
+        return (other.__class__ is _Quant and self.body is other.body
+                and self.dverdict == other.dverdict and self.default == other.default
+                and self.states == other.states)
+
+    __hash__ = None
 
 
 def _copy_bits(bits):
