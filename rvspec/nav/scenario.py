@@ -67,6 +67,7 @@ class RobotSpec:
     max_turn_rate: float  # deg/s
     max_turn_accel: float  # deg/s^2
     mission: str
+    start_speed: float = 0.0  # dm/s along the start heading
 
 
 @dataclass(frozen=True)
@@ -424,7 +425,7 @@ def _parse_robots(r: _Reader, value: Any, defaults: Any, map_spec: MapSpec, plan
     robots: list[RobotSpec] = []
     for i, raw in enumerate(value):
         where = f"robots[{i}]"
-        given = r.mapping(raw, where, {"name", "start", "mission"}, set(_ROBOT_PARAMS))
+        given = r.mapping(raw, where, {"name", "start", "mission"}, set(_ROBOT_PARAMS) | {"start_speed"})
         name = r.name(given["name"], f"{where}.name")
         if any(rb.name == name for rb in robots):
             raise r.fail(f"{where}.name", f"robot name {name!r} used twice")
@@ -441,7 +442,10 @@ def _parse_robots(r: _Reader, value: Any, defaults: Any, map_spec: MapSpec, plan
             else:
                 raise r.fail(f"{where}.{key}", f"missing (and no robot_defaults.{key})")
         mission = r.name(given["mission"], f"{where}.mission")
-        robot = RobotSpec(name=name, start=start, mission=mission, **params)
+        start_speed = r.number(given.get("start_speed", 0.0), f"{where}.start_speed", non_negative=True)
+        if start_speed > params["max_speed"]:
+            raise r.fail(f"{where}.start_speed", f"exceeds max_speed {params['max_speed']}")
+        robot = RobotSpec(name=name, start=start, mission=mission, start_speed=start_speed, **params)
         centre = shapely.Point(start[0], start[1])
         if not box.contains(centre):
             raise r.fail(f"{where}.start", f"({start[0]}, {start[1]}) is outside map.bounds")

@@ -106,6 +106,7 @@ class Simulation:
                 x=r.start[0],
                 y=r.start[1],
                 heading=math.radians(r.start[2]),
+                v=r.start_speed,
             )
             for r in scenario.robots
         ]
@@ -171,7 +172,11 @@ class Simulation:
                 continue
             d = decided.get(o.name)
             if d is None:
-                states.append((o.x, o.y, o.heading, o.v, o.spec.radius, 0.0))
+                # it may still brake or swerve within its own window this step: keep that far
+                # more away from it, or its choice could leave no gap it can take
+                a = o.spec.max_accel + o.v * math.radians(o.spec.max_turn_accel)
+                slack = 0.5 * a * self.dt * self.dt
+                states.append((o.x, o.y, o.heading, o.v, o.spec.radius + slack, 0.0))
             else:
                 states.append((d.x, d.y, d.heading, d.v, o.spec.radius, self.dt))
         return MovingObstacles.constant_velocity(states, self.dt, steps)

@@ -282,6 +282,13 @@ def _crosses_walls(x: np.ndarray, y: np.ndarray, goal, walls: SegmentSet) -> np.
     return ((s1 * s2 <= 0) & (s3 * s4 <= 0)).any(axis=1)
 
 
+def _shifted(mask: np.ndarray, di: int, dj: int) -> np.ndarray:
+    """out[i, j] = mask[i + di, j + dj], False beyond the edges."""
+    ny, nx = mask.shape
+    padded = np.pad(mask, 1)
+    return padded[1 + di : ny + 1 + di, 1 + dj : nx + 1 + dj]
+
+
 def _chunked(fn, x: np.ndarray, y: np.ndarray, size: int = 20000) -> np.ndarray:
     return np.concatenate([fn(x[k : k + size], y[k : k + size]) for k in range(0, x.size, size)])
 
@@ -382,7 +389,9 @@ class DistanceField:
                 value = base * cls._OBLIQUE_FACTOR if off <= 67.5 else np.inf
                 if cost is None:
                     cost = np.full(gx.shape, base)
-                cost[mask] = value
+                # the rule binds moves that start in the lane and moves that enter it
+                enters = _shifted(mask, di, dj)
+                cost[mask | enters] = value
             costs.append(base if cost is None else cost)
         return costs
 

@@ -1,0 +1,113 @@
+"""The trajectory layer with the compiled safety monitors (specs/safety.rv)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from rvspec.nav.dwa import TrajectoryPlanner
+from rvspec.nav.labelling import MovingObstacles
+from rvspec.nav.monitors import SafetyMonitor, load_spec_module, observed_regions
+from rvspec.nav.world import DistanceField, World
+
+
+@pytest.fixture(scope="module")
+def setup(office):
+    world = World.from_scenario(office)
+    module = load_spec_module(office.trajectory_spec, "specs.trajectory", "properties", str(office.path))
+    return world, module
+
+
+def _planner(office, world, module, grid=None):
+    spec = office.planner if grid is None else dataclasses.replace(office.planner, velocity_grid=grid)
+    return TrajectoryPlanner(world, office.robots[0], spec, office.simulation.time_step, observed_regions(module))
+
+
+def _drive(planner, world, safety, pose, field, steps, others=()):
+    """Run the planner in closed loop from pose (x, y, heading_rad, v); returns the decisions,
+    the poses and the properties violated by the real steps."""
+    x, y, h, v = pose
+    w = 0.0
+    decisions, poses, violated = [], [], []
+    for _ in range(steps):
+        obstacles = MovingObstacles.constant_velocity(
+            [(ox, oy, 0.0, 0.0, 1.25, 0.0) for ox, oy in others], planner.dt, planner.steps)
+        d = planner.plan(x, y, h, v, w, field, obstacles, safety)
+        x, y, h, v, w = d.x, d.y, d.heading, d.v, d.omega
+        state = planner.labeller.observe(x, y, h, [(ox, oy, 1.25) for ox, oy in others])
+        violated += safety.step(state)
+        decisions.append(d)
+        poses.append((x, y, h, v))
+    return decisions, poses, violated
+
+
+def test_candidate_counts(office, setup):
+    world, module = setup
+    assert _planner(office, world, module).candidate_count == 45
+    assert _planner(office, world, module, (20, 20)).candidate_count == 400
+
+
+def test_boxed_in_robot_brakes_then_recovers(office, setup):
+    world, module = setup
+    planner = _planner(office, world, module)
+    safety = SafetyMonitor(module, office.trajectory_spec.names)
+    field = DistanceField(world, office.graph.nodes["N14"], 0.5, 0.6)
+    # full speed northwards, 2.35 dm short of the wall of the upper corridor: too close to stop
+    pose = (46.0, 54.0, 0.0, 5.0)
+    safety.step(planner.labeller.observe(46.0, 54.0, 0.0, []))
+    decisions, poses, violated = _drive(planner, world, safety, pose, field, 150)
+    assert decisions[0].braked and decisions[0].safe == 0
+    assert decisions[0].v == pytest.approx(5.0 - office.robots[0].max_accel * planner.dt)
+    braked = [d.braked for d in decisions]
+    first_free = braked.index(False)
+    assert first_free > 0
+    assert not any(braked[first_free + 5:]), "after the brake it drives on"
+    # and it makes its way to N14, far south-west
+    assert float(field(poses[-1][0], poses[-1][1])) < 5.0
+    clear = [world.wall_clearance(x, y) - 1.25 for x, y, _, _ in poses]
+    assert min(clear) > 0, "it never touches the wall"
+
+
+def test_robots_all_round_make_every_candidate_unsafe(office, setup):
+    world, module = setup
+    planner = _planner(office, world, module)
+    safety = SafetyMonitor(module, office.trajectory_spec.names)
+    field = DistanceField(world, office.graph.nodes["N15"], 0.5, 0.6)
+    # six robots round it, too close together to slip between, too close to keep going
+    ring = [(46.0 + 3.6 * math.cos(a), 28.0 + 3.6 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 7)[:-1]]
+    safety.step(planner.labeller.observe(46.0, 28.0, 0.0, [(x, y, 1.25) for x, y in ring]))
+    decisions, _, violated = _drive(planner, world, safety, (46.0, 28.0, 0.0, 3.0), field, 5, ring)
+    assert decisions[0].braked and decisions[0].safe == 0
+    assert min(d.v for d in decisions) == 0.0
+    assert violated == [], "the full brake keeps it clear of them"
+    # the others leave: it drives again
+    decisions, poses, _ = _drive(planner, world, safety, poses_last(decisions), field, 60)
+    assert not decisions[-1].braked
+    assert float(field(poses[-1][0], poses[-1][1])) < float(field(46.0, 28.0)) - 5
+
+
+def poses_last(decisions):
+    d = decisions[-1]
+    return (d.x, d.y, d.heading, d.v)
+
+
+def test_one_way_lane_is_never_driven_the_wrong_way(office, setup):
+    world, module = setup
+    planner = _planner(office, world, module)
+    safety = SafetyMonitor(module, office.trajectory_spec.names)
+    # in the left eastway heading east, but the sub-goal is D4, back west
+    field = DistanceField(world, office.graph.nodes["D4"], 0.5, 0.6)
+    safety.step(planner.labeller.observe(20.0, 25.0, math.radians(90), []))
+    decisions, poses, violated = _drive(planner, world, safety, (20.0, 25.0, math.radians(90), 3.0), field, 120)
+    assert violated == []
+    east = world.regions["eastway"]
+    for x, y, h, _ in poses:
+        if east.contains(np.array([x]), np.array([y]))[0]:
+            assert 75 < math.degrees(h) % 360 < 105
+    # it left the lane at its east end and is on its way round, through the westway
+    inside = [east.contains(np.array([x]), np.array([y]))[0] for x, y, _, _ in poses]
+    assert not inside[-1]
+    assert float(field(poses[-1][0], poses[-1][1])) < float(field(20.0, 25.0)) - 15

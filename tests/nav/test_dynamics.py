@@ -1,0 +1,50 @@
+"""Unicycle rollouts: closed form vs integration; the real step is the rollout's first step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rvspec.nav.dynamics import compass_degrees, rollout, rollout_profile
+
+
+def _euler(x, y, h, v, w, dt, steps, sub=2000):
+    out = []
+    e = dt / sub
+    for _ in range(steps):
+        for _ in range(sub):
+            x += v * math.sin(h) * e
+            y += v * math.cos(h) * e
+            h += w * e
+        out.append((x, y, h))
+    return out
+
+
+def test_closed_form_matches_integration():
+    vs = np.array([0.0, 1.0, 5.0, 3.0, 2.0])
+    ws = np.array([1.0, 0.0, 0.5, -2.0, 1e-9])
+    xs, ys, hs = rollout(10.0, 20.0, 0.3, vs, ws, 0.2, 10)
+    for i in range(vs.size):
+        ref = _euler(10.0, 20.0, 0.3, vs[i], ws[i], 0.2, 10)
+        for k, (x, y, h) in enumerate(ref):
+            assert abs(xs[i, k] - x) < 1e-3 and abs(ys[i, k] - y) < 1e-3 and abs(hs[i, k] - h) < 1e-9
+
+
+def test_compass_convention():
+    xs, ys, hs = rollout(0.0, 0.0, math.radians(90), np.array([1.0]), np.array([0.0]), 1.0, 1)
+    assert xs[0, 0] == 1.0 and abs(ys[0, 0]) < 1e-12  # heading 90 is east (+x)
+    xs, ys, hs = rollout(0.0, 0.0, 0.0, np.array([1.0]), np.array([0.0]), 1.0, 1)
+    assert abs(xs[0, 0]) < 1e-12 and ys[0, 0] == 1.0  # heading 0 is north (+y)
+    assert compass_degrees(-math.pi / 2) == 270.0
+
+
+def test_profile_with_constant_commands_is_the_rollout():
+    vs = np.array([0.5, 4.0, 2.0])
+    ws = np.array([0.0, 0.7, -1.3])
+    a = rollout(3.0, 4.0, 1.0, vs, ws, 0.2, 12)
+    b = rollout_profile(3.0, 4.0, 1.0, np.repeat(vs[:, None], 12, 1), np.repeat(ws[:, None], 12, 1), 0.2)
+    for p, q in zip(a, b, strict=True):
+        assert np.allclose(p, q, atol=1e-9)
+        # the first step is computed the same way in both, bit for bit
+        assert np.array_equal(p[:, 0], q[:, 0])
