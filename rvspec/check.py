@@ -83,6 +83,8 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
     mon = module.Monitor()
     for m in missions:
         m.goals.append((0, sorted(mon.goals(m.name), key=repr)))
+    if not module.MISSIONS:
+        return _run_properties(module, mon, steps, trace_name, props)
     pending = list(props)
     step = 0
     for lineno, state in steps:
@@ -116,6 +118,32 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
     return Report(trace_name, step, props, missions)
 
 
+def _run_properties(module, mon, steps, trace_name, props) -> Report:
+    """Properties only: the monitor's own stream loop, ``run``."""
+    current = [0, None]  # the line and state being checked
+
+    def states():
+        for lineno, state in steps:
+            current[0], current[1] = lineno, state
+            yield state
+
+    by_name = {p.name: p for p in props}
+
+    def violated(name, step):
+        p = by_name.get(name)
+        if p is not None:
+            time = current[1].get("time")
+            p.holds, p.step, p.line = False, step, current[0]
+            p.time = time if isinstance(time, (int, float)) else None
+
+    try:
+        mon.run(states(), violated)
+    except module.MonitorInputError as e:
+        raise TraceError(str(e).split(": ", 1)[-1] if e.step is not None else str(e),
+                         trace_name, current[0]) from None
+    return Report(trace_name, mon.steps, props, [])
+
+
 def format_report(report: Report, with_goals: bool = False) -> str:
     lines = [f"{report.trace}: {report.steps} step{'' if report.steps == 1 else 's'}"]
     for p in report.properties:
@@ -126,7 +154,8 @@ def format_report(report: Report, with_goals: bool = False) -> str:
             if p.time is not None:
                 at += f", time {p.time:g}"
             if p.line is not None:
-                at += f", {report.trace}:{p.line}"
+                at += (f", node {p.line} of the route" if report.trace == "route"
+                       else f", {report.trace}:{p.line}")
             lines.append(f"  {p.name}: VIOLATED at {at}  ({p.location})")
     for m in report.missions:
         state = "matched" if m.matched else ("alive, not matched" if m.alive else "dead")

@@ -92,7 +92,7 @@ def test_csv_and_input_format(spec, tmp_path):
 def test_route():
     r = cli("check", ROUTES, "--route", "D,D1,N13,N15,D6A,A")
     assert r.exit_code == 1
-    assert "ND: VIOLATED at step 5, route:6" in r.output
+    assert "ND: VIOLATED at step 5, node 6 of the route" in r.output
     r = cli("check", ROUTES, "--route", "D,D1,N13,N15,A")
     assert r.exit_code == 0
 

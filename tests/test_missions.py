@@ -356,7 +356,7 @@ def test_spec_constants_reach_the_code_only_as_literals():
 
 def test_mission_code_is_straight_line(missions):
     source = compile_source(MISSIONS_SPEC.read_text(), str(MISSIONS_SPEC))
-    step = source[source.index("    def step("):source.index("    def batch_verdicts(")]
+    step = source[source.index("    def step("):source.index("    def run(")]
     mission_part = step[step.index("# mission M1 ("):]
     assert not re.search(r"\b(for|while)\b", mission_part)
     assert "follow" not in mission_part

@@ -286,3 +286,38 @@ def test_infinite_constant_in_generated_code():
     m = load_spec_text("property P = x < 1e300 * 1e300")
     assert m.Monitor().step({"x": 1.0}) == {"P": True}
     assert m.Monitor().batch_verdicts({"x": np.ones((1, 2))})["P"].tolist() == [[True, True]]
+
+
+# ---------------------------------------------------------------- run (the stream loop)
+
+
+@given(default_specs(), traces(SIG, max_size=10), st.integers(0, 10))
+def test_run_equals_stepping(text, trace, split):
+    """``run`` gives each property's first failure as stepping does, calls
+    ``on_violation`` once per failing property, and leaves the same state:
+    stepping on after a run agrees with stepping on after steps."""
+    note(text)
+    module = load_spec_text(text, "gen.rv")
+    head, tail = trace[:split], trace[split:]
+    stepped = module.Monitor()
+    firsts = dict.fromkeys(module.PROPERTIES, -1)
+    for i, s in enumerate(head):
+        for name, ok in stepped.step(dict(s)).items():
+            if not ok and firsts[name] < 0:
+                firsts[name] = i
+    ran = module.Monitor()
+    called = []
+    got = ran.run((dict(s) for s in head), lambda name, i: called.append((name, i)))
+    assert got == firsts
+    assert sorted(called) == sorted((n, i) for n, i in firsts.items() if i >= 0)
+    assert ran.steps == stepped.steps == len(head)
+    assert [ran.step(dict(s)) for s in tail] == [stepped.step(dict(s)) for s in tail]
+
+
+def test_run_stops_at_bad_input_with_the_state_before_it():
+    module = load_spec_text("property P = once p")
+    mon = module.Monitor()
+    with pytest.raises(module.MonitorInputError, match="step 2: missing signal 'p'"):
+        mon.run([{"p": False}, {"p": True}, {}])
+    assert mon.steps == 2
+    assert mon.step({"p": False}) == {"P": True}

@@ -53,6 +53,7 @@ class ModuleGenerator:
         self.source_text = source_text
         self.components = list(components)
         self.w = CodeWriter()
+        self.slots_in_locals = False
         self.planner = ScopePlanner(source_text)
         self.dag = Dag(on_quantifier=self.planner.top_level)
         self.roots: dict[str, int] = {}
@@ -133,9 +134,13 @@ class ModuleGenerator:
             case ir.Historically(interval=None):
                 self.slots.append((f"_s{k}", "True"))
             case ir.Once(interval=i) | ir.Historically(interval=i) | ir.Since(interval=i):
-                hi = "None" if i.hi is None else _float_literal(i.hi)
-                self.slots.append((f"_s{k}", f"_window({_float_literal(i.lo)}, {hi})"))
-                self.windows.add(f"_s{k}")
+                if i.hi is None or i.lo == 0:
+                    # One clock value: the oldest live candidate, or the newest.
+                    self.slots.append((f"_s{k}", "None"))
+                else:
+                    self.slots.append((f"_s{k}", f"_Window({_float_literal(i.lo)}, "
+                                       f"{_float_literal(i.hi)})"))
+                    self.windows.add(f"_s{k}")
             case ir.Quantifier():
                 scope = self.planner.scopes[node]
                 self.slots.append((f"_s{k}", f"_Quant({node.kind == 'forall'!r}, "
@@ -295,73 +300,138 @@ class ModuleGenerator:
 
     def _step_method(self) -> None:
         w = self.w
-        inputs = self.inputs
         w.line("def step(self, state):")
         with w.indent():
             w.line('"""Check one step; return {property: holds now, mission: status}."""')
             w.line("n = self._n")
-            w.line("if state.__class__ is not dict:")
-            with w.indent():
-                w.line("state = _as_state(state, n)")
-            self.local: dict[str, str] = {}
-            needs = [n for n in sorted(inputs.booleans)] + [n for n in sorted(inputs.numbers)]
-            if inputs.uses_time:
-                needs.append("time")
-            if needs:
-                w.line("try:")
-                with w.indent():
-                    for i, name in enumerate(needs):
-                        var = f"i{i}"
-                        self.local[name] = var
-                        w.line(f"{var} = state[{name!r}]")
-                w.line("except KeyError as e:")
-                with w.indent():
-                    w.line("raise _missing(e.args[0], n, _READERS[e.args[0]]) from None")
-            for name in sorted(inputs.booleans):
-                var = self.local[name]
-                w.line(f"if {var} is not True and {var} is not False:")
-                with w.indent():
-                    w.line(f"{var} = _as_bool({var}, {name!r}, n)")
-            numeric = sorted(inputs.numbers) + (["time"] if inputs.uses_time else [])
-            for name in numeric:
-                var = self.local[name]
-                w.line(f"if {var}.__class__ is not float and {var}.__class__ is not int "
-                       f"or {var} != {var}:")
-                with w.indent():
-                    w.line(f"{var} = _as_number({var}, {name!r}, n)")
-            if inputs.uses_time:
-                w.line(f"self._t = _check_time({self.local['time']}, self._t, n)")
-            for i, (name, (arity, _)) in enumerate(sorted(inputs.predicates.items())):
-                var = f"p{i}"
-                self.local["pred:" + name] = var
-                w.line(f"{var} = state.get({name!r}, _EMPTY)")
-                w.line(f"if {var}.__class__ not in _SETS:")
-                with w.indent():
-                    w.line(f"{var} = _as_collection({var}, {name!r}, {arity}, n)")
-                if arity > 1:
-                    w.line(f"elif {var}:")
-                    with w.indent():
-                        w.line(f"_check_arity({var}, {name!r}, {arity}, n)")
-            if self.planner.scopes:
-                parts = [self.local[n] if n.startswith("pred:") else
-                         ("n" if n == "steps" else self.local["time"])
-                         for n in self._input_tuple()]
-                w.line(f"I = ({''.join(p + ', ' for p in parts)})")
-            last_line = None
-            self.leaf: dict[int, str] = {}
-            for k, node in enumerate(self.dag.nodes):
-                if node.span is not None and node.span.line != last_line and not isinstance(
-                        node, (ir.Number, ir.BoolConst, ir.BoolSignal, ir.NumSignal)):
-                    w.comment(f"{node.span} {self._snippet(node)}")
-                    last_line = node.span.line
-                self._scalar_node(k, node)
-            results = {name: self._v(self.dag.nodes[k]) for name, k in self.roots.items()}
-            local_of = {f: self._v(f) for c in self.components for f in c.formulas()}
-            for c in self.components:
-                results.update(c.emit_step(w, local_of))
+            self.slots_in_locals = False
+            results = self._step_body()
             w.line("self._n = n + 1")
             items = ", ".join(f"{name!r}: {expr}" for name, expr in results.items())
             w.line(f"return {{{items}}}")
+        w.line()
+        self._run_method()
+
+    def _run_method(self) -> None:
+        """``run(states)``: the step code inside one loop, its state in locals."""
+        w = self.w
+        w.line("def run(self, states, on_violation=None):")
+        with w.indent():
+            w.line('"""Check a stream of steps; return {property: the first step (counted')
+            w.line("from reset) at which it fails in this stream, or -1}. ``on_violation(name,")
+            w.line("step)`` is called at each property's first failure. Faster than calling")
+            w.line('step in a loop; the monitor ends in the state after the last step."""')
+            if self.components:
+                w.line("first = dict.fromkeys(PROPERTIES, -1)")
+                w.line("for state in states:")
+                with w.indent():
+                    w.line("verdicts = self.step(state)")
+                    w.line("for name in PROPERTIES:")
+                    with w.indent():
+                        w.line("if not verdicts[name] and first[name] < 0:")
+                        with w.indent():
+                            w.line("first[name] = self._n - 1")
+                            w.line("if on_violation is not None:")
+                            with w.indent():
+                                w.line("on_violation(name, self._n - 1)")
+                w.line("return first")
+                return
+            slot_names = ["_t"] + [name for name, _ in self.slots]
+            w.line("n = self._n")
+            for name in slot_names:
+                w.line(f"{name} = self.{name}")
+            firsts = {name: f"f{i}" for i, name in enumerate(self.roots)}
+            if firsts:
+                w.line(" = ".join(firsts.values()) + " = -1")
+            w.line("try:")
+            with w.indent():
+                w.line("for state in states:")
+                with w.indent():
+                    self.slots_in_locals = True
+                    results = self._step_body()
+                    self.slots_in_locals = False
+                    for name, f in firsts.items():
+                        w.line(f"if not {results[name]} and {f} < 0:")
+                        with w.indent():
+                            w.line(f"{f} = n")
+                            w.line("if on_violation is not None:")
+                            with w.indent():
+                                w.line(f"on_violation({name!r}, n)")
+                    w.line("n += 1")
+            w.line("finally:")
+            with w.indent():
+                w.line("self._n = n")
+                for name in slot_names:
+                    w.line(f"self.{name} = {name}")
+            items = ", ".join(f"{name!r}: {f}" for name, f in firsts.items())
+            w.line(f"return {{{items}}}")
+
+    def _step_body(self) -> dict[str, str]:
+        """Read and check one step's inputs (``state``, step ``n``), evaluate
+        the DAG; return the result expression of every property and mission."""
+        w = self.w
+        inputs = self.inputs
+        w.line("if state.__class__ is not dict:")
+        with w.indent():
+            w.line("state = _as_state(state, n)")
+        self.local: dict[str, str] = {}
+        needs = [n for n in sorted(inputs.booleans)] + [n for n in sorted(inputs.numbers)]
+        if inputs.uses_time:
+            needs.append("time")
+        if needs:
+            w.line("try:")
+            with w.indent():
+                for i, name in enumerate(needs):
+                    var = f"i{i}"
+                    self.local[name] = var
+                    w.line(f"{var} = state[{name!r}]")
+            w.line("except KeyError as e:")
+            with w.indent():
+                w.line("raise _missing(e.args[0], n, _READERS[e.args[0]]) from None")
+        for name in sorted(inputs.booleans):
+            var = self.local[name]
+            w.line(f"if {var} is not True and {var} is not False:")
+            with w.indent():
+                w.line(f"{var} = _as_bool({var}, {name!r}, n)")
+        numeric = sorted(inputs.numbers) + (["time"] if inputs.uses_time else [])
+        for name in numeric:
+            var = self.local[name]
+            w.line(f"if {var}.__class__ is not float and {var}.__class__ is not int "
+                   f"or {var} != {var}:")
+            with w.indent():
+                w.line(f"{var} = _as_number({var}, {name!r}, n)")
+        if inputs.uses_time:
+            t = self._slot("_t")
+            w.line(f"{t} = _check_time({self.local['time']}, {t}, n)")
+        for i, (name, (arity, _)) in enumerate(sorted(inputs.predicates.items())):
+            var = f"p{i}"
+            self.local["pred:" + name] = var
+            w.line(f"{var} = state.get({name!r}, _EMPTY)")
+            w.line(f"if {var}.__class__ not in _SETS:")
+            with w.indent():
+                w.line(f"{var} = _as_collection({var}, {name!r}, {arity}, n)")
+            if arity > 1:
+                w.line(f"elif {var}:")
+                with w.indent():
+                    w.line(f"_check_arity({var}, {name!r}, {arity}, n)")
+        if self.planner.scopes:
+            parts = [self.local[n] if n.startswith("pred:") else
+                     ("n" if n == "steps" else self.local["time"])
+                     for n in self._input_tuple()]
+            w.line(f"I = ({''.join(p + ', ' for p in parts)})")
+        last_line = None
+        self.leaf: dict[int, str] = {}
+        for k, node in enumerate(self.dag.nodes):
+            if node.span is not None and node.span.line != last_line and not isinstance(
+                    node, (ir.Number, ir.BoolConst, ir.BoolSignal, ir.NumSignal)):
+                w.comment(f"{node.span} {self._snippet(node)}")
+                last_line = node.span.line
+            self._scalar_node(k, node)
+        results = {name: self._v(self.dag.nodes[k]) for name, k in self.roots.items()}
+        local_of = {f: self._v(f) for c in self.components for f in c.formulas()}
+        for c in self.components:
+            results.update(c.emit_step(w, local_of))
+        return results
 
     def _snippet(self, node) -> str:
         if self.source_text is None or node.span is None:
@@ -377,9 +447,15 @@ class ModuleGenerator:
         k = self.dag.ids[node]
         return self.leaf.get(k, f"v{k}")
 
+    def _slot(self, name: str) -> str:
+        """A state slot in the code being written: an attribute in ``step``,
+        a local variable in ``run``'s loop."""
+        return name if self.slots_in_locals else f"self.{name}"
+
     def _scalar_node(self, k: int, node: ir.Node) -> None:
         w, v = self.w, f"v{k}"
         span = node.span
+        sk = self._slot(f"_s{k}")
         match node:
             # Leaves are used in place, not copied into locals.
             case ir.BoolConst(value=b):
@@ -414,30 +490,51 @@ class ModuleGenerator:
             case ir.Iff(left=a, right=b):
                 w.line(f"{v} = {self._v(a)} == {self._v(b)}", span)
             case ir.Previously(arg=a):
-                w.line(f"{v} = self._s{k}", span)
-                w.line(f"self._s{k} = {self._v(a)}")
+                w.line(f"{v} = {sk}", span)
+                w.line(f"{sk} = {self._v(a)}")
             case ir.Once(arg=a, interval=None):
-                w.line(f"{v} = self._s{k} = self._s{k} or {self._v(a)}", span)
+                w.line(f"{v} = {sk} = {sk} or {self._v(a)}", span)
             case ir.Historically(arg=a, interval=None):
-                w.line(f"{v} = self._s{k} = self._s{k} and {self._v(a)}", span)
+                w.line(f"{v} = {sk} = {sk} and {self._v(a)}", span)
             case ir.Since(left=a, right=b, interval=None):
-                w.line(f"{v} = self._s{k} = {self._v(b)} or ({self._v(a)} and self._s{k})",
-                       span)
+                w.line(f"{v} = {sk} = {self._v(b)} or ({self._v(a)} and {sk})", span)
             case ir.Once(arg=a, interval=i):
-                w.line(f"{v} = self._s{k}.update({self._clock(i)}, True, {self._v(a)})", span)
+                self._window_step(v, sk, i, "True", self._v(a), span)
             case ir.Historically(arg=a, interval=i):
-                w.line(f"{v} = not self._s{k}.update({self._clock(i)}, True, "
-                       f"not {self._v(a)})", span)
+                self._window_step(v, sk, i, "True", f"not {self._v(a)}", span)
+                w.line(f"{v} = not {v}")
             case ir.Since(left=a, right=b, interval=i):
-                w.line(f"{v} = self._s{k}.update({self._clock(i)}, {self._v(a)}, "
-                       f"{self._v(b)})", span)
+                self._window_step(v, sk, i, self._v(a), self._v(b), span)
             case ir.Quantifier():
                 scope = self.planner.scopes[node]
-                w.line(f"{v} = self._s{k}.step((), I, {self._context(scope, self._v)})[0]",
-                       span)
+                w.line(f"{v} = {sk}.step((), I, {self._context(scope, self._v)})[0]", span)
             case _:
                 raise SpecError.at(span, f"cannot generate code for {type(node).__name__}",
                                    self.source_text)
+
+    def _window_step(self, v: str, sk: str, i: ir.Interval, a: str, b: str, span) -> None:
+        """``a since[lo:hi] b``; the one-value windows are written out in place."""
+        w, c = self.w, self._clock(i)
+        if i.hi is None:  # the oldest live candidate counts
+            if a != "True":
+                w.line(f"if not ({a}):", span)
+                with w.indent():
+                    w.line(f"{sk} = None")
+            w.line(f"if ({b}) and {sk} is None:", span)
+            with w.indent():
+                w.line(f"{sk} = {c}")
+            w.line(f"{v} = {sk} is not None and {c} - {sk} >= {_float_literal(i.lo)}")
+        elif i.lo == 0:  # the newest candidate counts
+            w.line(f"if {b}:", span)
+            with w.indent():
+                w.line(f"{sk} = {c}")
+            if a != "True":
+                w.line(f"elif not ({a}):")
+                with w.indent():
+                    w.line(f"{sk} = None")
+            w.line(f"{v} = {sk} is not None and {c} - {sk} <= {_float_literal(i.hi)}")
+        else:
+            w.line(f"{v} = {sk}.update({c}, {a}, {b})", span)
 
     def _clock(self, interval: ir.Interval) -> str:
         return self.local["time"] if interval.unit == "seconds" else "n"
@@ -547,16 +644,21 @@ class ModuleGenerator:
                 w.line(f"{v} = _b_since({self._bv(a)}, {self._bv(b)}, self._s{k})", span)
             case ir.Once(arg=a, interval=i):
                 w.line(f"{v} = _b_since_window(_np.full(shape, True), {self._bv(a)}, "
-                       f"{self._bclock(i)}, {self._bounds(i)}, self._s{k}.candidates())", span)
+                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)})", span)
             case ir.Historically(arg=a, interval=i):
                 w.line(f"{v} = ~_b_since_window(_np.full(shape, True), ~{self._bv(a)}, "
-                       f"{self._bclock(i)}, {self._bounds(i)}, self._s{k}.candidates())", span)
+                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)})", span)
             case ir.Since(left=a, right=b, interval=i):
                 w.line(f"{v} = _b_since_window({self._bv(a)}, {self._bv(b)}, "
-                       f"{self._bclock(i)}, {self._bounds(i)}, self._s{k}.candidates())", span)
+                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)})", span)
             case _:
                 raise SpecError.at(span, f"cannot generate batch code for {type(node).__name__}",
                                    self.source_text)
+
+    def _candidates(self, k: int, interval: ir.Interval) -> str:
+        if interval.hi is None or interval.lo == 0:
+            return f"([] if self._s{k} is None else [self._s{k}])"
+        return f"self._s{k}.candidates()"
 
     def _bclock(self, interval: ir.Interval) -> str:
         return "c_time" if interval.unit == "seconds" else "c_steps"

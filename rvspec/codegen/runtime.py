@@ -109,58 +109,6 @@ def _check_time(t, last, step):
     return t
 
 
-class _Recent:
-    """``a since[0:hi] b`` (and ``once[0:hi] b``): the newest candidate is all
-    that matters, so the state is one clock value."""
-
-    __slots__ = ("hi", "last")
-
-    def __init__(self, hi):
-        self.hi = hi
-        self.last = None
-
-    def update(self, c, a, b):
-        if b:
-            self.last = c
-        elif not a:
-            self.last = None
-        return self.last is not None and c - self.last <= self.hi
-
-    def copy(self):
-        w = _Recent(self.hi)
-        w.last = self.last
-        return w
-
-    def candidates(self):
-        return [] if self.last is None else [self.last]
-
-
-class _Oldest:
-    """``a since[lo:] b``: with no upper bound only the oldest live candidate
-    matters, so the state is one clock value."""
-
-    __slots__ = ("lo", "first")
-
-    def __init__(self, lo):
-        self.lo = lo
-        self.first = None
-
-    def update(self, c, a, b):
-        if not a:
-            self.first = None
-        if b and self.first is None:
-            self.first = c
-        return self.first is not None and c - self.first >= self.lo
-
-    def copy(self):
-        w = _Oldest(self.lo)
-        w.first = self.first
-        return w
-
-    def candidates(self):
-        return [] if self.first is None else [self.first]
-
-
 class _Window:
     """``a since[lo:hi] b`` with 0 < lo <= hi < inf: the clock values of the
     steps where ``b`` held and ``a`` has held since, too young to count yet
@@ -193,14 +141,6 @@ class _Window:
 
     def candidates(self):
         return list(self.cands)
-
-
-def _window(lo, hi):
-    if hi is None:
-        return _Oldest(lo)
-    if lo == 0:
-        return _Recent(hi)
-    return _Window(lo, hi)
 
 
 def _w_since(state, c, a, b, lo, hi):
