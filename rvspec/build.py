@@ -28,6 +28,12 @@ def build(text: str, file: str = "<spec>") -> ir.SpecFile:
         raise
 
 
+RESERVED = frozenset({
+    "forall", "exists", "not", "previously", "pre", "once", "historically", "always", "never",
+    "since", "and", "or", "implies", "iff", "true", "false", "abs", "in", "def", "property",
+    "mission", "domain", "goal"})
+
+
 def _is_op(x) -> bool:
     return isinstance(x, Token) and x.type not in ("NAME", "NUMBER", "INT", "STRING", "UNIT")
 
@@ -57,8 +63,14 @@ class _Builder(Transformer):
     def start(self, meta, items):
         return ir.SpecFile(self.file, tuple(items), span=self._span(meta))
 
+    def _check_name(self, tok: Token, what: str) -> None:
+        if str(tok) in RESERVED:
+            raise self._error(self._tok_span(tok), f"'{tok}' is a reserved word and cannot "
+                              f"name a {what}")
+
     def definition(self, meta, ch):
         name = ch[0]
+        self._check_name(name, "definition")
         params = ch[1] if len(ch) == 3 else ()
         body = ch[-1]
         if len(set(params)) != len(params):
@@ -69,12 +81,15 @@ class _Builder(Transformer):
         return tuple(str(n) for n in names)
 
     def property(self, meta, ch):
+        self._check_name(ch[0], "property")
         return ir.PropertyDecl(str(ch[0]), ch[1], span=self._tok_span(ch[0]))
 
     def mission(self, meta, ch):
+        self._check_name(ch[0], "mission")
         return ir.MissionDecl(str(ch[0]), ch[1], span=self._tok_span(ch[0]))
 
     def domain(self, meta, ch):
+        self._check_name(ch[0], "domain")
         return ir.DomainDecl(str(ch[0]), ch[1], span=self._tok_span(ch[0]))
 
     def goal(self, meta, names):

@@ -111,7 +111,8 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
 
     if (trace_path is None) == (route is None):
         raise TraceError("give exactly one of --trace FILE and --route N1,N2,...")
-    module = load_spec(spec)
+    # Only what is checked is compiled, so a step need carry only what it reads.
+    module = load_spec(spec, properties)
     if route is not None:
         steps, name = route_trace(route), "route"
     else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import sys
 import types
@@ -31,10 +32,24 @@ def analyse(text: str, path: str = "<spec>") -> ir.Spec:
     return optimize(resolve(build(text, path), text))
 
 
-def compile_source(text: str, path: str = "<spec>") -> str:
-    """Spec text -> the source of its standalone monitor module."""
+def compile_source(text: str, path: str = "<spec>", select=None) -> str:
+    """Spec text -> the source of its standalone monitor module; ``select``
+    names the properties and missions to keep (default: all)."""
     spec = analyse(text, path)
+    if select:
+        spec = _select(spec, tuple(select))
     return ModuleGenerator(spec, text, components=_components(spec, text)).generate()
+
+
+def _select(spec: ir.Spec, names: tuple[str, ...]) -> ir.Spec:
+    known = [p.name for p in spec.properties] + [m.name for m in spec.missions]
+    for name in names:
+        if name not in known:
+            raise SpecError(f"no property or mission named {name!r} (the spec has: "
+                            f"{', '.join(known) or 'none'})", spec.path)
+    return dataclasses.replace(
+        spec, properties=tuple(p for p in spec.properties if p.name in names),
+        missions=tuple(m for m in spec.missions if m.name in names))
 
 
 def _components(spec: ir.Spec, text: str):
@@ -45,8 +60,8 @@ def _components(spec: ir.Spec, text: str):
     return mission_components(spec, text)
 
 
-def compile_file(path: str | Path) -> str:
-    return compile_source(read_spec_text(path), str(path))
+def compile_file(path: str | Path, select=None) -> str:
+    return compile_source(read_spec_text(path), str(path), select)
 
 
 def load_source(module_source: str, name: str | None = None) -> types.ModuleType:
@@ -63,6 +78,7 @@ def load_spec_text(text: str, path: str = "<spec>") -> types.ModuleType:
     return load_source(compile_source(text, path))
 
 
-def load_spec(path: str | Path) -> types.ModuleType:
-    """Compile a spec file and import its generated monitor module."""
-    return load_source(compile_file(path))
+def load_spec(path: str | Path, select=None) -> types.ModuleType:
+    """Compile a spec file (or the ``select``ed properties and missions of it)
+    and import its generated monitor module."""
+    return load_source(compile_file(path, select))

@@ -117,3 +117,10 @@ def test_build_error_golden(name, golden):
 def test_mixed_units_is_a_spec_error_not_an_internal_error():
     with pytest.raises(SpecError, match="both count steps or both measure time"):
         build("property P = once[1:2s] p\n")
+
+
+@pytest.mark.parametrize("text", ["property not = p", "def once = 3", "mission since = a",
+                                  "domain in = {a}"])
+def test_reserved_words_cannot_name_items(text):
+    with pytest.raises(SpecError, match="is a reserved word"):
+        build(text, "r.rv")

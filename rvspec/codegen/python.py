@@ -118,9 +118,6 @@ class ModuleGenerator:
                     uses_time = True
                 else:
                     uses_steps = True
-        if "time" in booleans or "time" in predicates:
-            raise SpecError("'time' is the trace's clock: it can only be used as a number",
-                            self.spec.path, source=self.source_text)
         return Inputs(
             {n: sorted(r) for n, r in booleans.items()},
             {n: sorted(r) for n, r in numbers.items()},
@@ -643,10 +640,10 @@ class ModuleGenerator:
             case ir.Since(left=a, right=b, interval=None):
                 w.line(f"{v} = _b_since({self._bv(a)}, {self._bv(b)}, self._s{k})", span)
             case ir.Once(arg=a, interval=i):
-                w.line(f"{v} = _b_since_window(_np.full(shape, True), {self._bv(a)}, "
+                w.line(f"{v} = _b_since_window(None, {self._bv(a)}, "
                        f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)})", span)
             case ir.Historically(arg=a, interval=i):
-                w.line(f"{v} = ~_b_since_window(_np.full(shape, True), ~{self._bv(a)}, "
+                w.line(f"{v} = ~_b_since_window(None, ~{self._bv(a)}, "
                        f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)})", span)
             case ir.Since(left=a, right=b, interval=i):
                 w.line(f"{v} = _b_since_window({self._bv(a)}, {self._bv(b)}, "

@@ -455,8 +455,10 @@ def _b_since_window(a, b, clock, lo, hi, history):
     """Bounded since over a batch: ``history`` are the clock values of the
     past candidates still live in the scalar state. A candidate is a step j
     with ``b`` and ``a`` at every step after it (j >= the last failure of a)."""
-    fail = _last_index(~a, -1)  # (N, T)
-    rows = _np.arange(a.shape[0])[:, None]
+    shape = b.shape
+    # ``a`` None is true throughout (once, historically): nothing fails.
+    fail = -1 if a is None else _last_index(~a, -1)  # (N, T)
+    rows = _np.arange(shape[0])[:, None]
     if hi is not None and lo == 0:  # the newest candidate decides
         newest = _last_index(b, -1)
         live = (newest >= 0) & (newest >= fail)
@@ -466,7 +468,7 @@ def _b_since_window(a, b, clock, lo, hi, history):
             out |= (fail == -1) & (clock - max(history) <= hi)
         return out
     if hi is None:  # the oldest candidate decides
-        t = a.shape[1]
+        t = shape[1]
         idx = _np.where(b, _np.arange(t), t)
         next_b = _np.minimum.accumulate(idx[:, ::-1], axis=1)[:, ::-1]  # first b at or after
         oldest = next_b[rows, _np.maximum(fail, 0)]
@@ -476,7 +478,9 @@ def _b_since_window(a, b, clock, lo, hi, history):
         if history:
             out |= (fail == -1) & (clock - min(history) >= lo)
         return out
-    t = a.shape[1]
+    t = shape[1]
+    if a is None:
+        fail = _np.full(shape, -1)
     j = _np.arange(t)
     dist = clock[:, :, None] - clock[:, None, :]  # (N, T, T): dist[n, i, j] = c_i - c_j
     ok = (j[None, None, :] <= j[None, :, None]) & (j[None, None, :] >= fail[:, :, None])

@@ -148,8 +148,10 @@ class TrajectoryPlanner:
         in (geodesic) distance to the sub-goal, clearance; plus, when weighted, how well the
         final heading points along the way to the sub-goal (the paper's three heuristics
         give a robot turning on the spot no reason to stop turning)."""
-        way = goal.way_and_distance(x_end, y_end)
-        progress = (goal(np.array(x), np.array(y)) - way[2]) / self.horizon_length
+        lanes = self.world.lane_code(x_end, y_end)
+        way = goal.way_and_distance(x_end, y_end, lanes)
+        here = goal(np.array(x), np.array(y), self.world.lane_code(np.array(x), np.array(y)))
+        progress = (here - way[2]) / self.horizon_length
         speed = vs / self.v_max
         clear = np.minimum(clearance.min(axis=1), self.clearance_cap) / self.clearance_cap
         score = self.w_speed * speed + self.w_goal * progress + self.w_clear * clear

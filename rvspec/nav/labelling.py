@@ -38,18 +38,24 @@ class MovingObstacles:
         return cls(np.zeros((0, steps)), np.zeros((0, steps)), np.zeros(0))
 
     @classmethod
-    def constant_velocity(cls, states, dt: float, steps: int) -> MovingObstacles:
+    def constant_velocity(cls, states, dt: float, steps: int, decel: float | None = None) -> MovingObstacles:
         """Predict robots straight ahead at constant velocity over steps 1..steps of dt.
 
         Each state is (x, y, heading_rad, v, radius, t0): the robot is at (x, y) at time t0
-        (0: now; dt: a robot whose next pose is already decided).
+        (0: now; dt: a robot whose next pose is already decided). With `decel`, each robot is
+        also predicted braking at that rate from t0 (a second, stopping copy of it).
         """
         if not states:
             return cls.none(steps)
         a = np.asarray(states, dtype=float)
-        t = dt * np.arange(1, steps + 1)[None, :] - a[:, 5:6]
-        x = a[:, 0:1] + a[:, 3:4] * np.sin(a[:, 2:3]) * t
-        y = a[:, 1:2] + a[:, 3:4] * np.cos(a[:, 2:3]) * t
+        t = np.maximum(dt * np.arange(1, steps + 1)[None, :] - a[:, 5:6], 0.0)
+        travel = a[:, 3:4] * t
+        if decel is not None and decel > 0:
+            stop = np.minimum(t, a[:, 3:4] / decel)
+            travel = np.vstack([travel, a[:, 3:4] * stop - 0.5 * decel * stop * stop])
+            a = np.vstack([a, a])
+        x = a[:, 0:1] + np.sin(a[:, 2:3]) * travel
+        y = a[:, 1:2] + np.cos(a[:, 2:3]) * travel
         return cls(x, y, a[:, 4])
 
 

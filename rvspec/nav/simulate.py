@@ -36,6 +36,10 @@ _FIELD_CLEARANCE_CELLS = 1.2
 # door before it enters and is clear of it (and of what lies right behind it) when it leaves
 _DOOR_POINT_RADIUS = 1.0
 _DOOR_POINT_BEYOND_FOOTPRINT = 0.75
+# one robot at a time passes a door: it claims the door this near it, and a robot that finds
+# the door claimed waits this far out on its own side, clear of the way out
+_DOOR_CLAIM_DISTANCE = 6.0
+_DOOR_WAIT_DISTANCE = 5.5
 
 
 @dataclass
@@ -58,6 +62,7 @@ class Robot:
     best_distance: float = math.inf
     progress_time: float = 0.0
     passage: tuple | None = None  # (door, side, phase) while the sub-goal is a door
+    waiting: bool = False  # for a door another robot is passing
     yield_node: str | None = None
     yield_until: float = -1.0
     braking: bool = False
@@ -97,6 +102,7 @@ class Simulation:
         self.locations = set(scenario.map.locations)
         self._fields: dict[str, DistanceField] = {}
         self.doors = self.world.doors()
+        self.door_claims: dict[str, str] = {}
         self.robots = [
             Robot(
                 spec=r,
@@ -141,6 +147,12 @@ class Simulation:
         if robot.passage is None or robot.passage[0] != node:
             robot.passage = (node, self._approach_side(robot, door), 0)
         _, side, phase = robot.passage
+        holder = self.door_claims.get(node)
+        if holder is None and math.dist((robot.x, robot.y), door.position) <= _DOOR_CLAIM_DISTANCE:
+            holder = self.door_claims[node] = robot.name
+        robot.waiting = holder is not None and holder != robot.name and phase == 0
+        if robot.waiting:
+            return f"{node}{side:+d}@wait", door.side_point(side, _DOOR_WAIT_DISTANCE), 0.0
         side = side if phase == 0 else -side
         offset = robot.spec.radius + self.planner_spec.safety_margin + _DOOR_POINT_BEYOND_FOOTPRINT
         return f"{node}{side:+d}@{offset:.3f}", door.side_point(side, offset), _DOOR_POINT_RADIUS
@@ -179,7 +191,9 @@ class Simulation:
                 states.append((o.x, o.y, o.heading, o.v, o.spec.radius + slack, 0.0))
             else:
                 states.append((d.x, d.y, d.heading, d.v, o.spec.radius, self.dt))
-        return MovingObstacles.constant_velocity(states, self.dt, steps)
+        # a robot ahead may also brake: a follower must be able to stop behind it either way
+        decel = min(o.spec.max_accel for o in self.robots)
+        return MovingObstacles.constant_velocity(states, self.dt, steps, decel)
 
     def _approach_side(self, robot: Robot, door) -> int:
         """The side of `door` to enter it from: away from where the route goes next."""
@@ -204,6 +218,8 @@ class Simulation:
                 if (dx * door.normal[0] + dy * door.normal[1]) * robot.passage[1] < 0:
                     # already beyond the door (a route that starts at it): nothing to pass
                     robot.passage = None
+                    if self.door_claims.get(node) == robot.name:
+                        del self.door_claims[node]
                     return True
             if math.dist((robot.x, robot.y), point) > radius:
                 return False
@@ -212,6 +228,8 @@ class Simulation:
             door, side, phase = robot.passage
             if phase == 1:
                 robot.passage = None
+                if self.door_claims.get(door) == robot.name:
+                    del self.door_claims[door]
                 return True
             robot.passage = (door, side, 1)
             robot.best_distance = math.inf
@@ -342,7 +360,9 @@ class Simulation:
                 robot.best_distance = math.inf
                 robot.progress_time = self.time
             goal_field = self.field(target[0], target[1])
-            if robot.route:
+            if robot.waiting:
+                robot.progress_time = self.time  # waiting for a door is not being stuck
+            elif robot.route:
                 self._check_progress(robot, float(goal_field(robot.x, robot.y)))
         obstacles = self._obstacles_for(robot, robot.planner.steps, decided)
         return robot.planner.plan(
@@ -357,6 +377,10 @@ class Simulation:
         Robots choose in turn and each sees the next poses already chosen by the robots before
         it, so that two robots cannot both take the last free gap between them.
         """
+        by_name = {r.name: r for r in self.robots}
+        for door, holder in list(self.door_claims.items()):
+            if by_name[holder].sub_goal != door:
+                del self.door_claims[door]  # it went another way
         decided: dict[str, Decision] = {}
         for r in self.robots:
             decided[r.name] = self._decide(r, decided)
@@ -448,7 +472,9 @@ class Simulation:
             w = csv.writer(f)
             w.writerow(["time", "robot", "x", "y", "heading_deg", "v", "omega"])
             for t, name, x, y, h, v, om in self.rows:
-                w.writerow([f"{t:.6g}", name, f"{x:.6f}", f"{y:.6f}", f"{h:.4f}", f"{v:.5f}", f"{om:.4f}"])
+                # round before wrapping, so that 359.99999 is written as 0, not 360
+                w.writerow([f"{t:.6g}", name, f"{x:.6f}", f"{y:.6f}", f"{round(h, 4) % 360.0:.4f}",
+                            f"{v:.5f}", f"{om:.4f}"])
         with open(out / "events.jsonl", "w") as f:
             for e in self.events:
                 f.write(json.dumps(e) + "\n")

@@ -157,6 +157,7 @@ class World:
             union = shapely.union_all(polys)
             self.regions[name] = Region(name, "oneway", union, union.bounds, _polygon_edges(polys))
         self.region_names = tuple(self.regions)
+        self.lane_names = tuple(n for n, r in self.regions.items() if r.kind == "oneway")
         self.oneway_heading = {name: ow.heading_deg for name, ow in map_spec.oneway.items()}
         self.nodes = dict(nodes or {})
         self.index = MapIndex(self, index_resolution)
@@ -193,6 +194,13 @@ class World:
                 nx, ny = (q[1] - p[1]) / width, -(q[0] - p[0]) / width
                 out[name] = Door(name, pos, (nx, ny), width)
         return out
+
+    def lane_code(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Per point: 0 outside the one-way regions, k + 1 inside the k-th of `lane_names`."""
+        code = np.zeros(np.shape(x), dtype=np.uint8)
+        for k, name in enumerate(self.lane_names):
+            code[self.regions[name].contains(x, y)] = k + 1
+        return code
 
     def walls_near(self, x: float, y: float, reach: float) -> SegmentSet:
         """The wall segments within `reach` of (x, y)."""
@@ -361,6 +369,7 @@ class DistanceField:
         self.unreachable = float(dist[finite].max() * 2 + 100) if finite.any() else 1e6
         self.grid = np.where(finite, dist, self.unreachable)
         self.nx, self.ny = nx, ny
+        self.lane_code = world.lane_code(gx, gy)
         # the way to the goal: minus the gradient, normalised (zero where the field is flat)
         gy, gx = np.gradient(self.grid, resolution)
         norm = np.hypot(gx, gy)
@@ -395,21 +404,30 @@ class DistanceField:
             costs.append(base if cost is None else cost)
         return costs
 
-    def _interpolate(self, grids: np.ndarray, x, y) -> np.ndarray:
+    def _interpolate(self, grids: np.ndarray, x, y, lane=None) -> np.ndarray:
         fx = np.clip((np.asarray(x) - self.x0) / self.res, 0, self.nx - 1.000001)
         fy = np.clip((np.asarray(y) - self.y0) / self.res, 0, self.ny - 1.000001)
         i = fy.astype(np.intp)
         j = fx.astype(np.intp)
         ty = fy - i
         tx = fx - j
-        top = grids[..., i, j] * (1 - tx) + grids[..., i, j + 1] * tx
-        bottom = grids[..., i + 1, j] * (1 - tx) + grids[..., i + 1, j + 1] * tx
-        return top * (1 - ty) + bottom * ty
+        w = [(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty]
+        corners = [(i, j), (i, j + 1), (i + 1, j), (i + 1, j + 1)]
+        if lane is not None:
+            # the field jumps across a lane's edge (crossing it is not allowed): read it only
+            # from grid points on the query point's own side
+            same = [self.lane_code[a, b] == lane for a, b in corners]
+            masked = [wk * sk for wk, sk in zip(w, same, strict=True)]
+            total = masked[0] + masked[1] + masked[2] + masked[3]
+            ok = total > 0
+            w = [np.where(ok, mk / np.where(ok, total, 1.0), wk) for mk, wk in zip(masked, w, strict=True)]
+        return sum(grids[..., a, b] * wk for (a, b), wk in zip(corners, w, strict=True))
 
-    def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear interpolation of the field at points (any shape)."""
-        return self._interpolate(self.grid, x, y)
+    def __call__(self, x: np.ndarray, y: np.ndarray, lane=None) -> np.ndarray:
+        """Bilinear interpolation of the field at points (any shape); `lane` as from
+        `World.lane_code` keeps the reading on the points' side of lane edges."""
+        return self._interpolate(self.grid, x, y, lane)
 
-    def way_and_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def way_and_distance(self, x: np.ndarray, y: np.ndarray, lane=None) -> np.ndarray:
         """(3, ...) array: the unit direction (x, y) towards the goal, and the distance."""
-        return self._interpolate(self.way, x, y)
+        return self._interpolate(self.way, x, y, lane)

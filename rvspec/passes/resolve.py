@@ -130,6 +130,9 @@ class _Resolver:
     # ------------------------------------------------------------ inputs
 
     def note_input(self, name: str, kind: str, span) -> None:
+        if name == "time" and kind != "numeric signal":
+            raise self.error(span, "'time' is the trace's clock: it can only be used as a "
+                             "number")
         known = self.inputs.get(name)
         if known is None:
             self.inputs[name] = (kind, span)
