@@ -110,8 +110,10 @@ class TrajectoryPlanner:
         goal: DistanceField,
         obstacles: MovingObstacles,
         safety,
+        stop: bool = False,
     ) -> Decision:
         """Choose the next command. `safety` is the robot's `SafetyMonitor` (not advanced).
+        With `stop`, the robot is to come to rest: the slowest admissible command wins.
 
         A command is admissible when one of its futures (hold it; or keep the speed and stop
         turning) is safe, and braking fully right after its first step is safe too (as in Fox
@@ -132,6 +134,8 @@ class TrajectoryPlanner:
                 vs[: 2 * n], xs[: 2 * n, -1], ys[: 2 * n, -1], hs[: 2 * n, -1],
                 labels.clearance[: 2 * n], goal, x, y,
             )
+            if stop:
+                score = -vs[: 2 * n] + 1e-3 * score
             score = np.where(ok & np.concatenate([can_stop, can_stop]), score, -np.inf)
             i = int(np.argmax(score)) % n
             braked = False

@@ -62,7 +62,7 @@ class Robot:
     best_distance: float = math.inf
     progress_time: float = 0.0
     passage: tuple | None = None  # (door, side, phase) while the sub-goal is a door
-    waiting: bool = False  # for a door another robot is passing
+    waiting: bool | str = False  # for a door another robot passes: "here" (stop) or "back"
     yield_node: str | None = None
     yield_until: float = -1.0
     braking: bool = False
@@ -152,7 +152,12 @@ class Simulation:
             holder = self.door_claims[node] = robot.name
         robot.waiting = holder is not None and holder != robot.name and phase == 0
         if robot.waiting:
-            return f"{node}{side:+d}@wait", door.side_point(side, _DOOR_WAIT_DISTANCE), 0.0
+            wait = door.side_point(side, _DOOR_WAIT_DISTANCE)
+            robot.waiting = "here" if (
+                math.dist((robot.x, robot.y), door.position) >= _DOOR_WAIT_DISTANCE - 1.0
+                or self.world.lane_code(np.array([wait[0]]), np.array([wait[1]]))[0]
+            ) else "back"
+            return f"{node}{side:+d}@wait", wait, 0.0
         side = side if phase == 0 else -side
         offset = robot.spec.radius + self.planner_spec.safety_margin + _DOOR_POINT_BEYOND_FOOTPRINT
         return f"{node}{side:+d}@{offset:.3f}", door.side_point(side, offset), _DOOR_POINT_RADIUS
@@ -366,7 +371,8 @@ class Simulation:
                 self._check_progress(robot, float(goal_field(robot.x, robot.y)))
         obstacles = self._obstacles_for(robot, robot.planner.steps, decided)
         return robot.planner.plan(
-            robot.x, robot.y, robot.heading, robot.v, robot.omega, goal_field, obstacles, robot.safety
+            robot.x, robot.y, robot.heading, robot.v, robot.omega, goal_field, obstacles, robot.safety,
+            stop=robot.waiting == "here",
         )
 
     # --- the loop --------------------------------------------------------------------------
