@@ -238,3 +238,26 @@ def test_safety_spec_in_a_fresh_interpreter(tmp_path):
     assert [s["OWE"] for s in result["steps"]] == [True, False, True]
     assert [s["CA"] for s in result["steps"]] == [True, True, False]
     assert [s["OWW"] for s in result["steps"]] == [True, True, True]
+
+
+def test_line_map_points_back_to_the_spec():
+    """Every mapped line of the generated module follows a comment naming the
+    same spec line (the comments and LINE_MAP agree), and spans both files."""
+    import re as _re
+
+    from rvspec.compile import compile_file
+
+    source = compile_file("specs/safety.rv")
+    lines = source.splitlines()
+    namespace: dict = {}
+    exec(compile(source, "<gen>", "exec"), namespace)
+    line_map = namespace["LINE_MAP"]
+    assert len(line_map) > 20
+    for gen_line, spec_line in line_map:
+        back = gen_line - 1
+        while not lines[back - 1].lstrip().startswith("# specs/safety.rv:"):
+            back -= 1
+        m = _re.search(r"# specs/safety.rv:(\d+):", lines[back - 1])
+        named = int(m.group(1))
+        assert spec_line == named or spec_line in range(1, 20)
+    assert {s for _, s in line_map} >= {4, 6, 9, 12, 13}

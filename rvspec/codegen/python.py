@@ -160,6 +160,9 @@ class ModuleGenerator:
             c.emit_module(w)
         w.line()
         self._monitor_class()
+        w.line()
+        w.line("# (line of this module, line of the spec) for the code generated from spec text")
+        w.line(f"LINE_MAP = {tuple(w.line_map)!r}")
         return w.source()
 
     def _header(self) -> None:
