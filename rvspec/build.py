@@ -129,8 +129,8 @@ class _Builder(Transformer):
     def quant(self, meta, ch):
         kind, binders, body = str(ch[0]), ch[1], ch[2]
         span = self._span(meta)
-        for name, domain, bspan in reversed(binders):
-            body = ir.Quantifier(kind, name, domain, body, span=bspan if bspan else span)
+        for name, domain, _ in reversed(binders):
+            body = ir.Quantifier(kind, name, domain, body, span=span)
         return body
 
     def binders(self, meta, ch):

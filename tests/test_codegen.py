@@ -259,5 +259,5 @@ def test_line_map_points_back_to_the_spec():
             back -= 1
         m = _re.search(r"# specs/safety.rv:(\d+):", lines[back - 1])
         named = int(m.group(1))
-        assert spec_line == named or spec_line in range(1, 20)
+        assert spec_line == named, (gen_line, lines[gen_line - 1])
     assert {s for _, s in line_map} >= {4, 6, 9, 12, 13}

@@ -422,16 +422,22 @@ class ModuleGenerator:
         last_line = None
         self.leaf: dict[int, str] = {}
         for k, node in enumerate(self.dag.nodes):
-            if node.span is not None and node.span.line != last_line and not isinstance(
-                    node, (ir.Number, ir.BoolConst, ir.BoolSignal, ir.NumSignal)):
-                w.comment(f"{node.span} {self._snippet(node)}")
-                last_line = node.span.line
+            last_line = self._spec_comment(node, last_line)
             self._scalar_node(k, node)
         results = {name: self._v(self.dag.nodes[k]) for name, k in self.roots.items()}
         local_of = {f: self._v(f) for c in self.components for f in c.formulas()}
         for c in self.components:
             results.update(c.emit_step(w, local_of))
         return results
+
+    def _spec_comment(self, node, last_line):
+        """``# file:line:col text`` before the code of a node from a new spec
+        line (leaves are used in place and get none); returns the line."""
+        if node.span is None or node.span.line == last_line or isinstance(
+                node, (ir.Number, ir.BoolConst, ir.BoolSignal, ir.NumSignal)):
+            return last_line
+        self.w.comment(f"{node.span} {self._snippet(node)}")
+        return node.span.line
 
     def _snippet(self, node) -> str:
         if self.source_text is None or node.span is None:
@@ -577,7 +583,9 @@ class ModuleGenerator:
                            "time=', None, 'time')")
                 w.line("c_time = _batch_clock(0, shape, time, self._t)")
             self.bleaf: dict[int, str] = {}
+            last_line = None
             for k, node in enumerate(self.dag.nodes):
+                last_line = self._spec_comment(node, last_line)
                 self._batch_node(k, node)
             items = ", ".join(f"{name!r}: {self._bv(self.dag.nodes[k])}"
                               for name, k in self.roots.items())
