@@ -261,3 +261,11 @@ def test_line_map_points_back_to_the_spec():
         named = int(m.group(1))
         assert spec_line == named, (gen_line, lines[gen_line - 1])
     assert {s for _, s in line_map} >= {4, 6, 9, 12, 13}
+
+
+def test_predicate_values_name_what_the_spec_reads():
+    from rvspec.compile import load_spec_text
+
+    m = load_spec_text("property P = at(a) and at(b) or near(x, 2)\n"
+                       "property Q = forall X. seen(X) -> at(c)")
+    assert m.PREDICATE_VALUES == {"at": ("a", "b", "c"), "near": (("x", 2),), "seen": None}

@@ -196,6 +196,7 @@ class ModuleGenerator:
         w.line(f"NUMERIC_SIGNALS = {tuple(sorted(inputs.numbers))!r}")
         preds = {n: a for n, (a, _) in inputs.predicates.items()}
         w.line(f"PREDICATES = {dict(sorted(preds.items()))!r}")
+        w.line(f"PREDICATE_VALUES = {self._predicate_values()!r}")
         w.line(f"USES_TIME = {inputs.uses_time!r}")
         readers = {n: tuple(r) for n, r in inputs.booleans.items()}
         readers.update({n: tuple(r) for n, r in inputs.numbers.items()})
@@ -205,6 +206,24 @@ class ModuleGenerator:
         w.line(f"_READERS = {dict(sorted(readers.items()))!r}")
         batch_names = sorted(set(inputs.booleans) | set(inputs.numbers) | set(inputs.predicates))
         w.line(f"_BATCH_NAMES = {tuple(batch_names)!r}")
+
+    def _predicate_values(self) -> dict:
+        """For each predicate, the constant arguments the spec reads it with
+        (sorted), or None where a quantified variable reads any value."""
+        out: dict = {}
+        nodes = list(self.dag.nodes)
+        for scope in self.planner.scopes.values():
+            nodes.extend(scope.all_nodes())
+        for node in nodes:
+            if not isinstance(node, ir.Pred):
+                continue
+            if any(isinstance(a, ir.Var) for a in node.args):
+                out[node.name] = None
+            elif out.get(node.name, ()) is not None:
+                values = tuple(a.value for a in node.args)
+                out.setdefault(node.name, set()).add(values[0] if len(values) == 1 else values)
+        return {n: None if v is None else tuple(sorted(v, key=repr))
+                for n, v in sorted(out.items())}
 
     def _input_tuple(self):
         """The names in ``I``, the step's inputs handed to quantifier bodies."""
