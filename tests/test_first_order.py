@@ -218,3 +218,16 @@ def test_monpoly_and_dejavu_logs(tmp_path):
     r2 = run_check(module, read_trace(str(dejavu), schema, "dejavu"), str(dejavu))
     assert (r1.properties[0].holds, r1.properties[0].step, r1.properties[0].line) == (False, 3, 4)
     assert (r2.properties[0].holds, r2.properties[0].step, r2.properties[0].line) == (False, 4, 5)
+
+
+def test_parametric_definitions_apply_to_variables():
+    text = ("def entered(X) = inside(X) and not previously inside(X)\n"
+            "def going(X) = heading(X)\n"
+            "property OW = forall X. inside(X) implies (going(X) since entered(X))\n")
+    module = load_spec_text(text, "ow.rv")
+    spec = analyse(text, "ow.rv")
+    trace = [{"inside": {"e"}, "heading": {"e"}}, {"inside": {"e", "w"}, "heading": {"e", "w"}},
+             {"inside": {"w"}, "heading": {"e"}}, {"inside": set(), "heading": set()},
+             {"inside": {"e"}, "heading": set()}]
+    got = verdicts(module, trace)["OW"]
+    assert got == evaluate(spec.properties[0].formula, trace) == [True, True, False, True, False]
