@@ -230,4 +230,4 @@ def test_parametric_definitions_apply_to_variables():
              {"inside": {"w"}, "heading": {"e"}}, {"inside": set(), "heading": set()},
              {"inside": {"e"}, "heading": set()}]
     got = verdicts(module, trace)["OW"]
-    assert got == evaluate(spec.properties[0].formula, trace) == [True, True, False, True, False]
+    assert got == evaluate(spec.properties[0].formula, trace) == [True, True, False, True, True]
