@@ -5,8 +5,9 @@
 Logs like DejaVu's published FILE benchmark: open/close events of many files
 with many modes, one event per step, a few closes of files that are not open.
 rvspec's generated monitor and reelay's data monitor run on the same events
-(each tool in its own process, so that peak memory is its own), and must
-agree on the number of violating steps.
+(each tool in its own process; "RSS growth" is what the monitoring adds to a
+process that already holds its input events), and must agree on the number
+of violating steps.
 
     python bench/first_order.py              # 110k and 1.1M events
     python bench/first_order.py --events 110000
@@ -58,12 +59,17 @@ def file_log(n_events: int, seed: int = 0):
             yield ("open", f, m)
 
 
-def run_rvspec(events):
+def rvspec_steps(events):
+    """The events as steps, and a fresh monitor (compiled here, outside the
+    measurements)."""
     sys.path.insert(0, str(ROOT))
     from rvspec.compile import load_spec_text
 
-    steps = [{"open": {(f, m)}} if k == "open" else {"close": {f}} for k, f, m in events]
     mon = load_spec_text(FILE, "file.rv").Monitor()
+    return [{"open": {(f, m)}} if k == "open" else {"close": {f}} for k, f, m in events], mon
+
+
+def run_rvspec(steps, mon):
     t0 = time.perf_counter()
     bad = 0
     for s in steps:
@@ -75,12 +81,15 @@ def run_rvspec(events):
     return dt, bad, {"files with a state": quant.seen(), "(file, mode) states": inner}
 
 
-def run_reelay(events):
+def reelay_steps(events):
     import reelay
 
-    steps = [{"event": k, "file": f, "mode": m, "time": i} if m is not None else
-             {"event": k, "file": f, "time": i} for i, (k, f, m) in enumerate(events)]
     mon = reelay.discrete_timed_monitor(pattern=REELAY, condense=False)
+    return [{"event": k, "file": f, "mode": m, "time": i} if m is not None else
+            {"event": k, "file": f, "time": i} for i, (k, f, m) in enumerate(events)], mon
+
+
+def run_reelay(steps, mon):
     t0 = time.perf_counter()
     bad = 0
     for s in steps:
@@ -90,9 +99,11 @@ def run_reelay(events):
 
 
 def child(tool: str, n: int) -> None:
-    events = list(file_log(n))
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    dt, bad, extra = {"rvspec": run_rvspec, "reelay": run_reelay}[tool](events)
+    prepare, run = {"rvspec": (rvspec_steps, run_rvspec),
+                    "reelay": (reelay_steps, run_reelay)}[tool]
+    steps, monitor = prepare(list(file_log(n)))
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # inputs are in memory
+    dt, bad, extra = run(steps, monitor)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     print(json.dumps({"tool": tool, "events": n, "seconds": dt, "violations": bad,
                       "peak_rss_mb": peak / 1024, "rss_growth_mb": (peak - before) / 1024,

@@ -239,6 +239,7 @@ class _Quant:
         verdicts = self.verdicts
         body = self.body
         nested = self.nested
+        settled = not (fresh or self.dlive)  # the unseen values' state stays this step
         active = set()
         changed = False
         for v in todo:
@@ -262,6 +263,14 @@ class _Quant:
                 if verdict != was:
                     self.nbad += 1 if verdict == bad else -1
                     ch = True
+                if (settled and verdict == dverdict and v not in touched and nb == default):
+                    # Now in the state of the unseen values, which stays as it is.
+                    del states[v]
+                    del verdicts[v]
+                    if verdict == bad:
+                        self.nbad -= 1
+                    changed = True
+                    continue
             states[v] = nb
             verdicts[v] = verdict
             if ch or v in touched:
