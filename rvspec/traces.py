@@ -224,14 +224,7 @@ def _csv(stream, name: str, schema: Schema):
         if needed not in present:
             raise TraceError(f"the CSV header has no column '{needed}', which the spec reads",
                              name, 1, 1)
-    while True:
-        try:
-            row = next(reader)
-        except StopIteration:
-            return
-        except csv.Error as e:
-            raise TraceError(f"malformed CSV: {e}", name, reader.line_num) from None
-        lineno = reader.line_num
+    for lineno, row in _csv_rows(reader, name):
         if not row or all(not c.strip() for c in row):
             continue
         if len(row) != len(header):
@@ -263,6 +256,18 @@ def _csv(stream, name: str, schema: Schema):
                 raise TraceError(f"column '{header[i]}' must be {what}, got {cell!r}",
                                  name, lineno, col) from None
         yield lineno, state
+
+
+def _csv_rows(reader, name: str):
+    """(line number, row) from a csv reader, its errors as TraceErrors."""
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as e:
+            raise TraceError(f"malformed CSV: {e}", name, reader.line_num) from None
+        yield reader.line_num, row
 
 
 def _cell_col(row, i) -> int:
@@ -326,15 +331,7 @@ def _monpoly(stream, name: str, schema: Schema):
 
 
 def _dejavu(stream, name: str, schema: Schema):
-    reader = csv.reader(stream)
-    while True:
-        try:
-            row = next(reader)
-        except StopIteration:
-            return
-        except csv.Error as e:
-            raise TraceError(f"malformed CSV: {e}", name, reader.line_num) from None
-        lineno = reader.line_num
+    for lineno, row in _csv_rows(csv.reader(stream), name):
         if not row or not row[0].strip():
             if row and any(c.strip() for c in row):
                 raise TraceError("an event line starts with the event's name", name, lineno, 1)
