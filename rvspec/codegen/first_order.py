@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 from .. import ir
 from ..errors import SpecError
+from .expressions import SCALAR, stateless_expr
 from .writer import CodeWriter, comment_text
 from .writer import float_literal as _float_literal
 
@@ -248,14 +249,8 @@ class ScopeWriter:
                         w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
                     case ir.TermCompare(op=op, left=a, right=b):
                         w.line(f"{v} = {self._term(scope, a)} {op} {self._term(scope, b)}")
-                    case ir.Not(arg=a):
-                        w.line(f"{v} = not {r(a)}")
-                    case ir.And(args=xs):
-                        w.line(f"{v} = {' and '.join(r(x) for x in xs)}")
-                    case ir.Or(args=xs):
-                        w.line(f"{v} = {' or '.join(r(x) for x in xs)}")
-                    case ir.Iff(left=a, right=b):
-                        w.line(f"{v} = {r(a)} == {r(b)}")
+                    case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                        w.line(f"{v} = {stateless_expr(node, r, SCALAR)}")
                     case ir.Previously(arg=a):
                         w.line(f"{v} = bits[{slot_of[k]}]")
                         news[k] = r(a)

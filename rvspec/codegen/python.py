@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from .. import __version__, ir
 from ..errors import SpecError
 from ..passes.share import Dag
+from .expressions import BATCH, SCALAR, STATELESS, stateless_expr
 from .first_order import ScopePlanner, ScopeWriter, uses_clock
 from .runtime import runtime_source
 from .writer import CodeWriter, comment_text
@@ -493,27 +494,8 @@ class ModuleGenerator:
                 values = tuple(a.value for a in args)
                 key = values[0] if len(values) == 1 else values
                 w.line(f"{v} = {key!r} in {self.local['pred:' + n]}", span)
-            case ir.Compare(op=op, left=a, right=b):
-                w.line(f"{v} = {self._v(a)} {op} {self._v(b)}", span)
-            case ir.Arith(op="/", left=a, right=b):
-                where = repr(f"{span}" if span else "a division")
-                w.line(f"{v} = _div({self._v(a)}, {self._v(b)}, {where}, n)", span)
-            case ir.Arith(op=op, left=a, right=b):
-                w.line(f"{v} = {self._v(a)} {op} {self._v(b)}", span)
-            case ir.Neg(arg=a):
-                w.line(f"{v} = -{self._v(a)}", span)
-            case ir.Abs(arg=a):
-                w.line(f"{v} = abs({self._v(a)})", span)
-            case ir.Not(arg=a):
-                w.line(f"{v} = not {self._v(a)}", span)
-            case ir.And(args=xs):
-                w.line(f"{v} = {' and '.join(self._v(x) for x in xs)}", span)
-            case ir.Or(args=xs):
-                w.line(f"{v} = {' or '.join(self._v(x) for x in xs)}", span)
-            case ir.Implies(left=a, right=b):
-                w.line(f"{v} = not {self._v(a)} or {self._v(b)}", span)
-            case ir.Iff(left=a, right=b):
-                w.line(f"{v} = {self._v(a)} == {self._v(b)}", span)
+            case _ if isinstance(node, STATELESS):
+                w.line(f"{v} = {stateless_expr(node, self._v, SCALAR)}", span)
             case ir.Previously(arg=a):
                 w.line(f"{v} = {sk}", span)
                 w.line(f"{sk} = {self._v(a)}")
@@ -639,28 +621,8 @@ class ModuleGenerator:
                 values = tuple(a.value for a in args)
                 key = values[0] if len(values) == 1 else values
                 w.line(f"{v} = _batch_pred(inputs, {n!r}, {key!r}, shape, zeros)", span)
-            case ir.Compare(op=op, left=a, right=b):
-                w.line(f"{v} = _np.broadcast_to({self._bv(a)} {op} {self._bv(b)}, shape)",
-                       span)
-            case ir.Arith(op="/", left=a, right=b):
-                where = repr(f"{span}" if span else "a division")
-                w.line(f"{v} = _batch_div({self._bv(a)}, {self._bv(b)}, {where})", span)
-            case ir.Arith(op=op, left=a, right=b):
-                w.line(f"{v} = {self._bv(a)} {op} {self._bv(b)}", span)
-            case ir.Neg(arg=a):
-                w.line(f"{v} = -{self._bv(a)}", span)
-            case ir.Abs(arg=a):
-                w.line(f"{v} = _np.abs({self._bv(a)})", span)
-            case ir.Not(arg=a):
-                w.line(f"{v} = ~{self._bv(a)}", span)
-            case ir.And(args=xs):
-                w.line(f"{v} = {' & '.join(self._bv(x) for x in xs)}", span)
-            case ir.Or(args=xs):
-                w.line(f"{v} = {' | '.join(self._bv(x) for x in xs)}", span)
-            case ir.Implies(left=a, right=b):
-                w.line(f"{v} = ~{self._bv(a)} | {self._bv(b)}", span)
-            case ir.Iff(left=a, right=b):
-                w.line(f"{v} = {self._bv(a)} == {self._bv(b)}", span)
+            case _ if isinstance(node, STATELESS):
+                w.line(f"{v} = {stateless_expr(node, self._bv, BATCH)}", span)
             case ir.Previously(arg=a):
                 w.line(f"{v} = _b_prev({self._bv(a)}, self._s{k})", span)
             case ir.Once(arg=a, interval=None):
