@@ -4,6 +4,8 @@
 
 On one random trace of ``--steps`` steps, events (steps) per second of:
 - rvspec scalar: ``Monitor.step`` once per event;
+- rvspec run: ``Monitor.run`` over the whole stream (the same checks, in the
+  generated module's own loop; what ``rvspec check`` uses);
 - rvspec batch: the trace cut into N x T arrays (``--rows`` rows), checked by
   ``Monitor.batch_verdicts`` from the initial state (each row one future);
 - reelay: the Python binding of its discrete-timed monitor, ``update`` per event;
@@ -98,6 +100,11 @@ def bench_scalar(module, name, states):
                 bad += 1
         return bad
     return timed(run)
+
+
+def bench_run(module, name, states):
+    """``Monitor.run``: the whole stream in the generated loop (first failures)."""
+    return timed(lambda: module.Monitor().run(states)[name])
 
 
 def bench_batch(module, name, cols, rows):
@@ -200,11 +207,13 @@ def main(argv=None):
         peer_f = analyse(peer_text).properties[0].formula
         pattern = to_reelay(peer_f)
         s_sec, s_bad = bench_scalar(module, name, rv_states)
+        u_sec, _ = bench_run(module, name, rv_states)
         b_sec, b_bad, b_n = bench_batch(module, name, cols, args.rows)
         r_sec, r_bad = bench_reelay(pattern, pe_states)
         if s_bad != r_bad:
             raise SystemExit(f"{name}: rvspec finds {s_bad} violating steps, reelay {r_bad}")
         entry = {"property": name, "rvspec step": args.steps / s_sec,
+                 "rvspec run": args.steps / u_sec,
                  "rvspec batch": b_n / b_sec, "reelay": args.steps / r_sec}
         if not args.skip_rtamt:
             names = sorted({k for k in pe_states[0] if k != "time" and k in peer_text})
@@ -215,7 +224,8 @@ def main(argv=None):
         entry["violations"] = s_bad
         rows.append(entry)
 
-    tools = ["rvspec step", "rvspec batch", "reelay"] + ([] if args.skip_rtamt else ["rtamt"])
+    tools = ["rvspec step", "rvspec run", "rvspec batch", "reelay"]
+    tools += [] if args.skip_rtamt else ["rtamt"]
     print(f"{args.steps} steps, batch {args.rows} x {args.steps // args.rows}, seed {args.seed}")
     print("events per second (x = ratio to reelay in this run)\n")
     head = f"{'property':10}" + "".join(f"{t:>22}" for t in tools) + f"{'violations':>12}"
@@ -224,10 +234,11 @@ def main(argv=None):
     for e in rows:
         cells = "".join(f"{e[t]:>12,.0f} ({e[t] / e['reelay']:6.1f}x)" for t in tools)
         print(f"{e['property']:10}{cells}{e['violations']:>12}")
-    print("\ntargets: rvspec step >= 10x reelay, rvspec batch >= 100x reelay")
+    print("\ntargets: rvspec scalar >= 10x reelay, rvspec batch >= 100x reelay")
     for e in rows:
-        s, b = e["rvspec step"] / e["reelay"], e["rvspec batch"] / e["reelay"]
+        s, u, b = (e[k] / e["reelay"] for k in ("rvspec step", "rvspec run", "rvspec batch"))
         print(f"  {e['property']:8} step {s:6.1f}x {'ok' if s >= 10 else 'MISSED'}   "
+              f"run {u:6.1f}x {'ok' if u >= 10 else 'MISSED'}   "
               f"batch {b:7.1f}x {'ok' if b >= 100 else 'MISSED'}")
 
 
