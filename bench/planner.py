@@ -31,8 +31,9 @@ _CASES = [
 ]
 
 
-def bench_trajectory_layer(scenario, grid: tuple[int, int], repeat: int) -> float:
-    """Mean ms per `TrajectoryPlanner.plan` call over the cases (fields precomputed)."""
+def bench_trajectory_layer(scenario, grid: tuple[int, int], repeat: int) -> tuple[float, float, int]:
+    """Mean wall and CPU ms per `TrajectoryPlanner.plan` call over the cases (fields
+    precomputed), and the number of candidate commands."""
     world = World.from_scenario(scenario)
     module = load_spec_module(scenario.trajectory_spec, "specs.trajectory", "properties", str(scenario.path))
     planner_spec = dataclasses.replace(scenario.planner, velocity_grid=grid)
@@ -49,24 +50,26 @@ def bench_trajectory_layer(scenario, grid: tuple[int, int], repeat: int) -> floa
         cases.append((x, y, math.radians(h), v, field, obstacles, safety))
     for c in cases:  # warm up
         planner.plan(c[0], c[1], c[2], c[3], 0.0, c[4], c[5], c[6])
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(repeat):
         for x, y, h, v, field, obstacles, safety in cases:
             planner.plan(x, y, h, v, 0.0, field, obstacles, safety)
-    return (time.perf_counter() - start) / (repeat * len(cases)) * 1000.0, planner.candidate_count
+    calls = repeat * len(cases)
+    wall = (time.perf_counter() - start) / calls * 1000.0
+    return wall, (time.process_time() - cpu) / calls * 1000.0, planner.candidate_count
 
 
-def bench_scenario(path: str, duration: float | None) -> tuple[float, float, float]:
+def bench_scenario(path: str, duration: float | None) -> tuple[float, float, float, int]:
     scenario = load_scenario(path)
     sim = Simulation(scenario)
     # distance fields are computed on first use; count them as set-up, not as the loop
     for node in scenario.graph.nodes:
         sim.field(node)
     duration = scenario.simulation.duration if duration is None else duration
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     sim.run(duration)
     wall = time.perf_counter() - start
-    return sim.time, wall, sim.steps * len(sim.robots)
+    return sim.time, wall, time.process_time() - cpu, sim.steps * len(sim.robots)
 
 
 def main() -> None:
@@ -79,16 +82,17 @@ def main() -> None:
     print(f"trajectory layer ({scenario.planner.horizon:g} s horizon, dt {scenario.simulation.time_step:g} s, "
           f"{round(scenario.planner.horizon / scenario.simulation.time_step)} steps per rollout):")
     for grid in ((5, 9), (20, 20)):
-        ms, n = bench_trajectory_layer(scenario, grid, args.repeat)
-        print(f"  {n:4d} candidates ({grid[0]} x {grid[1]}): {ms:7.3f} ms per control step")
+        ms, cpu_ms, n = bench_trajectory_layer(scenario, grid, args.repeat)
+        print(f"  {n:4d} candidates ({grid[0]} x {grid[1]}): {ms:7.3f} ms per control step "
+              f"(CPU {cpu_ms:.3f} ms)")
     try:
-        simulated, wall, robot_steps = bench_scenario(args.scenario, args.duration)
+        simulated, wall, cpu, robot_steps = bench_scenario(args.scenario, args.duration)
     except ScenarioError as exc:
         print(f"scenario not run: {exc}")
         return
     print(f"scenario {scenario.name}: {simulated:g} simulated s in {wall:.2f} wall s = "
           f"{simulated / wall:.1f}x real time ({wall / robot_steps * 1000:.3f} ms per robot step, "
-          f"{len(scenario.robots)} robots)")
+          f"{len(scenario.robots)} robots); CPU {cpu:.2f} s = {simulated / cpu:.1f}x")
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ class Decision:
     braked: bool
     candidates: int
     safe: int
+    goal_distance: float  # the field's distance to the sub-goal from where the robot was
 
 
 class TrajectoryPlanner:
@@ -56,7 +57,9 @@ class TrajectoryPlanner:
         # held over the whole horizon may change the heading by less than the allowed band
         dw = np.sign(dw) * np.abs(dw) ** planner.angular_grid_exponent
         dv = np.linspace(-1.0, 1.0, n_v) if n_v > 1 else np.zeros(1)
-        gw, gv = np.meshgrid(dw * self.alpha_max * dt, dv * self.a_max * dt)
+        self.dw_steps = dw * self.alpha_max * dt
+        self.dv_steps = dv * self.a_max * dt
+        gw, gv = np.meshgrid(self.dw_steps, self.dv_steps)
         self.delta_v = gv.ravel()
         self.delta_w = gw.ravel()
         self.horizon_length = self.v_max * self.steps * dt
@@ -74,10 +77,11 @@ class TrajectoryPlanner:
         return self.delta_v.size
 
     def window(self, v: float, omega: float) -> tuple[np.ndarray, np.ndarray]:
-        """Commands of the dynamic window."""
-        vs = np.clip(v + self.delta_v, 0.0, self.v_max)
-        ws = np.clip(omega + self.delta_w, -self.w_max, self.w_max)
-        return vs, ws
+        """Commands of the dynamic window (the grid, clipped to the limits; without the
+        duplicates clipping makes)."""
+        vs = np.unique(np.clip(v + self.dv_steps, 0.0, self.v_max))
+        ws = np.unique(np.clip(omega + self.dw_steps, -self.w_max, self.w_max))
+        return np.repeat(vs, ws.size), np.tile(ws, vs.size)
 
     def rollouts(self, x, y, heading, v, omega):
         """Futures of the window's N commands, each applied for the first step: rows 0..N-1
@@ -92,7 +96,7 @@ class TrajectoryPlanner:
         w0 = np.append(ws, math.copysign(max(0.0, abs(omega) - self.alpha_max * self.dt), omega))[:, None]
         fading = np.sign(w0) * np.maximum(0.0, np.abs(w0) - self.alpha_max * self.dt * k)
         braking = np.maximum(0.0, v0 - self.a_max * self.dt * k)
-        pv = np.vstack([np.broadcast_to(v0[:-1], (vs.size, steps)), braking])
+        pv = np.vstack([np.repeat(v0[:-1], steps, axis=1), braking])
         pw = np.vstack([fading[:-1], fading])
         px, py, ph = rollout_profile(x, y, heading, pv, pw, self.dt)
         return (
@@ -111,9 +115,11 @@ class TrajectoryPlanner:
         obstacles: MovingObstacles,
         safety,
         stop: bool = False,
+        lane: int = 0,
     ) -> Decision:
         """Choose the next command. `safety` is the robot's `SafetyMonitor` (not advanced).
         With `stop`, the robot is to come to rest: the slowest admissible command wins.
+        `lane`: the robot's `World.lane_code` now.
 
         A command is admissible when one of its futures (hold it; or keep the speed and stop
         turning) is safe, and braking fully right after its first step is safe too (as in Fox
@@ -124,15 +130,21 @@ class TrajectoryPlanner:
         n = (vs.size - 1) // 3
         travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
         labels = self.labeller.label_rollouts(xs, ys, hs, obstacles, travel + self.reach_beyond_travel)
-        first_fail = safety.first_failures(batch_inputs(labels, self.labeller.batch_region_names))
+        inputs = batch_inputs(labels, self.labeller.batch_region_names, getattr(safety, "reads", None))
+        first_fail = safety.first_failures(inputs)
         ok = first_fail[: 2 * n] < 0
         can_stop = first_fail[2 * n : 3 * n] < 0
         safe = (ok[:n] | ok[n:]) & can_stop
         n_safe = int(np.count_nonzero(safe))
         if n_safe:
-            score = self.score(
+            lanes = np.zeros(2 * n, dtype=np.uint8)
+            for k, name in enumerate(self.world.lane_names):
+                inside = labels.inside.get(name)
+                if inside is not None:
+                    lanes[inside[: 2 * n, -1]] = k + 1
+            score, here = self.score(
                 vs[: 2 * n], xs[: 2 * n, -1], ys[: 2 * n, -1], hs[: 2 * n, -1],
-                labels.clearance[: 2 * n], goal, x, y,
+                labels.clearance[: 2 * n], goal, x, y, lanes, lane,
             )
             if stop:
                 score = -vs[: 2 * n] + 1e-3 * score
@@ -142,23 +154,30 @@ class TrajectoryPlanner:
         else:
             i = 3 * n
             braked = True
+            here = float(goal(np.array([x]), np.array([y]), np.array([lane]))[0])
         return Decision(
             float(vs[i]), float(ws[i]), float(xs[i, 0]), float(ys[i, 0]), float(hs[i, 0]),
-            braked, n, n_safe,
+            braked, n, n_safe, here,
         )
 
-    def score(self, vs, x_end, y_end, h_end, clearance, goal: DistanceField, x: float, y: float) -> np.ndarray:
+    def score(
+        self, vs, x_end, y_end, h_end, clearance, goal: DistanceField, x: float, y: float,
+        lanes=None, lane: int = 0,
+    ) -> tuple[np.ndarray, float]:
         """The paper's weighted heuristics, each scaled to about [-1, 1]: final speed, progress
         in (geodesic) distance to the sub-goal, clearance; plus, when weighted, how well the
         final heading points along the way to the sub-goal (the paper's three heuristics
-        give a robot turning on the spot no reason to stop turning)."""
-        lanes = self.world.lane_code(x_end, y_end)
-        way = goal.way_and_distance(x_end, y_end, lanes)
-        here = goal(np.array(x), np.array(y), self.world.lane_code(np.array(x), np.array(y)))
+        give a robot turning on the spot no reason to stop turning). Returns the scores and
+        the distance to the sub-goal from (x, y)."""
+        if lanes is None:
+            lanes = self.world.lane_code(x_end, y_end)
+        way = goal.way_and_distance(np.append(x_end, x), np.append(y_end, y), np.append(lanes, lane))
+        here = float(way[2, -1])
+        way = way[:, :-1]
         progress = (here - way[2]) / self.horizon_length
         speed = vs / self.v_max
         clear = np.minimum(clearance.min(axis=1), self.clearance_cap) / self.clearance_cap
         score = self.w_speed * speed + self.w_goal * progress + self.w_clear * clear
         if self.w_heading:
             score += self.w_heading * (np.sin(h_end) * way[0] + np.cos(h_end) * way[1])
-        return score
+        return score, here

@@ -24,7 +24,7 @@ def rollout(
     t = dt * np.arange(1, steps + 1)[None, :]
     half = 0.5 * omega * t
     # chord of the arc: length v t sinc(omega t / 2), direction h + omega t / 2
-    chord = v * t * np.sinc(half / np.pi)
+    chord = v * t * _sinc(half)
     mid = heading + half
     return x + chord * np.sin(mid), y + chord * np.cos(mid), heading + 2.0 * half
 
@@ -37,7 +37,7 @@ def rollout_profile(
     omega = np.asarray(omega, dtype=float)
     half = 0.5 * omega * dt
     start = heading + np.concatenate([np.zeros((v.shape[0], 1)), np.cumsum(2.0 * half, axis=1)[:, :-1]], axis=1)
-    chord = v * dt * np.sinc(half / np.pi)
+    chord = v * dt * _sinc(half)
     mid = start + half
     return (
         x + np.cumsum(chord * np.sin(mid), axis=1),
@@ -54,6 +54,12 @@ def braking_profile(
     vs = np.maximum(0.0, v - accel * dt * k)
     ws = np.sign(omega) * np.maximum(0.0, abs(omega) - turn_accel * dt * k)
     return vs[None, :], ws[None, :]
+
+
+def _sinc(a: np.ndarray) -> np.ndarray:
+    """sin(a) / a, 1 at 0."""
+    nonzero = a != 0
+    return np.where(nonzero, np.sin(a) / np.where(nonzero, a, 1.0), 1.0)
 
 
 def compass_degrees(heading: np.ndarray | float) -> np.ndarray | float:

@@ -76,8 +76,7 @@ class Labeller:
         self, world: World, radius: float, margin: float, observed: set[str] | None = None,
         clearance_cap: float = 0.0,
     ):
-        """`observed`: the region names the rollouts' monitor reads (None: all of them);
-        clearances beyond `clearance_cap` (but at least the margin) need not be exact."""
+        """`observed`: the region names the rollouts' monitor reads (None: all of them)."""
         self.world = world
         self.radius = radius
         self.margin = margin
@@ -106,7 +105,9 @@ class Labeller:
         cells = index.cells(x, y)
         on_grid = cells >= 0
         safe_cells = np.where(on_grid, cells, 0)
-        far = on_grid & (index.wall_distance[safe_cells] - index.slack > self.radius + self.clearance_cap)
+        # only where the footprint may touch the margin is the exact distance needed; elsewhere
+        # the grid's reading (within `slack` of it) serves the clearance heuristic
+        far = on_grid & (index.wall_distance[safe_cells] - index.slack > self.radius + self.margin)
         wall_gap = index.wall_distance[safe_cells] - self.radius
         near = ~far
         if near.any():
@@ -137,7 +138,8 @@ class Labeller:
         walls = self.world.walls_near(x0, y0, reach)
         regions = self.world.regions_near(x0, y0, reach)
         if self.observed is not None:
-            regions = [r for r in regions if r.name in self.observed]
+            # the lanes are labelled whatever the monitor reads: the planner itself needs them
+            regions = [r for r in regions if r.name in self.observed or r.kind == "oneway"]
         return self.label(x, y, heading, walls, regions, obstacles)
 
     def observe(self, x: float, y: float, heading: float, others) -> dict:
@@ -148,7 +150,8 @@ class Labeller:
         world = self.world
         px = np.array([x])
         py = np.array([y])
-        close = float(world.walls.distance(px, py)[0]) - self.radius <= self.margin
+        self.last_wall_distance = float(world.walls.distance(px, py)[0])
+        close = self.last_wall_distance - self.radius <= self.margin
         if not close:
             reach = self.radius + self.margin
             close = any(math.hypot(x - ox, y - oy) - (reach + orad) <= 0.0 for ox, oy, orad in others)
@@ -161,22 +164,25 @@ class Labeller:
         }
 
 
-def batch_inputs(labels: Labels, region_names: tuple[str, ...]) -> dict:
-    """`Monitor.batch` inputs for labelled rollouts (N, T)."""
+def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None) -> dict:
+    """`Monitor.batch` inputs for labelled rollouts (N, T); `reads`, if given, the signal
+    and predicate names the monitor reads (the others are left out)."""
     shape = labels.orientation.shape
     false = np.zeros(shape, dtype=bool)
     true = np.ones(shape, dtype=bool)
+    inputs = {"orientation": labels.orientation, "dangerously_close": {OBSTACLES: labels.dangerously_close}}
+    want_inside = reads is None or "inside" in reads
+    want_outside = reads is None or "outside" in reads
     inside = {}
     outside = {}
     for name in region_names:
         a = labels.inside.get(name)
-        if a is None:
-            inside[name], outside[name] = false, true
-        else:
-            inside[name], outside[name] = a, ~a
-    return {
-        "orientation": labels.orientation,
-        "inside": inside,
-        "outside": outside,
-        "dangerously_close": {OBSTACLES: labels.dangerously_close},
-    }
+        if want_inside:
+            inside[name] = false if a is None else a
+        if want_outside:
+            outside[name] = true if a is None else ~a
+    if want_inside:
+        inputs["inside"] = inside
+    if want_outside:
+        inputs["outside"] = outside
+    return inputs

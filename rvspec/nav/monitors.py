@@ -62,6 +62,11 @@ class SafetyMonitor:
     def __init__(self, module: ModuleType, properties: tuple[str, ...]):
         self.properties = properties
         self.monitor = module.Monitor()
+        preds = getattr(module, "PREDICATES", None)
+        # the signals and predicates the monitor reads, when the module says (else: all)
+        self.reads = None if preds is None else (
+            set(preds) | set(getattr(module, "NUMERIC_SIGNALS", ())) | set(getattr(module, "BOOLEAN_SIGNALS", ()))
+        )
 
     def first_failures(self, inputs: dict) -> np.ndarray:
         """Earliest step (0..T-1) at which any property fails on each candidate, -1 if none."""

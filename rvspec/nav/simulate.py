@@ -365,15 +365,18 @@ class Simulation:
                 robot.best_distance = math.inf
                 robot.progress_time = self.time
             goal_field = self.field(target[0], target[1])
+        obstacles = self._obstacles_for(robot, robot.planner.steps, decided)
+        lane = next((k + 1 for k, n in enumerate(self.world.lane_names) if n in robot.inside), 0)
+        decision = robot.planner.plan(
+            robot.x, robot.y, robot.heading, robot.v, robot.omega, goal_field, obstacles, robot.safety,
+            stop=robot.waiting == "here", lane=lane,
+        )
+        if robot.yield_until <= self.time:
             if robot.waiting:
                 robot.progress_time = self.time  # waiting for a door is not being stuck
             elif robot.route:
-                self._check_progress(robot, float(goal_field(robot.x, robot.y)))
-        obstacles = self._obstacles_for(robot, robot.planner.steps, decided)
-        return robot.planner.plan(
-            robot.x, robot.y, robot.heading, robot.v, robot.omega, goal_field, obstacles, robot.safety,
-            stop=robot.waiting == "here",
-        )
+                self._check_progress(robot, decision.goal_distance)
+        return decision
 
     # --- the loop --------------------------------------------------------------------------
 
@@ -428,7 +431,8 @@ class Simulation:
                 self.event(robot, "round", mission=robot.spec.mission, rounds=robot.mission.rounds)
             if not robot.mission.alive:
                 self.event(robot, "mission_dead", mission=robot.spec.mission)
-            robot.min_wall_clearance = min(robot.min_wall_clearance, self.world.wall_clearance(robot.x, robot.y) - robot.spec.radius)
+            clearance = robot.planner.labeller.last_wall_distance - robot.spec.radius
+            robot.min_wall_clearance = min(robot.min_wall_clearance, clearance)
             for o in self.robots:
                 if o is not robot:
                     robot.min_robot_distance = min(robot.min_robot_distance, math.dist((o.x, o.y), (robot.x, robot.y)))

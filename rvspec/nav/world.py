@@ -27,16 +27,19 @@ class Region:
     edges: np.ndarray | None  # (E, 4): x1, y1, x2, y2 over all rings of all polygons
     center: tuple[float, float] | None = None  # discs only
     radius: float = 0.0
+    slopes: np.ndarray | None = None  # of the edges, filled on first use
 
     def contains(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Vectorised point-in-region for arrays of coordinates of any (matching) shape."""
         if self.edges is None:
             cx, cy = self.center
             return (x - cx) ** 2 + (y - cy) ** 2 <= self.radius * self.radius
-        return points_in_polygon(x, y, self.edges, self.bbox)
+        if self.slopes is None:
+            object.__setattr__(self, "slopes", _edge_slopes(self.edges))
+        return points_in_polygon(x, y, self.edges, self.bbox, self.slopes)
 
 
-def points_in_polygon(x: np.ndarray, y: np.ndarray, edges: np.ndarray, bbox=None) -> np.ndarray:
+def points_in_polygon(x: np.ndarray, y: np.ndarray, edges: np.ndarray, bbox=None, slopes=None) -> np.ndarray:
     """Crossing-number test of points against the polygon(s) given as edges (E, 4).
 
     Points outside `bbox` (xmin, ymin, xmax, ymax) are rejected before the edge tests.
@@ -55,7 +58,8 @@ def points_in_polygon(x: np.ndarray, y: np.ndarray, edges: np.ndarray, bbox=None
         idx = None
         px = px[:, None]
         py = py[:, None]
-    x1, y1, y2, slope = edges[:, 0], edges[:, 1], edges[:, 3], _edge_slopes(edges)
+    x1, y1, y2 = edges[:, 0], edges[:, 1], edges[:, 3]
+    slope = _edge_slopes(edges) if slopes is None else slopes
     crossings = ((y1 > py) != (y2 > py)) & (px < x1 + (py - y1) * slope)
     inside = np.bitwise_xor.reduce(crossings, axis=1)
     if idx is None:
@@ -405,23 +409,28 @@ class DistanceField:
         return costs
 
     def _interpolate(self, grids: np.ndarray, x, y, lane=None) -> np.ndarray:
-        fx = np.clip((np.asarray(x) - self.x0) / self.res, 0, self.nx - 1.000001)
-        fy = np.clip((np.asarray(y) - self.y0) / self.res, 0, self.ny - 1.000001)
+        fx = np.clip((np.asarray(x, dtype=float) - self.x0) / self.res, 0, self.nx - 1.000001)
+        fy = np.clip((np.asarray(y, dtype=float) - self.y0) / self.res, 0, self.ny - 1.000001)
+        shape = fx.shape
+        fx, fy = fx.ravel(), fy.ravel()
         i = fy.astype(np.intp)
         j = fx.astype(np.intp)
         ty = fy - i
         tx = fx - j
-        w = [(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty]
-        corners = [(i, j), (i, j + 1), (i + 1, j), (i + 1, j + 1)]
+        base = i * self.nx + j
+        corners = np.stack([base, base + 1, base + self.nx, base + self.nx + 1])  # (4, K)
+        w = np.stack([(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty])
         if lane is not None:
             # the field jumps across a lane's edge (crossing it is not allowed): read it only
             # from grid points on the query point's own side
-            same = [self.lane_code[a, b] == lane for a, b in corners]
-            masked = [wk * sk for wk, sk in zip(w, same, strict=True)]
-            total = masked[0] + masked[1] + masked[2] + masked[3]
+            same = self.lane_code.ravel()[corners] == np.ravel(lane)
+            masked = w * same
+            total = masked.sum(axis=0)
             ok = total > 0
-            w = [np.where(ok, mk / np.where(ok, total, 1.0), wk) for mk, wk in zip(masked, w, strict=True)]
-        return sum(grids[..., a, b] * wk for (a, b), wk in zip(corners, w, strict=True))
+            w = np.where(ok, masked / np.where(ok, total, 1.0), w)
+        flat = grids.reshape(grids.shape[:-2] + (-1,))
+        out = (flat[..., corners] * w).sum(axis=-2)
+        return out.reshape(grids.shape[:-2] + shape)
 
     def __call__(self, x: np.ndarray, y: np.ndarray, lane=None) -> np.ndarray:
         """Bilinear interpolation of the field at points (any shape); `lane` as from

@@ -104,9 +104,12 @@ def test_one_way_lane_is_never_driven_the_wrong_way(office, setup):
     decisions, poses, violated = _drive(planner, world, safety, (20.0, 25.0, math.radians(90), 3.0), field, 120)
     assert violated == []
     east = world.regions["eastway"]
+    was_inside = True
     for x, y, h, _ in poses:
-        if east.contains(np.array([x]), np.array([y]))[0]:
+        inside = east.contains(np.array([x]), np.array([y]))[0]
+        if inside and was_inside:  # (OWE lets the step of entering have any heading)
             assert 75 < math.degrees(h) % 360 < 105
+        was_inside = inside
     # it left the lane at its east end and is on its way round, through the westway
     inside = [east.contains(np.array([x]), np.array([y]))[0] for x, y, _, _ in poses]
     assert not inside[-1]

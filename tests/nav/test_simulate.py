@@ -3,7 +3,6 @@ by geometry of its own (shapely), not by the monitors that drove it."""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -13,9 +12,8 @@ import pytest
 import shapely
 import yaml
 
-from rvspec.nav.scenario import ScenarioError
+from rvspec.nav.scenario import ScenarioError, load_scenario
 from rvspec.nav.simulate import Simulation, run_scenario
-from rvspec.nav.scenario import load_scenario
 
 OFFICE = Path(__file__).resolve().parents[2] / "scenarios" / "office.yaml"
 
