@@ -126,7 +126,7 @@ robot_defaults:
 
 specs:
   trajectory: {file: ../specs/safety.rv, properties: [CA, OWE, OWW]}
-  route: {file: ../specs/routes.rv, properties: [ND]}
+  route: {file: ../specs/routes.rv, properties: [ND, SP]}
   mission:
     file: ../specs/missions.rv
     missions: [M1, M2, M3, M4]

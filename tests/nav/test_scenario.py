@@ -73,7 +73,7 @@ def test_office_robots_and_specs(office):
     starts = [r.start[:2] for r in office.robots]
     assert len(set(starts)) == 4
     assert office.trajectory_spec.names[:3] == ("CA", "OWE", "OWW")
-    assert office.route_spec.names[0] == "ND"
+    assert office.route_spec.names == ("ND", "SP")
     assert office.mission_spec.names == ("M1", "M2", "M3", "M4")
     assert office.mission_spec.titles["M1"] == "(C;(B|D);A)*"
     assert office.planner.velocity_grid == (5, 9)
