@@ -321,3 +321,34 @@ def test_run_stops_at_bad_input_with_the_state_before_it():
         mon.run([{"p": False}, {"p": True}, {}])
     assert mon.steps == 2
     assert mon.step({"p": False}) == {"P": True}
+
+
+# ---------------------------------------------------------------- batch, exhaustively
+
+
+EXHAUSTIVE_OPERATORS = [
+    "previously a", "once a", "historically a", "a since b", "once[0:1] a", "once[1:2] a",
+    "once[1:] a", "historically[0:1] a", "historically[1:] a", "a since[0:1] b",
+    "a since[1:2] b", "a since[1:] b", "not a since (b and not a)",
+]
+
+
+@pytest.mark.parametrize("formula", EXHAUSTIVE_OPERATORS)
+def test_batch_every_operator_on_every_small_future(formula):
+    """From every prefix of up to 2 steps, every future of 3 steps over a and b
+    (64 rows in one batch): batch verdicts equal stepping copies."""
+    import itertools
+
+    module = load_spec_text(f"property P = {formula}")
+    steps = [dict(a=a, b=b) for a in (False, True) for b in (False, True)]
+    futures = list(itertools.product(steps, repeat=3))
+    inputs = {k: np.array([[s[k] for s in f] for f in futures]) for k in ("a", "b")}
+    for n in range(3):
+        for prefix in itertools.product(steps, repeat=n):
+            mon = module.Monitor()
+            for s in prefix:
+                mon.step(s)
+            got = mon.batch_verdicts(inputs)["P"]
+            for row, future in enumerate(futures):
+                c = mon.copy()
+                assert list(got[row]) == [c.step(s)["P"] for s in future], (prefix, future)

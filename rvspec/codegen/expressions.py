@@ -23,7 +23,9 @@ class Dialect:
 
 
 SCALAR = Dialect("not {}", " and ", " or ", "abs({})", "{a} {op} {b}", "_div({a}, {b}, {where}, n)")
-BATCH = Dialect("~{}", " & ", " | ", "_np.abs({})", "_np.broadcast_to({a} {op} {b}, shape)",
+# Batch inputs are broadcast to (N, T) when read and constant comparisons are
+# folded, so every comparison already has the batch's shape.
+BATCH = Dialect("~{}", " & ", " | ", "_np.abs({})", "{a} {op} {b}",
                 "_batch_div({a}, {b}, {where})")
 
 

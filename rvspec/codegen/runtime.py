@@ -382,10 +382,11 @@ def _batch_num(inputs, name, shape, readers):
     except KeyError:
         raise _missing(name, None, readers) from None
     x = _np.asarray(x)
-    if x.dtype == _np.bool_ or x.dtype.kind not in "iuf":
-        raise MonitorInputError(f"signal '{name}' must be a numeric array, got {x.dtype}",
-                                None, name)
-    x = _np.broadcast_to(x.astype(float, copy=False), shape)
+    if x.dtype.kind != "f" or x.shape != shape:
+        if x.dtype == _np.bool_ or x.dtype.kind not in "iuf":
+            raise MonitorInputError(f"signal '{name}' must be a numeric array, got {x.dtype}",
+                                    None, name)
+        x = _np.broadcast_to(x.astype(float, copy=False), shape)
     if _np.isnan(x).any():
         raise MonitorInputError(f"signal '{name}' has NaN", None, name)
     return x
@@ -401,6 +402,8 @@ def _batch_pred(inputs, name, value, shape, zeros):
     x = table.get(value)
     if x is None:
         return zeros
+    if x.__class__ is _np.ndarray and x.dtype == _np.bool_ and x.shape == shape:
+        return x
     x = _np.asarray(x)
     if x.dtype != _np.bool_:
         raise MonitorInputError(
@@ -453,10 +456,13 @@ def _last_index(mask, none):
 
 
 def _b_since(a, b, s0):
-    fail = _last_index(~a, -1)
-    out = _last_index(b, -2) >= fail
+    # The latest event decides: b at step j scores 2j+1, a failing at j scores 2j
+    # (b wins a tie: a need not hold where b does); none: the state before.
+    t2 = 2 * _np.arange(b.shape[1])
+    last = _np.maximum.accumulate(_np.where(b, t2 + 1, _np.where(a, -1, t2)), axis=1)
+    out = (last & 1).astype(bool) & (last >= 0)
     if s0:
-        out |= fail == -1
+        out |= last < 0
     return out
 
 

@@ -24,7 +24,8 @@ def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) ->
     except ImportError as exc:  # the compiler is a separate part of rvspec
         raise ScenarioError(f"{scenario_file}: {where}.file: the spec compiler is unavailable ({exc})") from None
     try:
-        module = load_spec(str(ref.file))
+        # Only what the layer uses is compiled (and checked in each batch).
+        module = load_spec(str(ref.file), ref.names or None)
     except Exception as exc:  # a compile error must read as a scenario problem, not a traceback
         raise ScenarioError(f"{scenario_file}: {where}.file: cannot compile {ref.file}: {exc}") from None
     available = tuple(getattr(module, kind.upper(), ()))
