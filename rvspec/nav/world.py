@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import shapely
@@ -165,6 +166,7 @@ class World:
         self.oneway_heading = {name: ow.heading_deg for name, ow in map_spec.oneway.items()}
         self.nodes = dict(nodes or {})
         self.index = MapIndex(self, index_resolution)
+        self._field_grids: dict[tuple[float, float], FieldGrid] = {}
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> World:
@@ -231,6 +233,14 @@ class World:
     def wall_clearance(self, x: float, y: float) -> float:
         return float(self.walls.distance(np.array([x]), np.array([y]))[0])
 
+    def field_grid(self, resolution: float, clearance: float) -> FieldGrid:
+        """The grid the distance fields of this resolution and clearance share (made once)."""
+        key = (resolution, clearance)
+        grid = self._field_grids.get(key)
+        if grid is None:
+            grid = self._field_grids[key] = FieldGrid(self, resolution, clearance)
+        return grid
+
     def free_mask(self, xs: np.ndarray, ys: np.ndarray, clearance: float) -> np.ndarray:
         """Points inside the bounds and farther than `clearance` from every wall."""
         x0, y0, x1, y1 = self.bounds
@@ -277,21 +287,25 @@ class MapIndex:
         return np.where(ok, i * self.nx + j, -1)
 
 
-def _crosses_walls(x: np.ndarray, y: np.ndarray, goal, walls: SegmentSet) -> np.ndarray:
+def _crosses_walls(x: np.ndarray, y: np.ndarray, goal, walls: SegmentSet, chunk: int = 4096) -> np.ndarray:
     """Whether the segment from each point to `goal` properly crosses a wall segment."""
     gx, gy = goal
-    dx, dy = gx - x[:, None], gy - y[:, None]  # (K, 1)
     ax, ay, ex, ey = walls.ax, walls.ay, walls.dx, walls.dy  # (S,)
-
-    def side(px, py, qx, qy, rx, ry):
-        return (qx - px) * (ry - py) - (qy - py) * (rx - px)
-
-    # the wall's ends on either side of the sight line, and the sight line's ends either side of the wall
-    s1 = dx * (ay - y[:, None]) - dy * (ax - x[:, None])
-    s2 = dx * (ay + ey - y[:, None]) - dy * (ax + ex - x[:, None])
-    s3 = side(ax, ay, ax + ex, ay + ey, x[:, None], y[:, None])
-    s4 = side(ax, ay, ax + ex, ay + ey, gx, gy)
-    return ((s1 * s2 <= 0) & (s3 * s4 <= 0)).any(axis=1)
+    bx, by = ax + ex, ay + ey
+    # the sight line's ends either side of the wall: the goal's side, once per wall
+    goal_side = (bx - ax) * (gy - ay) - (by - ay) * (gx - ax)
+    out = np.empty(x.size, dtype=bool)
+    # in chunks, so that the (points, walls) temporaries stay in cache
+    for k in range(0, x.size, chunk):
+        px = x[k : k + chunk, None]
+        py = y[k : k + chunk, None]
+        dx, dy = gx - px, gy - py
+        # the wall's ends on either side of the sight line, and the point's side of the wall
+        s1 = dx * (ay - py) - dy * (ax - px)
+        s2 = dx * (by - py) - dy * (bx - px)
+        s3 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+        out[k : k + chunk] = ((s1 * s2 <= 0) & (s3 * goal_side <= 0)).any(axis=1)
+    return out
 
 
 def _shifted(mask: np.ndarray, di: int, dj: int) -> np.ndarray:
@@ -312,6 +326,128 @@ def _segment_point_distance(segs: SegmentSet, x: float, y: float) -> np.ndarray:
     return np.hypot(rx - t * segs.dx, ry - t * segs.dy)
 
 
+class LaneOnGrid(NamedTuple):
+    """A one-way region as the distance fields' grid sees it."""
+
+    region: Region
+    heading: float
+    inside: np.ndarray  # (ny, nx): the grid points inside it
+    inside_free: np.ndarray  # the same for the grid's free points only
+    edges: SegmentSet
+
+
+class FieldGrid:
+    """What the distance fields of one world, resolution and wall clearance share: the grid,
+    its free cells, the grid moves' costs and the one-way regions on it."""
+
+    # the 8 grid moves (di, dj) and their lengths in cells
+    STEPS = [(di, dj, math.hypot(di, dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
+
+    # inside a one-way region a robot may only head within a few degrees of the lane's
+    # direction: grid moves along it cost their length, moves 45 degrees off it cost this much
+    # more (they stand for a long shallow drift), other moves are not allowed
+    OBLIQUE_FACTOR = 3.0
+
+    def __init__(self, world: World, resolution: float, clearance: float):
+        x0, y0, x1, y1 = world.bounds
+        self.x0, self.y0, self.res = x0, y0, resolution
+        self.nx = int(math.ceil((x1 - x0) / resolution)) + 1
+        self.ny = int(math.ceil((y1 - y0) / resolution)) + 1
+        xs = x0 + np.arange(self.nx) * resolution
+        ys = y0 + np.arange(self.ny) * resolution
+        self.gx, self.gy = np.meshgrid(xs, ys)  # (ny, nx)
+        self.walls = world.walls
+        self.free = world.free_mask(self.gx, self.gy, clearance)
+        self.blocked = ~self.free
+        self.free_cells = np.flatnonzero(self.free)
+        self.free_x = self.gx.ravel()[self.free_cells]
+        self.free_y = self.gy.ravel()[self.free_cells]
+        self.lanes: list[LaneOnGrid] = []
+        for region in world.regions.values():
+            if region.kind == "oneway":
+                inside = region.contains(self.gx, self.gy)
+                self.lanes.append(LaneOnGrid(
+                    region, world.oneway_heading[region.name], inside, inside.ravel()[self.free_cells],
+                    SegmentSet(region.edges),
+                ))
+        self.lane_code = world.lane_code(self.gx, self.gy)
+        self.moves = [(di, dj, cost) for (di, dj, _), cost in zip(self.STEPS, self._move_costs(), strict=True)]
+        self.plain_moves = [(di, dj, length * resolution) for di, dj, length in self.STEPS]
+
+    def _move_costs(self) -> list:
+        """Per grid move, its cost from each cell (scalar, or an array where lanes restrict it)."""
+        costs = []
+        for di, dj, length in self.STEPS:
+            base = length * self.res
+            angle = math.degrees(math.atan2(dj, di)) % 360.0
+            cost = None
+            for lane in self.lanes:
+                off = abs((angle - lane.heading + 180.0) % 360.0 - 180.0)
+                if off <= 22.5:
+                    continue
+                value = base * self.OBLIQUE_FACTOR if off <= 67.5 else np.inf
+                if cost is None:
+                    cost = np.full(self.gx.shape, base)
+                # the rule binds moves that start in the lane and moves that enter it
+                enters = _shifted(lane.inside, di, dj)
+                cost[lane.inside | enters] = value
+            costs.append(base if cost is None else cost)
+        return costs
+
+    def seeds(self, goal: tuple[float, float]) -> np.ndarray:
+        """Free cells whose straight line to the goal is allowed: it crosses no wall, and
+        through a one-way region it runs the region's way (within 15 degrees)."""
+        fx, fy = self.free_x, self.free_y
+        sight = ~_crosses_walls(fx, fy, goal, self.walls)
+        bearing = np.degrees(np.arctan2(goal[0] - fx, goal[1] - fy)) % 360.0
+        for lane in self.lanes:
+            off = np.abs((bearing - lane.heading + 180.0) % 360.0 - 180.0)
+            # only lines still in sight and off the lane's way depend on touching the lane
+            at_stake = sight & ~(off < 15.0)
+            if lane.region.contains(np.array([goal[0]]), np.array([goal[1]]))[0]:
+                sight &= ~at_stake
+                continue
+            sight &= ~(at_stake & lane.inside_free)
+            check = np.flatnonzero(at_stake & ~lane.inside_free)
+            sight[check[_crosses_walls(fx[check], fy[check], goal, lane.edges)]] = False
+        near = (fx - goal[0]) ** 2 + (fy - goal[1]) ** 2 <= (1.5 * self.res) ** 2
+        seeds = np.zeros(self.gx.shape, dtype=bool)
+        seeds.ravel()[self.free_cells[sight | near]] = True
+        return seeds
+
+
+def _relax(padded: np.ndarray, moves: list, blocked: np.ndarray) -> None:
+    """Bellman-Ford: lower the distances `padded` (the grid inside a border of inf) along the
+    grid moves until nothing changes; blocked cells stay inf.
+
+    A cell can only change in a sweep if a neighbour changed in the last one, so each sweep
+    visits just the box around the last sweep's changes: the same sweeps as over the whole
+    grid, at a fraction of the cost."""
+    ny, nx = blocked.shape
+    uniform = [(di, dj, cost) for di, dj, cost in moves if not isinstance(cost, np.ndarray)]
+    varying = [(di, dj, cost) for di, dj, cost in moves if isinstance(cost, np.ndarray)]
+    r0, r1, c0, c1 = 0, ny, 0, nx  # the box to sweep, rows r0..r1-1, columns c0..c1-1
+    while True:
+        box = padded[1 + r0 : 1 + r1, 1 + c0 : 1 + c1]
+        best = box.copy()
+        step = np.empty_like(best)
+        for di, dj, cost in uniform:
+            np.add(padded[1 + r0 + di : 1 + r1 + di, 1 + c0 + dj : 1 + c1 + dj], cost, out=step)
+            np.minimum(best, step, out=best)
+        for di, dj, cost in varying:
+            np.add(padded[1 + r0 + di : 1 + r1 + di, 1 + c0 + dj : 1 + c1 + dj], cost[r0:r1, c0:c1], out=step)
+            np.minimum(best, step, out=best)
+        np.copyto(best, np.inf, where=blocked[r0:r1, c0:c1])
+        changed = best < box
+        rows = np.flatnonzero(changed.any(axis=1))
+        if rows.size == 0:
+            return
+        cols = np.flatnonzero(changed.any(axis=0))
+        box[...] = best
+        r0, r1 = max(r0 + rows[0] - 1, 0), min(r0 + rows[-1] + 2, ny)
+        c0, c1 = max(c0 + cols[0] - 1, 0), min(c0 + cols[-1] + 2, nx)
+
+
 class DistanceField:
     """Geodesic (shortest path around walls) distance to one goal point, on a grid.
 
@@ -319,94 +455,37 @@ class DistanceField:
     so that a sub-goal behind a wall (a door seen from the wrong room) does not trap the robot.
     """
 
-    _STEPS = [(di, dj, math.hypot(di, dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
-
     def __init__(self, world: World, goal: tuple[float, float], resolution: float, clearance: float):
-        x0, y0, x1, y1 = world.bounds
-        self.x0, self.y0, self.res = x0, y0, resolution
-        nx = int(math.ceil((x1 - x0) / resolution)) + 1
-        ny = int(math.ceil((y1 - y0) / resolution)) + 1
-        xs = x0 + np.arange(nx) * resolution
-        ys = y0 + np.arange(ny) * resolution
-        gx, gy = np.meshgrid(xs, ys)  # (ny, nx)
-        free = world.free_mask(gx, gy, clearance)
-        dist = np.full((ny, nx), np.inf)
-        move_cost = self._move_costs(world, gx, gy, resolution)
+        grid = world.field_grid(resolution, clearance)
+        self.x0, self.y0, self.res = grid.x0, grid.y0, resolution
+        nx, ny = self.nx, self.ny = grid.nx, grid.ny
+        gx, gy = grid.gx, grid.gy
         # seed: free cells in sight of the goal get their straight-line distance (exact, and
         # without the 8-neighbour grid's bias of directions towards multiples of 45 degrees)
-        sight = ~_crosses_walls(gx.ravel(), gy.ravel(), goal, world.walls).reshape(gx.shape)
-        # a line through a one-way region only counts if it runs its way (within 15 degrees)
-        bearing = np.degrees(np.arctan2(goal[0] - gx, goal[1] - gy)) % 360.0
-        for lane in (r for r in world.regions.values() if r.kind == "oneway"):
-            touches = _crosses_walls(gx.ravel(), gy.ravel(), goal, SegmentSet(lane.edges)).reshape(gx.shape)
-            touches |= lane.contains(gx, gy) | bool(lane.contains(np.array([goal[0]]), np.array([goal[1]]))[0])
-            off = np.abs((bearing - world.oneway_heading[lane.name] + 180.0) % 360.0 - 180.0)
-            sight &= ~touches | (off < 15.0)
-        near = (gx - goal[0]) ** 2 + (gy - goal[1]) ** 2 <= (1.5 * resolution) ** 2
-        seeds = free & (sight | near)
+        seeds = grid.seeds(goal)
         if not seeds.any():
-            d2 = np.where(free, (gx - goal[0]) ** 2 + (gy - goal[1]) ** 2, np.inf)
+            d2 = np.where(grid.free, (gx - goal[0]) ** 2 + (gy - goal[1]) ** 2, np.inf)
             seeds = d2 == d2.min()
-        dist[seeds] = np.hypot(gx[seeds] - goal[0], gy[seeds] - goal[1])
-        steps = [(di, dj, cost) for (di, dj, _), cost in zip(self._STEPS, move_cost, strict=True)]
         padded = np.full((ny + 2, nx + 2), np.inf)
-        blocked = ~free
-        while True:
-            padded[1:-1, 1:-1] = dist
-            best = dist.copy()
-            for di, dj, cost in steps:
-                np.minimum(best, padded[1 + di : ny + 1 + di, 1 + dj : nx + 1 + dj] + cost, out=best)
-            best[blocked] = np.inf
-            if np.array_equal(best, dist):
-                break
-            dist = best
-        steps = [(di, dj, c * resolution) for di, dj, c in self._STEPS]
+        dist = padded[1:-1, 1:-1]
+        dist[seeds] = np.hypot(gx[seeds] - goal[0], gy[seeds] - goal[1])
+        _relax(padded, grid.moves, grid.blocked)
         # cells next to walls take a neighbour's value (+ the step), so that interpolation near
         # walls stays finite; they never propagate back into free space
         for _ in range(3):
-            padded[1:-1, 1:-1] = dist
             fill = dist.copy()
-            for di, dj, cost in steps:
+            for di, dj, cost in grid.plain_moves:
                 np.minimum(fill, padded[1 + di : ny + 1 + di, 1 + dj : nx + 1 + dj] + cost, out=fill)
-            dist = np.where(blocked, fill, dist)
+            dist[grid.blocked] = fill[grid.blocked]
         finite = np.isfinite(dist)
         self.unreachable = float(dist[finite].max() * 2 + 100) if finite.any() else 1e6
         self.grid = np.where(finite, dist, self.unreachable)
-        self.nx, self.ny = nx, ny
-        self.lane_code = world.lane_code(gx, gy)
+        self.lane_code = grid.lane_code
         # the way to the goal: minus the gradient, normalised (zero where the field is flat)
         gy, gx = np.gradient(self.grid, resolution)
         norm = np.hypot(gx, gy)
         norm[norm == 0] = 1.0
         self.way = np.stack([-gx / norm, -gy / norm, self.grid])  # (3, ny, nx)
-
-    # inside a one-way region a robot may only head within a few degrees of the lane's
-    # direction: grid moves along it cost their length, moves 45 degrees off it cost this much
-    # more (they stand for a long shallow drift), other moves are not allowed
-    _OBLIQUE_FACTOR = 3.0
-
-    @classmethod
-    def _move_costs(cls, world: World, gx, gy, resolution: float) -> list:
-        """Per grid move, its cost from each cell (scalar, or an array where lanes restrict it)."""
-        lanes = [(r, world.oneway_heading[r.name]) for r in world.regions.values() if r.kind == "oneway"]
-        inside = [(r.contains(gx, gy), heading) for r, heading in lanes]
-        costs = []
-        for di, dj, length in cls._STEPS:
-            base = length * resolution
-            angle = math.degrees(math.atan2(dj, di)) % 360.0
-            cost = None
-            for mask, heading in inside:
-                off = abs((angle - heading + 180.0) % 360.0 - 180.0)
-                if off <= 22.5:
-                    continue
-                value = base * cls._OBLIQUE_FACTOR if off <= 67.5 else np.inf
-                if cost is None:
-                    cost = np.full(gx.shape, base)
-                # the rule binds moves that start in the lane and moves that enter it
-                enters = _shifted(mask, di, dj)
-                cost[mask | enters] = value
-            costs.append(base if cost is None else cost)
-        return costs
 
     def _interpolate(self, grids: np.ndarray, x, y, lane=None) -> np.ndarray:
         fx = np.clip((np.asarray(x, dtype=float) - self.x0) / self.res, 0, self.nx - 1.000001)
