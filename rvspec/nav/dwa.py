@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import rollout, rollout_profile
+from .dynamics import compass_degrees, rollout_grid, rollout_profile
 from .labelling import Labeller, MovingObstacles, batch_inputs
 from .scenario import PlannerSpec, RobotSpec
 from .world import DistanceField, World
@@ -79,29 +79,46 @@ class TrajectoryPlanner:
     def window(self, v: float, omega: float) -> tuple[np.ndarray, np.ndarray]:
         """Commands of the dynamic window (the grid, clipped to the limits; without the
         duplicates clipping makes)."""
-        vs = np.unique(np.clip(v + self.dv_steps, 0.0, self.v_max))
-        ws = np.unique(np.clip(omega + self.dw_steps, -self.w_max, self.w_max))
-        return np.repeat(vs, ws.size), np.tile(ws, vs.size)
+        speeds, turn_rates = self._window_axes(v, omega)
+        return np.repeat(speeds, turn_rates.size), np.tile(turn_rates, speeds.size)
+
+    def _window_axes(self, v: float, omega: float) -> tuple[np.ndarray, np.ndarray]:
+        """The window's distinct speeds and turn rates; its commands are all their pairs."""
+        speeds = np.unique(np.clip(v + self.dv_steps, 0.0, self.v_max))
+        turn_rates = np.unique(np.clip(omega + self.dw_steps, -self.w_max, self.w_max))
+        return speeds, turn_rates
 
     def rollouts(self, x, y, heading, v, omega):
         """Futures of the window's N commands, each applied for the first step: rows 0..N-1
         then hold it; rows N..2N-1 keep the speed and stop turning (at the angular limit);
         rows 2N..3N-1 brake fully; row 3N brakes fully from now. Returns (vs, ws, xs, ys,
-        hs); vs, ws (3N + 1,) are the first step's commands."""
-        vs, ws = self.window(v, omega)
+        hs, orientation); vs, ws (3N + 1,) are the first step's commands, orientation the
+        compass degrees of hs."""
+        speeds, turn_rates = self._window_axes(v, omega)
+        n_v, n_w = speeds.size, turn_rates.size
+        vs, ws = np.repeat(speeds, n_w), np.tile(turn_rates, n_v)
         steps = self.steps
-        xs, ys, hs = rollout(x, y, heading, vs, ws, self.dt, steps)
+        xs, ys, hs = rollout_grid(x, y, heading, speeds, turn_rates, self.dt, steps)
         k = np.arange(steps)[None, :]
-        v0 = np.append(vs, max(0.0, v - self.a_max * self.dt))[:, None]
-        w0 = np.append(ws, math.copysign(max(0.0, abs(omega) - self.alpha_max * self.dt), omega))[:, None]
+        v_brake = max(0.0, v - self.a_max * self.dt)
+        w_brake = math.copysign(max(0.0, abs(omega) - self.alpha_max * self.dt), omega)
+        # a future's turning depends on its turn rate only, its braking on its speed only:
+        # each is worked out once per distinct value (the last one: braking from now)
+        w0 = np.append(turn_rates, w_brake)[:, None]
         fading = np.sign(w0) * np.maximum(0.0, np.abs(w0) - self.alpha_max * self.dt * k)
+        v0 = np.append(speeds, v_brake)[:, None]
         braking = np.maximum(0.0, v0 - self.a_max * self.dt * k)
-        pv = np.vstack([np.repeat(v0[:-1], steps, axis=1), braking])
-        pw = np.vstack([fading[:-1], fading])
-        px, py, ph = rollout_profile(x, y, heading, pv, pw, self.dt)
+        turn_row = np.tile(np.arange(n_w), n_v)
+        speed_row = np.repeat(np.arange(n_v), n_w)
+        pv = np.vstack([np.repeat(vs[:, None], steps, axis=1), braking[np.append(speed_row, n_v)]])
+        profile_rows = np.concatenate([turn_row, turn_row, [n_w]])
+        px, py, ph = rollout_profile(x, y, heading, pv, fading, self.dt, profile_rows)
+        # the headings repeat across speeds: convert each distinct one once
+        degrees = compass_degrees(np.vstack([hs[:n_w], ph[-1:], ph[:n_w]]))
+        orientation = degrees[np.concatenate([turn_row, n_w + 1 + turn_row, n_w + 1 + turn_row, [n_w]])]
         return (
-            np.concatenate([vs, vs, v0[:, 0]]), np.concatenate([ws, ws, w0[:, 0]]),
-            np.vstack([xs, px]), np.vstack([ys, py]), np.vstack([hs, ph]),
+            np.concatenate([vs, vs, vs, [v_brake]]), np.concatenate([ws, ws, ws, [w_brake]]),
+            np.vstack([xs, px]), np.vstack([ys, py]), np.vstack([hs, ph]), orientation,
         )
 
     def plan(
@@ -126,10 +143,12 @@ class TrajectoryPlanner:
         et al.'s DWA: the robot can always still stop, so the brake stays safe next step). It
         scores as its best safe future.
         """
-        vs, ws, xs, ys, hs = self.rollouts(x, y, heading, v, omega)
+        vs, ws, xs, ys, hs, orientation = self.rollouts(x, y, heading, v, omega)
         n = (vs.size - 1) // 3
         travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
-        labels = self.labeller.label_rollouts(xs, ys, hs, obstacles, travel + self.reach_beyond_travel)
+        labels = self.labeller.label_rollouts(
+            xs, ys, hs, obstacles, travel + self.reach_beyond_travel, orientation=orientation
+        )
         inputs = batch_inputs(labels, self.labeller.batch_region_names, getattr(safety, "reads", None))
         first_fail = safety.first_failures(inputs)
         ok = first_fail[: 2 * n] < 0

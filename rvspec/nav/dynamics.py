@@ -29,21 +29,48 @@ def rollout(
     return x + chord * np.sin(mid), y + chord * np.cos(mid), heading + 2.0 * half
 
 
-def rollout_profile(
-    x: float, y: float, heading: float, v: np.ndarray, omega: np.ndarray, dt: float
+def rollout_grid(
+    x: float, y: float, heading: float, speeds: np.ndarray, turn_rates: np.ndarray, dt: float, steps: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Poses under per-step commands v, omega of shape (N, T) (each held for one dt)."""
+    """`rollout` of every command (speeds[i], turn_rates[j]), in row i * len(turn_rates) + j.
+
+    The same numbers as `rollout`, with the turning (the costly sines) worked out once per
+    turn rate rather than once per command.
+    """
+    speeds = np.asarray(speeds, dtype=float)
+    omega = np.asarray(turn_rates, dtype=float)[:, None]
+    t = dt * np.arange(1, steps + 1)[None, :]
+    half = 0.5 * omega * t
+    # chord of the arc: length v t sinc(omega t / 2), direction h + omega t / 2
+    sinc = _sinc(half)
+    mid = heading + half
+    chord = (speeds[:, None] * t)[:, None, :] * sinc  # (speeds, turn rates, steps)
+    shape = (speeds.size * omega.shape[0], steps)
+    headings = np.broadcast_to(heading + 2.0 * half, chord.shape).reshape(shape)
+    return (x + chord * np.sin(mid)).reshape(shape), (y + chord * np.cos(mid)).reshape(shape), headings
+
+
+def rollout_profile(
+    x: float, y: float, heading: float, v: np.ndarray, omega: np.ndarray, dt: float,
+    omega_rows: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Poses under per-step commands v, omega of shape (N, T) (each held for one dt).
+
+    With `omega_rows` (N,), `omega` holds only the distinct turn profiles and row i turns as
+    omega[omega_rows[i]]: the same numbers, the turning worked out once per profile.
+    """
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
     half = 0.5 * omega * dt
-    start = heading + np.concatenate([np.zeros((v.shape[0], 1)), np.cumsum(2.0 * half, axis=1)[:, :-1]], axis=1)
-    chord = v * dt * _sinc(half)
+    start = heading + np.concatenate([np.zeros((omega.shape[0], 1)), np.cumsum(2.0 * half, axis=1)[:, :-1]], axis=1)
+    sinc = _sinc(half)
     mid = start + half
-    return (
-        x + np.cumsum(chord * np.sin(mid), axis=1),
-        y + np.cumsum(chord * np.cos(mid), axis=1),
-        start + 2.0 * half,
-    )
+    end = start + 2.0 * half
+    sin, cos = np.sin(mid), np.cos(mid)
+    if omega_rows is not None:
+        sinc, sin, cos, end = sinc[omega_rows], sin[omega_rows], cos[omega_rows], end[omega_rows]
+    chord = v * dt * sinc
+    return x + np.cumsum(chord * sin, axis=1), y + np.cumsum(chord * cos, axis=1), end
 
 
 def braking_profile(

@@ -94,8 +94,10 @@ class Labeller:
         walls: SegmentSet,
         regions: list[Region],
         obstacles: MovingObstacles,
+        orientation: np.ndarray | None = None,
     ) -> Labels:
-        """Label poses x, y, heading (radians) of shape (N, T) against the given walls/regions.
+        """Label poses x, y, heading (radians) of shape (N, T) against the given walls/regions;
+        `orientation`, if given, is `compass_degrees(heading)` already worked out.
 
         Obstacle positions are per time step: obstacles.x[:, t] is compared with x[:, t].
         The map index answers points far from walls and region boundaries; the rest get the
@@ -130,9 +132,11 @@ class Labeller:
             if unsure.any():
                 a[unsure] = reg.contains(x[unsure], y[unsure])
             inside[reg.name] = a
-        return Labels(compass_degrees(heading), inside, close, clearance)
+        if orientation is None:
+            orientation = compass_degrees(heading)
+        return Labels(orientation, inside, close, clearance)
 
-    def label_rollouts(self, x, y, heading, obstacles: MovingObstacles, reach: float) -> Labels:
+    def label_rollouts(self, x, y, heading, obstacles: MovingObstacles, reach: float, orientation=None) -> Labels:
         """Label rollouts starting near (x[0, 0], y[0, 0]), using only map parts within reach."""
         x0, y0 = float(x[0, 0]), float(y[0, 0])
         walls = self.world.walls_near(x0, y0, reach)
@@ -140,7 +144,7 @@ class Labeller:
         if self.observed is not None:
             # the lanes are labelled whatever the monitor reads: the planner itself needs them
             regions = [r for r in regions if r.name in self.observed or r.kind == "oneway"]
-        return self.label(x, y, heading, walls, regions, obstacles)
+        return self.label(x, y, heading, walls, regions, obstacles, orientation)
 
     def observe(self, x: float, y: float, heading: float, others) -> dict:
         """The monitor state of one real pose; `others` are (x, y, radius) of other robots.
