@@ -35,6 +35,32 @@ class Decision:
     goal_distance: float  # the field's distance to the sub-goal from where the robot was
 
 
+def _distinct_sorted(values: np.ndarray) -> np.ndarray:
+    """`np.unique` of values already in ascending order."""
+    keep = np.empty(values.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(values[1:], values[:-1], out=keep[1:])
+    return values[keep]
+
+
+class _FutureRows:
+    """Where each row of `TrajectoryPlanner.rollouts` takes its values from, for a window of
+    n_v speeds x n_w turn rates (N = n_v n_w commands, speed-major)."""
+
+    def __init__(self, n_v: int, n_w: int):
+        speed = np.repeat(np.arange(n_v), n_w)
+        turn = np.tile(np.arange(n_w), n_v)
+        # first-step commands of the 3N + 1 futures, in (speeds + [brake]) and (turns + [brake])
+        self.first_speed = np.concatenate([speed, speed, speed, [n_v]])
+        self.first_turn = np.concatenate([turn, turn, turn, [n_w]])
+        # the 2N + 1 profile futures: their speed profile, in (held speeds, braking from each
+        # speed and from now), and their turn profile, in (fading from each turn, from now)
+        self.profile_speed = np.concatenate([speed, n_v + speed, [2 * n_v]])
+        self.profile_turn = np.concatenate([turn, turn, [n_w]])
+        # compass headings, in (constant turns, fading from now, fading from each turn)
+        self.orientation = np.concatenate([turn, n_w + 1 + turn, n_w + 1 + turn, [n_w]])
+
+
 class TrajectoryPlanner:
     """DWA for one robot; `plan` is the hot path."""
 
@@ -71,6 +97,11 @@ class TrajectoryPlanner:
         self.w_clear = planner.weight_clearance
         self.w_heading = planner.weight_heading
         self.clearance_cap = planner.clearance_cap
+        # speed and turn rate lost per step while braking, from step 0 of a future on
+        ramp = np.arange(self.steps)[None, :]
+        self.speed_ramp = self.a_max * self.dt * ramp
+        self.turn_ramp = self.alpha_max * self.dt * ramp
+        self._rows_by_size: dict[tuple[int, int], _FutureRows] = {}
 
     @property
     def candidate_count(self) -> int:
@@ -83,10 +114,18 @@ class TrajectoryPlanner:
         return np.repeat(speeds, turn_rates.size), np.tile(turn_rates, speeds.size)
 
     def _window_axes(self, v: float, omega: float) -> tuple[np.ndarray, np.ndarray]:
-        """The window's distinct speeds and turn rates; its commands are all their pairs."""
-        speeds = np.unique(np.clip(v + self.dv_steps, 0.0, self.v_max))
-        turn_rates = np.unique(np.clip(omega + self.dw_steps, -self.w_max, self.w_max))
-        return speeds, turn_rates
+        """The window's distinct speeds and turn rates, ascending; its commands are all
+        their pairs."""
+        return (
+            _distinct_sorted(np.clip(v + self.dv_steps, 0.0, self.v_max)),
+            _distinct_sorted(np.clip(omega + self.dw_steps, -self.w_max, self.w_max)),
+        )
+
+    def _rows(self, n_v: int, n_w: int) -> _FutureRows:
+        rows = self._rows_by_size.get((n_v, n_w))
+        if rows is None:
+            rows = self._rows_by_size[n_v, n_w] = _FutureRows(n_v, n_w)
+        return rows
 
     def rollouts(self, x, y, heading, v, omega):
         """Futures of the window's N commands, each applied for the first step: rows 0..N-1
@@ -95,30 +134,27 @@ class TrajectoryPlanner:
         hs, orientation); vs, ws (3N + 1,) are the first step's commands, orientation the
         compass degrees of hs."""
         speeds, turn_rates = self._window_axes(v, omega)
-        n_v, n_w = speeds.size, turn_rates.size
-        vs, ws = np.repeat(speeds, n_w), np.tile(turn_rates, n_v)
-        steps = self.steps
-        xs, ys, hs = rollout_grid(x, y, heading, speeds, turn_rates, self.dt, steps)
-        k = np.arange(steps)[None, :]
+        rows = self._rows(speeds.size, turn_rates.size)
+        xs, ys, hs = rollout_grid(x, y, heading, speeds, turn_rates, self.dt, self.steps)
         v_brake = max(0.0, v - self.a_max * self.dt)
         w_brake = math.copysign(max(0.0, abs(omega) - self.alpha_max * self.dt), omega)
         # a future's turning depends on its turn rate only, its braking on its speed only:
         # each is worked out once per distinct value (the last one: braking from now)
+        v0 = np.append(speeds, v_brake)
         w0 = np.append(turn_rates, w_brake)[:, None]
-        fading = np.sign(w0) * np.maximum(0.0, np.abs(w0) - self.alpha_max * self.dt * k)
-        v0 = np.append(speeds, v_brake)[:, None]
-        braking = np.maximum(0.0, v0 - self.a_max * self.dt * k)
-        turn_row = np.tile(np.arange(n_w), n_v)
-        speed_row = np.repeat(np.arange(n_v), n_w)
-        pv = np.vstack([np.repeat(vs[:, None], steps, axis=1), braking[np.append(speed_row, n_v)]])
-        profile_rows = np.concatenate([turn_row, turn_row, [n_w]])
-        px, py, ph = rollout_profile(x, y, heading, pv, fading, self.dt, profile_rows)
+        fading = np.sign(w0) * np.maximum(0.0, np.abs(w0) - self.turn_ramp)
+        speed_profiles = np.vstack([
+            np.broadcast_to(speeds[:, None], (speeds.size, self.steps)),
+            np.maximum(0.0, v0[:, None] - self.speed_ramp),
+        ])
+        px, py, ph = rollout_profile(
+            x, y, heading, speed_profiles[rows.profile_speed], fading, self.dt, rows.profile_turn
+        )
         # the headings repeat across speeds: convert each distinct one once
-        degrees = compass_degrees(np.vstack([hs[:n_w], ph[-1:], ph[:n_w]]))
-        orientation = degrees[np.concatenate([turn_row, n_w + 1 + turn_row, n_w + 1 + turn_row, [n_w]])]
+        degrees = compass_degrees(np.vstack([hs[: turn_rates.size], ph[-1:], ph[: turn_rates.size]]))
         return (
-            np.concatenate([vs, vs, vs, [v_brake]]), np.concatenate([ws, ws, ws, [w_brake]]),
-            np.vstack([xs, px]), np.vstack([ys, py]), np.vstack([hs, ph]), orientation,
+            v0[rows.first_speed], w0[rows.first_turn, 0],
+            np.vstack([xs, px]), np.vstack([ys, py]), np.vstack([hs, ph]), degrees[rows.orientation],
         )
 
     def plan(

@@ -72,13 +72,11 @@ class SafetyMonitor:
     def first_failures(self, inputs: dict) -> np.ndarray:
         """Earliest step (0..T-1) at which any property fails on each candidate, -1 if none."""
         result = self.monitor.batch(inputs)
-        big = np.iinfo(np.int64).max
-        first = None
-        for name in self.properties:
-            f = np.asarray(result[name])
-            f = np.where(f < 0, big, f)
-            first = f if first is None else np.minimum(first, f)
-        return np.where(first == big, -1, first)
+        # as unsigned, "no failure" (-1) is the largest value: the earliest failure is the minimum
+        first = np.asarray(result[self.properties[0]], dtype=np.int64).view(np.uint64)
+        for name in self.properties[1:]:
+            first = np.minimum(first, np.asarray(result[name], dtype=np.int64).view(np.uint64))
+        return first.view(np.int64)
 
     def step(self, state: dict) -> list[str]:
         """Advance with the robot's actual observations; returns the violated properties."""
