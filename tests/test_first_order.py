@@ -231,3 +231,13 @@ def test_parametric_definitions_apply_to_variables():
              {"inside": {"e"}, "heading": set()}]
     got = verdicts(module, trace)["OW"]
     assert got == evaluate(spec.properties[0].formula, trace) == [True, True, False, True, True]
+
+
+def test_values_singled_out_through_an_inner_variable():
+    """X is compared with Y bound inside: the values at Y's places matter for X
+    (found by the deep hypothesis profile)."""
+    text = "property P = forall X. exists Y. p(Y) and X != Y\n"
+    module = load_spec_text(text, "xy.rv")
+    trace = [{"p": {"a"}}, {"p": {"a", "b"}}, {"p": {"b"}}, {"p": set()}]
+    want = evaluate(analyse(text, "xy.rv").properties[0].formula, trace)
+    assert verdicts(module, trace)["P"] == want == [False, True, False, False]

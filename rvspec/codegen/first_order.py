@@ -160,64 +160,63 @@ class ScopeWriter:
         return f"env[{scope.env.index(t.name)}]"
 
     def _touch(self, scope: Scope) -> None:
-        """The values of the variable that this step's events single out."""
+        """The values of the variable that this step's events single out: those
+        at its places in the events the body reads, and the constants and outer
+        values it is compared with. A variable bound inside that is compared
+        with it (``X != Y``) makes the values at its places count too, so the
+        set may be larger than needed, never smaller."""
         w = self.w
+        linked = _linked_vars(scope)
         w.line(f"def _qtouch{scope.key}(env, I):")
         with w.indent():
             w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
             w.line("out = set()")
-            seen = set()
-            bound_inside = {s.var for s in _descendants(scope)}
+            emitted = set()
             for node in scope.all_nodes():
                 if isinstance(node, ir.Pred):
-                    positions = [i for i, a in enumerate(node.args)
-                                 if isinstance(a, ir.Var) and a.name == scope.var]
-                    if not positions:
-                        continue
-                    key = (node.name, tuple(
-                        ("x" if isinstance(a, ir.Var) and a.name == scope.var else
-                         "*" if isinstance(a, ir.Var) and a.name in bound_inside else
-                         ("env", scope.env.index(a.name)) if isinstance(a, ir.Var) else
-                         ("c", a.value)) for a in node.args))
-                    if key in seen:
-                        continue
-                    seen.add(key)
-                    self._touch_pred(node, key[1])
+                    for i, a in enumerate(node.args):
+                        if not (isinstance(a, ir.Var) and a.name in linked):
+                            continue
+                        checks = tuple(
+                            (j, ("env", scope.env.index(b.name)) if isinstance(b, ir.Var)
+                             else ("c", b.value))
+                            for j, b in enumerate(node.args)
+                            if j != i and (isinstance(b, ir.Value) or b.name in scope.env))
+                        key = (node.name, len(node.args), i, checks)
+                        if key not in emitted:
+                            emitted.add(key)
+                            self._touch_pred(node.name, len(node.args), i, checks)
                 elif isinstance(node, ir.TermCompare):
                     for a, b in ((node.left, node.right), (node.right, node.left)):
-                        if isinstance(a, ir.Var) and a.name == scope.var:
+                        if isinstance(a, ir.Var) and a.name in linked:
                             if isinstance(b, ir.Value):
-                                w.line(f"out.add({b.value!r})")
+                                line = f"out.add({b.value!r})"
                             elif b.name in scope.env:
-                                w.line(f"out.add(env[{scope.env.index(b.name)}])")
+                                line = f"out.add(env[{scope.env.index(b.name)}])"
+                            else:
+                                continue
+                            if line not in emitted:
+                                emitted.add(line)
+                                w.line(line)
             w.line("return out")
         w.line()
 
-    def _touch_pred(self, node: ir.Pred, pattern) -> None:
+    def _touch_pred(self, name: str, arity: int, i: int, checks) -> None:
         w = self.w
-        src = f"I[{self.pred_index[node.name]}]"
-        if len(pattern) == 1:
+        src = f"I[{self.pred_index[name]}]"
+        if arity == 1:
             w.line(f"out.update({src})")
             return
-        checks = []
-        for i, p in enumerate(pattern):
-            if p == "x" or p == "*":
-                continue
-            if p[0] == "env":
-                checks.append(f"t[{i}] == env[{p[1]}]")
-            else:
-                checks.append(f"t[{i}] == {p[1]!r}")
-        x_pos = [i for i, p in enumerate(pattern) if p == "x"]
-        first, rest = x_pos[0], x_pos[1:]
-        checks.extend(f"t[{i}] == t[{first}]" for i in rest)
+        tests = [f"t[{j}] == env[{c[1]}]" if c[0] == "env" else f"t[{j}] == {c[1]!r}"
+                 for j, c in checks]
         w.line(f"for t in {src}:")
         with w.indent():
-            if checks:
-                w.line(f"if {' and '.join(checks)}:")
+            if tests:
+                w.line(f"if {' and '.join(tests)}:")
                 with w.indent():
-                    w.line(f"out.add(t[{first}])")
+                    w.line(f"out.add(t[{i}])")
             else:
-                w.line(f"out.add(t[{first}])")
+                w.line(f"out.add(t[{i}])")
 
     def _body(self, scope: Scope) -> None:
         w = self.w
@@ -297,6 +296,24 @@ class ScopeWriter:
     def _bounds(self, interval: ir.Interval) -> str:
         hi = "None" if interval.hi is None else _float_literal(interval.hi)
         return f"{_float_literal(interval.lo)}, {hi}"
+
+
+def _linked_vars(scope: Scope) -> set[str]:
+    """The scope's variable and the variables bound inside it that are
+    compared with it, directly or through one another."""
+    inner = {s.var for s in _descendants(scope)}
+    linked = {scope.var}
+    compares = [n for n in scope.all_nodes() if isinstance(n, ir.TermCompare)
+                and isinstance(n.left, ir.Var) and isinstance(n.right, ir.Var)]
+    grown = True
+    while grown:
+        grown = False
+        for n in compares:
+            for a, b in ((n.left.name, n.right.name), (n.right.name, n.left.name)):
+                if a in linked and b in inner and b not in linked:
+                    linked.add(b)
+                    grown = True
+    return linked
 
 
 def _descendants(scope: Scope):
