@@ -105,33 +105,38 @@ class Labeller:
         """
         index = self.world.index
         cells = index.cells(x, y)
-        on_grid = cells >= 0
-        safe_cells = np.where(on_grid, cells, 0)
+        wall_distance = index.wall_distance[cells]
         # only where the footprint may touch the margin is the exact distance needed; elsewhere
         # the grid's reading (within `slack` of it) serves the clearance heuristic
-        far = on_grid & (index.wall_distance[safe_cells] - index.slack > self.radius + self.margin)
-        wall_gap = index.wall_distance[safe_cells] - self.radius
-        near = ~far
+        near = ~(wall_distance - index.slack > self.radius + self.margin)
+        wall_gap = wall_distance - self.radius
         if near.any():
             wall_gap[near] = walls.distance(x[near], y[near]) - self.radius
         close = wall_gap <= self.margin
         if obstacles.radius.size:
-            dx = x[:, :, None] - obstacles.x.T[None, :, :]
-            dy = y[:, :, None] - obstacles.y.T[None, :, :]
-            robot_gap = np.sqrt(dx * dx + dy * dy) - (self.radius + obstacles.radius)
-            robot_gap = robot_gap.min(axis=-1)
+            # one obstacle at a time: the few obstacles make a poor innermost axis
+            robot_gap = None
+            for ox, oy, reach in zip(obstacles.x, obstacles.y, self.radius + obstacles.radius, strict=True):
+                dx = x - ox
+                dy = y - oy
+                gap = np.sqrt(dx * dx + dy * dy) - reach
+                robot_gap = gap if robot_gap is None else np.minimum(robot_gap, gap, out=robot_gap)
             close = close | (robot_gap <= self.margin)
             clearance = np.minimum(wall_gap, robot_gap)
         else:
             clearance = wall_gap
         inside = {}
-        for reg in regions:
-            status = np.where(on_grid, index.region_status[reg.name][safe_cells], 2)
-            a = status == 1
+        if regions:
+            rows = np.array([index.region_row[r.name] for r in regions])
+            status = index.region_status[rows[:, None], cells.ravel()]  # (regions, points)
+            known_inside = (status == 1).reshape((len(regions),) + cells.shape)
             unsure = status == 2
-            if unsure.any():
-                a[unsure] = reg.contains(x[unsure], y[unsure])
-            inside[reg.name] = a
+            doubtful = unsure.any(axis=1)
+            unsure = unsure.reshape(known_inside.shape)
+            for reg, a, doubt, any_doubt in zip(regions, known_inside, unsure, doubtful, strict=True):
+                if any_doubt:
+                    a[doubt] = reg.contains(x[doubt], y[doubt])
+                inside[reg.name] = a
         if orientation is None:
             orientation = compass_degrees(heading)
         return Labels(orientation, inside, close, clearance)

@@ -99,7 +99,10 @@ class SegmentSet:
         return len(self.segments)
 
     def subset(self, index: np.ndarray) -> SegmentSet:
-        return SegmentSet(self.segments[index])
+        part = SegmentSet.__new__(SegmentSet)
+        for name in ("segments", "ax", "ay", "dx", "dy", "inv_length2"):
+            setattr(part, name, getattr(self, name)[index])
+        return part
 
     def distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Distance from each point to the nearest segment (inf when there are none)."""
@@ -109,7 +112,7 @@ class SegmentSet:
         py = np.asarray(y, dtype=float)[..., None]
         rx = px - self.ax
         ry = py - self.ay
-        t = np.clip((rx * self.dx + ry * self.dy) * self.inv_length2, 0.0, 1.0)
+        t = np.minimum(np.maximum((rx * self.dx + ry * self.dy) * self.inv_length2, 0.0), 1.0)
         ex = rx - t * self.dx
         ey = ry - t * self.dy
         return np.sqrt(np.min(ex * ex + ey * ey, axis=-1))
@@ -256,6 +259,10 @@ class MapIndex:
     differ from the centre's by more than half the cell diagonal, so points whose cell is
     clearly far from every wall, or clearly inside or outside a region, are answered from the
     grid; only the others get the exact tests. Answers are exact either way.
+
+    The tables have one entry more than the grid has cells, read for points off the grid
+    (cell -1): a wall distance of -inf and the status "near the boundary", so that those
+    points always get the exact tests.
     """
 
     def __init__(self, world: World, resolution: float):
@@ -267,17 +274,18 @@ class MapIndex:
         cx = x0 + (np.arange(self.nx) + 0.5) * resolution
         cy = y0 + (np.arange(self.ny) + 0.5) * resolution
         gx, gy = (a.ravel() for a in np.meshgrid(cx, cy))
-        self.wall_distance = _chunked(lambda a, b: world.walls.distance(a, b), gx, gy)
-        self.region_status: dict[str, np.ndarray] = {}
+        self.wall_distance = np.append(_chunked(lambda a, b: world.walls.distance(a, b), gx, gy), -np.inf)
+        self.region_row = {name: k for k, name in enumerate(world.regions)}
+        self.region_status = np.full((len(world.regions), gx.size + 1), 2, dtype=np.uint8)  # (regions, cells + 1)
         for name, reg in world.regions.items():
             inside = reg.contains(gx, gy)
             if reg.edges is None:
                 to_boundary = np.abs(np.hypot(gx - reg.center[0], gy - reg.center[1]) - reg.radius)
             else:
                 to_boundary = _chunked(SegmentSet(reg.edges).distance, gx, gy)
-            status = np.where(inside, 1, 0).astype(np.uint8)
+            status = self.region_status[self.region_row[name], :-1]
+            status[:] = inside
             status[to_boundary <= self.slack] = 2
-            self.region_status[name] = status
 
     def cells(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Flat cell index of each point, -1 outside the grid."""
@@ -322,7 +330,7 @@ def _chunked(fn, x: np.ndarray, y: np.ndarray, size: int = 20000) -> np.ndarray:
 def _segment_point_distance(segs: SegmentSet, x: float, y: float) -> np.ndarray:
     rx = x - segs.ax
     ry = y - segs.ay
-    t = np.clip((rx * segs.dx + ry * segs.dy) * segs.inv_length2, 0.0, 1.0)
+    t = np.minimum(np.maximum((rx * segs.dx + ry * segs.dy) * segs.inv_length2, 0.0), 1.0)
     return np.hypot(rx - t * segs.dx, ry - t * segs.dy)
 
 
