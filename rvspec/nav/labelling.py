@@ -164,7 +164,11 @@ class Labeller:
         if not close:
             reach = self.radius + self.margin
             close = any(math.hypot(x - ox, y - oy) - (reach + orad) <= 0.0 for ox, oy, orad in others)
-        inside = {reg.name for reg in world.regions_near(x, y, 0.0) if reg.contains(px, py)[0]}
+        status = world.index.region_status[:, world.index.cell(x, y)]  # rows in world.regions order
+        inside = {
+            name for (name, reg), known in zip(world.regions.items(), status, strict=True)
+            if known == 1 or known == 2 and reg.contains(px, py)[0]
+        }
         return {
             "orientation": float(compass_degrees(heading)),
             "inside": inside,

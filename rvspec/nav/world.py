@@ -294,6 +294,12 @@ class MapIndex:
         ok = (i >= 0) & (i < self.ny) & (j >= 0) & (j < self.nx)
         return np.where(ok, i * self.nx + j, -1)
 
+    def cell(self, x: float, y: float) -> int:
+        """`cells` of one point."""
+        i = math.floor((y - self.y0) / self.res)
+        j = math.floor((x - self.x0) / self.res)
+        return i * self.nx + j if 0 <= i < self.ny and 0 <= j < self.nx else -1
+
 
 def _crosses_walls(x: np.ndarray, y: np.ndarray, goal, walls: SegmentSet, chunk: int = 4096) -> np.ndarray:
     """Whether the segment from each point to `goal` properly crosses a wall segment."""
@@ -489,6 +495,8 @@ class DistanceField:
         self.unreachable = float(dist[finite].max() * 2 + 100) if finite.any() else 1e6
         self.grid = np.where(finite, dist, self.unreachable)
         self.lane_code = grid.lane_code
+        # flat offsets of a grid point's neighbours right, above and above right
+        self._corner_offsets = np.array([0, 1, nx, nx + 1])[:, None]
         # the way to the goal: minus the gradient, normalised (zero where the field is flat)
         gy, gx = np.gradient(self.grid, resolution)
         norm = np.hypot(gx, gy)
@@ -496,17 +504,22 @@ class DistanceField:
         self.way = np.stack([-gx / norm, -gy / norm, self.grid])  # (3, ny, nx)
 
     def _interpolate(self, grids: np.ndarray, x, y, lane=None) -> np.ndarray:
-        fx = np.clip((np.asarray(x, dtype=float) - self.x0) / self.res, 0, self.nx - 1.000001)
-        fy = np.clip((np.asarray(y, dtype=float) - self.y0) / self.res, 0, self.ny - 1.000001)
+        fx = np.minimum(np.maximum((np.asarray(x, dtype=float) - self.x0) / self.res, 0.0), self.nx - 1.000001)
+        fy = np.minimum(np.maximum((np.asarray(y, dtype=float) - self.y0) / self.res, 0.0), self.ny - 1.000001)
         shape = fx.shape
         fx, fy = fx.ravel(), fy.ravel()
         i = fy.astype(np.intp)
         j = fx.astype(np.intp)
         ty = fy - i
         tx = fx - j
-        base = i * self.nx + j
-        corners = np.stack([base, base + 1, base + self.nx, base + self.nx + 1])  # (4, K)
-        w = np.stack([(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty])
+        corners = (i * self.nx + j) + self._corner_offsets  # (4, K)
+        sx = 1 - tx
+        sy = 1 - ty
+        w = np.empty((4, fx.size))
+        np.multiply(sx, sy, out=w[0])
+        np.multiply(tx, sy, out=w[1])
+        np.multiply(sx, ty, out=w[2])
+        np.multiply(tx, ty, out=w[3])
         if lane is not None:
             # the field jumps across a lane's edge (crossing it is not allowed): read it only
             # from grid points on the query point's own side
