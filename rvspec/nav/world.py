@@ -248,7 +248,8 @@ class World:
         """Points inside the bounds and farther than `clearance` from every wall."""
         x0, y0, x1, y1 = self.bounds
         inside = (xs > x0) & (xs < x1) & (ys > y0) & (ys < y1)
-        return inside & (self.walls.distance(xs, ys) > clearance)
+        distance = _chunked(self.walls.distance, np.ravel(xs), np.ravel(ys)).reshape(np.shape(xs))
+        return inside & (distance > clearance)
 
 
 class MapIndex:
@@ -279,13 +280,18 @@ class MapIndex:
         self.region_status = np.full((len(world.regions), gx.size + 1), 2, dtype=np.uint8)  # (regions, cells + 1)
         for name, reg in world.regions.items():
             inside = reg.contains(gx, gy)
-            if reg.edges is None:
-                to_boundary = np.abs(np.hypot(gx - reg.center[0], gy - reg.center[1]) - reg.radius)
-            else:
-                to_boundary = _chunked(SegmentSet(reg.edges).distance, gx, gy)
             status = self.region_status[self.region_row[name], :-1]
             status[:] = inside
-            status[to_boundary <= self.slack] = 2
+            # cells farther than 2 slack from the bounding box are farther than slack from the boundary
+            bx0, by0, bx1, by1 = reg.bbox
+            pad = 2 * self.slack
+            near = np.flatnonzero((gx >= bx0 - pad) & (gx <= bx1 + pad) & (gy >= by0 - pad) & (gy <= by1 + pad))
+            px, py = gx[near], gy[near]
+            if reg.edges is None:
+                to_boundary = np.abs(np.hypot(px - reg.center[0], py - reg.center[1]) - reg.radius)
+            else:
+                to_boundary = _chunked(SegmentSet(reg.edges).distance, px, py)
+            status[near[to_boundary <= self.slack]] = 2
 
     def cells(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Flat cell index of each point, -1 outside the grid."""
@@ -329,7 +335,10 @@ def _shifted(mask: np.ndarray, di: int, dj: int) -> np.ndarray:
     return padded[1 + di : ny + 1 + di, 1 + dj : nx + 1 + dj]
 
 
-def _chunked(fn, x: np.ndarray, y: np.ndarray, size: int = 20000) -> np.ndarray:
+def _chunked(fn, x: np.ndarray, y: np.ndarray, size: int = 2048) -> np.ndarray:
+    """fn over points in chunks whose (points, segments) temporaries stay in cache."""
+    if x.size == 0:
+        return fn(x, y)
     return np.concatenate([fn(x[k : k + size], y[k : k + size]) for k in range(0, x.size, size)])
 
 
