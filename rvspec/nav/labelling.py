@@ -127,13 +127,14 @@ class Labeller:
             clearance = wall_gap
         inside = {}
         if regions:
+            # every region's status of every point in one gather: (regions, points)
             rows = np.array([index.region_row[r.name] for r in regions])
-            status = index.region_status[rows[:, None], cells.ravel()]  # (regions, points)
-            known_inside = (status == 1).reshape((len(regions),) + cells.shape)
+            status = index.region_status[rows[:, None], cells.ravel()]
+            shape = (len(regions),) + cells.shape
             unsure = status == 2
-            doubtful = unsure.any(axis=1)
-            unsure = unsure.reshape(known_inside.shape)
-            for reg, a, doubt, any_doubt in zip(regions, known_inside, unsure, doubtful, strict=True):
+            for reg, a, doubt, any_doubt in zip(
+                regions, (status == 1).reshape(shape), unsure.reshape(shape), unsure.any(axis=1), strict=True
+            ):
                 if any_doubt:
                     a[doubt] = reg.contains(x[doubt], y[doubt])
                 inside[reg.name] = a
