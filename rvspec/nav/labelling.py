@@ -114,13 +114,11 @@ class Labeller:
             wall_gap[near] = walls.distance(x[near], y[near]) - self.radius
         close = wall_gap <= self.margin
         if obstacles.radius.size:
-            # one obstacle at a time: the few obstacles make a poor innermost axis
-            robot_gap = None
-            for ox, oy, reach in zip(obstacles.x, obstacles.y, self.radius + obstacles.radius, strict=True):
-                dx = x - ox
-                dy = y - oy
-                gap = np.sqrt(dx * dx + dy * dy) - reach
-                robot_gap = gap if robot_gap is None else np.minimum(robot_gap, gap, out=robot_gap)
+            # obstacles as the outermost axis: (M, N, T), the few obstacles make a poor innermost one
+            dx = x - obstacles.x[:, None, :]
+            dy = y - obstacles.y[:, None, :]
+            reach = (self.radius + obstacles.radius)[:, None, None]
+            robot_gap = (np.sqrt(dx * dx + dy * dy) - reach).min(axis=0)
             close = close | (robot_gap <= self.margin)
             clearance = np.minimum(wall_gap, robot_gap)
         else:
