@@ -48,3 +48,22 @@ def test_profile_with_constant_commands_is_the_rollout():
         assert np.allclose(p, q, atol=1e-9)
         # the first step is computed the same way in both, bit for bit
         assert np.array_equal(p[:, 0], q[:, 0])
+
+
+def test_grid_and_shared_turn_profiles_give_the_same_numbers():
+    from rvspec.nav.dynamics import rollout_grid
+
+    speeds = np.array([0.0, 0.5, 4.0])
+    turns = np.array([-1.3, 0.0, 0.7, 2.0])
+    grid = rollout_grid(3.0, 4.0, 1.0, speeds, turns, 0.2, 12)
+    each = rollout(3.0, 4.0, 1.0, np.repeat(speeds, turns.size), np.tile(turns, speeds.size), 0.2, 12)
+    for p, q in zip(grid, each, strict=True):
+        assert np.array_equal(p, q)
+    rng = np.random.default_rng(3)
+    v = rng.uniform(0, 5, (7, 12))
+    profiles = rng.uniform(-2, 2, (3, 12))
+    rows = np.array([0, 2, 1, 1, 0, 2, 2])
+    shared = rollout_profile(3.0, 4.0, 1.0, v, profiles, 0.2, rows)
+    full = rollout_profile(3.0, 4.0, 1.0, v, profiles[rows], 0.2)
+    for p, q in zip(shared, full, strict=True):
+        assert np.array_equal(p, q)

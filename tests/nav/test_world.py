@@ -111,3 +111,28 @@ def test_distance_field_respects_one_way_lanes(world):
     assert way[0] == pytest.approx(1.0, abs=1e-3)
     # ... and from the westway above, it does not cut straight down through the lanes
     assert float(field(25.0, 32.0)) > math.dist((25, 32), (31.75, 25.15)) + 5
+
+
+def test_distance_field_relaxation_matches_full_sweeps(world):
+    # the relaxation sweeps only boxes around the last changes; sweeping the whole grid
+    # every time must reach the very same numbers
+    from rvspec.nav.world import _relax
+
+    grid = world.field_grid(0.5, 0.6)
+    goal = (31.75, 25.15)
+    seeds = grid.seeds(goal)
+    start = np.full((grid.ny + 2, grid.nx + 2), np.inf)
+    start[1:-1, 1:-1][seeds] = np.hypot(grid.gx[seeds] - goal[0], grid.gy[seeds] - goal[1])
+    boxed = start.copy()
+    _relax(boxed, grid.moves, grid.blocked)
+    full = start.copy()
+    ny, nx = grid.ny, grid.nx
+    while True:
+        best = full[1:-1, 1:-1].copy()
+        for di, dj, cost in grid.moves:
+            np.minimum(best, full[1 + di : ny + 1 + di, 1 + dj : nx + 1 + dj] + cost, out=best)
+        best[grid.blocked] = np.inf
+        if np.array_equal(best, full[1:-1, 1:-1]):
+            break
+        full[1:-1, 1:-1] = best
+    assert np.array_equal(boxed, full)
