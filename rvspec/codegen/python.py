@@ -633,13 +633,16 @@ class ModuleGenerator:
                 w.line(f"{v} = _b_since({self._bv(a)}, {self._bv(b)}, self._s{k})", span)
             case ir.Once(arg=a, interval=i):
                 w.line(f"{v} = _b_since_window(None, {self._bv(a)}, "
-                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)})", span)
+                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)}{self._steps_arg(i)})",
+                       span)
             case ir.Historically(arg=a, interval=i):
                 w.line(f"{v} = ~_b_since_window(None, ~{self._bv(a)}, "
-                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)})", span)
+                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)}{self._steps_arg(i)})",
+                       span)
             case ir.Since(left=a, right=b, interval=i):
                 w.line(f"{v} = _b_since_window({self._bv(a)}, {self._bv(b)}, "
-                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)})", span)
+                       f"{self._bclock(i)}, {self._bounds(i)}, {self._candidates(k, i)}{self._steps_arg(i)})",
+                       span)
             case _:
                 raise SpecError.at(span, f"cannot generate batch code for {type(node).__name__}",
                                    self.source_text)
@@ -648,6 +651,9 @@ class ModuleGenerator:
         if interval.hi is None or interval.lo == 0:
             return f"([] if self._s{k} is None else [self._s{k}])"
         return f"self._s{k}.candidates()"
+
+    def _steps_arg(self, interval: ir.Interval) -> str:
+        return ", steps=self._n" if interval.unit == "steps" else ""
 
     def _bclock(self, interval: ir.Interval) -> str:
         return "c_time" if interval.unit == "seconds" else "c_steps"

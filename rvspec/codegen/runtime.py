@@ -440,14 +440,32 @@ def _b_prev(a, s0):
     return out
 
 
+# Counting with cumsum is several times faster than the logical accumulates.
+
+
 def _b_once(a, s0):
-    out = _np.logical_or.accumulate(a, axis=1)
-    return out | s0 if s0 else out
+    if s0:
+        return _np.ones(a.shape, dtype=bool)
+    return _np.cumsum(a, axis=1, dtype=_np.int32) > 0
 
 
 def _b_hist(a, s0):
-    out = _np.logical_and.accumulate(a, axis=1)
-    return out if s0 else _np.zeros(a.shape, dtype=bool)
+    if not s0:
+        return _np.zeros(a.shape, dtype=bool)
+    return _np.cumsum(~a, axis=1, dtype=_np.int32) == 0
+
+
+def _b_once_steps(b, hi, start, history):
+    """``once[0:hi] b`` counting steps: some b in the last hi + 1 steps."""
+    k = int(hi)
+    count = _np.cumsum(b, axis=1, dtype=_np.int32)
+    out = count > 0
+    out[:, k + 1:] = count[:, k + 1:] > count[:, :-k - 1]
+    if history:  # the newest past candidate, at an absolute step index
+        live = int(max(history)) + k - start + 1
+        if live > 0:
+            out[:, :live] = True
+    return out
 
 
 def _last_index(mask, none):
@@ -466,11 +484,14 @@ def _b_since(a, b, s0):
     return out
 
 
-def _b_since_window(a, b, clock, lo, hi, history):
+def _b_since_window(a, b, clock, lo, hi, history, steps=None):
     """Bounded since over a batch: ``history`` are the clock values of the
     past candidates still live in the scalar state. A candidate is a step j
-    with ``b`` and ``a`` at every step after it (j >= the last failure of a)."""
+    with ``b`` and ``a`` at every step after it (j >= the last failure of a).
+    ``steps`` is the first step's index when the clock counts steps."""
     shape = b.shape
+    if a is None and lo == 0 and hi is not None and steps is not None:
+        return _b_once_steps(b, hi, steps, history)
     # ``a`` None is true throughout (once, historically): nothing fails.
     fail = -1 if a is None else _last_index(~a, -1)  # (N, T)
     rows = _np.arange(shape[0])[:, None]
