@@ -132,9 +132,10 @@ class ModuleGenerator:
             case ir.Historically(interval=None):
                 self.slots.append((f"_s{k}", "True"))
             case ir.Once(interval=i) | ir.Historically(interval=i) | ir.Since(interval=i):
-                if i.hi is None or i.lo == 0:
-                    # One clock value: the oldest live candidate, or the newest.
+                if i.hi is None:  # one clock value: the oldest live candidate
                     self.slots.append((f"_s{k}", "None"))
+                elif i.lo == 0:  # one clock value: the newest candidate, -inf for none
+                    self.slots.append((f"_s{k}", "-_math.inf"))
                 else:
                     self.slots.append((f"_s{k}", f"_Window({_float_literal(i.lo)}, "
                                        f"{_float_literal(i.hi)})"))
@@ -358,6 +359,8 @@ class ModuleGenerator:
                 return
             slot_names = ["_t"] + [name for name, _ in self.slots]
             w.line("n = self._n")
+            if self.inputs.predicates:
+                w.line("empty_, sets_ = _EMPTY, _SETS  # locals are faster in the loop")
             for name in slot_names:
                 w.line(f"{name} = self.{name}")
             firsts = {name: f"f{i}" for i, name in enumerate(self.roots)}
@@ -426,8 +429,8 @@ class ModuleGenerator:
         for i, (name, (arity, _)) in enumerate(sorted(inputs.predicates.items())):
             var = f"p{i}"
             self.local["pred:" + name] = var
-            w.line(f"{var} = state.get({name!r}, _EMPTY)")
-            w.line(f"if {var}.__class__ not in _SETS:")
+            w.line(f"{var} = state.get({name!r}, {self._hot('_EMPTY')})")
+            w.line(f"if {var}.__class__ not in {self._hot('_SETS')}:")
             with w.indent():
                 w.line(f"{var} = _as_collection({var}, {name!r}, {arity}, n)")
             if arity > 1:
@@ -441,6 +444,7 @@ class ModuleGenerator:
             w.line(f"I = ({''.join(p + ', ' for p in parts)})")
         last_line = None
         self.leaf: dict[int, str] = {}
+        self.inline = self._inlinable()
         for k, node in enumerate(self.dag.nodes):
             last_line = self._spec_comment(node, last_line)
             self._scalar_node(k, node)
@@ -473,6 +477,38 @@ class ModuleGenerator:
         k = self.dag.ids[node]
         return self.leaf.get(k, f"v{k}")
 
+    def _inlinable(self) -> set[int]:
+        """Pure nodes read once, by one other node: written into that node's
+        expression instead of a local of their own (fewer stores and loads in
+        the hot loop). Divisions stay statements, so that a division by zero
+        is reported even where ``and``/``or`` would skip it."""
+        uses = [0] * len(self.dag.nodes)
+        for node in self.dag.nodes:
+            for child in ir.children(node):
+                if child in self.dag.ids:
+                    uses[self.dag.ids[child]] += 1
+            scope = self.planner.scopes.get(node)
+            for h in scope.hoisted if scope is not None else ():
+                uses[self.dag.ids[h]] += 2
+        for k in self.roots.values():
+            uses[k] += 2
+        for c in self.components:
+            for f in c.formulas():
+                uses[self.dag.ids[f]] += 2
+        return {k for k, node in enumerate(self.dag.nodes)
+                if uses[k] == 1 and (isinstance(node, ir.Pred) or isinstance(node, STATELESS))
+                and not (isinstance(node, ir.Arith) and node.op == "/")}
+
+    def _pure(self, k: int, expr: str, span) -> None:
+        if k in self.inline:
+            self.leaf[k] = f"({expr})"
+        else:
+            self.w.line(f"v{k} = {expr}", span)
+
+    def _hot(self, name: str) -> str:
+        """A module constant read in the step code (a local copy in ``run``)."""
+        return {"_EMPTY": "empty_", "_SETS": "sets_"}[name] if self.slots_in_locals else name
+
     def _slot(self, name: str) -> str:
         """A state slot in the code being written: an attribute in ``step``,
         a local variable in ``run``'s loop."""
@@ -493,9 +529,9 @@ class ModuleGenerator:
             case ir.Pred(name=n, args=args):
                 values = tuple(a.value for a in args)
                 key = values[0] if len(values) == 1 else values
-                w.line(f"{v} = {key!r} in {self.local['pred:' + n]}", span)
+                self._pure(k, f"{key!r} in {self.local['pred:' + n]}", span)
             case _ if isinstance(node, STATELESS):
-                w.line(f"{v} = {stateless_expr(node, self._v, SCALAR)}", span)
+                self._pure(k, stateless_expr(node, self._v, SCALAR), span)
             case ir.Previously(arg=a):
                 w.line(f"{v} = {sk}", span)
                 w.line(f"{sk} = {self._v(a)}")
@@ -531,15 +567,15 @@ class ModuleGenerator:
             with w.indent():
                 w.line(f"{sk} = {c}")
             w.line(f"{v} = {sk} is not None and {c} - {sk} >= {_float_literal(i.lo)}")
-        elif i.lo == 0:  # the newest candidate counts
+        elif i.lo == 0:  # the newest candidate counts; -inf stands for none
             w.line(f"if {b}:", span)
             with w.indent():
                 w.line(f"{sk} = {c}")
             if a != "True":
                 w.line(f"elif not ({a}):")
                 with w.indent():
-                    w.line(f"{sk} = None")
-            w.line(f"{v} = {sk} is not None and {c} - {sk} <= {_float_literal(i.hi)}")
+                    w.line(f"{sk} = -_math.inf")
+            w.line(f"{v} = {c} - {sk} <= {_float_literal(i.hi)}")
         else:
             w.line(f"{v} = {sk}.update({c}, {a}, {b})", span)
 
@@ -648,8 +684,10 @@ class ModuleGenerator:
                                    self.source_text)
 
     def _candidates(self, k: int, interval: ir.Interval) -> str:
-        if interval.hi is None or interval.lo == 0:
+        if interval.hi is None:
             return f"([] if self._s{k} is None else [self._s{k}])"
+        if interval.lo == 0:
+            return f"([] if self._s{k} == -_math.inf else [self._s{k}])"
         return f"self._s{k}.candidates()"
 
     def _steps_arg(self, interval: ir.Interval) -> str:
