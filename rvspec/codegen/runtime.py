@@ -474,13 +474,14 @@ def _last_index(mask, none):
 
 
 def _b_since(a, b, s0):
-    # The latest event decides: b at step j scores 2j+1, a failing at j scores 2j
-    # (b wins a tie: a need not hold where b does); none: the state before.
-    t2 = 2 * _np.arange(b.shape[1])
-    last = _np.maximum.accumulate(_np.where(b, t2 + 1, _np.where(a, -1, t2)), axis=1)
-    out = (last & 1).astype(bool) & (last >= 0)
+    # The latest event decides. Step j scores 2j+3 where b holds (a need not
+    # hold there), 2j+2 where only a fails, 0 for neither; odd is true, and 0
+    # (no event yet) leaves the state before the batch.
+    t2 = _np.arange(2, 2 * b.shape[1] + 2, 2, dtype=_np.int32)
+    last = _np.maximum.accumulate(t2 * (~a | b) + b, axis=1)
+    out = (last & 1) != 0
     if s0:
-        out |= last < 0
+        out |= last == 0
     return out
 
 
