@@ -77,7 +77,7 @@ def run_rvspec(steps, mon):
             bad += 1
     dt = time.perf_counter() - t0
     quant = mon._s0
-    inner = sum(bits[0].seen() for bits in quant.states.values())
+    inner = sum(bits[0].seen() for bits, _ in quant.states.values())
     return dt, bad, {"files with a state": quant.seen(), "(file, mode) states": inner}
 
 

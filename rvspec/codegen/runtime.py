@@ -172,15 +172,16 @@ class _Quant:
 
     ``body(bits, x, env, inputs, ctx)`` is one binding's step, returning (new
     bits, verdict, changed); ``touch(env, inputs)`` the values this step's
-    events single out. A step re-evaluates the touched values and those that changed last
-    step; the rest are at a fixed point of the step (their inputs are those
-    of an unseen value, and the shared context ``ctx`` is unchanged), so their
-    verdicts stand. ``nbad`` counts seen values whose verdict decides the
+    events single out. A step re-evaluates the touched values and those that
+    changed last step; the rest are at a fixed point of the step (their
+    inputs are those of an unseen value, and the shared context ``ctx`` is
+    unchanged), so their verdicts stand. ``states`` maps a seen value to
+    (bits, verdict); ``nbad`` counts seen values whose verdict decides the
     quantifier (False under forall, True under exists).
     """
 
     __slots__ = ("forall", "body", "touch", "init", "unseen", "default", "dverdict", "dlive",
-                 "states", "verdicts", "nbad", "active", "ctx", "result", "nested")
+                 "states", "nbad", "active", "ctx", "result", "nested")
 
     def __init__(self, forall, body, touch, init):
         self.forall = forall
@@ -193,7 +194,6 @@ class _Quant:
         self.dverdict = forall
         self.dlive = True
         self.states = {}
-        self.verdicts = {}
         self.nbad = 0
         self.active = set()
         self.ctx = None
@@ -205,14 +205,19 @@ class _Quant:
         q.unseen, q.nested = self.unseen, self.nested
         q.default = _copy_bits(self.default) if self.nested else self.default
         q.dverdict, q.dlive = self.dverdict, self.dlive
-        q.states = ({v: _copy_bits(b) for v, b in self.states.items()} if self.nested
-                    else dict(self.states))
-        q.verdicts = dict(self.verdicts)
+        q.states = ({v: (_copy_bits(b), ok) for v, (b, ok) in self.states.items()}
+                    if self.nested else dict(self.states))
         q.nbad = self.nbad
         q.active = set(self.active)
         q.ctx = self.ctx
         q.result = self.result
         return q
+
+    def _forget(self, v, verdict):
+        """``v`` is back in the unseen values' state: one of them again."""
+        del self.states[v]
+        if verdict != self.forall:
+            self.nbad -= 1
 
     def step(self, env, inputs, ctx):
         touched = self.touch(env, inputs)
@@ -236,43 +241,34 @@ class _Quant:
         default = self.default
         dverdict = self.dverdict
         states = self.states
-        verdicts = self.verdicts
         body = self.body
         nested = self.nested
         settled = not (fresh or self.dlive)  # the unseen values' state stays this step
         active = set()
         changed = False
         for v in todo:
-            bits = states.get(v)
-            if bits is None:
+            known = states.get(v)
+            if known is None:
                 nb, verdict, ch = body(_copy_bits(default) if nested else default,
                                        v, env, inputs, ctx)
                 ch = True
                 if verdict == bad:
                     self.nbad += 1
             else:
-                was = verdicts[v]
+                bits, was = known
                 if was == dverdict and v not in touched and bits == default:
-                    # Back in the state of the unseen values: one of them again.
-                    del states[v]
-                    del verdicts[v]
-                    if was == bad:
-                        self.nbad -= 1
+                    self._forget(v, was)
                     continue
                 nb, verdict, ch = body(bits, v, env, inputs, ctx)
                 if verdict != was:
                     self.nbad += 1 if verdict == bad else -1
                     ch = True
-                if (settled and verdict == dverdict and v not in touched and nb == default):
-                    # Now in the state of the unseen values, which stays as it is.
-                    del states[v]
-                    del verdicts[v]
-                    if verdict == bad:
-                        self.nbad -= 1
+                if settled and verdict == dverdict and v not in touched and nb == default:
+                    # In the unseen values' state now, which stays as it is.
+                    self._forget(v, verdict)
                     changed = True
                     continue
-            states[v] = nb
-            verdicts[v] = verdict
+            states[v] = (nb, verdict)
             if ch or v in touched:
                 active.add(v)
                 changed = True
