@@ -109,10 +109,12 @@ class ReelayMonitor:
 # ---------------------------------------------------------------- rtamt
 
 
-def to_rtamt(f: ir.Formula) -> str:
+def to_rtamt(f: ir.Formula, allow_prev: bool = False) -> str:
     """rtamt discrete-time past STL for a formula of the common fragment.
     Boolean signals are floats 0/1 compared with 0.5; ``previously`` and
-    unbounded-above intervals are outside the fragment (see tests/test_peers.py)."""
+    unbounded-above intervals are outside the fragment (see tests/test_peers.py).
+    ``allow_prev`` translates ``previously`` anyway (rtamt's ``prev`` is true at
+    the first step, rvspec's false: fine for timing, off by one verdict)."""
     def iv(i):
         i = _steps(i)
         if i is None:
@@ -142,6 +144,8 @@ def to_rtamt(f: ir.Formula) -> str:
                 # rtamt's <-> has robustness -|a - b| (never > 0): spell it out
                 # (translating each side twice, so that repeats are noticed)
                 return f"(({go(a)} -> {go(b)}) and ({go(b)} -> {go(a)}))"
+            case ir.Previously(arg=a) if allow_prev:
+                return f"(prev {go(a)})"
             case ir.Previously():
                 raise Unsupported("rtamt's prev is true at the first step (rvspec: false)")
             case ir.Once(arg=a, interval=i):

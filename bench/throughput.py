@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from bench.peers import to_reelay
+from bench.peers import to_reelay, to_rtamt
 from rvspec.compile import analyse, load_spec_text
 
 SAFETY_DEFS = """
@@ -160,36 +160,6 @@ def bench_rtamt(text, names, states):
     return timed(run)
 
 
-def rtamt_text(f) -> str:
-    """rtamt syntax for the benchmark formulas (``prev`` allowed here)."""
-    from rvspec import ir
-
-    def go(n):
-        match n:
-            case ir.BoolSignal(name=p):
-                return f"({p} >= 0.5)"
-            case ir.Compare(op=op, left=ir.Number(value=c), right=ir.NumSignal(name=x)):
-                return f"({c!r} {op} {x})"
-            case ir.Compare(op=op, left=ir.NumSignal(name=x), right=ir.Number(value=c)):
-                return f"({x} {op} {c!r})"
-            case ir.Not(arg=a):
-                return f"(not {go(a)})"
-            case ir.And(args=xs):
-                return "(" + " and ".join(go(x) for x in xs) + ")"
-            case ir.Or(args=xs):
-                return "(" + " or ".join(go(x) for x in xs) + ")"
-            case ir.Previously(arg=a):
-                return f"(prev {go(a)})"
-            case ir.Once(arg=a, interval=i):
-                return f"(once[{i.lo},{i.hi}] {go(a)})" if i else f"(once {go(a)})"
-            case ir.Historically(arg=a, interval=None):
-                return f"(historically {go(a)})"
-            case ir.Since(left=a, right=b, interval=None):
-                return f"({go(a)} since {go(b)})"
-        raise ValueError(f"not in the benchmark fragment: {n}")
-    return go(f)
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=200_000)
@@ -217,7 +187,7 @@ def main(argv=None):
                  "rvspec batch": b_n / b_sec, "reelay": args.steps / r_sec}
         if not args.skip_rtamt:
             names = sorted({k for k in pe_states[0] if k != "time" and k in peer_text})
-            t_sec, t_bad = bench_rtamt(rtamt_text(peer_f), names, pe_states)
+            t_sec, t_bad = bench_rtamt(to_rtamt(peer_f, allow_prev=True), names, pe_states)
             entry["rtamt"] = args.steps / t_sec
             if abs(t_bad - s_bad) > 1:
                 raise SystemExit(f"{name}: rvspec {s_bad} violating steps, rtamt {t_bad}")

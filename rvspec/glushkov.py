@@ -84,6 +84,17 @@ def follow(regex: ir.Regex) -> tuple[frozenset[int], ...]:
     return tuple(frozenset(s) for s in pairs)
 
 
+def _walk_items(items, offset: int, follow):
+    """Walk items laid out one after another from ``offset``; (shapes, end)."""
+    parts = []
+    at = offset
+    for item in items:
+        part = _walk(item, at, follow)
+        parts.append(part)
+        at += part.size
+    return parts, at
+
+
 def _walk(regex: ir.Regex, offset: int, follow: list[set[int]] | None) -> Shape:
     """Shape of ``regex``; when ``follow`` is given, add its follow pairs."""
 
@@ -97,12 +108,7 @@ def _walk(regex: ir.Regex, offset: int, follow: list[set[int]] | None) -> Shape:
             p = frozenset((offset,))
             return Shape(offset, 1, False, p, p)
         case ir.ReSeq(items=items):
-            parts = []
-            at = offset
-            for item in items:
-                part = _walk(item, at, follow)
-                parts.append(part)
-                at += part.size
+            parts, at = _walk_items(items, offset, follow)
             # Whatever can end the prefix so far is followed by the next item's first.
             ends: frozenset[int] = frozenset()
             for part in parts:
@@ -115,12 +121,7 @@ def _walk(regex: ir.Regex, offset: int, follow: list[set[int]] | None) -> Shape:
                     break
             return Shape(offset, at - offset, all(p.nullable for p in parts), first, ends)
         case ir.ReAlt(items=items):
-            parts = []
-            at = offset
-            for item in items:
-                part = _walk(item, at, follow)
-                parts.append(part)
-                at += part.size
+            parts, at = _walk_items(items, offset, follow)
             return Shape(offset, at - offset, any(p.nullable for p in parts),
                          frozenset().union(*(p.first for p in parts)),
                          frozenset().union(*(p.last for p in parts)))
