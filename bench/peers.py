@@ -43,6 +43,20 @@ def _steps(interval: ir.Interval | None) -> ir.Interval | None:
     return interval
 
 
+def _connective(n, go) -> str:
+    """not/and/or/implies, spelled alike in Rye and in rtamt."""
+    match n:
+        case ir.Not(arg=a):
+            return f"(not {go(a)})"
+        case ir.And(args=xs):
+            return "(" + " and ".join(go(x) for x in xs) + ")"
+        case ir.Or(args=xs):
+            return "(" + " or ".join(go(x) for x in xs) + ")"
+        case ir.Implies(left=a, right=b):
+            return f"({go(a)} -> {go(b)})"
+    raise Unsupported(f"{type(n).__name__} is not a connective")
+
+
 # ---------------------------------------------------------------- reelay
 
 
@@ -63,14 +77,8 @@ def to_reelay(f: ir.Formula) -> str:
             case ir.Compare():
                 x, op, c = _signal_vs_constant(n)
                 return f"{{{x} {op} {c!r}}}"
-            case ir.Not(arg=a):
-                return f"(not {go(a)})"
-            case ir.And(args=xs):
-                return "(" + " and ".join(go(x) for x in xs) + ")"
-            case ir.Or(args=xs):
-                return "(" + " or ".join(go(x) for x in xs) + ")"
-            case ir.Implies(left=a, right=b):
-                return f"({go(a)} -> {go(b)})"
+            case ir.Not() | ir.And() | ir.Or() | ir.Implies():
+                return _connective(n, go)
             case ir.Iff(left=a, right=b):
                 # Rye has no iff: (a and b) or (not a and not b)
                 ga, gb = go(a), go(b)
@@ -132,14 +140,8 @@ def to_rtamt(f: ir.Formula, allow_prev: bool = False) -> str:
                 if op in ("==", "!="):
                     raise Unsupported("rtamt's == has robustness 0 when it holds: ambiguous")
                 return f"({x} {op} {c!r})"
-            case ir.Not(arg=a):
-                return f"(not {go(a)})"
-            case ir.And(args=xs):
-                return "(" + " and ".join(go(x) for x in xs) + ")"
-            case ir.Or(args=xs):
-                return "(" + " or ".join(go(x) for x in xs) + ")"
-            case ir.Implies(left=a, right=b):
-                return f"({go(a)} -> {go(b)})"
+            case ir.Not() | ir.And() | ir.Or() | ir.Implies():
+                return _connective(n, go)
             case ir.Iff(left=a, right=b):
                 # rtamt's <-> has robustness -|a - b| (never > 0): spell it out
                 # (translating each side twice, so that repeats are noticed)
