@@ -83,10 +83,13 @@ def compile(specs, out_dir):
 
     out = Path(out_dir)
     sources = [(spec, compile_file(spec)) for spec in specs]  # all errors before any write
-    out.mkdir(parents=True, exist_ok=True)
     for spec, source in sources:
         target = out / (module_name(spec) + ".py")
-        target.write_text(source, encoding="utf-8")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            target.write_text(source, encoding="utf-8")
+        except OSError as e:
+            raise RvspecError(f"cannot write the module: {e.strerror}", str(target)) from None
         click.echo(f"{spec} -> {target}")
 
 
@@ -142,7 +145,16 @@ def simulate(scenario, duration, out_dir, quiet):
 
     if duration is not None and not duration > 0:
         raise click.BadParameter("must be positive", param_hint="--duration")
-    metrics = run_scenario(scenario, duration=duration, out_dir=out_dir, progress=not quiet)
+    try:
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RvspecError(f"cannot create the output directory: {e.strerror}", out_dir) from None
+    try:
+        metrics = run_scenario(scenario, duration=duration, out_dir=out_dir,
+                               progress=not quiet)
+    except OSError as e:  # the scenario's own files are reported as ScenarioErrors
+        raise RvspecError(f"cannot write the results: {e.strerror}",
+                          e.filename or out_dir) from None
     click.echo(json.dumps(metrics, indent=2))
 
 

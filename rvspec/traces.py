@@ -61,9 +61,10 @@ def guess_format(path: str) -> str:
 def open_trace(path: str):
     """A text stream for ``path`` ('-' is stdin)."""
     if path == "-":
-        return io.TextIOWrapper(sys.stdin.buffer, encoding="utf-8", errors="replace")
+        return io.TextIOWrapper(sys.stdin.buffer, encoding="utf-8-sig", errors="replace")
     try:
-        return open(path, encoding="utf-8", newline="")
+        # utf-8-sig: a byte-order mark (as spreadsheets write) is not part of the header
+        return open(path, encoding="utf-8-sig", newline="")
     except OSError as e:
         raise TraceError(f"cannot read trace: {e.strerror}", path) from None
 

@@ -234,3 +234,21 @@ def test_constant_memory_on_a_long_stdin_stream(tmp_path):
     assert rep_big["steps"] == 1_000_000 and rep_big["ok"]
     # ru_maxrss is in KiB on Linux: 100x the steps may not cost 20 MiB more.
     assert rss_big - rss_small < 20 * 1024, (rss_small, rss_big)
+
+
+def test_unwritable_output_is_an_input_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    r = cli("compile", SAFETY, "-o", blocker / "gen")
+    assert r.exit_code == 2 and "cannot write the module" in r.output
+    r = cli("simulate", ROOT / "scenarios" / "office.yaml", "--duration", "1", "--quiet",
+            "--out", blocker / "out")
+    assert r.exit_code == 2 and "cannot create the output directory" in r.output
+
+
+def test_csv_with_a_byte_order_mark(tmp_path):
+    trace = tmp_path / "t.csv"
+    trace.write_bytes(b"\xef\xbb\xbforientation,inside(eastway),dangerously_close(obstacles)\n"
+                      b"90,true,false\n")
+    r = cli("check", SAFETY, "--trace", trace)
+    assert r.exit_code == 0, r.output
