@@ -146,6 +146,8 @@ def _run_properties(module, mon, steps, trace_name, props) -> Report:
 
 def format_report(report: Report, with_goals: bool = False) -> str:
     lines = [f"{report.trace}: {report.steps} step{'' if report.steps == 1 else 's'}"]
+    if not report.properties and not report.missions:
+        lines.append("  (the spec has no properties or missions to check)")
     for p in report.properties:
         if p.holds:
             lines.append(f"  {p.name}: holds  ({p.location})")
