@@ -359,8 +359,10 @@ class ModuleGenerator:
                 return
             slot_names = ["_t"] + [name for name, _ in self.slots]
             w.line("n = self._n")
+            # locals are read faster than globals in the loop
+            w.line("dict_, float_, int_ = dict, float, int")
             if self.inputs.predicates:
-                w.line("empty_, sets_ = _EMPTY, _SETS  # locals are faster in the loop")
+                w.line("empty_, frozenset_, set_ = _EMPTY, frozenset, set")
             for name in slot_names:
                 w.line(f"{name} = self.{name}")
             firsts = {name: f"f{i}" for i, name in enumerate(self.roots)}
@@ -394,7 +396,7 @@ class ModuleGenerator:
         the DAG; return the result expression of every property and mission."""
         w = self.w
         inputs = self.inputs
-        w.line("if state.__class__ is not dict:")
+        w.line(f"if state.__class__ is not {self._hot('dict')}:")
         with w.indent():
             w.line("state = _as_state(state, n)")
         self.local: dict[str, str] = {}
@@ -419,8 +421,8 @@ class ModuleGenerator:
         numeric = sorted(inputs.numbers) + (["time"] if inputs.uses_time else [])
         for name in numeric:
             var = self.local[name]
-            w.line(f"if {var}.__class__ is not float and {var}.__class__ is not int "
-                   f"or {var} != {var}:")
+            w.line(f"if {var}.__class__ is not {self._hot('float')} and {var}.__class__ is not "
+                   f"{self._hot('int')} or {var} != {var}:")
             with w.indent():
                 w.line(f"{var} = _as_number({var}, {name!r}, n)")
         if inputs.uses_time:
@@ -430,7 +432,10 @@ class ModuleGenerator:
             var = f"p{i}"
             self.local["pred:" + name] = var
             w.line(f"{var} = state.get({name!r}, {self._hot('_EMPTY')})")
-            w.line(f"if {var}.__class__ not in {self._hot('_SETS')}:")
+            if self.slots_in_locals:
+                w.line(f"if {var}.__class__ is not frozenset_ and {var}.__class__ is not set_:")
+            else:
+                w.line(f"if {var}.__class__ not in _SETS:")
             with w.indent():
                 w.line(f"{var} = _as_collection({var}, {name!r}, {arity}, n)")
             if arity > 1:
@@ -506,8 +511,9 @@ class ModuleGenerator:
             self.w.line(f"v{k} = {expr}", span)
 
     def _hot(self, name: str) -> str:
-        """A module constant read in the step code (a local copy in ``run``)."""
-        return {"_EMPTY": "empty_", "_SETS": "sets_"}[name] if self.slots_in_locals else name
+        """A global read in the step code for every step (a local copy in
+        ``run``, where locals are read faster)."""
+        return name.strip("_").lower() + "_" if self.slots_in_locals else name
 
     def _slot(self, name: str) -> str:
         """A state slot in the code being written: an attribute in ``step``,
