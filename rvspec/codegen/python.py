@@ -572,7 +572,7 @@ class ModuleGenerator:
             w.line(f"if ({b}) and {sk} is None:", span)
             with w.indent():
                 w.line(f"{sk} = {c}")
-            w.line(f"{v} = {sk} is not None and {c} - {sk} >= {_float_literal(i.lo)}")
+            w.line(f"{v} = {sk} is not None and {c} - {sk} >= {_bound(i, i.lo)}")
         elif i.lo == 0:  # the newest candidate counts; -inf stands for none
             w.line(f"if {b}:", span)
             with w.indent():
@@ -581,7 +581,7 @@ class ModuleGenerator:
                 w.line(f"elif not ({a}):")
                 with w.indent():
                     w.line(f"{sk} = -_math.inf")
-            w.line(f"{v} = {c} - {sk} <= {_float_literal(i.hi)}")
+            w.line(f"{v} = {c} - {sk} <= {_bound(i, i.hi)}")
         else:
             w.line(f"{v} = {sk}.update({c}, {a}, {b})", span)
 
@@ -705,6 +705,12 @@ class ModuleGenerator:
     def _bounds(self, interval: ir.Interval) -> str:
         hi = "None" if interval.hi is None else _float_literal(interval.hi)
         return f"{_float_literal(interval.lo)}, {hi}"
+
+
+def _bound(interval: ir.Interval, value) -> str:
+    """An interval bound as compared with clock differences: an int for steps
+    (the step clock is an int, and int comparisons are the fast ones)."""
+    return str(int(value)) if interval.unit == "steps" else _float_literal(value)
 
 
 def _descendant_scopes(scope):
