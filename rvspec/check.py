@@ -22,6 +22,11 @@ class PropertyResult:
     time: float | None = None
     line: int | None = None  # trace line of that step
 
+    def violated_at(self, step: int, line: int | None, state: dict) -> None:
+        time = state.get("time")
+        self.holds, self.step, self.line = False, step, line
+        self.time = time if isinstance(time, (int, float)) else None
+
     def as_json(self) -> dict:
         d = {"property": self.name, "location": self.location, "holds": self.holds}
         if not self.holds:
@@ -91,17 +96,14 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
         try:
             verdicts = mon.step(state)
         except module.MonitorInputError as e:
-            raise TraceError(str(e).split(": ", 1)[-1] if e.step is not None else str(e),
-                             trace_name, lineno) from None
+            raise _trace_error(e, trace_name, lineno) from None
         if pending:
             still = []
             for p in pending:
                 if verdicts[p.name]:
                     still.append(p)
                 else:
-                    p.holds, p.step, p.line = False, step, lineno
-                    p.time = state.get("time") if isinstance(state.get("time"),
-                                                              (int, float)) else None
+                    p.violated_at(step, lineno, state)
             pending = still
         for m in missions:
             status = verdicts[m.name]
@@ -132,16 +134,19 @@ def _run_properties(module, mon, steps, trace_name, props) -> Report:
     def violated(name, step):
         p = by_name.get(name)
         if p is not None:
-            time = current[1].get("time")
-            p.holds, p.step, p.line = False, step, current[0]
-            p.time = time if isinstance(time, (int, float)) else None
+            p.violated_at(step, current[0], current[1])
 
     try:
         mon.run(states(), violated)
     except module.MonitorInputError as e:
-        raise TraceError(str(e).split(": ", 1)[-1] if e.step is not None else str(e),
-                         trace_name, current[0]) from None
+        raise _trace_error(e, trace_name, current[0]) from None
     return Report(trace_name, mon.steps, props, [])
+
+
+def _trace_error(e, trace_name: str, line: int) -> TraceError:
+    """A monitor's input error, placed at the trace line (without its "step n:")."""
+    return TraceError(str(e).split(": ", 1)[-1] if e.step is not None else str(e),
+                      trace_name, line)
 
 
 def format_report(report: Report, with_goals: bool = False) -> str:

@@ -301,7 +301,7 @@ class ScopeWriter:
 def _linked_vars(scope: Scope) -> set[str]:
     """The scope's variable and the variables bound inside it that are
     compared with it, directly or through one another."""
-    inner = {s.var for s in _descendants(scope)}
+    inner = {s.var for s in descendants(scope)}
     linked = {scope.var}
     compares = [n for n in scope.all_nodes() if isinstance(n, ir.TermCompare)
                 and isinstance(n.left, ir.Var) and isinstance(n.right, ir.Var)]
@@ -316,10 +316,11 @@ def _linked_vars(scope: Scope) -> set[str]:
     return linked
 
 
-def _descendants(scope: Scope):
+def descendants(scope: Scope):
+    """The scopes nested in ``scope``, at any depth."""
     for s in scope.nested.values():
         yield s
-        yield from _descendants(s)
+        yield from descendants(s)
 
 
 def uses_clock(scope: Scope, unit: str) -> bool:

@@ -17,7 +17,7 @@ from .. import __version__, ir
 from ..errors import SpecError
 from ..passes.share import Dag
 from .expressions import BATCH, SCALAR, STATELESS, stateless_expr
-from .first_order import ScopePlanner, ScopeWriter, uses_clock
+from .first_order import ScopePlanner, ScopeWriter, descendants, uses_clock
 from .runtime import runtime_source
 from .writer import CodeWriter, comment_text
 from .writer import float_literal as _float_literal
@@ -145,9 +145,6 @@ class ModuleGenerator:
                 self.slots.append((f"_s{k}", f"_Quant({node.kind == 'forall'!r}, "
                                    f"_qbody{scope.key}, _qtouch{scope.key}, _qinit{scope.key})"))
                 self.windows.add(f"_s{k}")
-            case ir.TermCompare() | ir.Pred() if _has_var(node):
-                raise SpecError.at(node.span, "a variable here is not bound by a quantifier",
-                                   self.source_text)
 
     # ------------------------------------------------------------ module
 
@@ -253,7 +250,7 @@ class ModuleGenerator:
         for unit in ("steps", "seconds"):
             if uses_clock(scope, unit):
                 items.append(f"I[{names.index(unit)}]")
-        for inner in _descendant_scopes(scope):
+        for inner in descendants(scope):
             for n in inner.nodes:
                 if isinstance(n, ir.Pred) and scope.var not in {
                         a.name for a in n.args if isinstance(a, ir.Var)}:
@@ -711,21 +708,6 @@ def _bound(interval: ir.Interval, value) -> str:
     """An interval bound as compared with clock differences: an int for steps
     (the step clock is an int, and int comparisons are the fast ones)."""
     return str(int(value)) if interval.unit == "steps" else _float_literal(value)
-
-
-def _descendant_scopes(scope):
-    for s in scope.nested.values():
-        yield s
-        yield from _descendant_scopes(s)
-
-
-def _has_var(node) -> bool:
-    match node:
-        case ir.Pred(args=args):
-            return any(isinstance(a, ir.Var) for a in args)
-        case ir.TermCompare(left=a, right=b):
-            return isinstance(a, ir.Var) or isinstance(b, ir.Var)
-    return False
 
 
 def _uses_seconds(node) -> bool:

@@ -36,6 +36,3 @@ class Dag:
         self.ids[node] = len(self.nodes)
         self.nodes.append(node)
         return self.ids[node]
-
-    def id(self, node: ir.Node) -> int:
-        return self.ids[node]
