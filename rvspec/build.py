@@ -7,6 +7,9 @@ resolution pass's business.
 
 from __future__ import annotations
 
+import sys
+import unicodedata
+
 from lark import Token, Transformer, Tree, v_args
 from lark.exceptions import VisitError
 
@@ -78,6 +81,8 @@ class _Builder(Transformer):
         return ir.Definition(str(name), tuple(params), body, span=self._tok_span(name))
 
     def def_params(self, meta, names):
+        for n in names:
+            self._check_name(n, "parameter")
         return tuple(str(n) for n in names)
 
     def property(self, meta, ch):
@@ -93,19 +98,22 @@ class _Builder(Transformer):
         return ir.DomainDecl(str(ch[0]), ch[1], span=self._tok_span(ch[0]))
 
     def goal(self, meta, names):
+        for n in names:
+            self._check_name(n, "goal predicate")
         return ir.GoalDecl(tuple(str(n) for n in names), span=self._span(meta))
 
     def value_set(self, meta, values):
         return tuple(values)
 
     def const_name(self, meta, ch):
+        self._check_name(ch[0], "constant")
         return ir.Value(str(ch[0]), span=self._tok_span(ch[0]))
 
     def const_int(self, meta, ch):
-        return ir.Value(int(ch[0]), span=self._tok_span(ch[0]))
+        return ir.Value(_integer(ch[0], self.file, self.text), span=self._tok_span(ch[0]))
 
     def const_string(self, meta, ch):
-        return ir.Value(_unquote(ch[0]), span=self._tok_span(ch[0]))
+        return ir.Value(_unquote(ch[0], self.file, self.text), span=self._tok_span(ch[0]))
 
     # -- regexes
 
@@ -137,6 +145,7 @@ class _Builder(Transformer):
         return ch
 
     def binder(self, meta, ch):
+        self._check_name(ch[0], "variable")
         name = str(ch[0])
         domain = None
         if len(ch) == 2:
@@ -256,30 +265,98 @@ class _Builder(Transformer):
         return ir.BoolConst(False, span=self._tok_span(ch[0]))
 
     def name(self, meta, ch):
+        self._check_name(ch[0], "signal")
         return ir.Name(str(ch[0]), span=self._tok_span(ch[0]))
 
     def apply(self, meta, ch):
+        self._check_name(ch[0], "predicate")
         return ir.Apply(str(ch[0]), tuple(ch[1]), span=self._span(meta))
 
     def args(self, meta, ch):
         return ch
 
     def arg_name(self, meta, ch):
+        self._check_name(ch[0], "constant or variable")
         return ir.Ident(str(ch[0]), span=self._tok_span(ch[0]))
 
     def arg_int(self, meta, ch):
-        return ir.Value(int(ch[0]), span=self._tok_span(ch[0]))
+        return ir.Value(_integer(ch[0], self.file, self.text), span=self._tok_span(ch[0]))
 
     def arg_string(self, meta, ch):
-        return ir.Value(_unquote(ch[0]), span=self._tok_span(ch[0]))
+        return ir.Value(_unquote(ch[0], self.file, self.text), span=self._tok_span(ch[0]))
 
     def __default__(self, data, children, meta):  # pragma: no cover - grammar/builder drift
         raise AssertionError(f"no builder for parse-tree node {data!r}")
 
 
-def _unquote(tok: Token) -> str:
+_SIMPLE_ESCAPES = {"\\": "\\", "'": "'", '"': '"', "n": "\n", "t": "\t", "r": "\r",
+                   "a": "\a", "b": "\b", "f": "\f", "v": "\v"}
+_OCTAL = "01234567"
+_HEX_ESCAPES = {"x": 2, "u": 4, "U": 8}
+
+
+def _unquote(tok: Token, file: str, text: str) -> str:
+    """The value of a quoted string: Python's escapes, the text between them
+    kept exactly as written (non-ASCII included); a bad escape is an error at
+    its place."""
     body = str(tok)[1:-1]
-    return body.encode("utf-8").decode("unicode_escape") if "\\" in body else body
+    if "\\" not in body:
+        return body
+    out: list[str] = []
+    i = 0
+    while i < len(body):
+        c = body[i]
+        if c != "\\":
+            out.append(c)
+            i += 1
+            continue
+        # The token is on one line (strings cannot span lines): column of the backslash.
+        where = (file, tok.line, tok.column + 1 + i)
+        e = body[i + 1]  # the grammar guarantees a character after a backslash
+        if e in _SIMPLE_ESCAPES:
+            out.append(_SIMPLE_ESCAPES[e])
+            i += 2
+        elif e in _OCTAL:
+            n = 1
+            while n < 3 and body[i + 1 + n: i + 2 + n] and body[i + 1 + n] in _OCTAL:
+                n += 1
+            out.append(chr(int(body[i + 1: i + 1 + n], 8)))
+            i += 1 + n
+        elif e in _HEX_ESCAPES:
+            n = _HEX_ESCAPES[e]
+            digits = body[i + 2: i + 2 + n]
+            if len(digits) != n or any(d not in "0123456789abcdefABCDEF" for d in digits):
+                raise SpecError(f"bad escape '\\{e}': it needs {n} hexadecimal digits", *where,
+                                source=text)
+            code = int(digits, 16)
+            if code > 0x10FFFF:
+                raise SpecError(f"bad escape '\\{e}{digits}': beyond the last Unicode code "
+                                "point U+10FFFF", *where, source=text)
+            out.append(chr(code))
+            i += 2 + n
+        elif e == "N":
+            end = body.find("}", i)
+            if not body.startswith("{", i + 2) or end < 0:
+                raise SpecError("bad escape '\\N': write '\\N{NAME}'", *where, source=text)
+            name = body[i + 3: end]
+            try:
+                out.append(unicodedata.lookup(name))
+            except KeyError:
+                raise SpecError(f"bad escape '\\N{{{name}}}': no Unicode character has that "
+                                "name", *where, source=text) from None
+            i = end + 1
+        else:
+            raise SpecError(f"unknown escape '\\{e}' (write '\\\\' for a backslash)", *where,
+                            source=text)
+    return "".join(out)
+
+
+def _integer(tok: Token, file: str, text: str) -> int:
+    limit = sys.get_int_max_str_digits() or 4300
+    if len(str(tok)) > limit:
+        raise SpecError(f"integer constant of {len(str(tok))} digits: the limit is {limit}",
+                        file, tok.line, tok.column, source=text)
+    return int(tok)
 
 
 __all__ = ["build", "Tree"]

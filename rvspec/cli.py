@@ -83,6 +83,7 @@ def compile(specs, out_dir):
 
     out = Path(out_dir)
     sources = [(spec, compile_file(spec)) for spec in specs]  # all errors before any write
+    _refuse_shared_targets(specs, out)
     for spec, source in sources:
         target = out / (module_name(spec) + ".py")
         try:
@@ -91,6 +92,19 @@ def compile(specs, out_dir):
         except OSError as e:
             raise RvspecError(f"cannot write the module: {e.strerror}", str(target)) from None
         click.echo(f"{spec} -> {target}")
+
+
+def _refuse_shared_targets(specs, out: Path) -> None:
+    """Two specs whose modules would have one name (a-b.rv and a_b.rv): an
+    error before anything is written, rather than one module overwriting the other."""
+    seen: dict[str, str] = {}
+    for spec in specs:
+        name = module_name(spec)
+        first = seen.setdefault(name, spec)
+        if Path(first).resolve() != Path(spec).resolve():
+            raise RvspecError(f"{first} and {spec} would both be compiled to "
+                              f"{out / (name + '.py')}: rename one, or compile them into "
+                              "different directories with -o", spec)
 
 
 @main.command()

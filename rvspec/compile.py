@@ -19,12 +19,24 @@ _counter = itertools.count()
 
 
 def read_spec_text(path: str | Path) -> str:
+    """A spec file's text; a byte that is not UTF-8 is reported at its line and column."""
     try:
-        return Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_bytes()
     except FileNotFoundError:
         raise SpecError(f"no such spec file: {path}") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SpecError(f"cannot read spec file: {e}", str(path)) from None
+    except OSError as e:
+        raise SpecError(f"cannot read spec file: {e.strerror or e}", str(path)) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line_start = data.rfind(b"\n", 0, e.start) + 1
+        line = data.count(b"\n", 0, e.start) + 1
+        before = data[line_start:e.start].decode("utf-8", errors="replace")
+        line_end = data.find(b"\n", e.start)
+        text = data[line_start: len(data) if line_end < 0 else line_end]
+        raise SpecError(f"the spec is not UTF-8 text: byte 0x{data[e.start]:02x} cannot be "
+                        "decoded", str(path), line, len(before) + 1,
+                        line_text=text.decode("utf-8", errors="replace")) from None
 
 
 def analyse(text: str, path: str = "<spec>") -> ir.Spec:
@@ -52,10 +64,24 @@ def _select(spec: ir.Spec, names: tuple[str, ...]) -> ir.Spec:
         missions=tuple(m for m in spec.missions if m.name in names))
 
 
+# The most follow pairs (edges of the position automaton) a mission may have:
+# its generated code has one term per pair. 200k pairs is a module of a few MB.
+MAX_FOLLOW_PAIRS = 200_000
+
+
 def _components(spec: ir.Spec, text: str):
     if not spec.missions:
         return ()
     from .codegen.missions import mission_components
+    from .glushkov import follow_pair_bound
+
+    for m in spec.missions:
+        pairs = follow_pair_bound(m.regex)
+        if pairs > MAX_FOLLOW_PAIRS:
+            raise SpecError.at(m.span, f"mission '{m.name}' is too large to compile: its "
+                               f"automaton has up to {pairs} transitions (the limit is "
+                               f"{MAX_FOLLOW_PAIRS}); a choice of n atoms under '*' alone has "
+                               "n*n", text)
 
     return mission_components(spec, text)
 

@@ -85,6 +85,14 @@ class RvspecError(Exception):
         return self.format()
 
 
+def did_you_mean(name: str, candidates) -> str:
+    """" (did you mean 'x'?)" for the candidate nearest ``name``, or ""."""
+    import difflib
+
+    close = difflib.get_close_matches(name, sorted(set(candidates) - {name}), n=1, cutoff=0.75)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
 class SpecError(RvspecError):
     """A spec file is malformed or ill-typed."""
 

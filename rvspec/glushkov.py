@@ -19,6 +19,7 @@ occupies a contiguous range of positions because numbering is left to right.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 from . import ir
@@ -58,7 +59,32 @@ class Automaton:
 
     def predecessors(self, p: int) -> frozenset[int]:
         """The positions ``q`` with ``p`` in ``follow[q]``."""
-        return frozenset(q for q, f in enumerate(self.follow) if p in f)
+        return self._predecessors[p]
+
+    @functools.cached_property
+    def _predecessors(self) -> tuple[frozenset[int], ...]:
+        # One pass over the follow sets, not one per position (quadratic).
+        preds: list[list[int]] = [[] for _ in self.atoms]
+        for q, f in enumerate(self.follow):
+            for p in f:
+                preds[p].append(q)
+        return tuple(frozenset(ps) for ps in preds)
+
+
+class _PairCount:
+    """Stands in for the follow sets in ``_walk`` to count the follow pairs
+    (an upper bound: a pair added twice counts twice) without storing them."""
+
+    def __init__(self):
+        self.pairs = 0
+
+
+def follow_pair_bound(regex: ir.Regex) -> int:
+    """An upper bound on the number of follow pairs (the size of the automaton
+    and of its generated code), in time linear in the regex's size."""
+    count = _PairCount()
+    _walk(regex, 0, count)
+    return count.pairs
 
 
 def atoms(regex: ir.Regex) -> tuple[ir.Formula, ...]:
@@ -95,11 +121,13 @@ def _walk_items(items, offset: int, follow):
     return parts, at
 
 
-def _walk(regex: ir.Regex, offset: int, follow: list[set[int]] | None) -> Shape:
+def _walk(regex: ir.Regex, offset: int, follow: list[set[int]] | _PairCount | None) -> Shape:
     """Shape of ``regex``; when ``follow`` is given, add its follow pairs."""
 
     def link(sources, targets):
-        if follow is not None:
+        if isinstance(follow, _PairCount):
+            follow.pairs += len(sources) * len(targets)
+        elif follow is not None:
             for q in sources:
                 follow[q].update(targets)
 

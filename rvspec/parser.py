@@ -65,6 +65,12 @@ TERMINAL_WORDS = {
 ITEM_KEYWORDS = {"DEF", "PROPERTY", "MISSION", "DOMAIN", "GOAL"}
 OPERAND_STARTS = {"NAME", "NUMBER", "LPAR", "MINUS", "NOT", "PREVIOUSLY", "ONCE",
                   "HISTORICALLY", "NEVER", "TRUE", "FALSE", "ABS", "QUANT"}
+# The deepest nesting of operators an expression may have (after definitions
+# are inlined). Every compiler stage walks expressions recursively and the
+# generated module must stay within what Python's own parser accepts; a spec
+# nested deeper is refused with this limit named, instead of a RecursionError.
+MAX_NESTING = 200
+
 BINARY_OPERATORS = {"AND", "OR", "IMPLIES", "IFF", "SINCE", "CMPOP", "PLUS", "MINUS",
                     "STAR", "SLASH", "BAR", "SEMI", "RSTAR", "RPLUS", "QMARK", "STAR_BRACES"}
 
@@ -93,7 +99,7 @@ def _parser() -> Lark:
 def parse(text: str, file: str = "<spec>") -> Tree:
     """Parse spec text; raise SpecError at the offending place."""
     try:
-        return _parser().parse(text)
+        tree = _parser().parse(text)
     except lark.UnexpectedCharacters as e:
         raise _error(text, file, e.line, e.column,
                      f"unexpected character {text[e.pos_in_stream]!r}",
@@ -110,6 +116,25 @@ def parse(text: str, file: str = "<spec>") -> Tree:
     except lark.UnexpectedEOF as e:
         line, col = _end_position(text)
         raise _error(text, file, line, col, "unexpected end of file", e.expected) from None
+    _check_nesting(tree, text, file)
+    return tree
+
+
+def _check_nesting(tree: Tree, text: str, file: str) -> None:
+    """Refuse parse trees nested deeper than MAX_NESTING (an iterative walk:
+    the later stages recurse, this one must not)."""
+    stack = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING + 1:  # start and the item add one level each
+            meta = node.meta
+            raise SpecError(f"expression nested more than {MAX_NESTING} levels deep: "
+                            "rvspec limits nesting to keep compiling bounded; split it or "
+                            "write it flatter", file, getattr(meta, "line", None),
+                            getattr(meta, "column", None), source=text)
+        for child in node.children:
+            if isinstance(child, Tree):
+                stack.append((child, depth + 1))
 
 
 def _describe_token(tok) -> str:

@@ -29,8 +29,11 @@ def test_missing_and_unreadable_spec_files(tmp_path):
         compile_file(tmp_path / "nope.rv")
     bad = tmp_path / "bad.rv"
     bad.write_bytes(b"\xff\xfe")
-    with pytest.raises(SpecError, match="cannot read spec file"):
+    with pytest.raises(SpecError, match="not UTF-8 text: byte 0xff") as e:
         compile_file(bad)
+    assert (e.value.line, e.value.column) == (1, 1)
+    with pytest.raises(SpecError, match="cannot read spec file"):
+        compile_file(tmp_path)  # a directory
 
 
 def test_modules_are_independent():

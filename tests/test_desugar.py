@@ -17,6 +17,7 @@ from strategies import (
 
 from rvspec import ir, reference
 from rvspec.build import build
+from rvspec.errors import SpecError
 from rvspec.passes import desugar
 from rvspec.passes.resolve import resolve
 
@@ -111,9 +112,15 @@ def test_fold_keeps_what_depends_on_the_trace():
     # p since[1:] true needs a past step: not foldable either
     f = desugar.optimize_formula(F("p since[1:] true"))
     assert isinstance(f, ir.Since)
-    # division by a constant zero is left to run time
-    f = desugar.optimize_formula(F("x > 1 / 0"))
-    assert isinstance(f.right, ir.Arith)
+    # a division by a constant other than zero is kept when the numerator reads the trace
+    f = desugar.optimize_formula(F("1 / x > 1 / 2"))
+    assert isinstance(f.left, ir.Arith) and f.right == ir.Number(0.5)
+
+
+@pytest.mark.parametrize("text", ["x > 1 / 0", "x / (2 - 2) > 1", "x > 1 / -0.0"])
+def test_division_by_a_constant_zero_is_a_compile_time_error(text):
+    with pytest.raises(SpecError, match="division by zero"):
+        desugar.optimize_formula(F(text))
 
 
 def test_optimize_keeps_spans():

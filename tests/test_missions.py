@@ -98,7 +98,10 @@ def test_overlapping_atoms_against_the_reference(tree, trace, cut):
     """Several atoms true at once, past operators in atoms, properties in the
     same module: every status field equals the reference's; a copy taken at
     ``cut`` goes on exactly like the original; reset starts over."""
-    text = f"goal at\nproperty P = once b\nmission M = {spec_text(tree, ATOMS)}\n"
+    body = spec_text(tree, ATOMS)
+    # A goal predicate must be read (a 'goal' naming nothing is a typo).
+    goal = "goal at\n" if "at(" in body else ""
+    text = f"{goal}property P = once b\nmission M = {body}\n"
     spec = analyse(text, "t.rv")
     initial, expected = regex_reference.statuses(spec.missions[0].regex, trace,
                                                  spec.goal_predicates)

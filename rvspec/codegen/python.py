@@ -23,6 +23,12 @@ from .writer import CodeWriter, comment_text
 from .writer import float_literal as _float_literal
 
 _CMP_OPS = {"<", "<=", ">", ">=", "==", "!="}
+# How deep inlined subexpressions may nest in one generated expression.
+MAX_INLINE_DEPTH = 20
+# numpy's & and | are binary operators, nested in Python's syntax tree: long
+# conjunctions are written as balanced groups of this many operands.
+BATCH_GROUP = 32
+SNIPPET_LENGTH = 160  # characters of spec text quoted in a generated comment
 
 
 @dataclass
@@ -446,6 +452,7 @@ class ModuleGenerator:
             w.line(f"I = ({''.join(p + ', ' for p in parts)})")
         last_line = None
         self.leaf: dict[int, str] = {}
+        self.inline_depth: dict[int, int] = {}
         self.inline = self._inlinable()
         for k, node in enumerate(self.dag.nodes):
             last_line = self._spec_comment(node, last_line)
@@ -468,12 +475,18 @@ class ModuleGenerator:
     def _snippet(self, node) -> str:
         if self.source_text is None or node.span is None:
             return ""
-        lines = self.source_text.splitlines()
+        lines = self._source_lines()
         s = node.span
         if s.line != s.end_line or s.line > len(lines):
             text = lines[s.line - 1][s.column - 1:] if s.line <= len(lines) else ""
-            return text.strip() + " ..."
-        return lines[s.line - 1][s.column - 1: s.end_column - 1]
+            return text.strip()[:SNIPPET_LENGTH] + " ..."
+        text = lines[s.line - 1][s.column - 1: s.end_column - 1]
+        return text if len(text) <= SNIPPET_LENGTH else text[:SNIPPET_LENGTH] + " ..."
+
+    def _source_lines(self) -> list[str]:
+        if getattr(self, "_lines", None) is None:  # split once, not once per node
+            self._lines = self.source_text.splitlines()
+        return self._lines
 
     def _v(self, node) -> str:
         k = self.dag.ids[node]
@@ -502,8 +515,13 @@ class ModuleGenerator:
                 and not (isinstance(node, ir.Arith) and node.op == "/")}
 
     def _pure(self, k: int, expr: str, span) -> None:
-        if k in self.inline:
+        # Inlined expressions nest; past a few levels a local breaks the nesting,
+        # since Python's own parser and compiler refuse deeply nested expressions.
+        depth = 1 + max((self.inline_depth.get(self.dag.ids.get(c), 0)
+                         for c in ir.children(self.dag.nodes[k])), default=0)
+        if k in self.inline and depth <= MAX_INLINE_DEPTH:
             self.leaf[k] = f"({expr})"
+            self.inline_depth[k] = depth
         else:
             self.w.line(f"v{k} = {expr}", span)
 
@@ -660,6 +678,9 @@ class ModuleGenerator:
                 values = tuple(a.value for a in args)
                 key = values[0] if len(values) == 1 else values
                 w.line(f"{v} = _batch_pred(inputs, {n!r}, {key!r}, shape, zeros)", span)
+            case ir.And(args=xs) | ir.Or(args=xs) if len(xs) > BATCH_GROUP:
+                op = BATCH.and_ if isinstance(node, ir.And) else BATCH.or_
+                w.line(f"{v} = {_balanced(op, [self._bv(x) for x in xs])}", span)
             case _ if isinstance(node, STATELESS):
                 w.line(f"{v} = {stateless_expr(node, self._bv, BATCH)}", span)
             case ir.Previously(arg=a):
@@ -702,6 +723,15 @@ class ModuleGenerator:
     def _bounds(self, interval: ir.Interval) -> str:
         hi = "None" if interval.hi is None else _float_literal(interval.hi)
         return f"{_float_literal(interval.lo)}, {hi}"
+
+
+def _balanced(op: str, terms: list[str]) -> str:
+    """``terms`` joined by ``op`` in parenthesised groups of BATCH_GROUP, nested
+    only logarithmically deep."""
+    while len(terms) > BATCH_GROUP:
+        terms = ["(" + op.join(terms[i:i + BATCH_GROUP]) + ")"
+                 for i in range(0, len(terms), BATCH_GROUP)]
+    return op.join(terms)
 
 
 def _bound(interval: ir.Interval, value) -> str:

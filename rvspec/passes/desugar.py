@@ -14,6 +14,7 @@ import dataclasses
 import operator
 
 from .. import ir
+from ..errors import SpecError
 
 _CMP = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge,
         "==": operator.eq, "!=": operator.ne}
@@ -74,9 +75,10 @@ def lower_implies(node: ir.Node) -> ir.Node:
 def fold_constants(node: ir.Node) -> ir.Node:
     node = map_children(node, fold_constants)
     match node:
+        case ir.Arith(op="/", right=ir.Number(value=0)):
+            # Every step would fail: that is the spec's error, not the traces'.
+            raise SpecError.at(node.span, "division by zero")
         case ir.Arith(op=op, left=ir.Number(value=a), right=ir.Number(value=b)):
-            if op == "/" and b == 0:
-                return node  # left to run time, which reports it
             return ir.Number(_ARITH[op](a, b), span=node.span)
         case ir.Neg(arg=ir.Number(value=a)):
             return ir.Number(-a, span=node.span)
@@ -118,7 +120,7 @@ def fold_constants(node: ir.Node) -> ir.Node:
 def _fold_junction(node):
     is_and = isinstance(node, ir.And)
     unit, absorbing = (True, False) if is_and else (False, True)
-    flat: list[ir.Formula] = []
+    flat: dict[ir.Formula, None] = {}
     for arg in node.args:
         parts = arg.args if type(arg) is type(node) else (arg,)
         for p in parts:
@@ -126,12 +128,11 @@ def _fold_junction(node):
                 if p.value == absorbing:
                     return ir.BoolConst(absorbing, span=node.span)
                 continue
-            if p not in flat:
-                flat.append(p)
+            flat[p] = None  # a dict: first occurrences in order, duplicates dropped in O(1)
     if not flat:
         return ir.BoolConst(unit, span=node.span)
     if len(flat) == 1:
-        return flat[0]
+        return next(iter(flat))
     return type(node)(tuple(flat), span=node.span)
 
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .. import ir
-from ..errors import SpecError
+from ..errors import SpecError, did_you_mean
+from ..parser import MAX_NESTING
 
 BOOL, NUM, REGEX = "Boolean", "number", "regex"
 
@@ -39,9 +40,20 @@ class _Resolver:
         self.goal_predicates: set[str] = set()
         # name -> (kind, span): kind is Boolean signal, numeric signal or predicate/arity.
         self.inputs: dict[str, tuple[str, ir.Span | None]] = {}
+        self.depth = 0  # nesting of the expression being resolved
+        self.kinds: dict[str, str | None] = {}  # definition -> the kind of its body
 
     def error(self, span, message, notes=()) -> SpecError:
         return SpecError.at(span, message, self.text, notes)
+
+    def enter(self, node) -> None:
+        """Count one level of nesting; past MAX_NESTING (definitions inlined
+        count too) the spec is refused here, before anything recurses deeper."""
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            raise self.error(node.span, f"expression nested more than {MAX_NESTING} levels "
+                             "deep (counting the definitions it uses, inlined): rvspec limits "
+                             "nesting to keep compiling bounded; write it flatter")
 
     # ------------------------------------------------------------ items
 
@@ -75,6 +87,9 @@ class _Resolver:
                     self.check_definition(item)
         for pred in sorted(self.goal_predicates):
             kind = self.inputs.get(pred)
+            if kind is None:
+                raise self.error(self._goal_span(pred), f"goal '{pred}' names a predicate that "
+                                 f"no property or mission reads{did_you_mean(pred, self.inputs)}")
             if kind is not None and not kind[0].startswith("predicate"):
                 raise self.error(self._goal_span(pred), f"goal '{pred}' must be a predicate "
                                  f"of one argument, but it is a {kind[0]}")
@@ -106,6 +121,10 @@ class _Resolver:
     def kind_of(self, node: ir.Node, scope: _Scope) -> str | None:
         """The kind an expression has syntactically; None if a bare signal
         (whose kind its use decides)."""
+        if len(scope.expanding) > MAX_NESTING:
+            raise self.error(self.definitions[scope.expanding[0]].span, f"definitions nested more than {MAX_NESTING} deep "
+                             f"(through {', '.join(scope.expanding[:3])}, ...): rvspec limits "
+                             "nesting to keep compiling bounded")
         match node:
             case ir.ReSeq() | ir.ReAlt() | ir.ReStar() | ir.RePlus() | ir.ReOpt():
                 return REGEX
@@ -116,16 +135,24 @@ class _Resolver:
                     return "value"
                 d = self.definitions.get(n)
                 if d is not None and not d.params and n not in scope.expanding:
-                    return self.kind_of(d.body, _Scope(expanding=scope.expanding + (n,)))
+                    return self.definition_kind(d, scope)
                 return None
             case ir.Apply(name=n):
                 d = self.definitions.get(n)
                 if d is not None and n not in scope.expanding:
-                    inner = _Scope({p: ir.Value(p) for p in d.params}, frozenset(),
-                                   scope.expanding + (n,))
-                    return self.kind_of(d.body, inner)
+                    return self.definition_kind(d, scope)
                 return BOOL
         return BOOL
+
+    def definition_kind(self, d: ir.Definition, scope: _Scope) -> str | None:
+        """The kind of a definition's body (its parameters standing for values).
+        It depends on the definition alone, so it is worked out once: a chain of
+        definitions is then resolved in linear time, not quadratic."""
+        if d.name not in self.kinds:
+            inner = _Scope({p: ir.Value(p) for p in d.params}, frozenset(),
+                           scope.expanding + (d.name,))
+            self.kinds[d.name] = self.kind_of(d.body, inner)
+        return self.kinds[d.name]
 
     # ------------------------------------------------------------ inputs
 
@@ -144,6 +171,13 @@ class _Resolver:
     # ------------------------------------------------------------ formulas
 
     def formula(self, node: ir.Node, scope: _Scope) -> ir.Formula:
+        self.enter(node)
+        try:
+            return self._formula(node, scope)
+        finally:
+            self.depth -= 1
+
+    def _formula(self, node: ir.Node, scope: _Scope) -> ir.Formula:
         match node:
             case ir.BoolConst():
                 return node
@@ -286,6 +320,13 @@ class _Resolver:
     # ------------------------------------------------------------ numbers
 
     def numeric(self, node: ir.Node, scope: _Scope) -> ir.NumExpr:
+        self.enter(node)
+        try:
+            return self._numeric(node, scope)
+        finally:
+            self.depth -= 1
+
+    def _numeric(self, node: ir.Node, scope: _Scope) -> ir.NumExpr:
         match node:
             case ir.Number():
                 return node
@@ -316,6 +357,13 @@ class _Resolver:
     # ------------------------------------------------------------ regexes
 
     def regex(self, node: ir.Node, scope: _Scope) -> ir.Regex:
+        self.enter(node)
+        try:
+            return self._regex(node, scope)
+        finally:
+            self.depth -= 1
+
+    def _regex(self, node: ir.Node, scope: _Scope) -> ir.Regex:
         match node:
             case ir.ReSeq(items=xs):
                 return ir.ReSeq(tuple(self.regex(x, scope) for x in xs), span=node.span)
