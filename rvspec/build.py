@@ -34,7 +34,8 @@ def build(text: str, file: str = "<spec>") -> ir.SpecFile:
 RESERVED = frozenset({
     "forall", "exists", "not", "previously", "pre", "once", "historically", "always", "never",
     "since", "and", "or", "implies", "iff", "true", "false", "abs", "in", "def", "property",
-    "mission", "domain", "goal"})
+    "mission", "domain", "goal", "input", "event"})
+SIGNAL_TYPES = {"number": "number", "bool": "bool", "boolean": "bool"}
 
 
 def _is_op(x) -> bool:
@@ -64,7 +65,9 @@ class _Builder(Transformer):
     # -- items
 
     def start(self, meta, items):
-        return ir.SpecFile(self.file, tuple(items), span=self._span(meta))
+        # A declaration item holds several inputs: they are items of their own.
+        flat = [x for item in items for x in (item if isinstance(item, tuple) else (item,))]
+        return ir.SpecFile(self.file, tuple(flat), span=self._span(meta))
 
     def _check_name(self, tok: Token, what: str) -> None:
         if str(tok) in RESERVED:
@@ -101,6 +104,25 @@ class _Builder(Transformer):
         for n in names:
             self._check_name(n, "goal predicate")
         return ir.GoalDecl(tuple(str(n) for n in names), span=self._span(meta))
+
+    def declaration(self, meta, ch):
+        return tuple(c for c in ch if isinstance(c, ir.InputDecl))
+
+    def declared_signal(self, meta, ch):
+        name, kind = ch
+        self._check_name(name, "input")
+        if str(kind) not in SIGNAL_TYPES:
+            raise self._error(self._tok_span(kind), f"unknown input type '{kind}': a signal "
+                              "is a number or a bool; a predicate is written name(domain, ...)")
+        return ir.InputDecl(str(name), SIGNAL_TYPES[str(kind)], span=self._tok_span(name))
+
+    def declared_predicate(self, meta, ch):
+        name, *types = ch
+        self._check_name(name, "input")
+        for t in types:
+            self._check_name(t, "domain")
+        return ir.InputDecl(str(name), "predicate", tuple(str(t) for t in types),
+                            span=self._tok_span(name))
 
     def value_set(self, meta, values):
         return tuple(values)

@@ -7,10 +7,11 @@ where it died, and (when asked) the changes of its goals.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from .errors import TraceError
+from .errors import TraceError, did_you_mean
 
 
 @dataclass
@@ -68,9 +69,63 @@ class Report:
                 and all(m.alive for m in self.missions))
 
 
+@functools.cache
+def _declared_values(module) -> dict[str, tuple[frozenset | None, ...]] | None:
+    """For each declared predicate, the set of allowed values per argument
+    (None: any value); None when the module's spec declares no inputs."""
+    declared = getattr(module, "DECLARED_INPUTS", None)
+    if declared is None:
+        return None
+    domains = getattr(module, "DOMAINS", {})
+    return {name: tuple(None if t not in domains else frozenset(domains[t]) for t in kind)
+            if isinstance(kind, tuple) else () for name, kind in declared.items()}
+
+
+def validate_declared(module, state: dict, trace_name: str, line: int | None,
+                      where: str | None = None) -> None:
+    """Refuse a step whose keys the spec does not declare, or whose predicate
+    values lie outside a declared finite domain (TraceError at the trace line).
+    Nothing is checked when the spec declares no inputs. ``where`` replaces
+    "line N" in messages (a route's "node 2")."""
+    allowed = _declared_values(module)
+    if allowed is None:
+        return
+    at = f" ({where})" if where else ""
+    for key, value in state.items():
+        types = allowed.get(key)
+        if types is None:
+            if key == "time":
+                continue
+            raise TraceError(f"key {key!r} is not an input the spec declares{at}"
+                             f"{did_you_mean(str(key), allowed)}", trace_name, line)
+        if not types or isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+            continue  # signals, and collections of the wrong type, the monitor checks
+        for v in value:
+            args = v if isinstance(v, tuple) else (v,)
+            for i, (arg, domain) in enumerate(zip(args, types, strict=False)):
+                if domain is not None and arg not in domain:
+                    raise TraceError(f"{arg!r} is not in the domain of argument {i + 1} of "
+                                     f"{key!r}{at}"
+                                     f"{did_you_mean(str(arg), [str(d) for d in domain])}",
+                                     trace_name, line)
+
+
+def _validated(module, steps, trace_name: str):
+    route = trace_name == "route"  # its "line" is the node's position
+    for line, state in steps:
+        if route:
+            validate_declared(module, state, "--route", None, f"node {line} of the route")
+        else:
+            validate_declared(module, state, trace_name, line)
+        yield line, state
+
+
 def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
               properties: Iterable[str] | None = None, goals: bool = False) -> Report:
-    """Run the module's monitor over (line, state) pairs."""
+    """Run the module's monitor over (line, state) pairs; with declared inputs,
+    each step is validated against the declarations first."""
+    if getattr(module, "DECLARED_INPUTS", None) is not None:
+        steps = _validated(module, steps, trace_name)
     wanted = tuple(properties) if properties else module.PROPERTIES + module.MISSIONS
     unknown = [p for p in wanted if p not in module.PROPERTIES + module.MISSIONS]
     if unknown:

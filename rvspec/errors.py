@@ -89,7 +89,9 @@ def did_you_mean(name: str, candidates) -> str:
     """" (did you mean 'x'?)" for the candidate nearest ``name``, or ""."""
     import difflib
 
-    close = difflib.get_close_matches(name, sorted(set(candidates) - {name}), n=1, cutoff=0.75)
+    others = sorted(set(candidates) - {name})
+    close = [c for c in others if c.casefold() == name.casefold()]
+    close = close or difflib.get_close_matches(name, others, n=1, cutoff=0.75)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 

@@ -331,6 +331,17 @@ class GoalDecl(Node):
 
 
 @dataclass(frozen=True)
+class InputDecl(Node):
+    """``input name: number``, ``input name: bool`` or ``input name(d1, ..)``:
+    ``kind`` is "bool", "number" or "predicate"; ``arg_types`` names a domain
+    (or "any") per predicate argument."""
+
+    name: str
+    kind: str
+    arg_types: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class SpecFile(Node):
     """A parsed spec file: its items in source order."""
 
@@ -361,6 +372,10 @@ class Spec(Node):
     properties: tuple[Property, ...]
     missions: tuple[Mission, ...]
     goal_predicates: frozenset[str] = frozenset()
+    # The declared inputs (None: the spec declares none and any name is an
+    # input) and the values of the domains that type predicate arguments.
+    declared: tuple[InputDecl, ...] | None = None
+    domains: tuple[tuple[str, tuple[str | int, ...]], ...] = ()
 
 
 def children(node: Node) -> tuple[Node, ...]:

@@ -59,10 +59,12 @@ TERMINAL_WORDS = {
     "MISSION": "'mission'",
     "DOMAIN": "'domain'",
     "GOAL": "'goal'",
+    "INPUT_KW": "'input'",
+    "EVENT_KW": "'event'",
     "$END": "the end of the file",
 }
 
-ITEM_KEYWORDS = {"DEF", "PROPERTY", "MISSION", "DOMAIN", "GOAL"}
+ITEM_KEYWORDS = {"DEF", "PROPERTY", "MISSION", "DOMAIN", "GOAL", "INPUT_KW", "EVENT_KW"}
 OPERAND_STARTS = {"NAME", "NUMBER", "LPAR", "MINUS", "NOT", "PREVIOUSLY", "ONCE",
                   "HISTORICALLY", "NEVER", "TRUE", "FALSE", "ABS", "QUANT"}
 # The deepest nesting of operators an expression may have (after definitions
@@ -182,7 +184,7 @@ def _expected_words(expected: set[str]) -> str:
     kinds = set(expected)
     words: list[str] = []
     if kinds & ITEM_KEYWORDS and kinds >= ITEM_KEYWORDS:
-        words.append("a new item (def, property, mission, domain or goal)")
+        words.append("a new item (def, property, mission, domain, goal, input or event)")
         kinds -= ITEM_KEYWORDS
     if len(kinds & OPERAND_STARTS) >= 4:
         words.append("a formula or expression")
@@ -292,4 +294,5 @@ def _is_item_boundary(text: str, line: int, col: int) -> bool:
     if line > len(lines):
         return True
     rest = lines[line - 1][col - 1:]
-    return rest == "" or rest.split(" ", 1)[0] in ("def", "property", "mission", "domain", "goal")
+    return rest == "" or rest.split(" ", 1)[0] in ("def", "property", "mission", "domain", "goal",
+                                                   "input", "event")

@@ -203,6 +203,7 @@ class ModuleGenerator:
         w.line(f"PREDICATES = {dict(sorted(preds.items()))!r}")
         w.line(f"PREDICATE_VALUES = {self._predicate_values()!r}")
         w.line(f"USES_TIME = {inputs.uses_time!r}")
+        self._declarations()
         readers = {n: tuple(r) for n, r in inputs.booleans.items()}
         readers.update({n: tuple(r) for n, r in inputs.numbers.items()})
         readers.update({n: tuple(r) for n, (_, r) in inputs.predicates.items()})
@@ -211,6 +212,17 @@ class ModuleGenerator:
         w.line(f"_READERS = {dict(sorted(readers.items()))!r}")
         batch_names = sorted(set(inputs.booleans) | set(inputs.numbers) | set(inputs.predicates))
         w.line(f"_BATCH_NAMES = {tuple(batch_names)!r}")
+
+    def _declarations(self) -> None:
+        """The spec's declared inputs as plain data: DECLARED_INPUTS is None when
+        it declares none, else {name: "bool" | "number" | (argument domain, ...)};
+        DOMAINS gives the values of the domains that type arguments ("any": none)."""
+        declared = self.spec.declared
+        if declared is not None:
+            declared = {d.name: d.arg_types if d.kind == "predicate" else d.kind
+                        for d in sorted(declared, key=lambda d: d.name)}
+        self.w.line(f"DECLARED_INPUTS = {declared!r}")
+        self.w.line(f"DOMAINS = {dict(self.spec.domains)!r}")
 
     def _predicate_values(self) -> dict:
         """For each predicate, the constant arguments the spec reads it with

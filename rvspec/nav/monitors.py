@@ -35,7 +35,35 @@ def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) ->
                 f"{scenario_file}: {where}.{kind}[{i}]: {ref.file} defines no {kind[:-1]} {name!r} "
                 f"(it has {', '.join(available) or 'none'})"
             )
+    check_layer_reads(module, ref, where, kind, scenario_file)
     return module
+
+
+# What each layer's monitor is stepped with (labelling.Labeller.observe, RouteMonitor.violations).
+LAYER_INPUTS = {
+    "specs.trajectory": ("orientation", "inside", "outside", "dangerously_close"),
+    "specs.mission": ("orientation", "inside", "outside", "dangerously_close"),
+    "specs.route": ("visit",),
+}
+
+
+def check_layer_reads(module: ModuleType, ref: SpecRef, where: str, kind: str, scenario_file: str) -> None:
+    """A layer's spec may read only what the layer provides: a property or mission reading
+    anything else would see it absent at every step (e.g. CA, which reads dangerously_close,
+    used as a route property). The error names the scenario key of the first such name."""
+    provided = LAYER_INPUTS.get(where)
+    readers = getattr(module, "_READERS", None)
+    if provided is None or readers is None:
+        return
+    for signal, names in sorted(readers.items()):
+        if signal in provided:
+            continue
+        name = names[0] if names else "?"
+        key = f"{where}.{kind}[{ref.names.index(name)}]" if name in ref.names else f"{where}.file"
+        raise ScenarioError(
+            f"{scenario_file}: {key}: {name} reads {signal!r}, which the {where.split('.')[-1]} layer "
+            f"does not provide (it provides {', '.join(provided)})"
+        )
 
 
 def observed_regions(module: ModuleType) -> set[str] | None:

@@ -16,6 +16,9 @@ from ..errors import SpecError, did_you_mean
 from ..parser import MAX_NESTING
 
 BOOL, NUM, REGEX = "Boolean", "number", "regex"
+ANY = "any"  # the argument type of a declared predicate that takes any value
+# The kind resolution gives an input -> how a declaration spells it.
+_DECLARED_KIND = {"Boolean signal": "bool", "numeric signal": "number"}
 
 
 @dataclass
@@ -41,6 +44,9 @@ class _Resolver:
         # name -> (kind, span): kind is Boolean signal, numeric signal or predicate/arity.
         self.inputs: dict[str, tuple[str, ir.Span | None]] = {}
         self.depth = 0  # nesting of the expression being resolved
+        # The declared inputs, by name; None when the spec declares none.
+        self.declared: dict[str, ir.InputDecl] | None = None
+        self.checking_definition = False  # parameters stand in for values
         self.kinds: dict[str, str | None] = {}  # definition -> the kind of its body
 
     def error(self, span, message, notes=()) -> SpecError:
@@ -74,6 +80,11 @@ class _Resolver:
                     self.domains[item.name] = item
                 case ir.GoalDecl():
                     self.goal_predicates.update(item.predicates)
+                case ir.InputDecl():
+                    if self.declared is None:
+                        self.declared = {}
+                    self.declared[item.name] = item
+        self.check_declarations()
         properties, missions = [], []
         for item in self.spec.items:
             match item:
@@ -93,8 +104,21 @@ class _Resolver:
             if kind is not None and not kind[0].startswith("predicate"):
                 raise self.error(self._goal_span(pred), f"goal '{pred}' must be a predicate "
                                  f"of one argument, but it is a {kind[0]}")
+        declared = None if self.declared is None else tuple(self.declared.values())
+        typed = sorted({t for d in declared or () for t in d.arg_types if t != ANY})
+        domains = tuple((t, tuple(v.value for v in self.domains[t].values)) for t in typed)
         return ir.Spec(self.spec.path, tuple(properties), tuple(missions),
-                       frozenset(self.goal_predicates), span=self.spec.span)
+                       frozenset(self.goal_predicates), declared, domains,
+                       span=self.spec.span)
+
+    def check_declarations(self) -> None:
+        """Each predicate argument type is a declared domain (or ``any``)."""
+        for d in (self.declared or {}).values():
+            for t in d.arg_types:
+                if t != ANY and t not in self.domains:
+                    raise self.error(d.span, f"input '{d.name}': unknown domain '{t}' for its "
+                                     "arguments (declare it with 'domain {t} = {{...}}', or "
+                                     f"write 'any'){did_you_mean(t, self.domains)}")
 
     def _goal_span(self, pred):
         for item in self.spec.items:
@@ -107,12 +131,16 @@ class _Resolver:
         scope = _Scope({p: ir.Value(p) for p in d.params}, frozenset(), (d.name,))
         kind = self.kind_of(d.body, scope)
         saved = dict(self.inputs)
-        if kind == REGEX:
-            self.regex(d.body, scope)
-        elif kind == NUM:
-            self.numeric(d.body, scope)
-        else:
-            self.formula(d.body, scope)
+        self.checking_definition = True
+        try:
+            if kind == REGEX:
+                self.regex(d.body, scope)
+            elif kind == NUM:
+                self.numeric(d.body, scope)
+            else:
+                self.formula(d.body, scope)
+        finally:
+            self.checking_definition = False
         # Parameters were stand-in constants: they must not fix input kinds.
         self.inputs = saved
 
@@ -160,6 +188,8 @@ class _Resolver:
         if name == "time" and kind != "numeric signal":
             raise self.error(span, "'time' is the trace's clock: it can only be used as a "
                              "number")
+        if self.declared is not None and name != "time":
+            self.check_declared(name, kind, span)
         known = self.inputs.get(name)
         if known is None:
             self.inputs[name] = (kind, span)
@@ -167,6 +197,39 @@ class _Resolver:
         if known[0] != kind:
             raise self.error(span, f"'{name}' is used here as a {kind}, but as a "
                              f"{known[0]} elsewhere", (f"first used at {known[1]}",))
+
+    def check_declared(self, name: str, kind: str, span) -> None:
+        """With declarations, every input is declared, as the kind it is used as."""
+        d = self.declared.get(name)
+        if d is None:
+            raise self.error(span, f"'{name}' is not a declared input"
+                             f"{did_you_mean(name, self.declared)}",
+                             (f"declared inputs: {', '.join(sorted(self.declared)) or 'none'}",))
+        if d.kind == "predicate":
+            n = len(d.arg_types)
+            ok = kind == f"predicate of {n} argument{'' if n == 1 else 's'}"
+            spelt = f"a predicate {d.name}({', '.join(d.arg_types)})"
+        else:
+            ok = _DECLARED_KIND.get(kind) == d.kind
+            spelt = f"a {d.kind} input"
+        if not ok:
+            raise self.error(span, f"'{name}' is used here as a {kind}, but declared as {spelt}",
+                             (f"declared at {d.span}",))
+
+    def check_arguments(self, pred: ir.Pred) -> None:
+        """Constant arguments of a declared predicate lie in their domains."""
+        d = (self.declared or {}).get(pred.name)
+        if d is None or d.kind != "predicate" or self.checking_definition:
+            return
+        for i, (arg, t) in enumerate(zip(pred.args, d.arg_types, strict=False)):
+            if t == ANY or not isinstance(arg, ir.Value):
+                continue
+            values = [v.value for v in self.domains[t].values]
+            if arg.value not in values:
+                raise self.error(arg.span or pred.span, f"{arg.value!r} is not in domain '{t}', "
+                                 f"the type of argument {i + 1} of '{pred.name}'"
+                                 f"{did_you_mean(str(arg.value), [str(v) for v in values])}",
+                                 (f"domain '{t}' is declared at {self.domains[t].span}",))
 
     # ------------------------------------------------------------ formulas
 
@@ -239,7 +302,9 @@ class _Resolver:
                              "as a number")
         self.note_input(node.name, f"predicate of {len(args)} argument"
                         f"{'' if len(args) == 1 else 's'}", node.span)
-        return ir.Pred(node.name, args, span=node.span)
+        pred = ir.Pred(node.name, args, span=node.span)
+        self.check_arguments(pred)
+        return pred
 
     def term(self, node, scope: _Scope) -> ir.Var | ir.Value:
         if isinstance(node, ir.Value):
