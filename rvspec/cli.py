@@ -1,7 +1,7 @@
-"""The ``rvspec`` command line: compile, check, simulate.
+"""The ``rvspec`` command line: compile, check, lint, simulate.
 
-Exit status: 0 all properties hold, 1 a violation, 2 bad input (spec, trace,
-route or scenario), 3 an internal error. Bad input is reported as
+Exit status: 0 all properties hold, 1 a violation (for lint: a finding), 2 bad
+input (spec, trace, route or scenario), 3 an internal error. Bad input is reported as
 ``file:line:col: error: ...`` and never as a traceback.
 """
 
@@ -145,6 +145,26 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
     else:
         click.echo(format_report(report, goals))
     sys.exit(0 if report.ok else EXIT_VIOLATION)
+
+
+@main.command()
+@click.argument("specs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+def lint(specs):
+    """Warn about SPEC files that compile but are probably wrong: names near other names,
+    properties that can never hold, hold on every trace, or fail whenever their antecedent
+    holds. Exit status 0 when clean, 1 with findings, 2 when a spec does not compile."""
+    from .compile import read_spec_text
+    from .lint import lint_text
+
+    results = [lint_text(read_spec_text(spec), spec) for spec in specs]  # errors first: exit 2
+    count = 0
+    for findings, notes in results:
+        for f in findings:
+            click.echo(f.format())
+        for note in notes:
+            click.echo(note, err=True)
+        count += len(findings)
+    sys.exit(EXIT_VIOLATION if count else 0)
 
 
 @main.command()

@@ -159,3 +159,28 @@ def test_route_checks_unchanged_for_good_routes():
     result = runner.invoke(main, ["check", str(SPECS / "routes.rv"), "--route",
                                   "D,D1,N13,N15,N09,N11,D6B,A"])
     assert result.exit_code == 0, result.output
+
+
+# ------------------------------------------------------------------ scenarios
+
+
+def test_a_layer_spec_reading_what_the_layer_does_not_provide_is_a_scenario_error():
+    from rvspec.nav.monitors import load_spec_module
+    from rvspec.nav.scenario import ScenarioError, SpecRef
+
+    # CA reads dangerously_close: the route layer gives only visit.
+    ref = SpecRef(SPECS / "safety.rv", ("CA",))
+    with pytest.raises(ScenarioError) as e:
+        load_spec_module(ref, "specs.route", "properties", "office.yaml")
+    assert str(e.value) == ("office.yaml: specs.route.properties[0]: CA reads "
+                            "'dangerously_close', which the route layer does not provide "
+                            "(it provides visit)")
+    # ND reads visit: the trajectory layer does not give it.
+    ref = SpecRef(SPECS / "routes.rv", ("SP", "ND"))
+    with pytest.raises(ScenarioError, match=r"specs.trajectory.properties\[1\]: ND reads 'visit'"):
+        load_spec_module(ref, "specs.trajectory", "properties", "office.yaml")
+    # the office's own layers load
+    load_spec_module(SpecRef(SPECS / "safety.rv", ("CA", "OWE", "OWW")), "specs.trajectory",
+                     "properties", "office.yaml")
+    load_spec_module(SpecRef(SPECS / "missions.rv", ("M1",)), "specs.mission", "missions",
+                     "office.yaml")
