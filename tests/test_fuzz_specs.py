@@ -72,12 +72,12 @@ def run_one(text: str) -> None:
 
 
 def test_fuzz_specs():
-    for k, text in inputs(13, CASES):
+    for _k, text in inputs(13, CASES):
         run_one(text)
 
 
 @pytest.mark.deep
 def test_fuzz_specs_deep():
     for seed in (1, 2, 3, 4):
-        for k, text in inputs(seed, DEEP_CASES // 4):
+        for _k, text in inputs(seed, DEEP_CASES // 4):
             run_one(text)
