@@ -10,6 +10,8 @@ from pathlib import Path
 
 from .ir import Span
 
+MAX_SHOWN = 160  # characters of the offending line shown under the message
+
 
 class RvspecError(Exception):
     """Bad input, located in a file. ``line``/``column`` are 1-based or None."""
@@ -53,9 +55,17 @@ class RvspecError(Exception):
         out = [f"{self.location()}: error: {self.message}"]
         text = self._line_text()
         if text is not None:
+            column = self.column
+            if len(text) > MAX_SHOWN:  # a line of 10 000 characters: the part around the column
+                start = max(0, (column or 1) - 1 - MAX_SHOWN // 2)
+                shown = text[start: start + MAX_SHOWN]
+                text = ("..." if start else "") + shown + ("..." if start + MAX_SHOWN < len(text)
+                                                            else "")
+                if column is not None:
+                    column = column - start + (3 if start else 0)
             out.append("    " + text)
-            if self.column is not None:
-                prefix = text[: self.column - 1]
+            if column is not None:
+                prefix = text[: column - 1]
                 # Keep tabs so the caret lines up under the offending character.
                 pad = "".join(c if c == "\t" else " " for c in prefix)
                 out.append("    " + pad + "^")

@@ -56,6 +56,8 @@ def test_bad_spec_is_a_located_error(name, golden, tmp_path):
     first = result.output.splitlines()[0].replace(str(tmp_path) + "/", "")
     assert first.startswith(f"{name}.rv:") and ": error: " in first
     golden(f"bad_spec_{name}", first)
+    # the offending line is shown around its column, however long it is
+    assert all(len(line) < 180 for line in result.output.splitlines()[1:])
     assert elapsed < 20
 
 
