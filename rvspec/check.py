@@ -96,7 +96,7 @@ def validate_declared(module, state: dict, trace_name: str, line: int | None,
         if types is None:
             if key == "time":
                 continue
-            raise TraceError(f"key {key!r} is not an input the spec declares{at}"
+            raise TraceError(f"{key!r} is not an input the spec declares{at}"
                              f"{did_you_mean(str(key), allowed)}", trace_name, line)
         if not types or isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
             continue  # signals, and collections of the wrong type, the monitor checks

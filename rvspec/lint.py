@@ -103,13 +103,8 @@ def _uses(spec: ir.Spec) -> tuple[dict[str, list], dict[str, list]]:
     resolved properties and missions."""
     inputs: dict[str, list] = {}
     constants: dict[str, list] = {}
-    seen: set[int] = set()
-    stack: list = [p.formula for p in spec.properties] + [m.regex for m in spec.missions]
-    while stack:
-        node = stack.pop()
-        if id(node) in seen:
-            continue
-        seen.add(id(node))
+    roots = [p.formula for p in spec.properties] + [m.regex for m in spec.missions]
+    for node in _distinct_nodes(roots):
         match node:
             case ir.BoolSignal(name=n) | ir.NumSignal(name=n):
                 inputs.setdefault(n, []).append(node.span)
@@ -126,8 +121,20 @@ def _uses(spec: ir.Spec) -> tuple[dict[str, list], dict[str, list]]:
                 for v in domain if isinstance(domain, tuple) else ():
                     if isinstance(v.value, str):
                         constants.setdefault(v.value, []).append(v.span)
-        stack.extend(ir.children(node))
     return inputs, constants
+
+
+def _distinct_nodes(roots):
+    """Each node object under ``roots`` once (an iterative walk: no recursion)."""
+    seen: set[int] = set()
+    stack = list(roots)
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        yield node
+        stack.extend(ir.children(node))
 
 
 def _name_findings(spec_file: ir.SpecFile, spec: ir.Spec) -> list[Finding]:
@@ -231,9 +238,7 @@ def _universe(formula) -> list[ir.Value]:
     """The spec's constants and one fresh value per quantifier over every value."""
     constants: dict = {}
     depth = 0
-    stack = [formula]
-    while stack:
-        node = stack.pop()
+    for node in _distinct_nodes([formula]):
         match node:
             case ir.Pred(args=args):
                 for a in args:
@@ -245,7 +250,6 @@ def _universe(formula) -> list[ir.Value]:
                         constants[a.value] = None
             case ir.Quantifier(domain=None):
                 depth += 1
-        stack.extend(ir.children(node))
     # A fresh value is a name no spec can write (it holds a space).
     fresh = [ir.Value(f"fresh value {k + 1}") for k in range(depth)]
     return [ir.Value(v) for v in sorted(constants, key=repr)] + fresh
@@ -283,21 +287,13 @@ def _atoms_and_temporals(roots):
     numeric: dict[str, set[float]] = {}
     temporals: list = []
     index: dict[int, int] = {}
-    seen: set[int] = set()
-    stack = list(roots)
-    while stack:
-        node = stack.pop()
-        if id(node) in seen:
-            continue
-        seen.add(id(node))
+    for node in _distinct_nodes(roots):
         match node:
             case ir.BoolSignal() | ir.Pred():
                 atoms[node] = None
-                continue
             case ir.Compare(left=ir.NumSignal(name=n), right=ir.Number(value=c)) | \
                     ir.Compare(left=ir.Number(value=c), right=ir.NumSignal(name=n)):
                 numeric.setdefault(n, set()).add(c)
-                continue
             case ir.Compare():
                 raise Undecided("a comparison with arithmetic or between two signals")
             case ir.TermCompare():
@@ -308,7 +304,6 @@ def _atoms_and_temporals(roots):
             case ir.Previously() | ir.Once() | ir.Historically() | ir.Since():
                 index[id(node)] = len(temporals)
                 temporals.append(node)
-        stack.extend(ir.children(node))
     return list(atoms), numeric, temporals, index
 
 

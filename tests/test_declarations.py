@@ -111,7 +111,7 @@ def test_validate_declared_refuses_unknown_keys_and_values(routes):
     with pytest.raises(TraceError) as e:
         validate_declared(routes, {"vist": {"D6A"}}, "t.jsonl", 3)
     assert (e.value.file, e.value.line) == ("t.jsonl", 3)
-    assert e.value.message == "key 'vist' is not an input the spec declares (did you mean 'visit'?)"
+    assert e.value.message == "'vist' is not an input the spec declares (did you mean 'visit'?)"
     with pytest.raises(TraceError, match="'X99' is not in the domain of argument 1 of 'visit'"):
         validate_declared(routes, {"visit": frozenset({"X99"})}, "t.jsonl", 4)
     # a spec without declarations accepts any key
@@ -142,7 +142,7 @@ def test_check_trace_with_a_misspelt_key(tmp_path):
                                  "outside": [], "dangerously_clsoe": ["obstacles"]}) + "\n")
     result = CliRunner().invoke(main, ["check", str(SPECS / "safety.rv"), "--trace", str(trace)])
     assert result.exit_code == 2
-    assert result.output.startswith(f"{trace}:1: error: key 'dangerously_clsoe' is not an input "
+    assert result.output.startswith(f"{trace}:1: error: 'dangerously_clsoe' is not an input "
                                     "the spec declares (did you mean 'dangerously_close'?)")
     trace.write_text(json.dumps({"orientation": 90, "inside": ["eastwya"],
                                  "dangerously_close": []}) + "\n")
@@ -184,3 +184,20 @@ def test_a_layer_spec_reading_what_the_layer_does_not_provide_is_a_scenario_erro
                      "properties", "office.yaml")
     load_spec_module(SpecRef(SPECS / "missions.rv", ("M1",)), "specs.mission", "missions",
                      "office.yaml")
+
+
+@pytest.mark.parametrize("name, text", [
+    ("t.log", "@0 visit(D)\n@1 vist(D6A)\n"),  # MonPoly
+    ("t.dejavu", "visit,D\nvist,D6A\n"),  # DejaVu
+    ("t.csv", "visit\nD\nD6A\n"),  # CSV: a value column; the second row is fine
+])
+def test_event_logs_with_misspelt_events(tmp_path, name, text):
+    trace = tmp_path / name
+    trace.write_text(text)
+    result = CliRunner().invoke(main, ["check", str(SPECS / "routes.rv"), "--trace", str(trace)])
+    if name == "t.csv":
+        assert result.exit_code == 0, result.output
+        return
+    assert result.exit_code == 2
+    assert result.output.startswith(f"{trace}:2: error: 'vist' is not an input the spec "
+                                    "declares (did you mean 'visit'?)")

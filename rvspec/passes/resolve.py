@@ -9,6 +9,7 @@ formulas, duplicate names, and a name used as two different kinds of input.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 from .. import ir
@@ -32,6 +33,18 @@ class _Scope:
     def bind_var(self, name: str) -> _Scope:
         args = {k: v for k, v in self.args.items() if k != name}
         return _Scope(args, self.variables | {name}, self.expanding)
+
+
+def _counts_nesting(method):
+    """A resolving method that counts one level of nesting around its work."""
+    @functools.wraps(method)
+    def counted(self, node, scope):
+        self.enter(node)
+        try:
+            return method(self, node, scope)
+        finally:
+            self.depth -= 1
+    return counted
 
 
 class _Resolver:
@@ -233,14 +246,8 @@ class _Resolver:
 
     # ------------------------------------------------------------ formulas
 
+    @_counts_nesting
     def formula(self, node: ir.Node, scope: _Scope) -> ir.Formula:
-        self.enter(node)
-        try:
-            return self._formula(node, scope)
-        finally:
-            self.depth -= 1
-
-    def _formula(self, node: ir.Node, scope: _Scope) -> ir.Formula:
         match node:
             case ir.BoolConst():
                 return node
@@ -384,14 +391,8 @@ class _Resolver:
 
     # ------------------------------------------------------------ numbers
 
+    @_counts_nesting
     def numeric(self, node: ir.Node, scope: _Scope) -> ir.NumExpr:
-        self.enter(node)
-        try:
-            return self._numeric(node, scope)
-        finally:
-            self.depth -= 1
-
-    def _numeric(self, node: ir.Node, scope: _Scope) -> ir.NumExpr:
         match node:
             case ir.Number():
                 return node
@@ -421,14 +422,8 @@ class _Resolver:
 
     # ------------------------------------------------------------ regexes
 
+    @_counts_nesting
     def regex(self, node: ir.Node, scope: _Scope) -> ir.Regex:
-        self.enter(node)
-        try:
-            return self._regex(node, scope)
-        finally:
-            self.depth -= 1
-
-    def _regex(self, node: ir.Node, scope: _Scope) -> ir.Regex:
         match node:
             case ir.ReSeq(items=xs):
                 return ir.ReSeq(tuple(self.regex(x, scope) for x in xs), span=node.span)
