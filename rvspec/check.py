@@ -117,6 +117,7 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
                 if g != m.goals[-1][1]:
                     m.goals.append((step + 1, g))
         step += 1
+    _require_steps(step, trace_name)
     return Report(trace_name, step, props, missions)
 
 
@@ -140,7 +141,16 @@ def _run_properties(module, mon, steps, trace_name, props) -> Report:
         mon.run(states(), violated)
     except module.MonitorInputError as e:
         raise _trace_error(e, trace_name, current[0]) from None
+    _require_steps(mon.steps, trace_name)
     return Report(trace_name, mon.steps, props, [])
+
+
+def _require_steps(steps: int, trace_name: str) -> None:
+    """An empty trace is an error, not a verdict: every property holds on it, which is
+    never what checking an empty file (a wrong path, a truncated pipe) was meant to say."""
+    if steps == 0:
+        raise TraceError("the trace has no steps (the file is empty, or holds only blank "
+                         "lines, comments or a header)", trace_name)
 
 
 def _trace_error(e, trace_name: str, line: int) -> TraceError:

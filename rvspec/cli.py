@@ -119,7 +119,8 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
     if route is not None:
         steps, name = route_trace(route), "route"
     else:
-        steps = read_trace(trace_path, Schema.of_module(module), input_format)
+        steps = read_trace(trace_path, Schema.of_module(module), input_format,
+                           warn=lambda message: click.echo(f"warning: {message}", err=True))
         name = "<stdin>" if trace_path == "-" else trace_path
     report = run_check(module, steps, name, properties, goals)
     if out_format == "json":

@@ -6,9 +6,11 @@ exits with status 2. Nothing else should escape to a user.
 
 from __future__ import annotations
 
-from pathlib import Path
+import itertools
 
 from .ir import Span
+
+_SHOWN = 160  # characters of a long line shown around the error's column
 
 
 class RvspecError(Exception):
@@ -53,9 +55,16 @@ class RvspecError(Exception):
         out = [f"{self.location()}: error: {self.message}"]
         text = self._line_text()
         if text is not None:
+            column = self.column
+            if len(text) > _SHOWN:  # a window around the column, not a megabyte of line
+                start = max(0, min((column or 1) - 1 - _SHOWN // 2, len(text) - _SHOWN))
+                text = (("..." if start else "") + text[start:start + _SHOWN]
+                        + ("..." if start + _SHOWN < len(text) else ""))
+                if column is not None:
+                    column = column - start + (3 if start else 0)
             out.append("    " + text)
-            if self.column is not None:
-                prefix = text[: self.column - 1]
+            if column is not None:
+                prefix = text[: column - 1]
                 # Keep tabs so the caret lines up under the offending character.
                 pad = "".join(c if c == "\t" else " " for c in prefix)
                 out.append("    " + pad + "^")
@@ -70,10 +79,13 @@ class RvspecError(Exception):
             return self.line_text.rstrip("\r\n")
         source = self.source
         if source is None and self.file:
+            # line by line: the file may be a trace of gigabytes
             try:
-                source = Path(self.file).read_text(encoding="utf-8", errors="replace")
-            except OSError:
+                with open(self.file, encoding="utf-8", errors="replace") as f:
+                    line = next(itertools.islice(f, self.line - 1, None), None)
+            except (OSError, ValueError):
                 return None
+            return None if line is None else line.rstrip("\r\n")
         if source is None:
             return None
         lines = source.splitlines()

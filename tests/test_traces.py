@@ -94,7 +94,7 @@ def test_stdin_is_read_as_jsonl(monkeypatch):
 def test_route_trace():
     assert list(route_trace("D, D1 ,A")) == [(1, {"visit": {"D"}}), (2, {"visit": {"D1"}}),
                                             (3, {"visit": {"A"}})]
-    with pytest.raises(TraceError, match="empty node name at position 2"):
+    with pytest.raises(TraceError, match="route item 2 is empty"):
         list(route_trace("D,,A"))
 
 
