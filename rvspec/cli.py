@@ -8,6 +8,8 @@ route or scenario), 3 an internal error. Bad input is reported as
 from __future__ import annotations
 
 import json
+import math
+import os
 import re
 import sys
 import traceback
@@ -19,6 +21,28 @@ from . import __version__
 from .errors import RvspecError
 
 EXIT_VIOLATION, EXIT_BAD_INPUT, EXIT_INTERNAL = 1, 2, 3
+EXIT_BROKEN_PIPE = 128 + 13  # as a command killed by SIGPIPE
+
+
+def _exit_on_broken_pipe() -> None:
+    """The reader of the output went away (``| head -1``, ``| true``): stop quietly, as
+    other command-line tools do. Python flushes stdout and stderr again at exit; pointing
+    them at /dev/null keeps that flush from printing "Exception ignored ... BrokenPipe"."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (OSError, ValueError, AttributeError):  # not a real file (a test's capture)
+            pass
+    os._exit(EXIT_BROKEN_PIPE) if _real_process() else sys.exit(EXIT_BROKEN_PIPE)
+
+
+def _real_process() -> bool:
+    """Whether stdout is this process's own fd 1 (not replaced by a test runner)."""
+    try:
+        return sys.stdout.fileno() == 1
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def _fail(e: Exception) -> None:
@@ -39,7 +63,15 @@ class _Group(click.Group):
 
     def invoke(self, ctx):
         try:
+            return self._invoke_reporting(ctx)
+        except BrokenPipeError:  # also while reporting an error on a closed stderr
+            _exit_on_broken_pipe()
+
+    def _invoke_reporting(self, ctx):
+        try:
             return super().invoke(ctx)
+        except BrokenPipeError:
+            raise
         except _input_errors() as e:
             _fail(e)
         except click.exceptions.Exit:
@@ -144,8 +176,9 @@ def simulate(scenario, duration, out_dir, quiet):
     """Run a multi-robot SCENARIO (YAML); write trajectories, events, metrics, picture."""
     from .nav.simulate import run_scenario
 
-    if duration is not None and not duration > 0:
-        raise click.BadParameter("must be positive", param_hint="--duration")
+    if duration is not None and not (duration > 0 and math.isfinite(duration)):
+        raise click.BadParameter(f"must be a positive finite number of seconds, got {duration}",
+                                 param_hint="--duration")
     try:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -153,6 +186,8 @@ def simulate(scenario, duration, out_dir, quiet):
     try:
         metrics = run_scenario(scenario, duration=duration, out_dir=out_dir,
                                progress=not quiet)
+    except BrokenPipeError:  # stderr (the progress) closed: not a problem with the results
+        raise
     except OSError as e:  # the scenario's own files are reported as ScenarioErrors
         raise RvspecError(f"cannot write the results: {e.strerror}",
                           e.filename or out_dir) from None

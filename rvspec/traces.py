@@ -609,32 +609,29 @@ def _check_event_args(pname: str, n_args: int, schema: Schema) -> str | None:
 
 # MonPoly's log lexer: a string is a run of letters, digits and _ [ ] / : - . !, or a
 # double-quoted text without quotes in it; '#' starts a comment.
-_MP_TOKEN = re.compile(r'\s*(?:([A-Za-z0-9_\[\]/:\-.!]+)|"([^"]*)"|([@(),])|(#.*)|(\Z)|(.))',
-                       re.S)
+_MP_TOKEN = re.compile(r'([A-Za-z0-9_\[\]/:\-.!]+)|"([^"]*)"|([@(),])|(#.*)|(\S)', re.S)
 _TIMESTAMP = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
 
 
 def _mp_tokens(line: str, fail):
     """(kind, text, column) tokens of a MonPoly line; kind is 's' (a string, quoted or
-    not), 'q' (quoted) or the punctuation itself."""
-    pos, out = 0, []
-    while True:
-        m = _MP_TOKEN.match(line, pos)
-        col = m.start() + (len(m.group(0)) - len(m.group(0).lstrip())) + 1
-        if m.group(1) is not None:
-            out.append(("s", m.group(1), col))
-        elif m.group(2) is not None:
-            out.append(("q", m.group(2), col))
-        elif m.group(3) is not None:
-            out.append((m.group(3), m.group(3), col))
-        elif m.group(4) is not None or m.group(5) is not None:
-            return out
+    not), 'q' (quoted) or the punctuation itself. Blanks between tokens match nothing."""
+    out = []
+    for m in _MP_TOKEN.finditer(line):
+        k = m.lastindex
+        if k == 1:
+            out.append(("s", m.group(1), m.start() + 1))
+        elif k == 2:
+            out.append(("q", m.group(2), m.start() + 1))
+        elif k == 3:
+            out.append((m.group(3), m.group(3), m.start() + 1))
+        elif k == 4:
+            break
+        elif m.group(5) == '"':
+            raise fail("unterminated quoted string", m.start() + 1)
         else:
-            c = m.group(6)
-            if c == '"':
-                raise fail("unterminated quoted string", col)
-            raise fail(f"unexpected character {c!r} in a MonPoly log", col)
-        pos = m.end()
+            raise fail(f"unexpected character {m.group(5)!r} in a MonPoly log", m.start() + 1)
+    return out
 
 
 def _monpoly(lines, name: str, schema: Schema, unread: UnreadKeys):

@@ -8,12 +8,15 @@ file, the key path inside it and what was wrong, e.g.
 from __future__ import annotations
 
 import math
+import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import shapely
 import yaml
+
+from .safe_yaml import YamlInputError, decode, load_yaml
 
 Point = tuple[float, float]
 
@@ -118,6 +121,12 @@ class Scenario:
 
 _MISSING = object()
 
+# Limits on sizes that turn into allocations or loops: checked before any is made.
+MAX_NAME_LENGTH = 100
+MAX_HORIZON_STEPS = 1000  # planner.horizon / simulation.time_step
+MAX_ROLLOUT_POINTS = 1_000_000  # velocity_grid cells x horizon steps, per robot and step
+MAX_GRID_CELLS = 500_000  # map extent / planner.grid_resolution, per distance field
+
 
 class _Reader:
     """Walks the parsed YAML, keeping the key path for error messages."""
@@ -144,8 +153,9 @@ class _Reader:
         return value
 
     def number(self, value: Any, where: str, *, positive=False, non_negative=False) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise self.fail(where, f"expected a number, got {_show(value)}")
+        if not _is_number(value):
+            finite = " finite" if _is_number_type(value) else ""
+            raise self.fail(where, f"expected a{finite} number, got {_show(value)}")
         if positive and value <= 0:
             raise self.fail(where, f"must be > 0, got {value}")
         if non_negative and value < 0:
@@ -160,6 +170,8 @@ class _Reader:
         return value
 
     def name(self, value: Any, where: str) -> str:
+        if isinstance(value, str) and len(value) > MAX_NAME_LENGTH:
+            raise self.fail(where, f"a name of {len(value)} characters (at most {MAX_NAME_LENGTH})")
         if not isinstance(value, str) or not value.isidentifier():
             raise self.fail(where, f"expected a name (letters, digits, _), got {_show(value)}")
         return value
@@ -196,8 +208,18 @@ class _Reader:
         return pts
 
 
+def _is_number_type(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float)
+
+
 def _is_number(v: Any) -> bool:
-    return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
+    """A finite number that is also finite as a float (10**400 is not)."""
+    if not _is_number_type(v):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
 
 
 def _join(where: str, key: str) -> str:
@@ -205,8 +227,20 @@ def _join(where: str, key: str) -> str:
 
 
 def _show(value: Any) -> str:
-    text = repr(value)
+    # reprlib: bounded work whatever the value (a long list, a deep or shared structure)
+    text = _REPR.repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _bounded_repr() -> reprlib.Repr:
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = r.maxlong = 60
+    r.maxlist = r.maxtuple = r.maxset = r.maxfrozenset = r.maxdict = 8
+    r.maxlevel = 3
+    return r
+
+
+_REPR = _bounded_repr()
 
 
 def _first_duplicate(items):
@@ -242,11 +276,16 @@ def load_scenario(path: str | Path, *, check_files: bool = True) -> Scenario:
     path = Path(path)
     file = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except OSError as exc:
         raise ScenarioError(f"{file}: cannot read: {exc.strerror or exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(decode(raw))
+    except YamlInputError as exc:
+        at = f" at line {exc.line}, column {exc.column}" if exc.line is not None else ""
+        if exc.path:  # the message says where
+            raise ScenarioError(f"{file}: {exc.path}: {exc.message}") from None
+        raise ScenarioError(f"{file}: invalid YAML{at}: {exc.message}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -269,6 +308,8 @@ def parse_scenario(
     name = top["name"]
     if not isinstance(name, str) or not name:
         raise r.fail("name", f"expected a non-empty string, got {_show(name)}")
+    if len(name) > 200:
+        raise r.fail("name", f"a name of {len(name)} characters (at most 200)")
     map_spec = _parse_map(r, top["map"])
     graph = _parse_graph(r, top["graph"], map_spec)
     planner = _parse_planner(r, top.get("planner", {}))
@@ -288,6 +329,7 @@ def parse_scenario(
     )
     if planner.horizon < simulation.time_step:
         raise r.fail("planner.horizon", f"must be at least simulation.time_step ({simulation.time_step})")
+    _check_budgets(r, map_spec, planner, simulation)
     return Scenario(
         name=name,
         path=Path(file),
@@ -487,3 +529,22 @@ def _parse_specs(r: _Reader, value: Any, base_dir: Path, check_files: bool):
         return SpecRef(file, names, titles)
 
     return ref("trajectory", "properties"), ref("route", "properties"), ref("mission", "missions", True)
+
+
+def _check_budgets(r: _Reader, map_spec: MapSpec, planner: PlannerSpec, simulation: SimulationSpec):
+    """Sizes the numbers imply (arrays the planner allocates), bounded before any is allocated."""
+    steps = planner.horizon / simulation.time_step
+    if steps > MAX_HORIZON_STEPS:
+        raise r.fail("planner.horizon", f"{planner.horizon:g} s is {steps:.3g} steps of simulation.time_step "
+                     f"{simulation.time_step:g}; at most {MAX_HORIZON_STEPS} steps")
+    n_w, n_v = planner.velocity_grid
+    points = n_w * n_v * max(1, round(steps))
+    if points > MAX_ROLLOUT_POINTS:
+        raise r.fail("planner.velocity_grid", f"{n_w} x {n_v} commands over {round(steps)} horizon steps are "
+                     f"{points:.3g} rollout points; at most {MAX_ROLLOUT_POINTS}")
+    xmin, ymin, xmax, ymax = map_spec.bounds
+    res = planner.grid_resolution
+    cells = ((xmax - xmin) / res + 1) * ((ymax - ymin) / res + 1)
+    if not cells <= MAX_GRID_CELLS:
+        raise r.fail("planner.grid_resolution", f"{res:g} over map.bounds {xmax - xmin:g} x {ymax - ymin:g} "
+                     f"is {cells:.3g} grid cells per distance field; at most {MAX_GRID_CELLS}")
