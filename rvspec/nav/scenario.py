@@ -155,7 +155,7 @@ class _Reader:
     def number(self, value: Any, where: str, *, positive=False, non_negative=False) -> float:
         if not _is_number(value):
             finite = " finite" if _is_number_type(value) else ""
-            raise self.fail(where, f"expected a{finite} number, got {_show(value)}")
+            raise self.fail(where, f"expected a{finite} number, got {_show(value)}{_yaml_hint(value)}")
         if positive and value <= 0:
             raise self.fail(where, f"must be > 0, got {value}")
         if non_negative and value < 0:
@@ -206,6 +206,17 @@ class _Reader:
             reason = shapely.is_valid_reason(poly)
             raise self.fail(where, f"not a simple polygon with area ({reason})")
         return pts
+
+
+def _yaml_hint(value: Any) -> str:
+    """YAML 1.1 reads 1e6 and 1.0e6 as strings: say so when a string looks like a number."""
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return ""
+        return " (a string: YAML 1.1 needs a dot and a signed exponent, as in 1.0e+6)"
+    return ""
 
 
 def _is_number_type(v: Any) -> bool:
