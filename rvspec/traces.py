@@ -498,8 +498,10 @@ def _csv(lines, name: str, schema: Schema, unread: UnreadKeys):
             except ValueError as e:
                 raise TraceError(f"in column {_short(h)}: {e}", name, 1, col) from None
             if pred is None:
+                split = (" (a ',' splits a column name unless the name is quoted, as in "
+                         '"link(a, b)")') if "(" in h and ")" not in h else ""
                 raise TraceError(f"malformed column name {_short(h)}: expected a signal "
-                                 "name or name(arg, ...)", name, 1, col)
+                                 f"name or name(arg, ...){split}", name, 1, col)
             ident = ("pred", pred[0], pred[1])
             columns.append((i, "pred_bool", pred[0], pred[1]))
             if pred[0] not in schema.predicates:

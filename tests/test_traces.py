@@ -152,6 +152,8 @@ TRACE_ERRORS = {
     "csv_blank_header": ("t.csv", "\n0,true,1\n", None, SCHEMA),
     "csv_unnamed_column": ("t.csv", "time,p,x,\n0,true,1,\n", None, SCHEMA),
     "csv_malformed_column": ("t.csv", "time,p,x,at(a\n0,true,1,1\n", None, SCHEMA),
+    "csv_unquoted_comma_in_column": ("t.csv", "time,p,x,link(a, b)\n0,true,1,true\n", None,
+                                     SCHEMA),
     "csv_open_quote": ("t.csv", 'time,p,x\n0,true,1\n1,"true,2\n2,true,3\n', None, SCHEMA),
     "monpoly_bare_boolean": ("t.log", "@0 p()\n@1e3 p\n", None, Schema(frozenset({"p"}))),
     "monpoly_empty_tuple": ("t.log", "@1 at()\n", None, SCHEMA),
