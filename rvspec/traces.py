@@ -51,6 +51,8 @@ MAX_INT_DIGITS = 4300
 # Distinct unread keys remembered per trace (for the "did you mean" warnings): a trace with
 # a fresh key on every line must not grow memory without bound.
 MAX_UNREAD_KEYS = 1000
+# Characters per trace line: a longer one is an error, not an unbounded read.
+MAX_LINE = 16 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -118,9 +120,14 @@ def read_trace(path: str, schema: Schema, fmt: str | None = None,
 _BAD_BYTE = re.compile("[\udc80-\udcff]")
 
 
-def _checked_lines(stream: Iterable[str], name: str) -> Iterator[str]:
-    """The stream's lines; a byte that is not UTF-8 is an error at its line and column."""
-    for lineno, line in enumerate(stream, 1):
+def _checked_lines(stream, name: str) -> Iterator[str]:
+    """The stream's lines; a byte that is not UTF-8 is an error at its line and column, and
+    so is a line longer than MAX_LINE characters (a binary file, /dev/zero: memory stays
+    bounded whatever the file)."""
+    for lineno, line in enumerate(iter(lambda: stream.readline(MAX_LINE), ""), 1):
+        if len(line) == MAX_LINE and not line.endswith(("\n", "\r")):
+            raise TraceError(f"line {lineno} is longer than {MAX_LINE} characters (is this "
+                             "a trace?)", name, lineno, line_text=line[:200])
         if not line.isascii():
             bad = _BAD_BYTE.search(line)
             if bad is not None:
