@@ -7,6 +7,7 @@ exits with status 2. Nothing else should escape to a user.
 from __future__ import annotations
 
 import itertools
+import reprlib
 
 from .ir import Span
 
@@ -103,3 +104,20 @@ class SpecError(RvspecError):
 
 class TraceError(RvspecError):
     """A trace, route or event log is malformed or lacks what the spec reads."""
+
+
+def _bounded_repr() -> reprlib.Repr:
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = r.maxlong = 60
+    r.maxlist = r.maxtuple = r.maxset = r.maxfrozenset = r.maxdict = 6
+    r.maxlevel = 3
+    return r
+
+
+_REPR = _bounded_repr()
+
+
+def short_repr(value) -> str:
+    """A repr for messages, bounded in length and work whatever the value (a megabyte
+    string, a long list, a deep or shared structure)."""
+    return _REPR.repr(value)

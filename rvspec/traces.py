@@ -34,14 +34,13 @@ import io
 import json
 import math
 import re
-import reprlib
 import sys
 import unicodedata
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import TraceError
+from .errors import TraceError, short_repr
 
 FORMATS = ("jsonl", "csv", "monpoly", "dejavu")
 
@@ -208,16 +207,7 @@ def _args(n: int) -> str:
     return "no arguments" if n == 0 else f"{n} argument{'' if n == 1 else 's'}"
 
 
-def _short_repr() -> reprlib.Repr:
-    """A repr bounded in length and depth (a value in a message may be huge or deep)."""
-    r = reprlib.Repr()
-    r.maxstring = r.maxother = r.maxlong = 60
-    r.maxlist = r.maxtuple = r.maxset = r.maxfrozenset = 6
-    r.maxdict, r.maxlevel = 4, 3
-    return r
-
-
-_short = _short_repr().repr
+_short = short_repr
 
 
 # ------------------------------------------------------------------ unread keys

@@ -8,7 +8,6 @@ file, the key path inside it and what was wrong, e.g.
 from __future__ import annotations
 
 import math
-import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ from typing import Any
 import shapely
 import yaml
 
+from ..errors import short_repr
 from .safe_yaml import YamlInputError, decode, load_yaml
 
 Point = tuple[float, float]
@@ -238,20 +238,8 @@ def _join(where: str, key: str) -> str:
 
 
 def _show(value: Any) -> str:
-    # reprlib: bounded work whatever the value (a long list, a deep or shared structure)
-    text = _REPR.repr(value)
+    text = short_repr(value)  # bounded work whatever the value (long, deep or shared)
     return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _bounded_repr() -> reprlib.Repr:
-    r = reprlib.Repr()
-    r.maxstring = r.maxother = r.maxlong = 60
-    r.maxlist = r.maxtuple = r.maxset = r.maxfrozenset = r.maxdict = 8
-    r.maxlevel = 3
-    return r
-
-
-_REPR = _bounded_repr()
 
 
 def _first_duplicate(items):
