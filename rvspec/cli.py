@@ -34,15 +34,7 @@ def _exit_on_broken_pipe() -> None:
             os.dup2(devnull, stream.fileno())
         except (OSError, ValueError, AttributeError):  # not a real file (a test's capture)
             pass
-    os._exit(EXIT_BROKEN_PIPE) if _real_process() else sys.exit(EXIT_BROKEN_PIPE)
-
-
-def _real_process() -> bool:
-    """Whether stdout is this process's own fd 1 (not replaced by a test runner)."""
-    try:
-        return sys.stdout.fileno() == 1
-    except (OSError, ValueError, AttributeError):
-        return False
+    sys.exit(EXIT_BROKEN_PIPE)
 
 
 def _fail(e: Exception) -> None:
