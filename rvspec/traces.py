@@ -424,11 +424,15 @@ def _jsonl(lines, name: str, schema: Schema, unread: UnreadKeys):
 
 
 def _col(line: str, key: str, second: bool = False) -> int:
-    quoted = json.dumps(key)
-    i = line.find(quoted)
-    if second and i >= 0:
-        i = line.find(quoted, i + 1)
-    return i + 1 if i >= 0 else 1
+    """The column of ``key`` in a JSON line (its second occurrence with ``second``); 1 if
+    the key is written with escapes of its own."""
+    for quoted in (json.dumps(key, ensure_ascii=False), json.dumps(key)):
+        i = line.find(quoted)
+        if second and i >= 0:
+            i = line.find(quoted, i + 1)
+        if i >= 0:
+            return i + 1
+    return 1
 
 
 def _deepest(line: str) -> tuple[int, int]:
