@@ -6,11 +6,12 @@ exits with status 2. Nothing else should escape to a user.
 
 from __future__ import annotations
 
-from pathlib import Path
+import itertools
+import reprlib
 
 from .ir import Span
 
-MAX_SHOWN = 160  # characters of the offending line shown under the message
+_SHOWN = 160  # characters of a long line shown around the error's column
 
 
 class RvspecError(Exception):
@@ -56,11 +57,10 @@ class RvspecError(Exception):
         text = self._line_text()
         if text is not None:
             column = self.column
-            if len(text) > MAX_SHOWN:  # a line of 10 000 characters: the part around the column
-                start = max(0, (column or 1) - 1 - MAX_SHOWN // 2)
-                shown = text[start: start + MAX_SHOWN]
-                text = ("..." if start else "") + shown + ("..." if start + MAX_SHOWN < len(text)
-                                                            else "")
+            if len(text) > _SHOWN:  # a window around the column, not a megabyte of line
+                start = max(0, min((column or 1) - 1 - _SHOWN // 2, len(text) - _SHOWN))
+                text = (("..." if start else "") + text[start:start + _SHOWN]
+                        + ("..." if start + _SHOWN < len(text) else ""))
                 if column is not None:
                     column = column - start + (3 if start else 0)
             out.append("    " + text)
@@ -80,10 +80,13 @@ class RvspecError(Exception):
             return self.line_text.rstrip("\r\n")
         source = self.source
         if source is None and self.file:
+            # line by line: the file may be a trace of gigabytes
             try:
-                source = Path(self.file).read_text(encoding="utf-8", errors="replace")
-            except OSError:
+                with open(self.file, encoding="utf-8", errors="replace") as f:
+                    line = next(itertools.islice(f, self.line - 1, None), None)
+            except (OSError, ValueError):
                 return None
+            return None if line is None else line.rstrip("\r\n")
         if source is None:
             return None
         lines = source.splitlines()
@@ -111,3 +114,20 @@ class SpecError(RvspecError):
 
 class TraceError(RvspecError):
     """A trace, route or event log is malformed or lacks what the spec reads."""
+
+
+def _bounded_repr() -> reprlib.Repr:
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = r.maxlong = 60
+    r.maxlist = r.maxtuple = r.maxset = r.maxfrozenset = r.maxdict = 6
+    r.maxlevel = 3
+    return r
+
+
+_REPR = _bounded_repr()
+
+
+def short_repr(value) -> str:
+    """A repr for messages, bounded in length and work whatever the value (a megabyte
+    string, a long list, a deep or shared structure)."""
+    return _REPR.repr(value)
