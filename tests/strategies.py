@@ -334,3 +334,146 @@ def default_leaves(sig: Signature = DEFAULT_SIGNATURE) -> st.SearchStrategy[str]
 def default_specs(sig: Signature = DEFAULT_SIGNATURE, max_leaves: int = 8,
                   **kw) -> st.SearchStrategy[str]:
     return spec_text(formula_text(default_leaves(sig), max_leaves=max_leaves, **kw))
+
+
+# ---------------------------------------------------------------- first order
+
+#: What the first-order formulas below read: a signal, predicates of one to
+#: three arguments over the values a, b, c (c is also the spec's constant).
+FO_SIGNATURE = Signature(
+    booleans=("s",),
+    predicates={"p": (1, ("a", "b", "c")), "q": (2, ("a", "b", "c")),
+                "r": (3, ("a", "b", "c"))},
+)
+FO_VARIABLES = ("X", "Y", "Z", "W")
+FO_CONSTANTS = ("c",)
+
+
+@st.composite
+def fo_atom(draw, bound: tuple[str, ...]) -> str:
+    """An atom over the bound variables and constants: a predicate of 1-3
+    arguments mentioning some of them (often not all), ``==``/``!=``, or the
+    signal."""
+    terms = list(bound) + list(FO_CONSTANTS)
+    kind = draw(st.integers(0, 9))
+    if kind == 0:
+        return "s"
+    if kind == 1 and bound:
+        return (f"{draw(st.sampled_from(bound))} {draw(_pick(('==', '!=')))} "
+                f"{draw(st.sampled_from(terms))}")
+    name = draw(st.sampled_from(sorted(FO_SIGNATURE.predicates)))
+    arity = FO_SIGNATURE.predicates[name][0]
+    args = [draw(st.sampled_from(terms)) for _ in range(arity)]
+    return f"{name}({', '.join(args)})"
+
+
+def _fo_interval(draw, seconds: bool) -> str:
+    if seconds and draw(st.integers(0, 3)) == 0:
+        return draw(time_interval())
+    lo = draw(st.integers(0, 2))
+    return f"[{lo}:]" if draw(st.integers(0, 4)) == 0 else f"[{lo}:{lo + draw(st.integers(0, 2))}]"
+
+
+@st.composite
+def fo_plain(draw, bound: tuple[str, ...], depth: int = 0, seconds: bool = True) -> str:
+    """A quantifier-free formula over ``fo_atom``s with every temporal
+    operator, bounded and not."""
+    if depth >= 2 or draw(st.integers(0, 5)) < 1 + 3 * depth:
+        return draw(fo_atom(bound))
+    sub = fo_plain(bound, depth + 1, seconds)
+    kind = draw(st.sampled_from([0, 1, 1, 2, 2, 3, 4, 5, 6, 7, 8, 8, 9, 10, 11, 11]))
+    if kind == 0:
+        return f"not ({draw(sub)})"
+    if kind <= 3:
+        op = (" and ", " or ", " implies ", " iff ")[kind]
+        return f"({draw(sub)}){op}({draw(sub)})"
+    if kind == 4:
+        return f"previously ({draw(sub)})"
+    if kind == 5:
+        return f"once ({draw(sub)})"
+    if kind == 6:
+        return f"historically ({draw(sub)})"
+    if kind == 7:
+        return f"({draw(sub)}) since ({draw(sub)})"
+    if kind == 8:
+        return f"once{_fo_interval(draw, seconds)} ({draw(sub)})"
+    if kind == 9:
+        return f"historically{_fo_interval(draw, seconds)} ({draw(sub)})"
+    return f"({draw(sub)}) since{_fo_interval(draw, seconds)} ({draw(sub)})"
+
+
+@st.composite
+def fo_wrap(draw, inner: str, bound: tuple[str, ...], seconds: bool) -> str:
+    """``inner`` (a quantified formula) as it is (often), under a random
+    operator, or beside a sibling formula over the enclosing variables."""
+    if draw(st.integers(0, 2)) == 0:
+        return inner
+    kind = draw(st.integers(0, 8))
+    sib = fo_plain(bound, 1, seconds)
+    if kind == 0:
+        return f"not ({inner})"
+    if kind == 1:
+        return f"previously ({inner})"
+    if kind == 2:
+        return f"once ({inner})"
+    if kind == 3:
+        return f"once{_fo_interval(draw, seconds)} ({inner})"
+    if kind == 4:
+        return f"historically{_fo_interval(draw, seconds)} ({inner})"
+    if kind == 5:
+        return f"({draw(sib)}) since{_fo_interval(draw, seconds)} ({inner})"
+    if kind == 6:
+        return f"({inner}) since ({draw(sib)})"
+    op = (" and ", " or ", " implies ", " iff ")[draw(st.integers(0, 3))]
+    return f"({draw(sib)}){op}({inner})" if draw(st.booleans()) else f"({inner}){op}({draw(sib)})"
+
+
+@st.composite
+def fo_nested(draw, min_quantifiers: int = 2, max_quantifiers: int = 4,
+              seconds: bool = True) -> str:
+    """A formula with a chain of 2-4 nested quantifiers (over every value or
+    over a finite domain, forall or exists), each under, above or beside
+    temporal and Boolean operators, with atoms that mention only some of the
+    bound variables."""
+    k = draw(st.integers(min_quantifiers, max_quantifiers))
+    variables = FO_VARIABLES[:k]
+
+    def level(i: int) -> str:
+        bound = variables[:i]
+        if i == k:
+            return draw(fo_plain(bound, 0, seconds))
+        q = draw(_pick(("forall", "exists")))
+        domain = draw(st.sampled_from(["", "", "", "", "", " in {a, c}", " in {b}"]))
+        body = level(i + 1)
+        return draw(fo_wrap(f"{q} {variables[i]}{domain}. ({body})", bound, seconds))
+
+    return level(0)
+
+
+@st.composite
+def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True) -> list[dict]:
+    """Sparse event traces for ``FO_SIGNATURE``: most steps carry no event
+    (or only one), and the signal changes rarely, so that bindings sit at
+    fixed points and the monitor's skipping is exercised."""
+    n = draw(st.integers(min_size, max_size))
+    out = []
+    values = ("a", "b", "c")
+    signal = draw(st.booleans())
+    quiet = draw(st.sampled_from([0.3, 0.6, 0.8]))  # the share of steps with no events
+    for _ in range(n):
+        if draw(st.integers(0, 9)) == 0:
+            signal = not signal
+        step: dict = {"s": signal}
+        if draw(st.floats(0, 1)) >= quiet:
+            for name, (arity, _) in FO_SIGNATURE.predicates.items():
+                one = (st.sampled_from(values) if arity == 1
+                       else st.tuples(*[st.sampled_from(values)] * arity))
+                size = draw(st.sampled_from([0, 0, 1, 1, 2]))
+                step[name] = set(draw(st.lists(one, max_size=size, min_size=size)))
+        out.append(step)
+    if time:
+        t = draw(st.integers(0, 8)) / 4
+        for s in out:
+            s["time"] = t
+            t += draw(time_steps())
+    return out

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from strategies import fo_nested, fo_traces
 
 from rvspec.check import run_check
-from rvspec.compile import analyse, load_spec, load_spec_text
+from rvspec.compile import analyse, compile_source, load_source, load_spec, load_spec_text
 from rvspec.reference import evaluate
 from rvspec.traces import Schema, read_trace, route_trace
 
@@ -241,3 +242,103 @@ def test_values_singled_out_through_an_inner_variable():
     trace = [{"p": {"a"}}, {"p": {"a", "b"}}, {"p": {"b"}}, {"p": set()}]
     want = evaluate(analyse(text, "xy.rv").properties[0].formula, trace)
     assert verdicts(module, trace)["P"] == want == [False, True, False, False]
+
+
+# ---------------------------------------------------------------- soundness at any depth
+
+# The minimal cases of issue 8: verdicts the skipping of "fixed points" got
+# wrong (a nested scope's context lacked the events read deeper down without
+# its variable, and bounded operators' windows kept running while skipped).
+ISSUE_8_CASES = [
+    ("forall X. forall Y. forall Z. (s(Z) implies t(X, Y))", [{}, {"s": {"c"}}]),
+    ("forall X. exists Y. forall Z. (r(c, Z, X) implies t(X, Y))",
+     [{}, {}, {"r": {("c", "b", "a")}}]),
+    ("exists X. exists Y. once[0:1] q(X, Y)", [{"q": {("a", "b")}}, {}, {}]),
+    ("forall X. forall Y. not once[0:1] q(X, Y)", [{"q": {("a", "b")}}, {}, {}]),
+    ("forall X. exists Z. ((once[0:2] p(Z)) and (s(Z) iff r(Z, X, X)))",
+     [{"p": {"c"}}, {}, {}, {}]),
+    ("forall m. forall c. forall i. not (next(i) and once (update(m) and once "
+     "(iterator(c, i) and once create(m, c))))",
+     [{"create": {("m1", "c2")}}, {"iterator": {("c2", "i4")}}, {"update": {"m1"}},
+      {"create": {("m2", "c1")}}, {"next": {"i4"}}]),
+    # the same with time-bounded windows, and a window under an inner quantifier
+    ("exists X. exists Y. once[0s:1s] q(X, Y)",
+     [{"q": {("a", "b")}, "time": 0.0}, {"time": 0.5}, {"time": 1.5}]),
+    ("forall X. exists Y. (p(X) -> once[1:] q(X, Y))",
+     [{"q": {("a", "b")}}, {}, {"p": {"a"}}, {}]),
+    ("exists X. forall Y. historically[0:1] not q(X, Y)",
+     [{"q": {("a", "b")}}, {}, {}, {}]),
+]
+
+
+def check_every_step(text: str, trace, module=None):
+    module = module or load_spec_text(text, "fo.rv")
+    spec = analyse(text, "fo.rv")
+    got = verdicts(module, trace)
+    for prop in spec.properties:
+        assert got[prop.name] == evaluate(prop.formula, trace), (text, prop.name, trace)
+    return module, spec
+
+
+@pytest.mark.parametrize("formula, trace", ISSUE_8_CASES)
+def test_issue_8_cases(formula, trace):
+    check_every_step(f"property P = {formula}\n", trace)
+
+
+def exhaustive_module(text: str):
+    """The same spec compiled with the skipping turned off: every seen value
+    and the unseen values' state evaluated every step, nothing forgotten."""
+    module = load_source(compile_source(text, "fo.rv"))
+    module._Quant.exhaustive = True
+    return module
+
+
+def _retimed(suffix, after: float | None):
+    """``suffix`` with its times moved to start after ``after``."""
+    if after is None or not suffix or "time" not in suffix[0]:
+        return suffix
+    shift = after + 0.25 - suffix[0]["time"]
+    return [{**s, "time": s["time"] + shift} for s in suffix]
+
+
+def _first_false(verdict_list, start=0):
+    return next((i for i in range(start, len(verdict_list)) if not verdict_list[i]), -1)
+
+
+@given(fo_nested(), fo_traces(), st.integers(0, 8), fo_traces(max_size=4), st.integers(0, 8))
+def test_nested_quantifiers_match_reference(formula, trace, copy_at, suffix, run_from):
+    """2-4 nested quantifiers against the reference at every step: stepping,
+    a copy taken mid-trace and stepped on another suffix (the original goes
+    on unchanged), and ``run`` from reset and from mid-trace."""
+    text = f"property P = {formula}\n"
+    module = load_spec_text(text, "fo.rv")
+    (prop,) = analyse(text, "fo.rv").properties
+    want = evaluate(prop.formula, trace)
+    mon = module.Monitor()
+    got, other = [], None
+    for i, step in enumerate(trace):
+        if i == copy_at:
+            other = mon.copy()
+        got.append(mon.step(step)["P"])
+    assert got == want, (text, trace)
+    if other is not None:
+        after = trace[copy_at - 1]["time"] if copy_at else None
+        branch = trace[:copy_at] + _retimed(suffix, after)
+        expected = evaluate(prop.formula, branch)[copy_at:]
+        assert [other.step(s)["P"] for s in branch[copy_at:]] == expected, (text, branch)
+    assert module.Monitor().run(trace)["P"] == _first_false(want)
+    k = min(run_from, len(trace))
+    mon = module.Monitor()
+    for step in trace[:k]:
+        mon.step(step)
+    assert mon.run(trace[k:])["P"] == _first_false(want, k)
+    assert mon.steps == len(trace)
+
+
+@given(fo_nested(), fo_traces(max_size=30))
+def test_skipping_equals_evaluating_everything(formula, trace):
+    """The skipping rule against the path without it, on longer traces than
+    the reference can afford: the same verdict at every step."""
+    text = f"property P = {formula}\n"
+    fast, slow = load_spec_text(text, "fo.rv"), exhaustive_module(text)
+    assert verdicts(fast, trace) == verdicts(slow, trace), (text, trace)

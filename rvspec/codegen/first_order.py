@@ -277,8 +277,8 @@ class ScopeWriter:
                         news[k] = f"s{k}"
                     case ir.Quantifier():
                         inner = scope.nested[node]
-                        args = "".join(ref[h] + ", " for h in inner.hoisted)
-                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].step(env + (x,), I, ({args}))")
+                        ctx = context_text(inner, ref.__getitem__, self.pred_index)
+                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].step(env + (x,), I, {ctx})")
                         news[k] = f"bits[{slot_of[k]}]"
                         changed.append(f"ch{k}")
                     case _:
@@ -287,6 +287,9 @@ class ScopeWriter:
             new_bits = "".join(news[k] + ", " for k in layout)
             w.line(f"nb = ({new_bits})")
             root = ref[scope.node.body]
+            # A binding with a live window reads the clock: it is never at a fixed point.
+            changed += [f"_w_live({news[k]})" for k in layout
+                        if getattr(scope.nodes[k], "interval", None) is not None]
             w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
         w.line()
 
@@ -323,6 +326,24 @@ def descendants(scope: Scope):
         yield from descendants(s)
 
 
-def uses_clock(scope: Scope, unit: str) -> bool:
-    return any(getattr(n, "interval", None) is not None and n.interval.unit == unit
-               for n in scope.all_nodes())
+def context_preds(scope: Scope) -> list[str]:
+    """The predicates read below ``scope`` by atoms that do not mention its
+    variable: a binding's verdict depends on all of their events, whatever the
+    binding's value (the atoms of the scope's own nodes all mention it)."""
+    names = set()
+    for inner in descendants(scope):
+        for n in inner.nodes:
+            if isinstance(n, ir.Pred) and scope.var not in free_vars(n):
+                names.add(n.name)
+    return sorted(names)
+
+
+def context_text(scope: Scope, ref, pred_index: dict[str, int]) -> str:
+    """The shared context of a scope, as the expression handed to its
+    ``_Quant.step``: what every binding reads that does not depend on the
+    binding's value (the hoisted nodes' values, computed by the enclosing
+    scope, and the events of ``context_preds``). A binding is skipped only
+    while this is unchanged; see ``_Quant``."""
+    items = [ref(h) for h in scope.hoisted]
+    items += [f"I[{pred_index[n]}]" for n in context_preds(scope)]
+    return "(" + "".join(i + ", " for i in items) + ")"

@@ -17,7 +17,7 @@ from .. import __version__, ir
 from ..errors import SpecError
 from ..passes.share import Dag
 from .expressions import BATCH, SCALAR, STATELESS, stateless_expr
-from .first_order import ScopePlanner, ScopeWriter, descendants, uses_clock
+from .first_order import ScopePlanner, ScopeWriter, context_text
 from .runtime import runtime_source
 from .writer import CodeWriter, comment_text
 from .writer import float_literal as _float_literal
@@ -243,19 +243,10 @@ class ModuleGenerator:
             writer.write(scope)
 
     def _context(self, scope, ref) -> str:
-        """The shared context of a scope: what the body reads that is the same
-        for every binding; a change in it re-evaluates every binding."""
-        items = [ref(h) for h in scope.hoisted]
+        """The shared context of a top-level scope (see ``context_text``)."""
         names = self._input_tuple()
-        for unit in ("steps", "seconds"):
-            if uses_clock(scope, unit):
-                items.append(f"I[{names.index(unit)}]")
-        for inner in descendants(scope):
-            for n in inner.nodes:
-                if isinstance(n, ir.Pred) and scope.var not in {
-                        a.name for a in n.args if isinstance(a, ir.Var)}:
-                    items.append(f"I[{names.index('pred:' + n.name)}]")
-        return "(" + "".join(i + ", " for i in items) + ")"
+        preds = {n[5:]: i for i, n in enumerate(names) if n.startswith("pred:")}
+        return context_text(scope, ref, preds)
 
     def _time_readers(self):
         names = set()

@@ -145,15 +145,24 @@ class _Window:
 
 def _w_since(state, c, a, b, lo, hi):
     """``a since[lo:hi] b`` as a pure function of an immutable state (for
-    per-binding state in quantifier bodies): (new state, verdict)."""
+    per-binding state in quantifier bodies): (new state, verdict).
+
+    States that no longer depend on the clock are made canonical, so that a
+    binding can reach a fixed point (see ``_w_live``): a candidate too old to
+    ever count again is dropped (clocks increase strictly), and with no upper
+    bound a candidate old enough counts for ever, so it becomes -inf."""
     if hi is None:  # the oldest live candidate
         first = None if not a else state
         if b and first is None:
             first = c
-        return first, first is not None and c - first >= lo
+        if first is not None and c - first >= lo:
+            return -_math.inf, True
+        return first, False
     if lo == 0:  # the newest candidate
         last = c if b else (None if not a else state)
-        return last, last is not None and c - last <= hi
+        if last is not None and c - last <= hi:
+            return last, True
+        return None, False
     cands = () if (not a or state is None) else state
     if b:
         cands = cands + (c,)
@@ -166,19 +175,41 @@ def _w_since(state, c, a, b, lo, hi):
     return (cands or None), bool(cands) and c - cands[0] >= lo
 
 
+def _w_live(state):
+    """Whether a ``_w_since`` state depends on the clock: one that does not
+    (None, no candidate; -inf, a candidate that counts for ever) gives the same
+    step at any clock value, which is what lets a binding be skipped."""
+    return state is not None and state != -_math.inf
+
+
 class _Quant:
     """A quantifier over every value: the state of each value seen so far and
     one shared state for all the values not seen yet.
 
     ``body(bits, x, env, inputs, ctx)`` is one binding's step, returning (new
     bits, verdict, changed); ``touch(env, inputs)`` the values this step's
-    events single out. A step re-evaluates the touched values and those that
-    changed last step; the rest are at a fixed point of the step (their
-    inputs are those of an unseen value, and the shared context ``ctx`` is
-    unchanged), so their verdicts stand. ``states`` maps a seen value to
-    (bits, verdict); ``nbad`` counts seen values whose verdict decides the
-    quantifier (False under forall, True under exists).
+    events single out. ``ctx`` is everything the body reads that is the same
+    for every binding (the enclosing scope's values, and the events of the
+    predicates read below without this variable). ``states`` maps a seen
+    value to (bits, verdict); ``nbad`` counts seen values whose verdict
+    decides the quantifier (False under forall, True under exists).
+
+    The skipping rule: a binding is evaluated when it is touched now, was
+    touched or changed at its last evaluation (``active``), or ``ctx`` differs
+    from the one of the last step. Any other binding is skipped: at its last
+    evaluation its state came out unchanged (bits, verdict, the nested
+    quantifiers' states), it held no live window (its step did not read the
+    clock), and what it reads is the same now as then (``ctx`` equal, and no
+    event mentions its value, then or now), so its step, a function of those
+    alone, gives the same result again. The unseen values' state is such a
+    binding, never touched (``dlive`` is its ``changed``). A seen value whose
+    state equals the unseen values' and that is not touched is forgotten: its
+    steps are theirs until an event mentions it. ``exhaustive`` (for tests)
+    turns both shortcuts off: every seen value and the unseen state are
+    evaluated every step, and nothing is forgotten.
     """
+
+    exhaustive = False
 
     __slots__ = ("forall", "body", "touch", "init", "unseen", "default", "dverdict", "dlive",
                  "states", "nbad", "active", "ctx", "result", "nested")
@@ -221,7 +252,7 @@ class _Quant:
 
     def step(self, env, inputs, ctx):
         touched = self.touch(env, inputs)
-        if ctx != self.ctx:
+        if ctx != self.ctx or self.exhaustive:
             self.ctx = ctx
             todo = set(self.states)
             todo.update(touched)
@@ -256,7 +287,8 @@ class _Quant:
                     self.nbad += 1
             else:
                 bits, was = known
-                if was == dverdict and v not in touched and bits == default:
+                if (was == dverdict and v not in touched and bits == default
+                        and not self.exhaustive):
                     self._forget(v, was)
                     continue
                 nb, verdict, ch = body(bits, v, env, inputs, ctx)
