@@ -39,6 +39,7 @@ class Evaluator:
         self.trace = list(trace)
         self.time_key = time_key
         self.memo: dict = {}
+        self.free: dict = {}
 
     # -- helpers
 
@@ -58,7 +59,7 @@ class Evaluator:
         """Every value the quantifiers range over, seen or fresh (the same
         objects on every call, so that fresh values compare equal to
         themselves across nested quantifiers)."""
-        known = self.memo.get(("universe", formula))
+        known = self.memo.get(("universe", id(formula)))
         if known is not None:
             return known
         seen = set()
@@ -70,16 +71,24 @@ class Evaluator:
         seen.update(_constants(formula))
         depth = _quantifier_depth(formula)
         ordered = sorted(seen, key=repr)
-        universe = self.memo[("universe", formula)] = ordered + [_Fresh(k) for k in range(depth)]
+        universe = self.memo[("universe", id(formula))] = ordered + [_Fresh(k) for k in range(depth)]
         return universe
 
     # -- evaluation
 
     def holds(self, f: ir.Formula, i: int, env: tuple = ()) -> bool:
-        key = (f, i, env)
+        # A formula's value depends only on its free variables: the memo is
+        # keyed by those alone, so that nested quantifiers share the values
+        # of subformulas that do not mention every bound variable. Nodes are
+        # keyed by identity (they live as long as the root formula): hashing
+        # an IR tree is recursive, and slow.
+        free = self.free.get(id(f))
+        if free is None:
+            free = self.free[id(f)] = _free_vars(f)
+        key = (id(f), i, tuple(kv for kv in env if kv[0] in free))
         known = self.memo.get(key)
         if known is None:
-            known = self.memo[key] = self._holds(f, i, dict(env))
+            known = self.memo[key] = self._holds(f, i, dict(key[2]))
         return known
 
     def _holds(self, f, i, env) -> bool:
@@ -166,6 +175,20 @@ def _constants(node) -> set:
             out.update(t.value for t in (a, b) if isinstance(t, ir.Value))
     for c in ir.children(node):
         out |= _constants(c)
+    return out
+
+
+def _free_vars(node) -> frozenset:
+    match node:
+        case ir.Pred(args=args):
+            return frozenset(a.name for a in args if isinstance(a, ir.Var))
+        case ir.TermCompare(left=a, right=b):
+            return frozenset(t.name for t in (a, b) if isinstance(t, ir.Var))
+        case ir.Quantifier(var=v, body=b):
+            return _free_vars(b) - {v}
+    out: frozenset = frozenset()
+    for c in ir.children(node):
+        out |= _free_vars(c)
     return out
 
 
