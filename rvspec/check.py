@@ -21,16 +21,21 @@ class PropertyResult:
     step: int | None = None  # 0-based step of the first violation
     time: float | None = None
     line: int | None = None  # trace line of that step
+    witness: dict[str, str] | None = None  # a falsifying binding at that step
 
-    def violated_at(self, step: int, line: int | None, state: dict) -> None:
+    def violated_at(self, step: int, line: int | None, state: dict, mon=None) -> None:
         time = state.get("time")
         self.holds, self.step, self.line = False, step, line
         self.time = time if isinstance(time, (int, float)) else None
+        if mon is not None and hasattr(mon, "witness"):
+            self.witness = mon.witness(self.name)
 
     def as_json(self) -> dict:
         d = {"property": self.name, "location": self.location, "holds": self.holds}
         if not self.holds:
             d.update(step=self.step, time=self.time, line=self.line)
+            if self.witness:
+                d["witness"] = self.witness
         return d
 
 
@@ -103,7 +108,7 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
                 if verdicts[p.name]:
                     still.append(p)
                 else:
-                    p.violated_at(step, lineno, state)
+                    p.violated_at(step, lineno, state, mon)
             pending = still
         for m in missions:
             status = verdicts[m.name]
@@ -134,7 +139,7 @@ def _run_properties(module, mon, steps, trace_name, props) -> Report:
     def violated(name, step):
         p = by_name.get(name)
         if p is not None:
-            p.violated_at(step, current[0], current[1])
+            p.violated_at(step, current[0], current[1], mon)
 
     try:
         mon.run(states(), violated)
@@ -163,6 +168,8 @@ def format_report(report: Report, with_goals: bool = False) -> str:
             if p.line is not None:
                 at += (f", node {p.line} of the route" if report.trace == "route"
                        else f", {report.trace}:{p.line}")
+            if p.witness:
+                at += " for " + ", ".join(f"{var} = {value}" for var, value in p.witness.items())
             lines.append(f"  {p.name}: VIOLATED at {at}  ({p.location})")
     for m in report.missions:
         state = "matched" if m.matched else ("alive, not matched" if m.alive else "dead")

@@ -9,6 +9,7 @@ quantifiers) and random event traces.
 
 from __future__ import annotations
 
+import json
 import random
 
 import numpy as np
@@ -17,9 +18,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 from strategies import fo_nested, fo_traces
 
+from rvspec import ir
 from rvspec.check import run_check
 from rvspec.compile import analyse, compile_source, load_source, load_spec, load_spec_text
-from rvspec.reference import evaluate
+from rvspec.reference import Evaluator, _Fresh, evaluate
 from rvspec.traces import Schema, read_trace, route_trace
 
 VALUES = ["a", "b", "c"]  # c is also a spec constant
@@ -342,3 +344,95 @@ def test_skipping_equals_evaluating_everything(formula, trace):
     text = f"property P = {formula}\n"
     fast, slow = load_spec_text(text, "fo.rv"), exhaustive_module(text)
     assert verdicts(fast, trace) == verdicts(slow, trace), (text, trace)
+
+
+# ---------------------------------------------------------------- witnesses
+
+
+def _quantifier_of(node, var):
+    if isinstance(node, ir.Quantifier) and node.var == var:
+        return node
+    for c in ir.children(node):
+        found = _quantifier_of(c, var)
+        if found is not None:
+            return found
+    return None
+
+
+@given(fo_nested(), fo_traces())
+def test_witness_falsifies(formula, trace):
+    """Whenever ``witness`` names a binding, the property is false and the
+    binding falsifies it, by the reference: for each named variable (outermost
+    first), the body of its forall is false under the binding so far. A
+    property that is a forall over every value, when false, has a witness."""
+    text = f"property P = {formula}\n"
+    module = load_spec_text(text, "fo.rv")
+    (prop,) = analyse(text, "fo.rv").properties
+    ev = Evaluator(trace)
+    ev.root = prop.formula
+    fresh = [v for v in ev.values(prop.formula) if isinstance(v, _Fresh)]
+    mon = module.Monitor()
+    for i, step in enumerate(trace):
+        holds = mon.step(step)["P"]
+        w = mon.witness("P")
+        if w is None:
+            is_forall = isinstance(prop.formula, ir.Quantifier) and prop.formula.kind == "forall"
+            assert holds or not (is_forall and prop.formula.domain is None), (text, i)
+            continue
+        assert not holds, (text, i, w)
+        env, unused = {}, iter(fresh)
+        for var, value in w.items():
+            env[var] = next(unused) if value == module._UNSEEN else value
+            q = _quantifier_of(prop.formula, var)
+            assert q is not None and q.kind == "forall"
+            assert not ev.holds(q.body, i, tuple(sorted(env.items()))), (text, i, w)
+
+
+def test_witness_names_nested_foralls_and_leaves_out_exists():
+    text = ("property FILE = forall f. close(f) -> exists m. previously (not close(f) since "
+            "open(f, m))\n"
+            "property NEST = forall x. s -> forall y. (q(x, y) -> forall z. r(x, y, z))\n"
+            "property ALL = forall x. p(x)\n")
+    mon = load_spec_text(text, "w.rv").Monitor()
+    mon.step({"open": {(1, "r")}, "s": True})
+    assert mon.witness("FILE") is None and mon.witness("NEST") is None
+    assert mon.witness("ALL") == {"x": "(any value not seen so far)"}
+    mon.step({"close": {"b", 10, 2}, "s": True, "q": {("a", "b"), ("a", "c")},
+              "r": {("a", "b", "z")}, "p": {"x"}})
+    assert mon.witness("FILE") == {"f": "2"}  # the smallest: numbers by value first
+    assert mon.witness("NEST") == {"x": "a", "y": "b", "z": "(any value not seen so far)"}
+    with pytest.raises(KeyError):
+        mon.witness("NOPE")
+
+
+def _generator_2_log(path, n=400, low=300):
+    """DejaVu's FMSD'18 "generator 2" shape, small: files 1..n opened, closed
+    in reverse down to low, reopened, closed again, one extra close of n."""
+    lines = [f"open,{i},read" for i in range(1, n + 1)]
+    lines += [f"close,{i}" for i in range(n, low - 1, -1)]
+    lines += [f"open,{i},write" for i in range(low, n + 1)]
+    lines += [f"close,{i}" for i in range(n, low - 1, -1)]
+    lines.append(f"close,{n}")
+    path.write_text("\n".join(lines) + "\n")
+    return len(lines)
+
+
+def test_check_reports_the_witness(tmp_path):
+    from click.testing import CliRunner
+
+    from rvspec.cli import main
+
+    log = tmp_path / "g2.dejavu"
+    n = _generator_2_log(log)
+    spec = "specs/dejavu/file.rv"
+    text = CliRunner().invoke(main, ["check", spec, "--trace", str(log)])
+    assert text.exit_code == 1
+    assert f"FILE: VIOLATED at step {n - 1}, {log}:{n} for f = 400  (" in text.output
+    out = CliRunner().invoke(main, ["check", spec, "--trace", str(log), "--format", "json"])
+    (prop,) = json.loads(out.output)["properties"]
+    assert (prop["step"], prop["line"], prop["witness"]) == (n - 1, n, {"f": "400"})
+    # a property that holds, or fails without a forall over every value, has none
+    plain = tmp_path / "plain.rv"
+    plain.write_text("property E = exists f. open(f, f)\n")
+    out = CliRunner().invoke(main, ["check", str(plain), "--trace", str(log), "--format", "json"])
+    assert "witness" not in json.loads(out.output)["properties"][0]

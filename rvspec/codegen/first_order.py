@@ -107,6 +107,18 @@ class ScopePlanner:
         scope.nodes.append(node)
 
 
+def layout(scope: Scope) -> list[int]:
+    """The state of a binding: one entry per temporal node and nested
+    quantifier of the scope (their indices in ``scope.nodes``)."""
+    return [k for k, n in enumerate(scope.nodes)
+            if is_temporal(n) or isinstance(n, ir.Quantifier)]
+
+
+def slot_in_bits(scope: Scope, node: ir.Node) -> int:
+    """Where ``node``'s state is in a binding's bits."""
+    return layout(scope).index(scope.ids[node])
+
+
 def is_temporal(node) -> bool:
     return isinstance(node, (ir.Previously, ir.Once, ir.Historically, ir.Since))
 
@@ -131,8 +143,7 @@ class ScopeWriter:
     # -- state layout: one entry per temporal node and nested quantifier
 
     def layout(self, scope: Scope) -> list[int]:
-        return [k for k, n in enumerate(scope.nodes)
-                if is_temporal(n) or isinstance(n, ir.Quantifier)]
+        return layout(scope)
 
     def _init(self, scope: Scope) -> None:
         w = self.w
@@ -347,3 +358,30 @@ def context_text(scope: Scope, ref, pred_index: dict[str, int]) -> str:
     items = [ref(h) for h in scope.hoisted]
     items += [f"I[{pred_index[n]}]" for n in context_preds(scope)]
     return "(" + "".join(i + ", " for i in items) + ")"
+
+
+def positive_foralls(node: ir.Node, stop=()) -> list[ir.Quantifier]:
+    """The ``forall`` quantifiers (over every value) reached from ``node``
+    through and, or and the right side of implies only: where such a
+    quantifier is false now and the formula is false, a falsifying binding of
+    the quantifier falsifies the formula too (forall distributes over these
+    connectives). Not through not, iff, temporal operators or exists."""
+    match node:
+        case ir.Quantifier(kind="forall", domain=None):
+            return [node]
+        case ir.And(args=xs) | ir.Or(args=xs):
+            return [q for x in xs for q in positive_foralls(x)]
+        case ir.Implies(right=b):
+            return positive_foralls(b)
+    return []
+
+
+def witness_tree(scope: Scope, slot_of) -> tuple:
+    """(variable, ((slot, subtree), ...)): how ``_witness`` names a
+    falsifying binding of ``scope``: its variable, then, in the binding's
+    state, the nested foralls in positive position of its body."""
+    children = []
+    for q in positive_foralls(scope.node.body):
+        if q in scope.nested:
+            children.append((slot_of(scope, q), witness_tree(scope.nested[q], slot_of)))
+    return (scope.var, tuple(children))

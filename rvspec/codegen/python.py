@@ -17,7 +17,14 @@ from .. import __version__, ir
 from ..errors import SpecError
 from ..passes.share import Dag
 from .expressions import BATCH, SCALAR, STATELESS, stateless_expr
-from .first_order import ScopePlanner, ScopeWriter, context_text
+from .first_order import (
+    ScopePlanner,
+    ScopeWriter,
+    context_text,
+    positive_foralls,
+    slot_in_bits,
+    witness_tree,
+)
 from .runtime import runtime_source
 from .writer import CodeWriter, comment_text
 from .writer import float_literal as _float_literal
@@ -205,6 +212,19 @@ class ModuleGenerator:
         w.line(f"_READERS = {dict(sorted(readers.items()))!r}")
         batch_names = sorted(set(inputs.booleans) | set(inputs.numbers) | set(inputs.predicates))
         w.line(f"_BATCH_NAMES = {tuple(batch_names)!r}")
+        w.line(f"_WITNESS = {self._witness_table()!r}")
+
+    def _witness_table(self) -> dict:
+        """For each property: (slot, witness tree) of the foralls that name a
+        falsifying binding when false (see ``first_order.positive_foralls``)."""
+        table = {}
+        for p in self.spec.properties:
+            entries = tuple((f"_s{self.dag.ids[q]}", witness_tree(self.planner.scopes[q],
+                                                                    slot_in_bits))
+                            for q in positive_foralls(p.formula))
+            if entries:
+                table[p.name] = entries
+        return table
 
     def _predicate_values(self) -> dict:
         """For each predicate, the constant arguments the spec reads it with
@@ -292,6 +312,15 @@ class ModuleGenerator:
                 for c in self.components:
                     c.emit_copy(w)
                 w.line("return m")
+            w.line()
+            w.line("def witness(self, name):")
+            with w.indent():
+                w.line('"""A binding that falsifies property ``name`` now, {variable: value as')
+                w.line("text}: its outermost forall variables over every value (exists has no")
+                w.line("single falsifying value: its variables are left out), the smallest")
+                w.line("value first (numbers by value, then text); None if the property")
+                w.line('holds or has no such forall."""')
+                w.line("return _monitor_witness(self, _WITNESS, PROPERTIES, name)")
             w.line()
             w.line("@property")
             w.line("def steps(self):")

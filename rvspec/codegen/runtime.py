@@ -323,6 +323,19 @@ class _Quant:
         """How many values have a state of their own."""
         return len(self.states)
 
+    def falsifier(self):
+        """(value, bits) of a binding that falsifies this forall now: the
+        smallest seen value in ``_value_order``, else ``_UNSEEN`` when every
+        value not seen yet falsifies it; None when it holds."""
+        bad = not self.forall
+        values = [v for v, (_, ok) in self.states.items() if ok == bad]
+        if values:
+            v = min(values, key=_value_order)
+            return v, self.states[v][0]
+        if self.dverdict == bad:
+            return _UNSEEN, self.default
+        return None
+
     def __eq__(self, other):
         # Same verdicts now and ever after: the same states for the same values
         # (what ``ctx`` and ``active`` record only saves work).
@@ -331,6 +344,45 @@ class _Quant:
                 and self.states == other.states)
 
     __hash__ = None
+
+
+#: How a witness names the values not seen yet (they all falsify alike).
+_UNSEEN = "(any value not seen so far)"
+
+
+def _value_order(v):
+    """Numbers by value before everything else by text: a stable order, the
+    same in every process, for choosing the witness."""
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return (0, v, "")
+    return (1, 0, str(v))
+
+
+def _witness(quant, tree):
+    """{variable: value as text} of a falsifying binding of ``quant`` (a
+    forall that is false now), following ``tree`` (variable, ((slot,
+    subtree), ...)) into the nested foralls that are false for it."""
+    var, children = tree
+    value, bits = quant.falsifier()
+    out = {var: str(value)}
+    for slot, sub in children:
+        inner = bits[slot]
+        if not inner.result:
+            out.update(_witness(inner, sub))
+            break
+    return out
+
+
+def _monitor_witness(monitor, table, properties, name):
+    """``Monitor.witness``: the first forall of ``table[name]`` (slot, tree)
+    that is false now names the binding; None if there is none."""
+    if name not in properties:
+        raise KeyError(f"no property named {name!r} (the spec has: {', '.join(properties)})")
+    for slot, tree in table.get(name, ()):
+        quant = getattr(monitor, slot)
+        if not quant.result:
+            return _witness(quant, tree)
+    return None
 
 
 def _copy_bits(bits):
