@@ -9,16 +9,19 @@ quantifiers) and random event traces.
 
 from __future__ import annotations
 
+import json
 import random
 
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from strategies import fo_nested, fo_traces
 
+from rvspec import ir
 from rvspec.check import run_check
-from rvspec.compile import analyse, load_spec, load_spec_text
-from rvspec.reference import evaluate
+from rvspec.compile import analyse, compile_source, load_source, load_spec, load_spec_text
+from rvspec.reference import Evaluator, _Fresh, evaluate
 from rvspec.traces import Schema, read_trace, route_trace
 
 VALUES = ["a", "b", "c"]  # c is also a spec constant
@@ -241,3 +244,195 @@ def test_values_singled_out_through_an_inner_variable():
     trace = [{"p": {"a"}}, {"p": {"a", "b"}}, {"p": {"b"}}, {"p": set()}]
     want = evaluate(analyse(text, "xy.rv").properties[0].formula, trace)
     assert verdicts(module, trace)["P"] == want == [False, True, False, False]
+
+
+# ---------------------------------------------------------------- soundness at any depth
+
+# The minimal cases of issue 8: verdicts the skipping of "fixed points" got
+# wrong (a nested scope's context lacked the events read deeper down without
+# its variable, and bounded operators' windows kept running while skipped).
+ISSUE_8_CASES = [
+    ("forall X. forall Y. forall Z. (s(Z) implies t(X, Y))", [{}, {"s": {"c"}}]),
+    ("forall X. exists Y. forall Z. (r(c, Z, X) implies t(X, Y))",
+     [{}, {}, {"r": {("c", "b", "a")}}]),
+    ("exists X. exists Y. once[0:1] q(X, Y)", [{"q": {("a", "b")}}, {}, {}]),
+    ("forall X. forall Y. not once[0:1] q(X, Y)", [{"q": {("a", "b")}}, {}, {}]),
+    ("forall X. exists Z. ((once[0:2] p(Z)) and (s(Z) iff r(Z, X, X)))",
+     [{"p": {"c"}}, {}, {}, {}]),
+    ("forall m. forall c. forall i. not (next(i) and once (update(m) and once "
+     "(iterator(c, i) and once create(m, c))))",
+     [{"create": {("m1", "c2")}}, {"iterator": {("c2", "i4")}}, {"update": {"m1"}},
+      {"create": {("m2", "c1")}}, {"next": {"i4"}}]),
+    # the same with time-bounded windows, and a window under an inner quantifier
+    ("exists X. exists Y. once[0s:1s] q(X, Y)",
+     [{"q": {("a", "b")}, "time": 0.0}, {"time": 0.5}, {"time": 1.5}]),
+    ("forall X. exists Y. (p(X) -> once[1:] q(X, Y))",
+     [{"q": {("a", "b")}}, {}, {"p": {"a"}}, {}]),
+    ("exists X. forall Y. historically[0:1] not q(X, Y)",
+     [{"q": {("a", "b")}}, {}, {}, {}]),
+]
+
+
+def check_every_step(text: str, trace, module=None):
+    module = module or load_spec_text(text, "fo.rv")
+    spec = analyse(text, "fo.rv")
+    got = verdicts(module, trace)
+    for prop in spec.properties:
+        assert got[prop.name] == evaluate(prop.formula, trace), (text, prop.name, trace)
+    return module, spec
+
+
+@pytest.mark.parametrize("formula, trace", ISSUE_8_CASES)
+def test_issue_8_cases(formula, trace):
+    check_every_step(f"property P = {formula}\n", trace)
+
+
+def exhaustive_module(text: str):
+    """The same spec compiled with the skipping turned off: every seen value
+    and the unseen values' state evaluated every step, nothing forgotten."""
+    module = load_source(compile_source(text, "fo.rv"))
+    module._Quant.exhaustive = True
+    return module
+
+
+def _retimed(suffix, after: float | None):
+    """``suffix`` with its times moved to start after ``after``."""
+    if after is None or not suffix or "time" not in suffix[0]:
+        return suffix
+    shift = after + 0.25 - suffix[0]["time"]
+    return [{**s, "time": s["time"] + shift} for s in suffix]
+
+
+def _first_false(verdict_list, start=0):
+    return next((i for i in range(start, len(verdict_list)) if not verdict_list[i]), -1)
+
+
+@given(fo_nested(), fo_traces(), st.integers(0, 8), fo_traces(max_size=4), st.integers(0, 8))
+def test_nested_quantifiers_match_reference(formula, trace, copy_at, suffix, run_from):
+    """2-4 nested quantifiers against the reference at every step: stepping,
+    a copy taken mid-trace and stepped on another suffix (the original goes
+    on unchanged), and ``run`` from reset and from mid-trace."""
+    text = f"property P = {formula}\n"
+    module = load_spec_text(text, "fo.rv")
+    (prop,) = analyse(text, "fo.rv").properties
+    want = evaluate(prop.formula, trace)
+    mon = module.Monitor()
+    got, other = [], None
+    for i, step in enumerate(trace):
+        if i == copy_at:
+            other = mon.copy()
+        got.append(mon.step(step)["P"])
+    assert got == want, (text, trace)
+    if other is not None:
+        after = trace[copy_at - 1]["time"] if copy_at else None
+        branch = trace[:copy_at] + _retimed(suffix, after)
+        expected = evaluate(prop.formula, branch)[copy_at:]
+        assert [other.step(s)["P"] for s in branch[copy_at:]] == expected, (text, branch)
+    assert module.Monitor().run(trace)["P"] == _first_false(want)
+    k = min(run_from, len(trace))
+    mon = module.Monitor()
+    for step in trace[:k]:
+        mon.step(step)
+    assert mon.run(trace[k:])["P"] == _first_false(want, k)
+    assert mon.steps == len(trace)
+
+
+@given(fo_nested(), fo_traces(max_size=30))
+def test_skipping_equals_evaluating_everything(formula, trace):
+    """The skipping rule against the path without it, on longer traces than
+    the reference can afford: the same verdict at every step."""
+    text = f"property P = {formula}\n"
+    fast, slow = load_spec_text(text, "fo.rv"), exhaustive_module(text)
+    assert verdicts(fast, trace) == verdicts(slow, trace), (text, trace)
+
+
+# ---------------------------------------------------------------- witnesses
+
+
+def _quantifier_of(node, var):
+    if isinstance(node, ir.Quantifier) and node.var == var:
+        return node
+    for c in ir.children(node):
+        found = _quantifier_of(c, var)
+        if found is not None:
+            return found
+    return None
+
+
+@given(fo_nested(), fo_traces())
+def test_witness_falsifies(formula, trace):
+    """Whenever ``witness`` names a binding, the property is false and the
+    binding falsifies it, by the reference: for each named variable (outermost
+    first), the body of its forall is false under the binding so far. A
+    property that is a forall over every value, when false, has a witness."""
+    text = f"property P = {formula}\n"
+    module = load_spec_text(text, "fo.rv")
+    (prop,) = analyse(text, "fo.rv").properties
+    ev = Evaluator(trace)
+    ev.root = prop.formula
+    fresh = [v for v in ev.values(prop.formula) if isinstance(v, _Fresh)]
+    mon = module.Monitor()
+    for i, step in enumerate(trace):
+        holds = mon.step(step)["P"]
+        w = mon.witness("P")
+        if w is None:
+            is_forall = isinstance(prop.formula, ir.Quantifier) and prop.formula.kind == "forall"
+            assert holds or not (is_forall and prop.formula.domain is None), (text, i)
+            continue
+        assert not holds, (text, i, w)
+        env, unused = {}, iter(fresh)
+        for var, value in w.items():
+            env[var] = next(unused) if value == module._UNSEEN else value
+            q = _quantifier_of(prop.formula, var)
+            assert q is not None and q.kind == "forall"
+            assert not ev.holds(q.body, i, tuple(sorted(env.items()))), (text, i, w)
+
+
+def test_witness_names_nested_foralls_and_leaves_out_exists():
+    text = ("property FILE = forall f. close(f) -> exists m. previously (not close(f) since "
+            "open(f, m))\n"
+            "property NEST = forall x. s -> forall y. (q(x, y) -> forall z. r(x, y, z))\n"
+            "property ALL = forall x. p(x)\n")
+    mon = load_spec_text(text, "w.rv").Monitor()
+    mon.step({"open": {(1, "r")}, "s": True})
+    assert mon.witness("FILE") is None and mon.witness("NEST") is None
+    assert mon.witness("ALL") == {"x": "(any value not seen so far)"}
+    mon.step({"close": {"b", 10, 2}, "s": True, "q": {("a", "b"), ("a", "c")},
+              "r": {("a", "b", "z")}, "p": {"x"}})
+    assert mon.witness("FILE") == {"f": "2"}  # the smallest: numbers by value first
+    assert mon.witness("NEST") == {"x": "a", "y": "b", "z": "(any value not seen so far)"}
+    with pytest.raises(KeyError):
+        mon.witness("NOPE")
+
+
+def _generator_2_log(path, n=400, low=300):
+    """DejaVu's FMSD'18 "generator 2" shape, small: files 1..n opened, closed
+    in reverse down to low, reopened, closed again, one extra close of n."""
+    lines = [f"open,{i},read" for i in range(1, n + 1)]
+    lines += [f"close,{i}" for i in range(n, low - 1, -1)]
+    lines += [f"open,{i},write" for i in range(low, n + 1)]
+    lines += [f"close,{i}" for i in range(n, low - 1, -1)]
+    lines.append(f"close,{n}")
+    path.write_text("\n".join(lines) + "\n")
+    return len(lines)
+
+
+def test_check_reports_the_witness(tmp_path):
+    from click.testing import CliRunner
+
+    from rvspec.cli import main
+
+    log = tmp_path / "g2.dejavu"
+    n = _generator_2_log(log)
+    spec = "specs/dejavu/file.rv"
+    text = CliRunner().invoke(main, ["check", spec, "--trace", str(log)])
+    assert text.exit_code == 1
+    assert f"FILE: VIOLATED at step {n - 1}, {log}:{n} for f = 400  (" in text.output
+    out = CliRunner().invoke(main, ["check", spec, "--trace", str(log), "--format", "json"])
+    (prop,) = json.loads(out.output)["properties"]
+    assert (prop["step"], prop["line"], prop["witness"]) == (n - 1, n, {"f": "400"})
+    # a property that holds, or fails without a forall over every value, has none
+    plain = tmp_path / "plain.rv"
+    plain.write_text("property E = exists f. open(f, f)\n")
+    out = CliRunner().invoke(main, ["check", str(plain), "--trace", str(log), "--format", "json"])
+    assert "witness" not in json.loads(out.output)["properties"][0]

@@ -107,6 +107,18 @@ class ScopePlanner:
         scope.nodes.append(node)
 
 
+def layout(scope: Scope) -> list[int]:
+    """The state of a binding: one entry per temporal node and nested
+    quantifier of the scope (their indices in ``scope.nodes``)."""
+    return [k for k, n in enumerate(scope.nodes)
+            if is_temporal(n) or isinstance(n, ir.Quantifier)]
+
+
+def slot_in_bits(scope: Scope, node: ir.Node) -> int:
+    """Where ``node``'s state is in a binding's bits."""
+    return layout(scope).index(scope.ids[node])
+
+
 def is_temporal(node) -> bool:
     return isinstance(node, (ir.Previously, ir.Once, ir.Historically, ir.Since))
 
@@ -131,8 +143,7 @@ class ScopeWriter:
     # -- state layout: one entry per temporal node and nested quantifier
 
     def layout(self, scope: Scope) -> list[int]:
-        return [k for k, n in enumerate(scope.nodes)
-                if is_temporal(n) or isinstance(n, ir.Quantifier)]
+        return layout(scope)
 
     def _init(self, scope: Scope) -> None:
         w = self.w
@@ -277,8 +288,8 @@ class ScopeWriter:
                         news[k] = f"s{k}"
                     case ir.Quantifier():
                         inner = scope.nested[node]
-                        args = "".join(ref[h] + ", " for h in inner.hoisted)
-                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].step(env + (x,), I, ({args}))")
+                        ctx = context_text(inner, ref.__getitem__, self.pred_index)
+                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].step(env + (x,), I, {ctx})")
                         news[k] = f"bits[{slot_of[k]}]"
                         changed.append(f"ch{k}")
                     case _:
@@ -287,6 +298,9 @@ class ScopeWriter:
             new_bits = "".join(news[k] + ", " for k in layout)
             w.line(f"nb = ({new_bits})")
             root = ref[scope.node.body]
+            # A binding with a live window reads the clock: it is never at a fixed point.
+            changed += [f"_w_live({news[k]})" for k in layout
+                        if getattr(scope.nodes[k], "interval", None) is not None]
             w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
         w.line()
 
@@ -323,6 +337,51 @@ def descendants(scope: Scope):
         yield from descendants(s)
 
 
-def uses_clock(scope: Scope, unit: str) -> bool:
-    return any(getattr(n, "interval", None) is not None and n.interval.unit == unit
-               for n in scope.all_nodes())
+def context_preds(scope: Scope) -> list[str]:
+    """The predicates read below ``scope`` by atoms that do not mention its
+    variable: a binding's verdict depends on all of their events, whatever the
+    binding's value (the atoms of the scope's own nodes all mention it)."""
+    names = set()
+    for inner in descendants(scope):
+        for n in inner.nodes:
+            if isinstance(n, ir.Pred) and scope.var not in free_vars(n):
+                names.add(n.name)
+    return sorted(names)
+
+
+def context_text(scope: Scope, ref, pred_index: dict[str, int]) -> str:
+    """The shared context of a scope, as the expression handed to its
+    ``_Quant.step``: what every binding reads that does not depend on the
+    binding's value (the hoisted nodes' values, computed by the enclosing
+    scope, and the events of ``context_preds``). A binding is skipped only
+    while this is unchanged; see ``_Quant``."""
+    items = [ref(h) for h in scope.hoisted]
+    items += [f"I[{pred_index[n]}]" for n in context_preds(scope)]
+    return "(" + "".join(i + ", " for i in items) + ")"
+
+
+def positive_foralls(node: ir.Node, stop=()) -> list[ir.Quantifier]:
+    """The ``forall`` quantifiers (over every value) reached from ``node``
+    through and, or and the right side of implies only: where such a
+    quantifier is false now and the formula is false, a falsifying binding of
+    the quantifier falsifies the formula too (forall distributes over these
+    connectives). Not through not, iff, temporal operators or exists."""
+    match node:
+        case ir.Quantifier(kind="forall", domain=None):
+            return [node]
+        case ir.And(args=xs) | ir.Or(args=xs):
+            return [q for x in xs for q in positive_foralls(x)]
+        case ir.Implies(right=b):
+            return positive_foralls(b)
+    return []
+
+
+def witness_tree(scope: Scope, slot_of) -> tuple:
+    """(variable, ((slot, subtree), ...)): how ``_witness`` names a
+    falsifying binding of ``scope``: its variable, then, in the binding's
+    state, the nested foralls in positive position of its body."""
+    children = []
+    for q in positive_foralls(scope.node.body):
+        if q in scope.nested:
+            children.append((slot_of(scope, q), witness_tree(scope.nested[q], slot_of)))
+    return (scope.var, tuple(children))
