@@ -157,8 +157,11 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
     if route is not None:
         steps, name = route_trace(route), "route"
     else:
-        steps = read_trace(trace_path, Schema.of_module(module), input_format,
-                           warn=lambda message: click.echo(f"warning: {message}", err=True))
+        # A spec that declares its inputs refuses undeclared keys outright; the typo
+        # warnings are for specs without declarations.
+        warn = (None if getattr(module, "DECLARED_INPUTS", None) is not None
+                else lambda message: click.echo(f"warning: {message}", err=True))
+        steps = read_trace(trace_path, Schema.of_module(module), input_format, warn=warn)
         name = "<stdin>" if trace_path == "-" else trace_path
     report = run_check(module, steps, name, properties, goals)
     if out_format == "json":

@@ -94,8 +94,14 @@ def test_misspelt_key_is_a_warning_and_keeps_the_verdict(tmp_path):
     trace = tmp_path / "trace.jsonl"
     row = '{"orientation": 90, "inside": [], "dangerously_clsoe": ["obstacles"]}\n'
     trace.write_text(row * 3)
-    r = cli("check", SAFETY, "--trace", trace, "--format", "json")
-    assert r.exit_code == 0
+    # A spec without input declarations: specs/safety.rv declares its inputs, so there the
+    # misspelt key is an error (tests/test_declarations.py), not a warning.
+    spec = tmp_path / "ca.rv"
+    spec.write_text("def going_east = 75 < orientation < 105\n"
+                    "property CA = never dangerously_close(obstacles)\n"
+                    "property OWE = inside(eastway) implies going_east\n")
+    r = cli("check", spec, "--trace", trace, "--format", "json")
+    assert r.exit_code == 0, r.stderr
     assert r.stderr == (f"warning: trace key 'dangerously_clsoe' ({trace}:1:35) is read by no "
                         "property; did you mean 'dangerously_close'?\n")
     assert r.stdout.startswith("{")

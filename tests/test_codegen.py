@@ -260,7 +260,10 @@ def test_line_map_points_back_to_the_spec():
         m = _re.search(r"# specs/safety.rv:(\d+):", lines[back - 1])
         named = int(m.group(1))
         assert spec_line == named, (gen_line, lines[gen_line - 1])
-    assert {s for _, s in line_map} >= {4, 6, 9, 12, 13}
+    spec_lines = Path("specs/safety.rv").read_text(encoding="utf-8").splitlines()
+    mapped = {s for _, s in line_map}
+    assert mapped >= {i for i, text in enumerate(spec_lines, 1) if text.startswith("property ")}
+    assert mapped & {i for i, text in enumerate(spec_lines, 1) if text.startswith("def ")}
 
 
 def test_predicate_values_name_what_the_spec_reads():

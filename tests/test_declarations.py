@@ -126,7 +126,6 @@ def test_run_check_validates_before_checking(routes):
 
 @pytest.mark.parametrize("route, position, node", [
     ("D,D6a,A", 2, "D6a"), ("D,D1,N13,N15,D6a,A", 5, "D6a"), ("X99", 1, "X99"),
-    ("D;D6A;A", 1, "D;D6A;A"), ("D D6A A", 1, "D D6A A"), ("D,D1,N1З,A", 3, "N1З"),
 ])
 def test_route_nodes_outside_the_domain_are_errors(route, position, node):
     result = CliRunner().invoke(main, ["check", str(SPECS / "routes.rv"), "--route", route])
@@ -134,6 +133,17 @@ def test_route_nodes_outside_the_domain_are_errors(route, position, node):
     assert result.output.startswith("--route: error: ")
     assert f"{node!r} is not in the domain of argument 1 of 'visit' (node {position} of the " \
            "route)" in result.output
+
+
+@pytest.mark.parametrize("route, position, item", [
+    ("D;D6A;A", 1, "D;D6A;A"), ("D D6A A", 1, "D D6A A"), ("D,D1,N1З,A", 3, "N1З"),
+])
+def test_malformed_route_items_are_errors_before_the_domain(route, position, item):
+    """A route item that is not a node name at all is a syntax error, located in --route."""
+    result = CliRunner().invoke(main, ["check", str(SPECS / "routes.rv"), "--route", route])
+    assert result.exit_code == 2, result.output
+    assert result.output.startswith("--route:1:")
+    assert f"error: route item {position} {item!r}" in result.output
 
 
 def test_check_trace_with_a_misspelt_key(tmp_path):
