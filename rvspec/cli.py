@@ -105,7 +105,9 @@ def compile(specs, out_dir):
 @click.option("--goals", is_flag=True, help="Print each mission's sequence of goals.")
 @click.option("--format", "out_format", type=click.Choice(["text", "json"]), default="text",
               show_default=True)
-def check(spec, trace_path, route, input_format, properties, goals, out_format):
+@click.option("--exact", is_flag=True,
+              help="Read CSV and JSON Lines line by line, not by the columnar fast path.")
+def check(spec, trace_path, route, input_format, properties, goals, out_format, exact):
     """Check a trace or a route against the properties and missions of SPEC."""
     from .check import format_report, run_check
     from .compile import load_spec
@@ -121,7 +123,10 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
     else:
         steps = read_trace(trace_path, Schema.of_module(module), input_format)
         name = "<stdin>" if trace_path == "-" else trace_path
-    report = run_check(module, steps, name, properties, goals)
+    report = None if exact or route is not None else _fast_check(
+        module, trace_path, input_format, name, properties, goals)
+    if report is None:
+        report = run_check(module, steps, name, properties, goals)
     if out_format == "json":
         click.echo(json.dumps({
             "trace": report.trace, "steps": report.steps, "ok": report.ok,
@@ -131,6 +136,15 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
     else:
         click.echo(format_report(report, goals))
     sys.exit(0 if report.ok else EXIT_VIOLATION)
+
+
+def _fast_check(module, trace_path, input_format, name, properties, goals):
+    """The columnar fast path (rvspec/columnar.py), or None where it does not apply."""
+    from .columnar import check_file
+    from .traces import guess_format
+
+    fmt = input_format or ("jsonl" if trace_path == "-" else guess_format(trace_path))
+    return check_file(module, trace_path, fmt, name, properties, goals)
 
 
 @main.command()

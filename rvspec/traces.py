@@ -87,6 +87,15 @@ def read_trace(path: str, schema: Schema, fmt: str | None = None
             stream.close()
 
 
+def read_lines(lines, name: str, schema: Schema, fmt: str) -> Iterator[tuple[int, dict]]:
+    """The exact reader of ``fmt`` over any iterable of text lines (a hook for
+    the fast path, rvspec/columnar.py, which re-reads a block of a file here)."""
+    reader = {"jsonl": _jsonl, "csv": _csv, "monpoly": _monpoly, "dejavu": _dejavu}[fmt]
+    for lineno, state in reader(lines, name, schema):
+        check_arity(state, schema, name, lineno)
+        yield lineno, state
+
+
 def route_trace(route: str) -> Iterator[tuple[int, dict]]:
     """``N1,N2,...`` -> one step ``{"visit": {Ni}}`` per node."""
     nodes = [n.strip() for n in route.split(",")]

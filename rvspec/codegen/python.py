@@ -311,6 +311,9 @@ class ModuleGenerator:
             self._step_method()
             w.line()
             self._batch_methods()
+            if not self.planner.scopes and not self.components:
+                w.line()
+                self._columns_method()
             for c in self.components:
                 c.emit_methods(w)
 
@@ -702,6 +705,109 @@ class ModuleGenerator:
     def _bounds(self, interval: ir.Interval) -> str:
         hi = "None" if interval.hi is None else _float_literal(interval.hi)
         return f"{_float_literal(interval.lo)}, {hi}"
+
+
+    # ------------------------------------------------------------ columns
+
+    def _columns_method(self) -> None:
+        """``run_columns``: T steps of one trace as columns, evaluated with the
+        batch code on one (1, T) row from the current state, then the state
+        after the last step computed from the same arrays and stored. Every
+        input check happens before the first store, so a bad chunk leaves the
+        monitor as it was (the caller may then step the chunk instead)."""
+        w = self.w
+        inputs = self.inputs
+        w.line("def run_columns(self, columns, time=None, length=None):")
+        with w.indent():
+            w.line('"""Advance over T steps of one trace given as columns: signals map to')
+            w.line("arrays (T,), predicates to {value: bool array (T,)}, ``time`` is the clock")
+            w.line("(T,) for specs that measure time; ``length`` is T when no column gives it.")
+            w.line("Exactly T calls of ``step``: return {property: the first step (counted")
+            w.line("from reset) at which it fails among these, or -1}. On bad input raises")
+            w.line('MonitorInputError and leaves the state as it was."""')
+            w.line("inputs, time, shape = _columns_rows(columns, time, length)")
+            w.line("n0 = self._n")
+            first = ", ".join(f"{name!r}: -1" for name in self.roots)
+            w.line("if shape[1] == 0:")
+            with w.indent():
+                w.line(f"return {{{first}}}")
+            w.line("zeros = _np.zeros(shape, dtype=bool)")
+            self.blocal = {}
+            for i, name in enumerate(sorted(inputs.booleans)):
+                self.blocal[name] = f"i{i}"
+                w.line(f"i{i} = _batch_bool(inputs, {name!r}, shape, _READERS[{name!r}])")
+            for i, name in enumerate(sorted(inputs.numbers)):
+                self.blocal[name] = f"x{i}"
+                w.line(f"x{i} = _batch_num(inputs, {name!r}, shape, _READERS[{name!r}])")
+            if inputs.uses_steps:
+                w.line("c_steps = _batch_clock(n0, shape, None, None)")
+            if inputs.uses_time:
+                w.line("if time is None:")
+                with w.indent():
+                    w.line("raise MonitorInputError('this spec measures time: run_columns "
+                           "needs time=', None, 'time')")
+                w.line("c_time = _batch_clock(0, shape, time, self._t)")
+            self.bleaf = {}
+            last_line = None
+            for k, node in enumerate(self.dag.nodes):
+                last_line = self._spec_comment(node, last_line)
+                i = getattr(node, "interval", None)
+                if i is not None and i.hi is not None and i.lo != 0:
+                    # the batch code's (N, T, T) window is quadratic in T
+                    a, b = self._window_operands(node)
+                    w.line(f"v{k} = {'~' if isinstance(node, ir.Historically) else ''}"
+                           f"_c_since_window({a}, {b}, {self._bclock(i)}, {self._bounds(i)}, "
+                           f"self._s{k}.candidates())", node.span)
+                else:
+                    self._batch_node(k, node)
+            # the state after the last step, from the same arrays
+            updates = []
+            for k, node in enumerate(self.dag.nodes):
+                i = getattr(node, "interval", None)
+                start = "n0" if i is not None and i.unit == "steps" else "None"
+                match node:
+                    case ir.Previously(arg=a):
+                        updates.append((k, f"_last_value({self._bv(a)})"))
+                    case ir.Once(interval=None) | ir.Historically(interval=None) | ir.Since(
+                            interval=None):
+                        updates.append((k, f"_last_value(v{k})"))
+                    case ir.Once() | ir.Historically() | ir.Since():
+                        a, b = self._window_operands(node)
+                        c = self._bclock(i)
+                        if i.hi is None:
+                            updates.append((k, f"_c_oldest_state({a}, {b}, {c}, self._s{k}, "
+                                            f"{start})"))
+                        elif i.lo == 0:
+                            updates.append((k, f"_c_newest_state({a}, {b}, {c}, self._s{k}, "
+                                            f"{start})"))
+                        else:
+                            updates.append((k, f"_c_window_state({a}, {b}, {c}, "
+                                            f"self._s{k}, {start})"))
+            for k, expr in updates:
+                w.line(f"u{k} = {expr}")
+            for k, _ in updates:
+                if f"_s{k}" in self.windows:
+                    w.line(f"self._s{k}.cands = u{k}")
+                else:
+                    w.line(f"self._s{k} = u{k}")
+            if inputs.uses_time:
+                w.line("self._t = float(time[0, -1])")
+            w.line("self._n = n0 + shape[1]")
+            items = ", ".join(f"{name!r}: _first_false_from(n0, {self._bv(self.dag.nodes[k])})"
+                              for name, k in self.roots.items())
+            w.line(f"return {{{items}}}")
+
+    def _window_operands(self, node) -> tuple[str, str]:
+        """(a, b) of ``a since[..] b`` for a bounded node, ``None`` for an
+        ``a`` that is true throughout (once, historically)."""
+        match node:
+            case ir.Once(arg=x):
+                return "None", self._bv(x)
+            case ir.Historically(arg=x):
+                return "None", f"~{self._bv(x)}"
+            case ir.Since(left=a, right=b):
+                return self._bv(a), self._bv(b)
+        raise AssertionError(type(node).__name__)
 
 
 def _bound(interval: ir.Interval, value) -> str:

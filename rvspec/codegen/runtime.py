@@ -534,6 +534,155 @@ def _b_since_window(a, b, clock, lo, hi, history, steps=None):
 def _first_false(v):
     bad = ~v
     return _np.where(bad.any(axis=1), bad.argmax(axis=1), -1)
+
+
+# ---- run_columns: one trace as (1, T) rows, the state carried from chunk to chunk
+
+
+def _columns_rows(columns, time, length):
+    """Columns (T,) -> batch inputs (1, T), time (1, T) or None, and (1, T)."""
+    if not isinstance(columns, dict):
+        raise MonitorInputError("run_columns takes a dict of columns")
+    sizes = set() if length is None else {int(length)}
+
+    def row(x, name):
+        x = _np.asarray(x)
+        if x.ndim != 1:
+            raise MonitorInputError(f"column '{name}' must be one-dimensional", None, name)
+        sizes.add(len(x))
+        return x.reshape(1, -1)
+
+    inputs = {}
+    for key, x in columns.items():
+        if isinstance(x, dict):
+            inputs[key] = {v: row(a, key) for v, a in x.items()}
+        else:
+            inputs[key] = row(x, key)
+    if time is not None:
+        time = row(_np.asarray(time, dtype=float), "time")
+    if len(sizes) != 1:
+        raise MonitorInputError("run_columns needs columns of one length"
+                                + (" (or length=)" if not sizes else f", got {sorted(sizes)}"))
+    return inputs, time, (1, sizes.pop())
+
+
+def _last_value(x):
+    return bool(x[0, -1])
+
+
+def _first_false_from(start, v):
+    bad = ~v[0]
+    i = int(bad.argmax())
+    return start + i if bad[i] else -1
+
+
+def _last_fail(a):
+    """The last step of the row at which ``a`` fails, -1 if none (``a`` None
+    is true throughout)."""
+    if a is None:
+        return -1
+    nz = _np.flatnonzero(~a[0])
+    return int(nz[-1]) if len(nz) else -1
+
+
+def _clock_value(clock, j, start):
+    """The clock at step j as the scalar code keeps it: the step index (an int)
+    when counting steps (``start`` is the row's first step), else the time."""
+    return start + int(j) if start is not None else float(clock[0, j])
+
+
+def _c_oldest_state(a, b, clock, s, start):
+    """The state of ``a since[lo:] b`` after the row: the clock of the oldest
+    ``b`` since the last failure of ``a`` (the failing step included), or the
+    state before the row if ``a`` never fails in it and it had one."""
+    f = _last_fail(a)
+    if f < 0 and s is not None:
+        return s
+    hits = _np.flatnonzero(b[0, max(f, 0):])
+    return _clock_value(clock, max(f, 0) + hits[0], start) if len(hits) else None
+
+
+def _c_newest_state(a, b, clock, s, start):
+    """The state of ``a since[0:hi] b`` after the row: the scalar code sets it
+    to the clock where ``b`` holds, else to -inf where ``a`` fails; the last
+    such step decides, and with none the state is unchanged."""
+    events = b[0] if a is None else (b[0] | ~a[0])
+    nz = _np.flatnonzero(events)
+    if not len(nz):
+        return s
+    j = int(nz[-1])
+    return _clock_value(clock, j, start) if b[0, j] else -_math.inf
+
+
+def _c_window_state(a, b, clock, window, start):
+    """The candidates of ``a since[lo:hi] b`` (``_Window``) after the row. The
+    scalar code drops a candidate once it is older than ``hi`` or a newer one
+    is eligible (at least ``lo`` old); both only become more true as the clock
+    grows, so applying them once at the last step to every candidate since the
+    last failure of ``a`` leaves the same candidates as applying them at every
+    step."""
+    f = _last_fail(a)
+    c_end = clock[0, -1]
+    values = list(window.cands) if f < 0 else []
+    js = max(f, 0) + _np.flatnonzero(b[0, max(f, 0):])
+    js = js[c_end - clock[0, js] <= window.hi]
+    values = [x for x in values if c_end - x <= window.hi]
+    values += [_clock_value(clock, j, start) for j in js]
+    eligible = [i for i, x in enumerate(values) if c_end - x >= window.lo]
+    return _deque(values[eligible[-1]:] if eligible else values)
+
+
+def _c_first_within(c, hi):
+    """For each step i of the clock row c, the first j with c[i] - c[j] <= hi
+    (exactly as the scalar code subtracts; searchsorted only starts the search)."""
+    i = _np.arange(len(c))
+    j = _np.minimum(_np.searchsorted(c, c - hi, "left"), i)
+    while True:
+        m = (j > 0) & (c - c[_np.maximum(j - 1, 0)] <= hi)
+        if not m.any():
+            break
+        j[m] -= 1
+    while True:
+        m = c - c[j] > hi
+        if not m.any():
+            return j
+        j[m] += 1
+
+
+def _c_last_beyond(c, lo):
+    """For each step i, the last j <= i with c[i] - c[j] >= lo, or -1."""
+    i = _np.arange(len(c))
+    j = _np.minimum(_np.searchsorted(c, c - lo, "right") - 1, i)
+    while True:
+        m = (j < i) & (c - c[_np.minimum(j + 1, i)] >= lo)
+        if not m.any():
+            break
+        j[m] += 1
+    while True:
+        m = (j >= 0) & (c - c[_np.maximum(j, 0)] < lo)
+        if not m.any():
+            return j
+        j[m] -= 1
+
+
+def _c_since_window(a, b, clock, lo, hi, history):
+    """``a since[lo:hi] b`` (0 < lo <= hi < inf) over one row in O(T log T):
+    some step j since the last failure of ``a`` (the failing step included)
+    where ``b`` held, lo <= c_i - c_j <= hi; ``history`` are the candidates
+    from before the row, live while ``a`` has not failed in it."""
+    c, bb = clock[0], b[0]
+    t = len(c)
+    fail = _np.full(t, -1) if a is None else _last_index(~a, -1)[0]
+    first = _np.maximum(_c_first_within(c, hi), fail)
+    last = _c_last_beyond(c, lo)
+    count = _np.concatenate(([0], _np.cumsum(bb, dtype=_np.int64)))
+    out = (last >= first) & (count[last + 1] - count[first] > 0)
+    if history:
+        age = c[:, None] - _np.asarray(history, dtype=float)[None, :]
+        out |= ((age >= lo) & (age <= hi)).any(axis=1) & (fail == -1)
+    return out[None, :]
+
+
 # --- rvspec runtime ends ---
 
 

@@ -1,0 +1,452 @@
+"""The fast path of ``rvspec check`` for CSV and JSON Lines files.
+
+The file is read a block of lines at a time (``BLOCK_BYTES``, cut after a
+newline); pyarrow parses each block into columns, which go to the generated
+module's ``Monitor.run_columns``: the monitor's batch code over the block as
+one row, starting from the monitor's state and leaving the state after the
+block's last step, exactly as stepping would. Memory is one block, whatever
+the length of the file.
+
+The columns must mean exactly what the line-by-line readers of
+``rvspec/traces.py`` would read. Wherever they might not (a parse or type
+error, a blank line, a null, a missing or duplicated column, NaN, quotes in
+CSV, integers arithmetic could treat differently, non-increasing time, a
+predicate's arity, ...), the block is re-read by the exact reader instead and
+stepped through the monitor's own stream loop from the same state: the
+verdicts are the same, and so is the ``file:line:col`` of any error. Every
+check below is a condition under which the two readers are known to agree;
+none decides a verdict.
+
+Used when pyarrow is installed (``pip install 'rvspec[fast]'``), the trace is
+a file (not stdin) and the spec has no missions and no quantifiers over every
+value (their monitors have no ``run_columns``); otherwise ``check_file``
+returns None and the caller reads the trace line by line.
+"""
+
+from __future__ import annotations
+
+import io
+import itertools
+import re
+
+import numpy as np
+
+from . import traces
+from .check import Report, _run_properties, run_check
+from .errors import TraceError
+
+BLOCK_BYTES = 4 << 20
+
+# JSON integers are Python ints in the exact path (exact arithmetic), floats
+# here: integral values up to this size give the same results through
+# +, -, * of up to three factors (products stay below 2**53). Times are only
+# subtracted, so 2**53 suffices for them.
+INT_LIMIT = 2.0**17
+TIME_INT_LIMIT = 2.0**53
+
+_TRUE = ["true", "True", "TRUE", "1", "t", "T", "yes", "Yes", "YES"]
+_FALSE = ["false", "False", "FALSE", "0", "f", "F", "no", "No", "NO"]
+_BLANK_LINE = re.compile(rb"\n[ \t\r]*\n")
+_JSON_NULL = re.compile(rb":\s*null")
+
+
+def available() -> bool:
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def supports(module) -> bool:
+    return hasattr(module.Monitor, "run_columns") and available()
+
+
+class _Exact(Exception):
+    """This block must be read by the exact reader."""
+
+
+def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
+               goals: bool = False, block_bytes: int = BLOCK_BYTES) -> Report | None:
+    """Check a CSV or JSON Lines file through ``run_columns``; None when the
+    fast path does not apply (the caller then reads the file line by line)."""
+    if fmt not in ("csv", "jsonl") or path == "-" or not supports(module):
+        return None
+    report = run_check(module, iter(()), trace_name, properties, goals)  # names checked
+    schema = traces.Schema.of_module(module)
+    try:
+        f = open(path, "rb")
+    except OSError as e:
+        raise TraceError(f"cannot read trace: {e.strerror}", path) from None
+    with f:
+        return _Checker(module, schema, f, fmt, trace_name, report, block_bytes).run()
+
+
+class _Checker:
+    def __init__(self, module, schema, f, fmt, name, report, block_bytes):
+        self.module, self.schema, self.f, self.fmt, self.name = module, schema, f, fmt, name
+        self.report, self.block_bytes = report, block_bytes
+        self.mon = module.Monitor()
+        self.header_line: str | None = None  # CSV: the header, as the exact reader reads it
+        self.csv_columns: dict[str, tuple] = {}
+
+    # ------------------------------------------------------------ driver
+
+    def run(self) -> Report:
+        head = self.f.read(3)
+        if head != b"\xef\xbb\xbf":  # utf-8-sig: a byte-order mark is not part of the text
+            self.f.seek(0)
+        line = 1  # the line number of the block's first line
+        if self.fmt == "csv":
+            header = self.f.readline()
+            if not header.strip():
+                return self._exact_rest(line, header)
+            self.header_line = header.decode("utf-8", errors="strict") if header.isascii() \
+                else None
+            if self.header_line is None or not self._plan_csv(header):
+                return self._exact_rest(line, header)
+            line += _count_lines(header)
+        tail = b""
+        while True:
+            data = self.f.read(self.block_bytes)
+            if not data:
+                block, tail = tail, b""
+            else:
+                data = tail + data
+                cut = data.rfind(b"\n") + 1
+                if cut == 0:
+                    tail = data
+                    continue
+                block, tail = data[:cut], data[cut:]
+            if not block:
+                break
+            if self.fmt == "csv" and b'"' in block:
+                # a quoted cell may run over lines (and over blocks): from here on,
+                # the exact reader reads the rest of the file as one stream
+                return self._exact_rest(line, block + tail)
+            lines = _count_lines(block)
+            try:
+                columns, times, report_times = self._columns(block, lines)
+                self._fast(columns, times, report_times, line, lines)
+            except _Exact:
+                self._exact(line, [block])
+            except self.module.MonitorInputError:  # the state is left as it was
+                self._exact(line, [block])
+            line += lines
+        self.report.steps = self.mon.steps
+        return self.report
+
+    def _fast(self, columns, times, report_times, line, lines):
+        with np.errstate(all="ignore"):  # inf and nan as in Python floats, silently
+            first = self.mon.run_columns(columns, time=times, length=lines)
+        n0 = self.mon.steps - lines
+        for p in self.report.properties:
+            step = first.get(p.name, -1)
+            if p.holds and step >= 0:
+                t = None if report_times is None else report_times[step - n0]
+                p.violated_at(step, line + step - n0, {"time": t})
+
+    def _exact(self, line, chunks, text=()):
+        """Step the exact reader's states for the text of ``chunks`` (whole
+        lines, bytes) or ``text`` (lines), which starts at ``line`` of the
+        file, from the monitor's state."""
+        def text_lines():
+            if self.header_line is not None:
+                yield self.header_line
+            yield from itertools.repeat("\n", line - 1 - (self.header_line is not None))
+            for chunk in chunks:
+                yield from io.TextIOWrapper(io.BytesIO(chunk), encoding="utf-8", newline="")
+            yield from text
+
+        steps = traces.read_lines(text_lines(), self.name, self.schema, self.fmt)
+        pending = [p for p in self.report.properties if p.holds]
+        try:
+            _run_properties(self.module, self.mon, steps, self.name, pending)
+        except UnicodeDecodeError as e:
+            raise TraceError(f"the trace is not UTF-8 text ({e.reason})", self.name) from None
+
+    def _exact_rest(self, line, first: bytes) -> Report:
+        """The exact reader from ``first`` (the bytes just read, starting at
+        ``line``) to the end of the file, as one stream."""
+        if line == 1:
+            self.header_line = None
+        self.f.seek(self.f.tell() - len(first))
+        text = io.TextIOWrapper(self.f, encoding="utf-8", newline="")
+        try:
+            self._exact(line, [], text)
+        finally:
+            text.detach()
+        self.report.steps = self.mon.steps
+        return self.report
+
+    # ------------------------------------------------------------ blocks
+
+    def _columns(self, block: bytes, lines: int):
+        """The block's columns for ``run_columns``, the clock, and the time to
+        report at each step (None without a time column); _Exact when the
+        exact reader might read the block differently."""
+        if b"\r" in block.replace(b"\r\n", b""):  # a lone CR ends a line there
+            raise _Exact
+        if _BLANK_LINE.search(b"\n" + block):  # skipped by the exact readers
+            raise _Exact
+        if not block.isascii():
+            try:
+                block.decode("utf-8")
+            except UnicodeDecodeError:
+                raise _Exact from None
+        if self.fmt == "csv":
+            table = self._read_csv(block)
+        else:
+            table = self._read_json(block)
+        if table.num_rows != lines:
+            raise _Exact
+        if self.fmt == "csv":
+            return self._csv_columns(table)
+        return self._json_columns(table, block)
+
+    # ------------------------------------------------------------ CSV
+
+    def _plan_csv(self, header: bytes) -> bool:
+        """Classify the header's columns as the exact CSV reader does; False
+        when the exact reader should read the whole file."""
+        if b'"' in header or b"\r" in header.replace(b"\r\n", b""):
+            return False
+        names = [h.strip() for h in self.header_line.rstrip("\r\n").split(",")]
+        if len(set(names)) != len(names):
+            return False
+        s = self.schema
+        needed = s.booleans | s.numbers | ({"time"} if s.uses_time else set())
+        if not needed <= set(names):
+            return False  # the exact reader reports the missing column
+        if not names or names == [""]:
+            return False
+        self.csv_names = names
+        for h in names:
+            pred = traces.split_pred_key(h) if "(" in h else None
+            if pred is not None:
+                self.csv_columns[h] = ("pred_bool",) + pred
+            elif h in s.predicates:
+                self.csv_columns[h] = ("pred_list", h, None)
+            elif h in s.booleans:
+                self.csv_columns[h] = ("bool", h, None)
+            elif h in s.numbers or h == "time":
+                self.csv_columns[h] = ("num", h, None)
+        # A row of blank cells is skipped by the exact reader; one typed cell
+        # (Boolean or number) cannot be blank here, so it would be noticed.
+        self.csv_typed = any(k != "pred_list" for k, _, _ in self.csv_columns.values())
+        return bool(self.csv_columns)
+
+    def _read_csv(self, block: bytes):
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+
+        types = {}
+        for h, (kind, _, _) in self.csv_columns.items():
+            types[h] = {"pred_bool": pa.bool_(), "bool": pa.bool_(), "num": pa.float64(),
+                        "pred_list": pa.string()}[kind]
+        try:
+            return pcsv.read_csv(
+                io.BytesIO(block),
+                read_options=pcsv.ReadOptions(column_names=self.csv_names),
+                parse_options=pcsv.ParseOptions(quote_char=False),
+                convert_options=pcsv.ConvertOptions(
+                    column_types=types, include_columns=list(types), true_values=_TRUE,
+                    false_values=_FALSE, strings_can_be_null=False))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
+            raise _Exact from None
+
+    def _csv_columns(self, table):
+        s = self.schema
+        columns: dict = {}
+        report_times = None
+        for h, (kind, key, arg) in self.csv_columns.items():
+            col = table.column(h)
+            if col.null_count:
+                raise _Exact
+            if kind == "pred_bool":
+                x = col.to_numpy()
+                if key in s.predicates:
+                    if _arity(arg) != s.predicates[key] and x.any():
+                        raise _Exact  # the exact reader reports the arity
+                    self._add_pred(columns, key, arg, x)
+            elif kind == "pred_list":
+                self._csv_list(columns, key, col)
+            elif kind == "bool":
+                columns[key] = col.to_numpy()
+            else:
+                x = col.to_numpy()
+                if np.isnan(x).any():
+                    raise _Exact
+                if key == "time":
+                    report_times = x
+                if key in s.numbers:
+                    columns[key] = x
+        times = report_times if s.uses_time else None
+        return columns, times, None if report_times is None else report_times.tolist()
+
+    def _csv_list(self, columns, key, col):
+        """A column of ``;``-separated values: each distinct cell's values as
+        the exact reader parses them (``traces.event_value``)."""
+        import pyarrow.compute as pc
+
+        arity = self.schema.predicates[key]
+        encoded = pc.dictionary_encode(col).combine_chunks()
+        cells = encoded.dictionary.to_pylist()
+        indices = encoded.indices.to_numpy()
+        if not self.csv_typed and any(not cell.strip() for cell in cells):
+            raise _Exact  # perhaps a blank row
+        values = [{traces.event_value(v) for v in cell.split(";") if v.strip()}
+                  for cell in cells]
+        if arity != 1 and any(values):
+            raise _Exact
+        for c in self.module.PREDICATE_VALUES.get(key) or ():
+            hit = np.array([c in vs for vs in values], dtype=bool)
+            self._add_pred(columns, key, c, hit[indices])
+
+    # ------------------------------------------------------------ JSON Lines
+
+    def _read_json(self, block: bytes):
+        import pyarrow as pa
+        import pyarrow.json as pjson
+
+        try:
+            return pjson.read_json(io.BytesIO(block))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
+            raise _Exact from None
+
+    def _json_columns(self, table, block: bytes):
+        import pyarrow as pa
+
+        s = self.schema
+        columns: dict = {}
+        names = table.column_names
+        plain = set(names)
+        nulls_are_missing = None  # decided once per block when needed
+
+        def missing_ok(col):
+            nonlocal nulls_are_missing
+            if not col.null_count:
+                return True
+            if nulls_are_missing is None:  # a null literal would be an error
+                nulls_are_missing = _JSON_NULL.search(block) is None
+            return nulls_are_missing
+
+        for h in names:
+            col = table.column(h)
+            pred = traces.split_pred_key(h) if "(" in h else None
+            if pred is not None:
+                pname, arg = pred
+                if not pa.types.is_boolean(col.type) and not pa.types.is_null(col.type):
+                    raise _Exact
+                if pname in plain and pname not in s.predicates:
+                    raise _Exact  # "given twice", or overwritten: as the exact reader decides
+                if not missing_ok(col):
+                    raise _Exact
+                if pname in s.predicates:
+                    x = _bools(col)
+                    if _arity(arg) != s.predicates[pname] and x.any():
+                        raise _Exact
+                    self._add_pred(columns, pname, arg, x)
+            elif h in s.predicates:
+                if not missing_ok(col):
+                    raise _Exact
+                self._json_list(columns, h, col)
+            elif h in s.booleans:
+                if not pa.types.is_boolean(col.type) or col.null_count:
+                    raise _Exact
+                columns[h] = col.to_numpy()
+            elif h in s.numbers:
+                columns[h] = _json_numbers(col, INT_LIMIT)
+        for needed in s.booleans | s.numbers:
+            if needed not in columns:
+                raise _Exact  # the exact reader reports the missing signal
+        report_times = None
+        if "time" in plain:
+            col = table.column("time")
+            times = _json_numbers(col, TIME_INT_LIMIT)
+            report_times = col.to_pylist() if pa.types.is_integer(col.type) else times.tolist()
+        elif s.uses_time:
+            raise _Exact
+        return columns, times if s.uses_time else None, report_times
+
+    def _json_list(self, columns, key, col):
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        t = col.type
+        if not pa.types.is_list(t):
+            if pa.types.is_null(t):
+                return  # the key is missing from every line: no values
+            raise _Exact
+        item = t.value_type
+        if pa.types.is_null(item):
+            return  # only empty lists
+        if self.schema.predicates[key] != 1 or not (
+                pa.types.is_string(item) or pa.types.is_integer(item)
+                or pa.types.is_floating(item)):
+            raise _Exact  # tuples, Booleans (True == 1 in a Python set), nesting
+        col = col.combine_chunks()
+        flat = pc.list_flatten(col).to_numpy(zero_copy_only=False)
+        parents = pc.list_parent_indices(col).to_numpy()
+        n = len(col)
+        for c in self.module.PREDICATE_VALUES.get(key) or ():
+            if pa.types.is_string(item):
+                if not isinstance(c, str):
+                    continue  # a JSON string never equals a number
+                hit = flat == c
+            else:
+                if isinstance(c, str):
+                    continue
+                if abs(c) >= TIME_INT_LIMIT:
+                    raise _Exact
+                hit = flat == float(c) if pa.types.is_floating(item) else flat == c
+            x = np.zeros(n, dtype=bool)
+            x[parents[hit]] = True
+            self._add_pred(columns, key, c, x)
+
+    # ------------------------------------------------------------ shared
+
+    @staticmethod
+    def _add_pred(columns, name, value, x):
+        """Predicate ``name`` holds for ``value`` where x (OR with earlier
+        columns for the same value: the exact readers take the union)."""
+        table = columns.setdefault(name, {})
+        table[value] = table[value] | x if value in table else x
+
+
+def _count_lines(block: bytes) -> int:
+    """Lines as Python's text streams count them (LF, CRLF or a lone CR ends
+    a line; a last line without an end counts)."""
+    ends = block.count(b"\n") + block.count(b"\r") - block.count(b"\r\n")
+    return ends + (1 if block and block[-1:] not in (b"\n", b"\r") else 0)
+
+
+def _arity(arg) -> int:
+    return len(arg) if isinstance(arg, tuple) else 1
+
+
+def _bools(col) -> np.ndarray:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if pa.types.is_null(col.type):
+        return np.zeros(len(col), dtype=bool)
+    return pc.fill_null(col, False).to_numpy()
+
+
+def _json_numbers(col, int_limit: float) -> np.ndarray:
+    """A JSON column of numbers as floats; _Exact for anything else, and for
+    integral values too big to mean the same as a float (a JSON integer is a
+    Python int in the exact path; pyarrow turns integers beyond int64 into
+    floats silently)."""
+    import pyarrow as pa
+
+    if col.null_count or not (pa.types.is_integer(col.type) or pa.types.is_floating(col.type)):
+        raise _Exact
+    x = col.to_numpy().astype(float, copy=False)
+    if np.isnan(x).any():
+        raise _Exact
+    big = np.abs(x) > int_limit
+    if big.any() and (np.floor(x[big]) == x[big]).any():
+        raise _Exact
+    return x
