@@ -185,9 +185,13 @@ class _Checker:
         """The block's columns for ``run_columns``, the clock, and the time to
         report at each step (None without a time column); _Exact when the
         exact reader might read the block differently."""
-        if b"\r" in block.replace(b"\r\n", b""):  # a lone CR ends a line there
-            raise _Exact
-        if _BLANK_LINE.search(b"\n" + block):  # skipped by the exact readers
+        if b"\r" in block and b"\r" in block.replace(b"\r\n", b""):
+            raise _Exact  # a lone CR ends a line there
+        # Blank lines are skipped by both readers, which changes the numbering. In
+        # CSV a line gives at most one row, so rows == lines below excludes them; in
+        # JSON two objects on one line could make up for one.
+        if self.fmt == "jsonl" and (block[:1] in (b"\n", b"\r", b" ", b"\t")
+                                    or _BLANK_LINE.search(block)):
             raise _Exact
         if not block.isascii():
             try:
@@ -287,10 +291,8 @@ class _Checker:
     def _csv_list(self, columns, key, col):
         """A column of ``;``-separated values: each distinct cell's values as
         the exact reader parses them (``traces.event_value``)."""
-        import pyarrow.compute as pc
-
         arity = self.schema.predicates[key]
-        encoded = pc.dictionary_encode(col).combine_chunks()
+        encoded = col.combine_chunks().dictionary_encode()
         cells = encoded.dictionary.to_pylist()
         indices = encoded.indices.to_numpy()
         if not self.csv_typed and any(not cell.strip() for cell in cells):
@@ -371,7 +373,6 @@ class _Checker:
 
     def _json_list(self, columns, key, col):
         import pyarrow as pa
-        import pyarrow.compute as pc
 
         t = col.type
         if not pa.types.is_list(t):
@@ -386,8 +387,10 @@ class _Checker:
                 or pa.types.is_floating(item)):
             raise _Exact  # tuples, Booleans (True == 1 in a Python set), nesting
         col = col.combine_chunks()
-        flat = pc.list_flatten(col).to_numpy(zero_copy_only=False)
-        parents = pc.list_parent_indices(col).to_numpy()
+        offsets = col.offsets.to_numpy()
+        flat = col.values.slice(offsets[0], offsets[-1] - offsets[0]).to_numpy(
+            zero_copy_only=False)
+        parents = np.repeat(np.arange(len(col)), np.diff(offsets))
         n = len(col)
         for c in self.module.PREDICATE_VALUES.get(key) or ():
             if pa.types.is_string(item):
@@ -417,7 +420,9 @@ class _Checker:
 def _count_lines(block: bytes) -> int:
     """Lines as Python's text streams count them (LF, CRLF or a lone CR ends
     a line; a last line without an end counts)."""
-    ends = block.count(b"\n") + block.count(b"\r") - block.count(b"\r\n")
+    ends = block.count(b"\n")
+    if b"\r" in block:
+        ends += block.count(b"\r") - block.count(b"\r\n")
     return ends + (1 if block and block[-1:] not in (b"\n", b"\r") else 0)
 
 
@@ -427,11 +432,11 @@ def _arity(arg) -> int:
 
 def _bools(col) -> np.ndarray:
     import pyarrow as pa
-    import pyarrow.compute as pc
 
     if pa.types.is_null(col.type):
         return np.zeros(len(col), dtype=bool)
-    return pc.fill_null(col, False).to_numpy()
+    x = col.to_numpy(zero_copy_only=False)  # nulls (missing keys) become None
+    return x.astype(bool) if x.dtype == object else x
 
 
 def _json_numbers(col, int_limit: float) -> np.ndarray:

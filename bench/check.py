@@ -1,0 +1,208 @@
+"""End-to-end throughput of ``rvspec check`` against a plain Python loop.
+
+    python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--mcap]
+
+Writes one random robot trace of ``--steps`` steps (time, orientation, speed,
+``inside`` and ``dangerously_close`` as value lists) as JSON Lines and as CSV,
+then, for each format and each of ``--repeat`` rounds, measures steps per
+second of:
+- ``rvspec check specs/safety.rv + SPEED`` as a command, start-up included
+  (CA, OWE, OWW, OW from specs/safety.rv and ``SPEED = historically[0:20]
+  (speed < 12.5)``), its peak RSS from ``wait4``;
+- the same with ``--exact`` (the line-by-line reader);
+- the baseline: a Python loop reading the file with ``json``/``csv`` and
+  feeding reelay's discrete-timed monitors for CA, OWE, OWW and SPEED, in
+  this process (no start-up counted), which must find the same first
+  violations as rvspec.
+``--big`` also measures the peak RSS of the fast path at 10x the steps (to
+show it flat); ``--mcap`` times ``rvspec check`` on the trace as an MCAP file
+(ROS 2 messages, rvspec/bags.py). Prints the ranges over the rounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.peers import to_reelay
+from rvspec.compile import analyse
+
+ROOT = Path(__file__).resolve().parent.parent
+SPEED = "property SPEED = historically[0:20] (speed < 12.5)"
+
+PEER_SPEC = """
+def going_east = 75 < orientation < 105
+def going_west = 255 < orientation < 285
+def entered_e = inside_eastway and not previously inside_eastway
+def entered_w = inside_westway and not previously inside_westway
+property CA = never dc_obstacles
+property OWE = inside_eastway implies (going_east since entered_e)
+property OWW = inside_westway implies (going_west since entered_w)
+property SPEED = historically[0:20] (speed < 12.5)
+"""
+
+
+def make_columns(n: int, seed: int = 1) -> dict[str, np.ndarray]:
+    """A robot drifting around east, in and out of the eastway, rarely close
+    to an obstacle, its speed now and then above 12.5."""
+    rng = np.random.default_rng(seed)
+    orientation = 90 + ((np.cumsum(rng.normal(0, 2.0, n)) % 360) - 180) * 0.15
+    return {"time": np.arange(n) * 0.2, "orientation": np.round(orientation, 3),
+            "speed": np.round(rng.uniform(0, 12.52, n), 2),
+            "eastway": (np.cumsum(rng.random(n) < 0.001) % 2) == 1,
+            "westway": np.zeros(n, dtype=bool),
+            "close": rng.random(n) < 2e-6}
+
+
+def write_traces(cols, directory: Path, block: int = 200_000) -> dict[str, Path]:
+    """The columns as JSON Lines and CSV files, written a block at a time."""
+    paths = {"jsonl": directory / "trace.jsonl", "csv": directory / "trace.csv"}
+    n = len(cols["time"])
+    with open(paths["jsonl"], "w") as fj, open(paths["csv"], "w") as fc:
+        fc.write("time,orientation,speed,inside,dangerously_close\n")
+        for a in range(0, n, block):
+            sl = slice(a, a + block)
+            t, o, s = (cols[k][sl].tolist() for k in ("time", "orientation", "speed"))
+            e, c = cols["eastway"][sl].tolist(), cols["close"][sl].tolist()
+            fj.write("".join(
+                f'{{"time": {ti:.1f}, "orientation": {oi}, "speed": {si}, '
+                f'"inside": [{chr(34) + "eastway" + chr(34) if ei else ""}], '
+                f'"dangerously_close": [{chr(34) + "obstacles" + chr(34) if ci else ""}]}}\n'
+                for ti, oi, si, ei, ci in zip(t, o, s, e, c, strict=True)))
+            fc.write("".join(f"{ti:.1f},{oi},{si},{'eastway' if ei else ''},"
+                             f"{'obstacles' if ci else ''}\n"
+                             for ti, oi, si, ei, ci in zip(t, o, s, e, c, strict=True)))
+    return paths
+
+
+def run_cli(args: list[str]) -> tuple[float, int, dict]:
+    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "rvspec.cli", *args, "--format", "json"],
+                            stdout=subprocess.PIPE, cwd=ROOT)
+    out = proc.stdout.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    secs = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode not in (0, 1):
+        raise SystemExit(f"rvspec {' '.join(args)} failed with status {proc.returncode}")
+    report = json.loads(out)
+    firsts = {p["property"]: p.get("step", -1) for p in report["properties"]}
+    return secs, usage.ru_maxrss, firsts
+
+
+def reelay_monitors():
+    import reelay
+
+    spec = analyse(PEER_SPEC)
+    return {p.name: reelay.discrete_timed_monitor(pattern=to_reelay(p.formula), condense=False)
+            for p in spec.properties}
+
+
+def baseline(path: Path, fmt: str) -> tuple[float, dict]:
+    """A plain Python loop: json/csv reading plus reelay's monitors."""
+    monitors = reelay_monitors()
+    updates = [(name, m.update) for name, m in monitors.items()]
+    first = dict.fromkeys(monitors, -1)
+    t0 = time.perf_counter()
+    with open(path, newline="") as f:
+        if fmt == "jsonl":
+            rows = (json.loads(line) for line in f)
+        else:
+            reader = csv.reader(f)
+            next(reader)
+            rows = ({"orientation": float(r[1]), "speed": float(r[2]),
+                     "inside": r[3].split(";") if r[3] else [],
+                     "dangerously_close": r[4].split(";") if r[4] else []} for r in reader)
+        for i, d in enumerate(rows):
+            step = {"time": i, "orientation": d["orientation"], "speed": d["speed"],
+                    "inside_eastway": "eastway" in d["inside"],
+                    "inside_westway": "westway" in d["inside"],
+                    "dc_obstacles": "obstacles" in d["dangerously_close"]}
+            for name, update in updates:
+                if not update(step)["value"] and first[name] < 0:
+                    first[name] = i
+    return time.perf_counter() - t0, first
+
+
+def span(xs, fmt="{:.0f}"):
+    lo, hi = min(xs), max(xs)
+    return fmt.format(lo) if lo == hi else f"{fmt.format(lo)}-{fmt.format(hi)}"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=1_000_000)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--big", action="store_true", help="peak RSS at 10x the steps too")
+    ap.add_argument("--mcap", action="store_true", help="also check the trace as MCAP")
+    ap.add_argument("--skip-exact", action="store_true", help="do not time --exact")
+    args = ap.parse_args(argv)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        spec = tmp / "bench.rv"
+        spec.write_text((ROOT / "specs" / "safety.rv").read_text() + "\n" + SPEED + "\n")
+        cols = make_columns(args.steps, args.seed)
+        paths = write_traces(cols, tmp)
+        if args.mcap:
+            from bench.mcap_trace import write_mcap
+            paths["mcap"] = write_mcap(cols, tmp / "trace.mcap")
+            (tmp / "map.yaml").write_text(MCAP_MAP)
+        results: dict[str, dict[str, list]] = {}
+        for _ in range(args.repeat):
+            for fmt, path in paths.items():
+                r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": []})
+                extra = ["--map", str(tmp / "map.yaml")] if fmt == "mcap" else []
+                secs, rss, firsts = run_cli(["check", str(spec), "--trace", str(path), *extra])
+                r["fast"].append(args.steps / secs)
+                r["rss"].append(rss / 1024)
+                if fmt == "mcap":
+                    continue
+                b_secs, b_first = baseline(path, fmt)
+                r["base"].append(args.steps / b_secs)
+                for name, step in b_first.items():
+                    if firsts[name] != step:
+                        raise SystemExit(f"{fmt} {name}: rvspec's first violation is at "
+                                         f"{firsts[name]}, reelay's at {step}")
+                if not args.skip_exact:
+                    e_secs, _, e_firsts = run_cli(["check", str(spec), "--trace", str(path),
+                                                   "--exact"])
+                    assert e_firsts == firsts
+                    r["exact"].append(args.steps / e_secs)
+        print(f"{args.steps} steps, {args.repeat} rounds; steps/s end to end "
+              f"(rvspec as a command, start-up included; the baseline loop in-process)")
+        print(f"{'format':8} {'rvspec check':>16} {'--exact':>14} {'json/csv+reelay':>16} "
+              f"{'ratio':>10} {'peak RSS MB':>12}")
+        for fmt, r in results.items():
+            ratios = [f / b for f, b in zip(r["fast"], r["base"], strict=False)]
+            print(f"{fmt:8} {span(r['fast']):>16} {span(r['exact']) if r['exact'] else '-':>14} "
+                  f"{span(r['base']) if r['base'] else '-':>16} "
+                  f"{span(ratios, '{:.1f}x') if ratios else '-':>10} {span(r['rss']):>12}")
+        if args.big:
+            big = args.steps * 10
+            for fmt, path in write_traces(make_columns(big, args.seed), tmp).items():
+                secs, rss, _ = run_cli(["check", str(spec), "--trace", str(path)])
+                print(f"{fmt:8} {big} steps: {big / secs:.0f} steps/s, peak RSS {rss / 1024:.0f} MB")
+
+
+MCAP_MAP = """\
+orientation: {topic: /odom, field: pose.pose.orientation, as: yaw_deg}
+speed: {topic: /speed, field: data}
+inside(eastway): {topic: /inside_eastway, field: data}
+inside(westway): {topic: /inside_westway, field: data}
+dangerously_close(obstacles): {topic: /close, field: data}
+"""
+
+if __name__ == "__main__":
+    main()
