@@ -107,7 +107,12 @@ def compile(specs, out_dir):
               show_default=True)
 @click.option("--exact", is_flag=True,
               help="Read CSV and JSON Lines line by line, not by the columnar fast path.")
-def check(spec, trace_path, route, input_format, properties, goals, out_format, exact):
+@click.option("--map", "map_path", metavar="FILE",
+              help="ROS bag / MCAP traces: which topic and field gives each signal (YAML).")
+@click.option("--scenario", "scenario_path", metavar="FILE",
+              help="ROS bag / MCAP traces: label the mapped pose with this scenario's map.")
+def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
+          map_path, scenario_path):
     """Check a trace or a route against the properties and missions of SPEC."""
     from .check import format_report, run_check
     from .compile import load_spec
@@ -123,6 +128,9 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
     else:
         steps = read_trace(trace_path, Schema.of_module(module), input_format)
         name = "<stdin>" if trace_path == "-" else trace_path
+    bag = _bag_steps(trace_path, map_path, scenario_path)
+    if bag is not None:
+        steps, exact = bag, True
     report = None if exact or route is not None else _fast_check(
         module, trace_path, input_format, name, properties, goals)
     if report is None:
@@ -136,6 +144,22 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
     else:
         click.echo(format_report(report, goals))
     sys.exit(0 if report.ok else EXIT_VIOLATION)
+
+
+def _bag_steps(trace_path, map_path, scenario_path):
+    """The steps of a ROS bag or MCAP trace (rvspec/bags.py), or None for other traces."""
+    from .bags import bag_steps, is_bag, load_map
+    from .errors import TraceError
+
+    if trace_path is None or trace_path == "-" or not is_bag(trace_path):
+        if map_path or scenario_path:
+            raise TraceError("--map and --scenario are for ROS bags and MCAP files "
+                             "(.mcap, .db3, .bag, a bag directory)", trace_path or "--map")
+        return None
+    if not map_path:
+        raise TraceError("a ROS bag or MCAP trace needs --map FILE: which topic and field "
+                         "gives each signal", trace_path)
+    return bag_steps(trace_path, load_map(map_path), scenario_path)
 
 
 def _fast_check(module, trace_path, input_format, name, properties, goals):
