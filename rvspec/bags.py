@@ -182,7 +182,8 @@ def _convert(x, convert: str | None):
         try:
             x = x.item()  # numpy scalars
         except AttributeError:
-            raise ValueError(f"is not a number: {type(x).__name__}") from None
+            kind = getattr(x, "__msgtype__", type(x).__name__)
+            raise ValueError(f"is not a number but a {kind}") from None
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise ValueError(f"is not a number: {x!r}")
     x = float(x)
