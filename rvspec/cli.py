@@ -177,7 +177,10 @@ def _fast_check(module, trace_path, input_format, name, properties, goals):
 @click.option("--out", "out_dir", default="out", show_default=True,
               type=click.Path(file_okay=False), help="Directory for the results.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def simulate(scenario, duration, out_dir, quiet):
+@click.option("--mcap", "mcap_path", metavar="FILE", type=click.Path(dir_okay=False),
+              help="Also write the run as MCAP (ROS 2 messages: poses, velocities, goals, "
+              "verdicts; needs rvspec[ros]).")
+def simulate(scenario, duration, out_dir, quiet, mcap_path):
     """Run a multi-robot SCENARIO (YAML); write trajectories, events, metrics, picture."""
     from .nav.simulate import run_scenario
 
@@ -187,9 +190,19 @@ def simulate(scenario, duration, out_dir, quiet):
         Path(out_dir).mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise RvspecError(f"cannot create the output directory: {e.strerror}", out_dir) from None
+    recorders = []
+    if mcap_path is not None:
+        from .nav.mcap_log import McapRecorder
+
+        try:
+            recorders.append(McapRecorder(mcap_path))
+        except RuntimeError as e:
+            raise RvspecError(str(e), mcap_path) from None
+        except OSError as e:
+            raise RvspecError(f"cannot write the MCAP file: {e.strerror}", mcap_path) from None
     try:
         metrics = run_scenario(scenario, duration=duration, out_dir=out_dir,
-                               progress=not quiet)
+                               progress=not quiet, recorders=recorders)
     except OSError as e:  # the scenario's own files are reported as ScenarioErrors
         raise RvspecError(f"cannot write the results: {e.strerror}",
                           e.filename or out_dir) from None

@@ -84,10 +84,35 @@ class Robot:
         return self.route[self.target] if self.route else None
 
 
-class Simulation:
-    """A scenario being simulated; `run` drives it, `step` advances one control step."""
+# --- recording hook (rvspec/nav/mcap_log.py writes runs as MCAP through it) -----------------
 
-    def __init__(self, scenario: Scenario):
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One robot at one control step, as the simulator observed and judged it: the pose
+    (x, y; compass heading in degrees), v (dm/s), omega (deg/s, as in trajectories.csv),
+    the observation its safety monitor read, that monitor's verdicts {property: holds},
+    and the location it is heading for (None before the first goal)."""
+
+    time: float
+    robot: str
+    x: float
+    y: float
+    heading_deg: float
+    v: float
+    omega: float
+    observation: dict
+    verdicts: dict
+    goal: str | None
+
+
+class Simulation:
+    """A scenario being simulated; `run` drives it, `step` advances one control step.
+    Every object in `recorders` gets `record(StepRecord)` per robot and step (the first at
+    time 0, from the constructor) and `close()` is the caller's business."""
+
+    def __init__(self, scenario: Scenario, recorders=()):
+        self.recorders = list(recorders)
         self.scenario = scenario
         file = str(scenario.path)
         self.world = World.from_scenario(scenario)
@@ -414,6 +439,8 @@ class Simulation:
             state = robot.planner.labeller.observe(robot.x, robot.y, robot.heading, others)
             robot.inside = state["inside"]
             bad = robot.safety.step(state)
+            if self.recorders:
+                self._record(robot, state, bad)
             if bad:
                 robot.violations += len(bad)
                 self.event(robot, "violation", layer="trajectory", properties=bad,
@@ -440,6 +467,13 @@ class Simulation:
                 round(self.time, 6), robot.name, robot.x, robot.y,
                 float(compass_degrees(robot.heading)), robot.v, math.degrees(robot.omega),
             ))
+
+    def _record(self, robot, state: dict, bad: list[str]) -> None:
+        rec = StepRecord(round(self.time, 6), robot.name, robot.x, robot.y,
+                         float(compass_degrees(robot.heading)), robot.v, math.degrees(robot.omega),
+                         state, {p: p not in bad for p in robot.safety.properties}, robot.goal)
+        for r in self.recorders:
+            r.record(rec)
 
     def run(self, duration: float, progress: bool = False) -> None:
         steps = int(round(duration / self.dt))
@@ -502,13 +536,19 @@ class Simulation:
         return np.array([row[:1] + row[2:] for row in self.rows if row[1] == name])
 
 
-def run_scenario(path, duration: float | None = None, out_dir="out", progress: bool = True) -> dict:
+def run_scenario(path, duration: float | None = None, out_dir="out", progress: bool = True,
+                 recorders=()) -> dict:
     """Simulate a scenario file and write trajectories.csv, events.jsonl, metrics.json and
-    trajectories.png to `out_dir`; returns the metrics. Deterministic for the scenario's seed."""
+    trajectories.png to `out_dir`; returns the metrics. Deterministic for the scenario's seed.
+    `recorders` also get every StepRecord, and are closed at the end."""
     scenario = load_scenario(path)
     start = time.perf_counter()
-    sim = Simulation(scenario)
-    sim.run(scenario.simulation.duration if duration is None else duration, progress=progress)
+    sim = Simulation(scenario, recorders)
+    try:
+        sim.run(scenario.simulation.duration if duration is None else duration, progress=progress)
+    finally:
+        for r in recorders:
+            r.close()
     wall = time.perf_counter() - start
     return sim.write(out_dir, {"wall_time": round(wall, 3),
                                "realtime_factor": round(sim.time / wall, 2) if wall > 0 else None})
