@@ -15,8 +15,9 @@ second of:
   this process (no start-up counted), which must find the same first
   violations as rvspec.
 ``--big`` also measures the peak RSS of the fast path at 10x the steps (to
-show it flat); ``--mcap`` times ``rvspec check`` on the trace as an MCAP file
-(ROS 2 messages, rvspec/bags.py). Prints the ranges over the rounds.
+show it flat); ``--mcap`` times ``rvspec check`` on a trace of ``--mcap-steps``
+steps as a ROS 2 MCAP bag (rvspec/bags.py; CA, OWE, OWW, OW, SPEED read from
+Odometry and Bool topics). Prints the ranges over the rounds.
 """
 
 from __future__ import annotations
@@ -145,7 +146,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--big", action="store_true", help="peak RSS at 10x the steps too")
-    ap.add_argument("--mcap", action="store_true", help="also check the trace as MCAP")
+    ap.add_argument("--mcap", action="store_true", help="also check a trace as MCAP")
+    ap.add_argument("--mcap-steps", type=int, default=100_000)
     ap.add_argument("--skip-exact", action="store_true", help="do not time --exact")
     args = ap.parse_args(argv)
 
@@ -156,8 +158,8 @@ def main(argv=None):
         cols = make_columns(args.steps, args.seed)
         paths = write_traces(cols, tmp)
         if args.mcap:
-            from bench.mcap_trace import write_mcap
-            paths["mcap"] = write_mcap(cols, tmp / "trace.mcap")
+            paths["mcap"] = write_mcap(make_columns(args.mcap_steps, args.seed),
+                                       tmp / "trace.mcap")
             (tmp / "map.yaml").write_text(MCAP_MAP)
         results: dict[str, dict[str, list]] = {}
         for _ in range(args.repeat):
@@ -165,7 +167,7 @@ def main(argv=None):
                 r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": []})
                 extra = ["--map", str(tmp / "map.yaml")] if fmt == "mcap" else []
                 secs, rss, firsts = run_cli(["check", str(spec), "--trace", str(path), *extra])
-                r["fast"].append(args.steps / secs)
+                r["fast"].append((args.mcap_steps if fmt == "mcap" else args.steps) / secs)
                 r["rss"].append(rss / 1024)
                 if fmt == "mcap":
                     continue
@@ -197,12 +199,52 @@ def main(argv=None):
 
 
 MCAP_MAP = """\
-orientation: {topic: /odom, field: pose.pose.orientation, as: yaw_deg}
-speed: {topic: /speed, field: data}
+orientation: {topic: /odom, field: pose.pose.orientation, as: compass_deg}
+speed: {topic: /odom, field: twist.twist.linear, as: norm}
 inside(eastway): {topic: /inside_eastway, field: data}
-inside(westway): {topic: /inside_westway, field: data}
 dangerously_close(obstacles): {topic: /close, field: data}
 """
+
+
+def write_mcap(cols, path: Path) -> Path:
+    """The columns as a ROS 2 MCAP file: Odometry on /odom (the compass heading as a
+    yaw quaternion, the speed as linear.x), Bools on /inside_eastway and /close, all
+    three at each step's time. Written by rosbags into a bag directory."""
+    import math
+
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T, g = ts.types, "geometry_msgs/msg/"
+    zeros = np.zeros(36)
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        odom = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
+        inside = w.add_connection("/inside_eastway", "std_msgs/msg/Bool", typestore=ts)
+        close = w.add_connection("/close", "std_msgs/msg/Bool", typestore=ts)
+        for t, o, s, e, c in zip(cols["time"].tolist(), cols["orientation"].tolist(),
+                                 cols["speed"].tolist(), cols["eastway"].tolist(),
+                                 cols["close"].tolist(), strict=True):
+            t_ns = int(round(t * 1e9))
+            sec, nsec = divmod(t_ns, 1_000_000_000)
+            yaw = math.radians(90.0 - o)
+            msg = T["nav_msgs/msg/Odometry"](
+                header=T["std_msgs/msg/Header"](
+                    stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id="map"),
+                child_frame_id="base_link",
+                pose=T[g + "PoseWithCovariance"](pose=T[g + "Pose"](
+                    position=T[g + "Point"](x=0.0, y=0.0, z=0.0),
+                    orientation=T[g + "Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2),
+                                                    w=math.cos(yaw / 2))), covariance=zeros),
+                twist=T[g + "TwistWithCovariance"](twist=T[g + "Twist"](
+                    linear=T[g + "Vector3"](x=s, y=0.0, z=0.0),
+                    angular=T[g + "Vector3"](x=0.0, y=0.0, z=0.0)), covariance=zeros))
+            w.write(odom, t_ns, ts.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
+            w.write(inside, t_ns, ts.serialize_cdr(T["std_msgs/msg/Bool"](data=e),
+                                                   "std_msgs/msg/Bool"))
+            w.write(close, t_ns, ts.serialize_cdr(T["std_msgs/msg/Bool"](data=c),
+                                                  "std_msgs/msg/Bool"))
+    return path
 
 if __name__ == "__main__":
     main()

@@ -592,7 +592,6 @@ class ModuleGenerator:
 
     def _batch_methods(self) -> None:
         w = self.w
-        inputs = self.inputs
         w.line("def batch_verdicts(self, inputs, time=None):")
         with w.indent():
             w.line('"""Verdicts of every property over N candidate futures of T steps from')
@@ -609,22 +608,7 @@ class ModuleGenerator:
             return self._batch_first_false()
         with w.indent():
             w.line("shape = _batch_shape(inputs, _BATCH_NAMES, time)")
-            w.line("zeros = _np.zeros(shape, dtype=bool)")
-            self.blocal: dict[str, str] = {}
-            for i, name in enumerate(sorted(inputs.booleans)):
-                self.blocal[name] = f"i{i}"
-                w.line(f"i{i} = _batch_bool(inputs, {name!r}, shape, _READERS[{name!r}])")
-            for i, name in enumerate(sorted(inputs.numbers)):
-                self.blocal[name] = f"x{i}"
-                w.line(f"x{i} = _batch_num(inputs, {name!r}, shape, _READERS[{name!r}])")
-            if inputs.uses_steps:
-                w.line("c_steps = _batch_clock(self._n, shape, None, None)")
-            if inputs.uses_time:
-                w.line("if time is None:")
-                with w.indent():
-                    w.line("raise MonitorInputError('this spec measures time: batch needs "
-                           "time=', None, 'time')")
-                w.line("c_time = _batch_clock(0, shape, time, self._t)")
+            self._batch_inputs("self._n", "batch")
             self.bleaf: dict[int, str] = {}
             last_line = None
             for k, node in enumerate(self.dag.nodes):
@@ -634,6 +618,27 @@ class ModuleGenerator:
                               for name, k in self.roots.items())
             w.line(f"return {{{items}}}")
         self._batch_first_false()
+
+    def _batch_inputs(self, first_step: str, method: str) -> None:
+        """The batch code's inputs read and checked: signals as (N, T) arrays
+        (``i``/``x`` locals), the clocks (``c_steps`` from ``first_step``, ``c_time``)."""
+        w, inputs = self.w, self.inputs
+        w.line("zeros = _np.zeros(shape, dtype=bool)")
+        self.blocal: dict[str, str] = {}
+        for i, name in enumerate(sorted(inputs.booleans)):
+            self.blocal[name] = f"i{i}"
+            w.line(f"i{i} = _batch_bool(inputs, {name!r}, shape, _READERS[{name!r}])")
+        for i, name in enumerate(sorted(inputs.numbers)):
+            self.blocal[name] = f"x{i}"
+            w.line(f"x{i} = _batch_num(inputs, {name!r}, shape, _READERS[{name!r}])")
+        if inputs.uses_steps:
+            w.line(f"c_steps = _batch_clock({first_step}, shape, None, None)")
+        if inputs.uses_time:
+            w.line("if time is None:")
+            with w.indent():
+                w.line(f"raise MonitorInputError('this spec measures time: {method} needs "
+                       "time=', None, 'time')")
+            w.line("c_time = _batch_clock(0, shape, time, self._t)")
 
     def _batch_first_false(self) -> None:
         w = self.w
@@ -716,7 +721,6 @@ class ModuleGenerator:
         input check happens before the first store, so a bad chunk leaves the
         monitor as it was (the caller may then step the chunk instead)."""
         w = self.w
-        inputs = self.inputs
         w.line("def run_columns(self, columns, time=None, length=None):")
         with w.indent():
             w.line('"""Advance over T steps of one trace given as columns: signals map to')
@@ -731,22 +735,7 @@ class ModuleGenerator:
             w.line("if shape[1] == 0:")
             with w.indent():
                 w.line(f"return {{{first}}}")
-            w.line("zeros = _np.zeros(shape, dtype=bool)")
-            self.blocal = {}
-            for i, name in enumerate(sorted(inputs.booleans)):
-                self.blocal[name] = f"i{i}"
-                w.line(f"i{i} = _batch_bool(inputs, {name!r}, shape, _READERS[{name!r}])")
-            for i, name in enumerate(sorted(inputs.numbers)):
-                self.blocal[name] = f"x{i}"
-                w.line(f"x{i} = _batch_num(inputs, {name!r}, shape, _READERS[{name!r}])")
-            if inputs.uses_steps:
-                w.line("c_steps = _batch_clock(n0, shape, None, None)")
-            if inputs.uses_time:
-                w.line("if time is None:")
-                with w.indent():
-                    w.line("raise MonitorInputError('this spec measures time: run_columns "
-                           "needs time=', None, 'time')")
-                w.line("c_time = _batch_clock(0, shape, time, self._t)")
+            self._batch_inputs("n0", "run_columns")
             self.bleaf = {}
             last_line = None
             for k, node in enumerate(self.dag.nodes):
@@ -790,7 +779,7 @@ class ModuleGenerator:
                     w.line(f"self._s{k}.cands = u{k}")
                 else:
                     w.line(f"self._s{k} = u{k}")
-            if inputs.uses_time:
+            if self.inputs.uses_time:
                 w.line("self._t = float(time[0, -1])")
             w.line("self._n = n0 + shape[1]")
             items = ", ".join(f"{name!r}: _first_false_from(n0, {self._bv(self.dag.nodes[k])})"
