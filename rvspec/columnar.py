@@ -26,7 +26,6 @@ returns None and the caller reads the trace line by line.
 from __future__ import annotations
 
 import io
-import itertools
 import re
 
 import numpy as np
@@ -149,21 +148,43 @@ class _Checker:
     def _exact(self, line, chunks, text=()):
         """Step the exact reader's states for the text of ``chunks`` (whole
         lines, bytes) or ``text`` (lines), which starts at ``line`` of the
-        file, from the monitor's state."""
+        file, from the monitor's state. The reader numbers the lines it is
+        given (after the CSV header, line 1); they are moved to the file's."""
+        header = self.header_line is not None
+        offset = line - 1 - header
+
         def text_lines():
-            if self.header_line is not None:
+            if header:
                 yield self.header_line
-            yield from itertools.repeat("\n", line - 1 - (self.header_line is not None))
             for chunk in chunks:
                 yield from io.TextIOWrapper(io.BytesIO(chunk), encoding="utf-8", newline="")
-            yield from text
+            for t in text:  # noqa: UP028 - yield from would close ``text`` with this
+                yield t
 
-        steps = traces.read_lines(text_lines(), self.name, self.schema, self.fmt)
+        lines = text_lines()
+
+        def steps():
+            try:
+                for lineno, state in traces.read_lines(lines, self.name, self.schema,
+                                                       self.fmt):
+                    yield lineno + offset, state
+            except UnicodeDecodeError as e:
+                raise TraceError(f"the trace is not UTF-8 text ({e.reason})",
+                                 self.name) from None
+            except TraceError as e:  # the reader's own errors, at its line numbers
+                if e.line is not None and not (header and e.line == 1):
+                    e.line += offset
+                raise
+
         pending = [p for p in self.report.properties if p.holds]
+        stream = steps()
         try:
-            _run_properties(self.module, self.mon, steps, self.name, pending)
-        except UnicodeDecodeError as e:
-            raise TraceError(f"the trace is not UTF-8 text ({e.reason})", self.name) from None
+            _run_properties(self.module, self.mon, stream, self.name, pending)
+        finally:
+            # an error's traceback keeps the readers alive: end the line source now,
+            # before the caller lets go of the file it reads
+            stream.close()
+            lines.close()
 
     def _exact_rest(self, line, first: bytes) -> Report:
         """The exact reader from ``first`` (the bytes just read, starting at
