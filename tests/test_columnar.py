@@ -160,3 +160,22 @@ def test_not_applicable(module, tmp_path):
     assert columnar.check_file(quant, "x.jsonl", "jsonl", "x") is None
     assert columnar.check_file(module, "-", "jsonl", "-") is None
     assert columnar.check_file(module, "x.log", "monpoly", "x") is None
+
+
+def test_without_pyarrow_the_exact_reader_is_used(module, tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    from rvspec.cli import main
+
+    (tmp_path / "s.rv").write_text(SPEC)
+    path = tmp_path / "t.csv"
+    path.write_text("time,p,x,at\n0,true,0.5,a\n0.5,false,2,3\n1,true,2,b\n")
+    outputs = []
+    for fast in (True, False):
+        monkeypatch.setattr(columnar, "available", lambda fast=fast: fast)
+        assert (columnar.check_file(module, str(path), "csv", "t") is None) is not fast
+        r = CliRunner().invoke(main, ["check", str(tmp_path / "s.rv"), "--trace", str(path)])
+        outputs.append((r.exit_code, r.output))
+    r = CliRunner().invoke(main, ["check", str(tmp_path / "s.rv"), "--trace", str(path), "--exact"])
+    assert outputs[0] == outputs[1] == (r.exit_code, r.output)
+    assert outputs[0][0] == 1 and "VIOLATED" in outputs[0][1]
