@@ -125,12 +125,16 @@ def _validated(module, steps, trace_name: str):
         yield line, state
 
 
-def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
-              properties: Iterable[str] | None = None, goals: bool = False) -> Report:
-    """Run the module's monitor over (line, state) pairs; with declared inputs,
-    each step is validated against the declarations first."""
+def validated(module, steps: Iterable[tuple[int, dict]], trace_name: str):
+    """``steps``, each validated against the spec's declarations (as is, without)."""
     if getattr(module, "DECLARED_INPUTS", None) is not None:
-        steps = _validated(module, steps, trace_name)
+        return _validated(module, steps, trace_name)
+    return steps
+
+
+def new_report(module, trace_name: str, properties: Iterable[str] | None = None) -> Report:
+    """An empty report for the selected properties and missions (all by default);
+    an unknown name is an error."""
     wanted = tuple(properties) if properties else module.PROPERTIES + module.MISSIONS
     unknown = [p for p in wanted if p not in module.PROPERTIES + module.MISSIONS]
     if unknown:
@@ -145,11 +149,23 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
 
     props = [PropertyResult(n, where(n)) for n in module.PROPERTIES if n in wanted]
     missions = [MissionResult(n, where(n)) for n in module.MISSIONS if n in wanted]
+    return Report(trace_name, 0, props, missions)
+
+
+def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
+              properties: Iterable[str] | None = None, goals: bool = False) -> Report:
+    """Run the module's monitor over (line, state) pairs; with declared inputs,
+    each step is validated against the declarations first."""
+    report = new_report(module, trace_name, properties)
+    props, missions = report.properties, report.missions
+    steps = validated(module, steps, trace_name)
     mon = module.Monitor()
     for m in missions:
         m.goals.append((0, sorted(mon.goals(m.name), key=repr)))
     if not module.MISSIONS:
-        return _run_properties(module, mon, steps, trace_name, props)
+        report = _run_properties(module, mon, steps, trace_name, props)
+        _require_steps(report.steps, trace_name)
+        return report
     pending = list(props)
     step = 0
     for lineno, state in steps:
@@ -201,7 +217,6 @@ def _run_properties(module, mon, steps, trace_name, props) -> Report:
         mon.run(states(), violated)
     except module.MonitorInputError as e:
         raise _trace_error(e, trace_name, current[0]) from None
-    _require_steps(mon.steps, trace_name)
     return Report(trace_name, mon.steps, props, [])
 
 

@@ -143,7 +143,14 @@ def _refuse_shared_targets(specs, out: Path) -> None:
 @click.option("--goals", is_flag=True, help="Print each mission's sequence of goals.")
 @click.option("--format", "out_format", type=click.Choice(["text", "json"]), default="text",
               show_default=True)
-def check(spec, trace_path, route, input_format, properties, goals, out_format):
+@click.option("--exact", is_flag=True,
+              help="Read CSV and JSON Lines line by line, not by the columnar fast path.")
+@click.option("--map", "map_path", metavar="FILE",
+              help="ROS bag / MCAP traces: which topic and field gives each signal (YAML).")
+@click.option("--scenario", "scenario_path", metavar="FILE",
+              help="ROS bag / MCAP traces: label the mapped pose with this scenario's map.")
+def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
+          map_path, scenario_path):
     """Check a trace or a route against the properties and missions of SPEC."""
     from .check import format_report, run_check
     from .compile import load_spec
@@ -154,16 +161,22 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
         raise TraceError("give exactly one of --trace FILE and --route N1,N2,...")
     # Only what is checked is compiled, so a step need carry only what it reads.
     module = load_spec(spec, properties)
+    # A spec that declares its inputs refuses undeclared keys outright; the typo
+    # warnings are for specs without declarations.
+    warn = (None if getattr(module, "DECLARED_INPUTS", None) is not None
+            else lambda message: click.echo(f"warning: {message}", err=True))
     if route is not None:
         steps, name = route_trace(route), "route"
     else:
-        # A spec that declares its inputs refuses undeclared keys outright; the typo
-        # warnings are for specs without declarations.
-        warn = (None if getattr(module, "DECLARED_INPUTS", None) is not None
-                else lambda message: click.echo(f"warning: {message}", err=True))
         steps = read_trace(trace_path, Schema.of_module(module), input_format, warn=warn)
         name = "<stdin>" if trace_path == "-" else trace_path
-    report = run_check(module, steps, name, properties, goals)
+    bag = _bag_steps(trace_path, map_path, scenario_path)
+    if bag is not None:
+        steps, exact = bag, True
+    report = None if exact or route is not None else _fast_check(
+        module, trace_path, input_format, name, properties, goals, warn)
+    if report is None:
+        report = run_check(module, steps, name, properties, goals)
     if out_format == "json":
         click.echo(json.dumps({
             "trace": report.trace, "steps": report.steps, "ok": report.ok,
@@ -173,6 +186,31 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
     else:
         click.echo(format_report(report, goals))
     sys.exit(0 if report.ok else EXIT_VIOLATION)
+
+
+def _bag_steps(trace_path, map_path, scenario_path):
+    """The steps of a ROS bag or MCAP trace (rvspec/bags.py), or None for other traces."""
+    from .bags import bag_steps, is_bag, load_map
+    from .errors import TraceError
+
+    if trace_path is None or trace_path == "-" or not is_bag(trace_path):
+        if map_path or scenario_path:
+            raise TraceError("--map and --scenario are for ROS bags and MCAP files "
+                             "(.mcap, .db3, .bag, a bag directory)", trace_path or "--map")
+        return None
+    if not map_path:
+        raise TraceError("a ROS bag or MCAP trace needs --map FILE: which topic and field "
+                         "gives each signal", trace_path)
+    return bag_steps(trace_path, load_map(map_path), scenario_path)
+
+
+def _fast_check(module, trace_path, input_format, name, properties, goals, warn):
+    """The columnar fast path (rvspec/columnar.py), or None where it does not apply."""
+    from .columnar import check_file
+    from .traces import guess_format
+
+    fmt = input_format or ("jsonl" if trace_path == "-" else guess_format(trace_path))
+    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn)
 
 
 @main.command()
@@ -201,7 +239,10 @@ def lint(specs):
 @click.option("--out", "out_dir", default="out", show_default=True,
               type=click.Path(file_okay=False), help="Directory for the results.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def simulate(scenario, duration, out_dir, quiet):
+@click.option("--mcap", "mcap_path", metavar="FILE", type=click.Path(dir_okay=False),
+              help="Also write the run as MCAP (ROS 2 messages: poses, velocities, goals, "
+              "verdicts; needs rvspec[ros]).")
+def simulate(scenario, duration, out_dir, quiet, mcap_path):
     """Run a multi-robot SCENARIO (YAML); write trajectories, events, metrics, picture."""
     from .nav.simulate import run_scenario
 
@@ -212,9 +253,19 @@ def simulate(scenario, duration, out_dir, quiet):
         Path(out_dir).mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise RvspecError(f"cannot create the output directory: {e.strerror}", out_dir) from None
+    recorders = []
+    if mcap_path is not None:
+        from .nav.mcap_log import McapRecorder
+
+        try:
+            recorders.append(McapRecorder(mcap_path))
+        except RuntimeError as e:
+            raise RvspecError(str(e), mcap_path) from None
+        except OSError as e:
+            raise RvspecError(f"cannot write the MCAP file: {e.strerror}", mcap_path) from None
     try:
         metrics = run_scenario(scenario, duration=duration, out_dir=out_dir,
-                               progress=not quiet)
+                               progress=not quiet, recorders=recorders)
     except BrokenPipeError:  # stderr (the progress) closed: not a problem with the results
         raise
     except OSError as e:  # the scenario's own files are reported as ScenarioErrors

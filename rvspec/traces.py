@@ -123,7 +123,9 @@ def _checked_lines(stream, name: str) -> Iterator[str]:
     """The stream's lines; a byte that is not UTF-8 is an error at its line and column, and
     so is a line longer than MAX_LINE characters (a binary file, /dev/zero: memory stays
     bounded whatever the file)."""
-    for lineno, line in enumerate(iter(lambda: stream.readline(MAX_LINE), ""), 1):
+    lines = (iter(lambda: stream.readline(MAX_LINE), "") if hasattr(stream, "readline")
+             else stream)  # an iterable of lines (a block the fast path re-reads)
+    for lineno, line in enumerate(lines, 1):
         if len(line) == MAX_LINE and not line.endswith(("\n", "\r")):
             raise TraceError(f"line {lineno} is longer than {MAX_LINE} characters (is this "
                              "a trace?)", name, lineno, line_text=line[:200])
@@ -177,6 +179,18 @@ def parse_route(route: str) -> list:
                        "or an integer")
         col += len(item) + 1
     return nodes
+
+
+def read_lines(lines, name: str, schema: Schema, fmt: str,
+               unread: UnreadKeys | None = None) -> Iterator[tuple[int, dict]]:
+    """The exact reader of ``fmt`` over any iterable of text lines (a hook for
+    the fast path, rvspec/columnar.py, which re-reads a block of a file here;
+    ``unread`` carries the typo warnings from block to block)."""
+    reader = {"jsonl": _jsonl, "csv": _csv, "monpoly": _monpoly, "dejavu": _dejavu}[fmt]
+    unread = unread if unread is not None else UnreadKeys(schema, name, None)
+    for lineno, state in reader(_checked_lines(lines, name), name, schema, unread):
+        check_arity(state, schema, name, lineno)
+        yield lineno, state
 
 
 def route_trace(route: str) -> Iterator[tuple[int, dict]]:
