@@ -150,10 +150,7 @@ def _name_findings(spec_file: ir.SpecFile, spec: ir.Spec) -> list[Finding]:
 
     for kind, uses, declared in (("input", inputs, set(declared_inputs)),
                                  ("constant", constants, declared_values)):
-        names = sorted(uses)
-        for a, b in itertools.combinations(names, 2):
-            if not _near(a, b) or (a in declared and b in declared):
-                continue
+        for a, b in _near_pairs(uses, declared):
             # Report the rarer one (the later one on a tie): the likely typo.
             rare, common = sorted((a, b), key=lambda n: (len(uses[n]), _latest(uses[n])))
             if rare in declared and common not in declared:
@@ -168,6 +165,27 @@ def _name_findings(spec_file: ir.SpecFile, spec: ir.Spec) -> list[Finding]:
                 at(inputs[name][0], f"input '{name}' is read only once: a typo? (declare the "
                    "spec's inputs, e.g. 'input x: number', to have every name checked)")
     return out
+
+
+def _near_pairs(names, declared) -> list[tuple[str, str]]:
+    """The pairs of near names, one of them at least not declared. Names one
+    edit apart share a variant with one letter deleted (a transposition too),
+    so only names sharing a variant are compared: no n*n over a large domain."""
+    variants: dict[str, set[str]] = {}
+    for name in names:
+        folded = name.casefold()
+        for v in {folded} | {folded[:i] + folded[i + 1:] for i in range(len(folded))}:
+            variants.setdefault(v, set()).add(name)
+    pairs = set()
+    for name in names:
+        if name in declared:
+            continue
+        folded = name.casefold()
+        for v in {folded} | {folded[:i] + folded[i + 1:] for i in range(len(folded))}:
+            for other in variants.get(v, ()):
+                if other != name and _near(name, other):
+                    pairs.add(tuple(sorted((name, other))))
+    return sorted(pairs)
 
 
 def _latest(spans) -> tuple[int, int]:

@@ -260,7 +260,7 @@ def test_line_map_points_back_to_the_spec():
         m = _re.search(r"# specs/safety.rv:(\d+):", lines[back - 1])
         named = int(m.group(1))
         assert spec_line == named, (gen_line, lines[gen_line - 1])
-    assert {s for _, s in line_map} >= {4, 6, 9, 12, 13}
+    assert {s for _, s in line_map} >= {12, 14, 17, 20, 21}
 
 
 def test_predicate_values_name_what_the_spec_reads():
