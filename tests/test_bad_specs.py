@@ -25,15 +25,15 @@ BAD = {
     "once_10k": "property P = " + "once " * 10000 + "p",
     "minus_10k": "property P = " + "-" * 10000 + "x > 0",
     "at_5k": "property P = " + "@" * 5000 + "p",
-    "abs_3k": "property P = " + "abs(" * 3000 + "x" + ")" * 3000 + " > 0",
+    "abs_300": "property P = " + "abs(" * 300 + "x" + ")" * 300 + " > 0",
     "since_5k": "property P = " + chain("since", 5000),
     "implies_5k": "property P = " + chain("->", 5000),
     "plus_5k": "property P = " + chain("+", 5000, "x{}") + " > 0",
-    "definition_chain_3k": "\n".join(["def d0 = p"] + [f"def d{i} = d{i - 1}"
-                                                       for i in range(1, 3000)])
-                           + "\nproperty P = d2999",
+    "definition_chain_300": "\n".join(["def d0 = p"] + [f"def d{i} = d{i - 1}"
+                                                        for i in range(1, 300)])
+                            + "\nproperty P = d299",
     "postfix_star_5k": "mission M = p" + "*" * 5000,
-    "alternatives_3k_starred": "mission M = (" + chain("|", 3000, "inside(L{})") + ")*",
+    "alternatives_500_starred": "mission M = (" + chain("|", 500, "inside(L{})") + ")*",
     "escape_x": 'property P = visit("\\x")',
     "escape_named": 'property P = visit("\\N{no such name}")',
     "escape_beyond_unicode": 'property P = visit("\\U00110000")',
@@ -43,12 +43,30 @@ BAD = {
     "goal_reserved_word": "goal not\nmission M = inside(A)",
     "argument_reserved_word": "property P = visit(since)",
 }
+# The issue's sizes of the three slowest to parse (seconds each): deep profile.
+DEEP_BAD = {
+    "abs_3k": "property P = " + "abs(" * 3000 + "x" + ")" * 3000 + " > 0",
+    "definition_chain_3k": "\n".join(["def d0 = p"] + [f"def d{i} = d{i - 1}"
+                                                       for i in range(1, 3000)])
+                           + "\nproperty P = d2999",
+    "alternatives_3k_starred": "mission M = (" + chain("|", 3000, "inside(L{})") + ")*",
+}
 
 
 @pytest.mark.parametrize("name", sorted(BAD))
 def test_bad_spec_is_a_located_error(name, golden, tmp_path):
+    check_bad_spec(name, BAD[name], golden, tmp_path)
+
+
+@pytest.mark.deep
+@pytest.mark.parametrize("name", sorted(DEEP_BAD))
+def test_bad_spec_at_the_issues_size(name, golden, tmp_path):
+    check_bad_spec(name, DEEP_BAD[name], golden, tmp_path)
+
+
+def check_bad_spec(name, text, golden, tmp_path):
     spec = tmp_path / f"{name}.rv"
-    spec.write_text(BAD[name] + "\n", encoding="utf-8")
+    spec.write_text(text + "\n", encoding="utf-8")
     start = time.perf_counter()
     result = CliRunner().invoke(main, ["compile", str(spec), "-o", str(tmp_path)])
     elapsed = time.perf_counter() - start

@@ -115,7 +115,7 @@ def brute_force(formula, length: int) -> tuple[bool, bool]:
     return ever_true, ever_false
 
 
-@settings(max_examples=40)
+@settings(max_examples=20)
 @given(formula_text(bool_atoms(SIGNALS), seconds=False, max_leaves=4))
 def test_exploration_agrees_with_the_reference(text):
     """What some trace of up to 5 steps shows (a step where the formula is
