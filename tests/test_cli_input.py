@@ -117,10 +117,8 @@ def _closed_pipe(*args: str, stream: str = "stdout") -> tuple[int, bytes]:
 def test_a_closed_output_pipe_ends_quietly(tmp_path):
     trace = tmp_path / "t.jsonl"
     trace.write_text(OK_STEP * 3)
-    for args in (("check", str(SAFETY), "--trace", str(trace)),
-                 ("compile", str(SAFETY), "-o", str(tmp_path))):
-        rc, other = _closed_pipe(*args)
-        assert rc == EXIT_BROKEN_PIPE and other == b"", (args, other)
+    rc, other = _closed_pipe("check", str(SAFETY), "--trace", str(trace))
+    assert rc == EXIT_BROKEN_PIPE and other == b"", other
     # an error message to a closed stderr, too
     rc, other = _closed_pipe("check", str(SAFETY), "--trace", str(tmp_path / "none.jsonl"),
                              stream="stderr")

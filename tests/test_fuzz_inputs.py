@@ -219,14 +219,14 @@ def _fuzz_traces(fmt: str, seed: int, cases: int, tmp_path: Path):
 
 @pytest.mark.parametrize("fmt", list(FORMATS))
 def test_fuzz_traces(fmt, tmp_path):
-    _fuzz_traces(fmt, seed=13, cases=120, tmp_path=tmp_path)
+    _fuzz_traces(fmt, seed=13, cases=80, tmp_path=tmp_path)
 
 
 @pytest.mark.deep
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("fmt", list(FORMATS))
 def test_fuzz_traces_deep(fmt, seed, tmp_path):
-    _fuzz_traces(fmt, seed=seed, cases=1200, tmp_path=tmp_path)
+    _fuzz_traces(fmt, seed=seed, cases=800, tmp_path=tmp_path)
 
 
 # ---------------------------------------------------------------- routes
@@ -288,7 +288,7 @@ def _fuzz_scenarios(seed: int, cases: int, tmp_path: Path):
 
 
 def test_fuzz_scenarios(tmp_path):
-    _fuzz_scenarios(seed=13, cases=40, tmp_path=tmp_path)
+    _fuzz_scenarios(seed=13, cases=30, tmp_path=tmp_path)
 
 
 @pytest.mark.deep

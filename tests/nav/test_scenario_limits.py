@@ -86,7 +86,8 @@ def test_pure_python_loader_gives_the_same_limits(monkeypatch):
     """Without libyaml the pure-Python composer checks the depth itself."""
     monkeypatch.setattr(safe_yaml, "_CBase", None)
     with pytest.raises(safe_yaml.YamlInputError, match="nested more than 64 levels") as e:
-        safe_yaml.load_yaml("a: " + "[" * 20_000 + "]" * 20_000 + "\n")
+        # 2000 levels: past Python's recursion limit for an unguarded composer
+        safe_yaml.load_yaml("a: " + "[" * 2_000 + "]" * 2_000 + "\n")
     assert (e.value.line, e.value.column) == (1, 67)
     with pytest.raises(safe_yaml.YamlInputError, match="more than 1000000 values"):
         safe_yaml.load_yaml(_bomb(9))
