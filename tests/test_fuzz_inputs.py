@@ -5,7 +5,7 @@ For every input: the result is a verdict or a located error (exit 0/1 or 2), nev
 exception (exit 3), each within a time bound. Mutations that touch only fields no property
 reads must leave the verdict exactly as it was (or be a located error: never a different
 verdict). The short profile runs in CI; the deep one (``python -m pytest -m deep
-tests/test_fuzz_inputs.py``) runs ten times the cases with other seeds.
+tests/test_fuzz_inputs.py``) runs 30 to 50 times the cases over other seeds.
 """
 
 from __future__ import annotations
