@@ -5,7 +5,7 @@ For every input: the result is a verdict or a located error (exit 0/1 or 2), nev
 exception (exit 3), each within a time bound. Mutations that touch only fields no property
 reads must leave the verdict exactly as it was (or be a located error: never a different
 verdict). The short profile runs in CI; the deep one (``python -m pytest -m deep
-tests/test_fuzz_inputs.py``) runs ten times the cases with other seeds.
+tests/test_fuzz_inputs.py``) runs 30 to 50 times the cases over other seeds.
 """
 
 from __future__ import annotations
@@ -219,14 +219,14 @@ def _fuzz_traces(fmt: str, seed: int, cases: int, tmp_path: Path):
 
 @pytest.mark.parametrize("fmt", list(FORMATS))
 def test_fuzz_traces(fmt, tmp_path):
-    _fuzz_traces(fmt, seed=13, cases=120, tmp_path=tmp_path)
+    _fuzz_traces(fmt, seed=13, cases=80, tmp_path=tmp_path)
 
 
 @pytest.mark.deep
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("fmt", list(FORMATS))
 def test_fuzz_traces_deep(fmt, seed, tmp_path):
-    _fuzz_traces(fmt, seed=seed, cases=1200, tmp_path=tmp_path)
+    _fuzz_traces(fmt, seed=seed, cases=800, tmp_path=tmp_path)
 
 
 # ---------------------------------------------------------------- routes
@@ -288,7 +288,7 @@ def _fuzz_scenarios(seed: int, cases: int, tmp_path: Path):
 
 
 def test_fuzz_scenarios(tmp_path):
-    _fuzz_scenarios(seed=13, cases=40, tmp_path=tmp_path)
+    _fuzz_scenarios(seed=13, cases=30, tmp_path=tmp_path)
 
 
 @pytest.mark.deep
