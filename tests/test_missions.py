@@ -360,3 +360,89 @@ def test_mission_code_is_straight_line(missions):
     mission_part = step[step.index("# mission M1 ("):]
     assert not re.search(r"\b(for|while)\b", mission_part)
     assert "follow" not in mission_part
+
+
+# ------------------------------------------------------------ the automaton as plain data
+
+
+def _goals_from_state(data, state):
+    """The goals the trace can enter next, computed from the plain data alone."""
+    nxt = (data["first"] if not state.started
+           else frozenset().union(*(data["follow"][p] for p in state.active)))
+    return frozenset(data["goals"][p] for p in nxt if data["goals"][p] is not None)
+
+
+def _rounds_from_state(data, state):
+    rep = data["repetition"]
+    if rep is None:
+        return 0
+    return max((c + (p in rep["last"]) for p, c in state.counts), default=0)
+
+
+@settings(max_examples=150, deadline=None)
+@given(regex_trees(len(ATOMS), max_leaves=8), st.lists(STATES, max_size=8))
+def test_automaton_data_and_state_against_glushkov_and_the_monitor(tree, trace):
+    """MISSION_AUTOMATA is glushkov.automaton's analysis; mission_state after
+    every step gives back, through that data alone, the monitor's own goals,
+    matched, alive and rounds."""
+    from rvspec import glushkov
+    from rvspec.codegen.missions import formula_text, goal_of
+
+    text = f"goal at\nmission M = {spec_text(tree, ATOMS)}\n"
+    spec = analyse(text, "t.rv")
+    a = glushkov.automaton(spec.missions[0].regex)
+    module = load_spec_text(text, "t.rv")
+    data = module.MISSION_AUTOMATA["M"]
+    assert data["positions"] == len(a.atoms)
+    assert data["goals"] == tuple(goal_of(f, spec.goal_predicates) for f in a.atoms)
+    assert data["atoms"] == tuple(formula_text(f) for f in a.atoms)
+    assert (data["nullable"], data["first"], data["last"], data["follow"]) == (
+        a.nullable, a.first, a.last, a.follow)
+    if a.repetition is None:
+        assert data["repetition"] is None
+    else:
+        rep = data["repetition"]
+        assert (rep["positions"], rep["first"], rep["last"]) == (
+            a.repetition.positions, a.repetition.first, a.repetition.last)
+        assert set(rep["back_edges"]) == {(q, p) for q in a.repetition.last
+                                          for p in a.repetition.first if p in a.follow[q]}
+    mon = module.Monitor()
+    state = mon.mission_state("M")
+    assert state == (False, frozenset(), ())
+    assert _goals_from_state(data, state) == mon.goals("M")
+    for step in trace:
+        status = mon.step(step)["M"]
+        state = mon.mission_state("M")
+        assert isinstance(state, module.MissionState)
+        assert state.started
+        assert _goals_from_state(data, state) == status.goals == mon.goals("M")
+        assert bool(state.active & data["last"]) == status.matched
+        assert bool(state.active) == status.alive
+        assert _rounds_from_state(data, state) == status.rounds
+        assert {p for p, _ in state.counts} == state.active & (
+            data["repetition"]["positions"] if data["repetition"] else frozenset())
+
+
+def test_automaton_data_of_m1_by_hand(missions):
+    data = missions.MISSION_AUTOMATA["M1"]
+    assert data["atoms"][:2] == ("outside(C)", "inside(C)")
+    assert data["goals"] == (None, "C", None, "B", None, "D", None, "A")
+    assert data["repetition"]["back_edges"] == ((7, 0), (7, 1))
+    mon = missions.Monitor()
+    mon.step(region("C"))
+    assert mon.mission_state("M1") == (True, frozenset({1}), ((1, 0),))
+    with pytest.raises(KeyError, match="no mission named 'M9'"):
+        mon.mission_state("M9")
+
+
+def test_formula_text_reads_back_as_the_same_formula():
+    from rvspec.codegen.missions import formula_text
+
+    atoms = ['a and not (b or c)', 'x + 2 * y > -3', 'once[0:10] a', 'b since[1:] a',
+             'historically[0.5s:2s] (a -> b)', 'at("two words") <-> at(p)', 'previously at(3)',
+             'abs(x - 1) <= y / 2', 'exists X in {p, q}. at(X)']
+    for text in atoms:
+        spec = analyse(f"goal at\nmission M = {text}\n", "t.rv")
+        [f] = [r.formula for r in [spec.missions[0].regex]]
+        again = analyse(f"goal at\nmission M = {formula_text(f)}\n", "t.rv")
+        assert again.missions[0].regex.formula == f, (text, formula_text(f))

@@ -20,6 +20,10 @@ The status a mission reports after each step:
   the runs still active (back edges taken, plus one if the run is at the end
   of an iteration); 0 without such a repetition.
 
+The module also exposes each automaton as plain data, ``MISSION_AUTOMATA``
+(see ``automaton_data``), and ``Monitor.mission_state(name)``, the state in
+those terms, so that a planner can search the automaton without rvspec.
+
 Slot values are bools, ints and one immutable status tuple, so ``copy`` may
 share them. Spec identifiers and constants reach the generated text only
 through ``repr``.
@@ -39,6 +43,105 @@ def goal_of(formula: ir.Formula, goal_predicates) -> str | int | None:
     return None
 
 
+def formula_text(f: ir.Formula) -> str:
+    """A state formula as spec text, fully parenthesised, definitions inlined
+    (``outside(C)`` where the spec wrote ``reach(C)``)."""
+
+    def sub(g) -> str:
+        text = formula_text(g)
+        simple = isinstance(g, (ir.Pred, ir.BoolSignal, ir.BoolConst, ir.NumSignal, ir.Number,
+                                ir.Value, ir.Var, ir.Abs))
+        return text if simple else f"({text})"
+
+    def interval(i: ir.Interval | None) -> str:
+        if i is None:
+            return ""
+        unit = "s" if i.unit == "seconds" else ""
+        hi = "" if i.hi is None else f"{i.hi:g}{unit}"
+        return f"[{i.lo:g}{unit}:{hi}]"
+
+    match f:
+        case ir.BoolConst(value=v):
+            return "true" if v else "false"
+        case ir.BoolSignal(name=n) | ir.NumSignal(name=n) | ir.Var(name=n):
+            return n
+        case ir.Number(value=v):
+            return f"{v:g}"
+        case ir.Value(value=v):
+            return v if isinstance(v, str) and v.isidentifier() else (
+                str(v) if isinstance(v, int) else '"' + v.replace("\\", "\\\\")
+                .replace('"', '\\"') + '"')
+        case ir.Pred(name=n, args=args):
+            return f"{n}({', '.join(formula_text(a) for a in args)})"
+        case ir.Arith(op=op, left=a, right=b) | ir.Compare(op=op, left=a, right=b) | \
+                ir.TermCompare(op=op, left=a, right=b):
+            return f"{sub(a)} {op} {sub(b)}"
+        case ir.Neg(arg=a):
+            return f"-{sub(a)}"
+        case ir.Abs(arg=a):
+            return f"abs({formula_text(a)})"
+        case ir.Not(arg=a):
+            return f"not {sub(a)}"
+        case ir.And(args=args):
+            return " and ".join(sub(a) for a in args)
+        case ir.Or(args=args):
+            return " or ".join(sub(a) for a in args)
+        case ir.Implies(left=a, right=b):
+            return f"{sub(a)} -> {sub(b)}"
+        case ir.Iff(left=a, right=b):
+            return f"{sub(a)} <-> {sub(b)}"
+        case ir.Previously(arg=a):
+            return f"previously {sub(a)}"
+        case ir.Once(arg=a, interval=i):
+            return f"once{interval(i)} {sub(a)}"
+        case ir.Historically(arg=a, interval=i):
+            return f"historically{interval(i)} {sub(a)}"
+        case ir.Since(left=a, right=b, interval=i):
+            return f"{sub(a)} since{interval(i)} {sub(b)}"
+        case ir.Quantifier(kind=k, var=v, domain=d, body=b):
+            where = "" if d is None else " in {" + ", ".join(formula_text(x) for x in d) + "}"
+            return f"{k} {v}{where}. {formula_text(b)}"
+    raise TypeError(f"not a formula: {type(f).__name__}")
+
+
+def automaton_data(a: glushkov.Automaton, goals) -> dict:
+    """One mission's automaton as plain data (ints, strings, tuples, frozensets).
+
+    ``positions`` (their number), per position ``atoms`` (spec text) and
+    ``goals`` (the goal its atom names, or None), ``nullable``, ``first``,
+    ``last``, ``follow`` (a frozenset per position) and ``repetition``: None, or
+    the outermost repetition's ``positions``, ``first``, ``last`` and
+    ``back_edges`` (the pairs q -> p with q in its last and p in its first).
+    Rounds count like this: each position p of the repetition carries the most
+    back edges taken by a run ending at p (0 on entering the repetition from
+    outside); a mission's rounds are the maximum, over its active positions, of
+    that count plus one at a position in the repetition's last.
+    """
+    rep = None
+    if a.repetition is not None:
+        r = a.repetition
+        back = tuple((q, p) for q in sorted(r.last) for p in sorted(r.first)
+                     if p in a.follow[q])
+        rep = {"positions": frozenset(r.positions), "first": frozenset(r.first),
+               "last": frozenset(r.last), "back_edges": back}
+    return {"positions": len(a.atoms), "atoms": tuple(formula_text(f) for f in a.atoms),
+            "goals": tuple(goals), "nullable": a.nullable, "first": frozenset(a.first),
+            "last": frozenset(a.last), "follow": tuple(frozenset(f) for f in a.follow),
+            "repetition": rep}
+
+
+def _data_source(value) -> str:
+    """Source of plain data whose sets are written in a stable (sorted) order."""
+    if isinstance(value, frozenset):
+        return f"frozenset({tuple(sorted(value))!r})"
+    if isinstance(value, tuple):
+        inner = ", ".join(_data_source(v) for v in value)
+        return f"({inner},)" if len(value) == 1 else f"({inner})"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k!r}: {_data_source(v)}" for k, v in value.items()) + "}"
+    return repr(value)
+
+
 def mission_components(spec: ir.Spec, text: str | None = None) -> list[MissionComponent]:
     """One component per mission of ``spec``; the first also writes what the
     missions share (the status class and ``Monitor.goals``)."""
@@ -46,6 +149,7 @@ def mission_components(spec: ir.Spec, text: str | None = None) -> list[MissionCo
                   for k, m in enumerate(spec.missions)]
     if components:
         components[0].shared = tuple((c.name, c.status_slot) for c in components)
+        components[0].siblings = tuple(components)
     return components
 
 
@@ -67,6 +171,7 @@ class MissionComponent:
         self.automaton = glushkov.automaton(mission.regex)
         self.goals = tuple(goal_of(f, goal_predicates) for f in self.automaton.atoms)
         self.shared: tuple[tuple[str, str], ...] = ()  # (mission, status slot) if first
+        self.siblings: tuple[MissionComponent, ...] = ()  # every mission's, if first
         self._prefix = f"m{index}"
         self._const = f"_M{index}"
         self.status_slot = f"_m{index}_status"
@@ -125,6 +230,35 @@ class MissionComponent:
                    "iterations of the '")
             w.line("                         'outermost repetition).')")
             w.line("_new_status = tuple.__new__")
+            w.line()
+            w.line("MissionState = _namedtuple('MissionState', ('started', 'active', 'counts'))")
+            w.line("MissionState.__doc__ = ('A mission monitor state in the terms of "
+                   "MISSION_AUTOMATA: started (a step '")
+            w.line("                        'was taken), active (frozenset of the positions "
+                   "some run ends at), '")
+            w.line("                        'counts (sorted (position, back edges) pairs of "
+                   "the active positions of '")
+            w.line("                        'the outermost repetition).')")
+            w.line()
+            w.comment("Each mission's position automaton as plain data: positions, atoms "
+                      "(spec text), goals")
+            w.comment("(named by each position, or None), nullable, first, last, follow, "
+                      "repetition (None, or")
+            w.comment("its positions, first, last and back_edges). A mission's rounds are the "
+                      "maximum over its")
+            w.comment("active positions p of counts[p], plus one if p is in the repetition's "
+                      "last.")
+            w.line("MISSION_AUTOMATA = {")
+            with w.indent():
+                for c in self.siblings:
+                    w.line(f"{c.name!r}: {_data_source(automaton_data(c.automaton, c.goals))},")
+            w.line("}")
+            w.line()
+            w.line()
+            w.line("def _mission_state(n, bits, counts):")
+            with w.indent():
+                w.line("return MissionState(n > 0, frozenset(p for p, b in enumerate(bits) if b),")
+                w.line("                    tuple((p, c) for p, c in counts if bits[p]))")
         a = self.automaton
         w.line()
         w.comment(f"mission {self.name}: {len(a.atoms)} positions")
@@ -145,9 +279,26 @@ class MissionComponent:
                 w.line(f"if mission == {name!r}:")
                 with w.indent():
                     w.line(f"return self.{slot}.goals")
-            known = ", ".join(name for name, _ in self.shared)
-            w.line(f"raise KeyError(f'no mission named {{mission!r}} (the spec has: ' "
-                   f"{known + ')'!r})")
+            self._emit_unknown(w)
+        w.line()
+        w.line("def mission_state(self, mission):")
+        with w.indent():
+            w.line('"""The mission monitor\'s state as a MissionState over the positions of')
+            w.line('MISSION_AUTOMATA[mission]."""')
+            for c in self.siblings:
+                n = len(c.automaton.atoms)
+                bits = ", ".join(f"self.{c._bit(p)}" for p in range(n))
+                counts = ", ".join(f"({p}, self.{c._count(p)})" for p in c._counted())
+                w.line(f"if mission == {c.name!r}:")
+                with w.indent():
+                    w.line(f"return _mission_state(self._n, ({bits}{',' if n == 1 else ''}), "
+                           f"({counts}{',' if len(c._counted()) == 1 else ''}))")
+            self._emit_unknown(w)
+
+    def _emit_unknown(self, w: CodeWriter) -> None:
+        known = ", ".join(name for name, _ in self.shared)
+        w.line(f"raise KeyError(f'no mission named {{mission!r}} (the spec has: ' "
+               f"{known + ')'!r})")
 
     def emit_step(self, w: CodeWriter, local_of) -> dict[str, str]:
         a = self.automaton
