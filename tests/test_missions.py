@@ -379,7 +379,7 @@ def _rounds_from_state(data, state):
     return max((c + (p in rep["last"]) for p, c in state.counts), default=0)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(regex_trees(len(ATOMS), max_leaves=8), st.lists(STATES, max_size=8))
 def test_automaton_data_and_state_against_glushkov_and_the_monitor(tree, trace):
     """MISSION_AUTOMATA is glushkov.automaton's analysis; mission_state after

@@ -3,8 +3,23 @@
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
 
 from .routes import RoutePlanner
+
+
+@dataclass(frozen=True)
+class GoalChoice:
+    goal: str                 # next location (a graph node)
+    plan: tuple[str, ...]     # planned goal sequence, first = goal
+    cost: float               # planned cost (route length; per round for repeated missions)
+
+
+class GoalChooser(Protocol):
+    def choose(self, monitor, mission: str, here: str,
+               route_cost: Callable[[str, str], float | None]) -> GoalChoice | None: ...
 
 
 def choose_goal(

@@ -100,6 +100,7 @@ class PlannerSpec:
     waypoint_radius: float
     stuck_time: float
     grid_resolution: float
+    goal_choice: str = "plan"  # "plan" (mission_planner.PlanChooser) or "nearest"
 
 
 @dataclass(frozen=True)
@@ -230,6 +231,7 @@ _PLANNER_DEFAULTS: dict[str, Any] = {
     "waypoint_radius": 2.5,
     "stuck_time": 4.0,
     "grid_resolution": 0.5,
+    "goal_choice": "plan",
 }
 
 
@@ -413,7 +415,14 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
         waypoint_radius=r.number(p["waypoint_radius"], "planner.waypoint_radius", positive=True),
         stuck_time=r.number(p["stuck_time"], "planner.stuck_time", positive=True),
         grid_resolution=r.number(p["grid_resolution"], "planner.grid_resolution", positive=True),
+        goal_choice=_goal_choice(r, p["goal_choice"]),
     )
+
+
+def _goal_choice(r: _Reader, value: Any) -> str:
+    if value not in ("plan", "nearest"):
+        raise r.fail("planner.goal_choice", f"expected plan or nearest, got {_show(value)}")
+    return value
 
 
 def _parse_robots(r: _Reader, value: Any, defaults: Any, map_spec: MapSpec, planner: PlannerSpec):

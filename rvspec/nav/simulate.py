@@ -103,6 +103,9 @@ class Simulation:
         self._fields: dict[str, DistanceField] = {}
         self.doors = self.world.doors()
         self.door_claims: dict[str, str] = {}
+        self._chooser = None  # the mission_planner.PlanChooser, made on first use
+        self._plan_status: dict[str, tuple] = {}  # robot -> mission status the plan was asked at
+        self._plans_logged: dict[str, tuple] = {}  # robot -> last plan written to the events
         self.robots = [
             Robot(
                 spec=r,
@@ -252,6 +255,8 @@ class Simulation:
     # --- the layers ------------------------------------------------------------------------
 
     def _mission_layer(self, robot: Robot) -> None:
+        if self.planner_spec.goal_choice == "plan":
+            return self._mission_layer_plan(robot)
         goals = robot.mission.goals
         if robot.goal is not None and robot.goal in goals:
             return
@@ -272,6 +277,45 @@ class Simulation:
         self.event(robot, "goal", goal=robot.goal, goals=sorted(goals), source=source)
         robot.leg_monitor = self.route_monitor.fresh()
         self._set_route(robot, route, "goal")
+
+    # --- goal choice by planning (issue 10) ------------------------------------------------
+    # Kept apart from the nearest-goal layer above so that it can move into the mission layer
+    # as is: the chooser is asked when the robot needs a goal or the mission status changes.
+
+    def _route_cost(self, a: str, b: str) -> float | None:
+        """The accepted route's length from node a to node b, None if there is none."""
+        nodes = self.scenario.graph.nodes
+        route = self.routes.plan(a, b) if a in nodes and b in nodes else None
+        return None if route is None else self.routes.length(route)
+
+    def _mission_layer_plan(self, robot: Robot) -> None:
+        m = robot.mission
+        status = (m.goals, m.rounds, m.alive)
+        if robot.goal is not None and robot.goal in m.goals and status == self._plan_status.get(robot.name):
+            return
+        self._plan_status[robot.name] = status
+        if self._chooser is None:
+            from .mission_planner import PlanChooser
+
+            self._chooser = PlanChooser()
+        source = next((n for n in sorted(robot.inside) if n in self.scenario.graph.nodes), None)
+        if source is None:
+            source = self._nearest_node(robot)
+        choice = self._chooser.choose(m.monitor, robot.spec.mission, source, self._route_cost)
+        if choice is None:
+            if robot.goal is not None:
+                self.event(robot, "goal", goal=None, goals=sorted(m.goals))
+            robot.goal, robot.route = None, []
+            return
+        if (choice.plan, choice.cost) != self._plans_logged.get(robot.name):
+            self._plans_logged[robot.name] = (choice.plan, choice.cost)
+            self.event(robot, "plan", goals=list(choice.plan), cost=round(choice.cost, 3))
+        if choice.goal == robot.goal and robot.route:
+            return
+        robot.goal = choice.goal
+        self.event(robot, "goal", goal=robot.goal, goals=sorted(m.goals), source=source)
+        robot.leg_monitor = self.route_monitor.fresh()
+        self._set_route(robot, self.routes.plan(source, robot.goal), "goal")
 
     def _route_layer(self, robot: Robot) -> None:
         while robot.route and self._reached(robot, robot.sub_goal):

@@ -1,0 +1,383 @@
+"""Goal choice by planning: search the product of a mission's position automaton and the map.
+
+A generated mission module describes each mission's position (Glushkov) automaton as plain
+data (``MISSION_AUTOMATA``) and its monitor's state in those terms (``mission_state``). The
+planner works on single runs of that automaton: the rounds and the acceptance of the monitor
+are maxima over its runs, so the best run is as good as the best trace.
+
+**The product.** Its nodes are the goal positions (an atom ``p(L)`` with ``p`` a goal
+predicate): "the run has just entered location L at this position". An edge u -> v exists when
+a run can go from u to v through positions without goals, and it costs the route layer's length
+``route_cost(goal(u), goal(v))`` (None: no accepted route, no edge). The robot's current state
+is one more node, the start, with edges from the monitor's active positions (or from ``first``
+before any step), costed from the robot's current node.
+
+**Assumptions.** A goal atom holds exactly while the robot is inside its location. Every other
+atom (``outside(L)`` in ``reach(L) = (outside(L))*; inside(L)``) is assumed to hold whenever a
+run needs it, while travelling or waiting; the monitor, which steps on what really happens,
+tells when that was wrong, and the planner then plans again. A leg of positive length takes
+more control steps than any fixed number, so it needs a goal-free position on a goal-free
+cycle (such as ``(outside(L))*``) on the way; a leg of length zero (the same node) does not.
+Rounds that could be completed without entering any goal are not planned for.
+
+**Objectives.** A mission without a final repetition gets the cheapest path to acceptance
+(entering a position in ``last``, or one from which goal-free positions lead to ``last``). A
+mission whose outermost repetition is its last item gets a lasso: the cycle of least cost per
+completed round (a back edge of the repetition on an edge counts one round), and among those
+the one nearest to reach, with the cheapest prefix to it.
+
+**Re-planning.** A plan is kept with the monitor state and the route costs it assumed. It is
+followed while the monitor moves as planned (the planned goal entered; otherwise no goal but
+the one last entered active, and the next planned goal still enterable) and every cost it read
+is unchanged; otherwise the planner searches again. A search happens once per goal change at
+most, never per control step: the mission layer calls ``choose`` when it needs a goal or the
+mission status changes.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from .mission import GoalChoice
+
+RouteCost = Callable[[str, str], "float | None"]
+_START = -1  # the product node "the robot now"
+_TOLERANCE = 1e-9
+
+
+class MissionGraph:
+    """The goal-level moves of one mission's position automaton, read from the plain data of
+    ``MISSION_AUTOMATA[name]``."""
+
+    def __init__(self, data: dict):
+        self.goals: tuple = tuple(data["goals"])
+        self.follow: tuple = tuple(frozenset(f) for f in data["follow"])
+        self.first = frozenset(data["first"])
+        self.last = frozenset(data["last"])
+        self.nullable = bool(data["nullable"])
+        rep = data["repetition"]
+        self.repeated = rep is not None
+        self.back_edges = frozenset(tuple(e) for e in rep["back_edges"]) if rep else frozenset()
+        n = len(self.goals)
+        self.goal_positions = tuple(p for p in range(n) if self.goals[p] is not None)
+        free = [p for p in range(n) if self.goals[p] is None]
+        self.stretchable = frozenset(p for p in free if p in self._free_closure(self.follow[p]))
+        self.accepting = frozenset(p for p in self.goal_positions if self.free_accepts([p]))
+        self._moves: dict = {}
+
+    def _free_closure(self, starts) -> set[int]:
+        """The goal-free positions reachable from `starts` through goal-free positions."""
+        seen: set[int] = set()
+        stack = [p for p in starts if self.goals[p] is None]
+        while stack:
+            p = stack.pop()
+            if p not in seen:
+                seen.add(p)
+                stack.extend(q for q in self.follow[p] if self.goals[q] is None)
+        return seen
+
+    def free_accepts(self, positions) -> bool:
+        """Whether a run at one of `positions` is in `last` or reaches it without a goal."""
+        positions = list(positions)
+        if any(p in self.last for p in positions):
+            return True
+        after = self._free_closure(itertools.chain.from_iterable(self.follow[p] for p in positions))
+        return bool(after & self.last)
+
+    def accepts_now(self, state) -> bool:
+        """Whether the mission is accepted in `state`, or can be without entering a goal."""
+        if not state.started:
+            return self.nullable or bool(self._free_closure(self.first) & self.last)
+        return self.free_accepts(state.active)
+
+    def moves(self, sources: frozenset[int], started: bool = True) -> dict[int, tuple[int, int]]:
+        """The goal positions a run at one of `sources` (before the first step: at the start)
+        can enter next: {position: (rounds without a stretchable position on the way,
+        rounds with one)}, where rounds is -1 (no such way), 0 or 1 (a back edge taken)."""
+        key = (started, sources)
+        found = self._moves.get(key)
+        if found is not None:
+            return found
+        out: dict[int, list[int]] = {}
+        seen: set[tuple[int, bool, int]] = set()
+        stack: list[tuple[int, bool, int]] = []
+
+        def arrive(p: int, stretched: bool, rounds: int) -> None:
+            if self.goals[p] is not None:
+                best = out.setdefault(p, [-1, -1])
+                best[stretched] = max(best[stretched], rounds)
+                return
+            state = (p, stretched or p in self.stretchable, rounds)
+            if state not in seen:
+                seen.add(state)
+                stack.append(state)
+
+        if started:
+            for q in sources:
+                for p in self.follow[q]:
+                    arrive(p, q in self.stretchable, int((q, p) in self.back_edges))
+        else:
+            for p in self.first:
+                arrive(p, False, 0)
+        while stack:
+            q, stretched, rounds = stack.pop()
+            for p in self.follow[q]:
+                arrive(p, stretched, max(rounds, int((q, p) in self.back_edges)))
+        found = {p: (r[0], r[1]) for p, r in out.items()}
+        self._moves[key] = found
+        return found
+
+
+def edge_rounds(move: tuple[int, int], cost: float) -> int:
+    """Rounds of a move of route length `cost`, -1 if it cannot be made: a leg of positive
+    length must pass a stretchable position."""
+    without, stretched = move
+    return stretched if cost > 0 else max(without, stretched)
+
+
+@dataclass
+class Plan:
+    """A searched plan: product nodes (goal positions) in order, the leg cost to each, where
+    its cycle starts (None for a one-shot mission), the per-round cost of that cycle, and what
+    it assumed: the monitor state, the robot's node and every route cost it read."""
+
+    nodes: list[int]
+    legs: list[float]
+    cycle_start: int | None
+    ratio: float
+    state: tuple
+    here: str
+    costs: dict[tuple[str, str], float | None]
+    next: int = 0  # index in nodes of the goal being headed for
+    last_goal: str | None = None  # the location of the plan's goal entered last
+
+
+class PlanChooser:
+    """Chooses a robot's next goal by planning on the product of its mission's automaton and
+    the route layer's costs (see the module docstring). `timings` collects the seconds each
+    search took."""
+
+    def __init__(self):
+        self._graphs: dict[tuple[int, str], MissionGraph] = {}
+        self._plans: dict[tuple[int, str], Plan] = {}
+        self.timings: list[float] = []
+
+    def graph(self, monitor, mission: str) -> MissionGraph:
+        data = _automata(monitor)[mission]
+        key = (id(data), mission)
+        g = self._graphs.get(key)
+        if g is None:
+            g = self._graphs[key] = MissionGraph(data)
+        return g
+
+    def choose(self, monitor, mission: str, here: str, route_cost: RouteCost) -> GoalChoice | None:
+        """The next goal and the plan it is the start of, or None: the mission is accepted
+        (one-shot), dead, or no goal order leads anywhere with the routes there are."""
+        graph = self.graph(monitor, mission)
+        state = monitor.mission_state(mission)
+        key = (id(monitor), mission)
+        plan = self._plans.get(key)
+        if plan is not None and _costs_hold(plan, route_cost):
+            choice = self._follow(graph, plan, state, here)
+            if choice is not None:
+                return choice
+        start = time.perf_counter()
+        plan = search(graph, state, here, route_cost)
+        self.timings.append(time.perf_counter() - start)
+        if plan is None:
+            self._plans.pop(key, None)
+            return None
+        self._plans[key] = plan
+        return _choice(graph, plan)
+
+    def _follow(self, graph: MissionGraph, plan: Plan, state, here: str) -> GoalChoice | None:
+        """The plan's choice if the monitor moved as the plan expects, else None."""
+        now = (state.started, state.active)
+        if now == plan.state and here == plan.here:
+            return _choice(graph, plan)
+        target = plan.nodes[plan.next]
+        location = graph.goals[target]
+        entered = {graph.goals[p] for p in state.active if graph.goals[p] is not None}
+        if target in state.active and entered == {location}:
+            plan.last_goal = location
+            plan.next += 1
+            if plan.next == len(plan.nodes):
+                if plan.cycle_start is None:
+                    return None  # one-shot plan done: searching again tells what is left
+                plan.next = plan.cycle_start
+            target = plan.nodes[plan.next]
+        elif entered - {plan.last_goal}:
+            return None  # a goal entered on the way that the plan did not expect
+        move = graph.moves(state.active, state.started).get(target)
+        if move is None or edge_rounds(move, 0.0 if here == graph.goals[target] else 1.0) < 0:
+            return None
+        plan.state, plan.here = now, here
+        return _choice(graph, plan)
+
+
+def _automata(monitor) -> dict:
+    import sys
+
+    module = sys.modules.get(type(monitor).__module__)
+    data = getattr(module, "MISSION_AUTOMATA", None)
+    if data is None:
+        raise TypeError(f"{type(monitor).__module__}: not a generated mission module "
+                        "(no MISSION_AUTOMATA); recompile the spec")
+    return data
+
+
+def _costs_hold(plan: Plan, route_cost: RouteCost) -> bool:
+    return all(_same(route_cost(a, b), c) for (a, b), c in plan.costs.items())
+
+
+def _same(a: float | None, b: float | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return abs(a - b) <= _TOLERANCE * max(1.0, abs(a), abs(b))
+
+
+def _choice(graph: MissionGraph, plan: Plan) -> GoalChoice:
+    i = plan.next
+    nodes = plan.nodes[i:]
+    if plan.cycle_start is not None and i >= plan.cycle_start:
+        nodes = nodes + plan.nodes[plan.cycle_start:i]  # one full turn of the cycle
+    cost = plan.ratio if plan.cycle_start is not None else sum(plan.legs[i:])
+    goals = tuple(graph.goals[p] for p in nodes)
+    return GoalChoice(goal=goals[0], plan=goals, cost=cost)
+
+
+def search(graph: MissionGraph, state, here: str, route_cost: RouteCost) -> Plan | None:
+    """A fresh plan from the monitor state `state` (a MissionState) with the robot at `here`."""
+    costs: dict[tuple[str, str], float | None] = {}
+
+    def cost(a: str, b: str) -> float | None:
+        if (a, b) not in costs:
+            c = route_cost(a, b)
+            costs[(a, b)] = None if c is None else float(c)
+        return costs[(a, b)]
+
+    def edges(u: int):
+        """(v, cost, rounds) for each product edge out of u."""
+        if u == _START:
+            moves = graph.moves(frozenset(state.active), state.started)
+            source = here
+        else:
+            moves = graph.moves(frozenset((u,)))
+            source = graph.goals[u]
+        for v in sorted(moves):
+            c = cost(source, graph.goals[v])
+            if c is None:
+                continue
+            r = edge_rounds(moves[v], c)
+            if r >= 0:
+                yield v, c, r
+
+    assumed = (state.started, state.active)
+    if state.started and not state.active:
+        return None  # the mission is dead
+    if not graph.repeated:
+        if graph.accepts_now(state):
+            return None  # accepted already: nothing to do
+        dist, pred = _dijkstra(edges)
+        ends = [v for v in dist if v in graph.accepting]
+        if not ends:
+            return None
+        end = min(ends, key=lambda v: (dist[v], v))
+        nodes = _path(pred, end)
+        return Plan(nodes, _legs(nodes, dist), None, dist[end], assumed, here, costs)
+    dist, pred = _dijkstra(edges)
+    best = _best_cycle(graph, dist, edges)
+    if best is None:
+        return None
+    ratio, v, cycle, cycle_legs = best
+    prefix = _path(pred, v)
+    nodes = prefix + cycle
+    return Plan(nodes, _legs(prefix, dist) + cycle_legs, len(prefix), ratio, assumed, here,
+                costs)
+
+
+def _legs(nodes: list[int], dist: dict[int, float]) -> list[float]:
+    out, before = [], 0.0
+    for v in nodes:
+        out.append(dist[v] - before)
+        before = dist[v]
+    return out
+
+
+def _dijkstra(edges) -> tuple[dict[int, float], dict[int, int]]:
+    """Cheapest costs from the start node to every product node (at least one edge)."""
+    dist: dict[int, float] = {}
+    pred: dict[int, int] = {}
+    heap = [(0.0, _START, _START)]
+    done: set[int] = set()
+    first = True
+    while heap:
+        d, u, p = heapq.heappop(heap)
+        if not first:
+            if u in done:
+                continue
+            done.add(u)
+            dist[u], pred[u] = d, p
+        first = False
+        for v, c, _ in edges(u):
+            if v not in done:
+                heapq.heappush(heap, (d + c, v, u))
+    return dist, pred
+
+
+def _path(pred: dict[int, int], v: int) -> list[int]:
+    out = [v]
+    while pred[out[-1]] != _START:
+        out.append(pred[out[-1]])
+    return out[::-1]
+
+
+def _best_cycle(graph: MissionGraph, prefix: dict[int, float], edges):
+    """The reachable cycle of least cost per round: (ratio, entry node, the cycle's nodes
+    after the entry up to it again, their leg costs), or None.
+
+    For each entry v and k = 1..n rounds (n goal positions: a simple cycle has at most n
+    edges), the cheapest closed walk v -> v with exactly k rounds, by Dijkstra on (node,
+    rounds so far). The least ratio over these is the least over all cycles: a closed walk
+    splits into simple cycles, and its ratio is at least the least of theirs.
+    """
+    bound = len(graph.goal_positions)
+    out = {u: list(edges(u)) for u in graph.goal_positions}
+    candidates = []
+    for v in sorted(prefix):
+        dist: dict[tuple[int, int], float] = {}
+        pred: dict[tuple[int, int], tuple[int, int] | None] = {}
+        heap = [(0.0, (v, 0), None)]
+        while heap:
+            d, s, p = heapq.heappop(heap)
+            if s in dist:
+                continue
+            dist[s], pred[s] = d, p
+            if s[0] == v and s[1] > 0:
+                continue  # closed: a walk going on through v is two closed walks
+            for w, c, r in out[s[0]]:
+                k = s[1] + r
+                if k <= bound and (w, k) not in dist:
+                    heapq.heappush(heap, (d + c, (w, k), s))
+        for k in range(1, bound + 1):
+            if (v, k) in dist:
+                candidates.append((dist[(v, k)] / k, prefix[v], k, v, dist, pred))
+    if not candidates:
+        return None
+    least = min(c[0] for c in candidates)
+    near = [c for c in candidates if c[0] <= least + _TOLERANCE * max(1.0, least)]
+    ratio, _, k, v, dist, pred = min(near, key=lambda c: (c[1], c[2], c[3]))
+    walk = [(v, k)]
+    while pred[walk[-1]] != (v, 0):
+        walk.append(pred[walk[-1]])
+    walk.reverse()
+    nodes = [s[0] for s in walk]
+    legs, before = [], 0.0
+    for s in walk:
+        legs.append(dist[s] - before)
+        before = dist[s]
+    return ratio, v, nodes, legs
