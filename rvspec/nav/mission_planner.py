@@ -289,15 +289,58 @@ def search(graph: MissionGraph, state, here: str, route_cost: RouteCost) -> Plan
         end = min(ends, key=lambda v: (dist[v], v))
         nodes = _path(pred, end)
         return Plan(nodes, _legs(nodes, dist), None, dist[end], assumed, here, costs)
-    dist, pred = _dijkstra(edges)
-    best = _best_cycle(graph, dist, edges)
+    reached, _ = _dijkstra(edges)
+    best = _best_cycle(graph, reached, edges)
     if best is None:
         return None
-    ratio, v, cycle, cycle_legs = best
-    prefix = _path(pred, v)
-    nodes = prefix + cycle
-    return Plan(nodes, _legs(prefix, dist) + cycle_legs, len(prefix), ratio, assumed, here,
+    ratio, cycles = best
+    # Among the cycles of least cost per round, the one whose start of a round (a node
+    # entered by a back edge) is cheapest to get to, counting each round on the way as
+    # worth `ratio`: R rounds from now then cost about that plus R * ratio.
+    dist, pred = _bellman_ford(edges, graph.goal_positions, ratio)
+    _, _, j, walk, legs = min(
+        ((dist[walk[j][0]], len(walk), j, walk, legs) for walk, legs in cycles
+         for j in range(len(walk)) if walk[j][1] > (walk[j - 1][1] if j else 0)),
+        key=lambda c: (c[0], c[1], [s for s, _ in c[3]], c[2]))
+    # the closed walk turned to end at that node, after the way there
+    nodes = [s for s, _ in walk]
+    cycle = nodes[j + 1:] + nodes[:j + 1]
+    cycle_legs = legs[j + 1:] + legs[:j + 1]
+    prefix, prefix_legs = _bf_path(pred, nodes[j])
+    return Plan(prefix + cycle, prefix_legs + cycle_legs, len(prefix), ratio, assumed, here,
                 costs)
+
+
+def _bellman_ford(edges, nodes, ratio: float):
+    """Cheapest ways from the start with edge weights cost - ratio * rounds (no negative
+    cycle: no cycle does better than `ratio` per round); {node: weight}, {node: (pred, cost)}."""
+    out = {u: list(edges(u)) for u in (_START, *nodes)}
+    dist: dict[int, float] = {_START: 0.0}
+    pred: dict[int, tuple[int, float]] = {}
+    for _ in range(len(out)):
+        changed = False
+        for u in out:
+            if u not in dist:
+                continue
+            for v, c, r in out[u]:
+                d = dist[u] + c - ratio * r
+                if v != _START and (v not in dist or d < dist[v] - _TOLERANCE * max(1.0, abs(d))):
+                    dist[v], pred[v] = d, (u, c)
+                    changed = True
+        if not changed:
+            break
+    return dist, pred
+
+
+def _bf_path(pred: dict[int, tuple[int, float]], v: int) -> tuple[list[int], list[float]]:
+    nodes, legs = [v], []
+    while True:
+        u, c = pred[nodes[-1]]
+        legs.append(c)
+        if u == _START:
+            break
+        nodes.append(u)
+    return nodes[::-1], legs[::-1]
 
 
 def _legs(nodes: list[int], dist: dict[int, float]) -> list[float]:
@@ -337,8 +380,9 @@ def _path(pred: dict[int, int], v: int) -> list[int]:
 
 
 def _best_cycle(graph: MissionGraph, prefix: dict[int, float], edges):
-    """The reachable cycle of least cost per round: (ratio, entry node, the cycle's nodes
-    after the entry up to it again, their leg costs), or None.
+    """The least cost per round of the cycles reachable from the start, and the closed walks
+    that achieve it: (ratio, [(walk, legs)]) with walk the (node, rounds so far) states after
+    its entry up to it again and legs the cost into each; None without such a cycle.
 
     For each entry v and k = 1..n rounds (n goal positions: a simple cycle has at most n
     edges), the cheapest closed walk v -> v with exactly k rounds, by Dijkstra on (node,
@@ -369,15 +413,17 @@ def _best_cycle(graph: MissionGraph, prefix: dict[int, float], edges):
     if not candidates:
         return None
     least = min(c[0] for c in candidates)
-    near = [c for c in candidates if c[0] <= least + _TOLERANCE * max(1.0, least)]
-    ratio, _, k, v, dist, pred = min(near, key=lambda c: (c[1], c[2], c[3]))
-    walk = [(v, k)]
-    while pred[walk[-1]] != (v, 0):
-        walk.append(pred[walk[-1]])
-    walk.reverse()
-    nodes = [s[0] for s in walk]
-    legs, before = [], 0.0
-    for s in walk:
-        legs.append(dist[s] - before)
-        before = dist[s]
-    return ratio, v, nodes, legs
+    cycles = []
+    for ratio, _, k, v, dist, pred in candidates:
+        if ratio > least + _TOLERANCE * max(1.0, least):
+            continue
+        walk = [(v, k)]
+        while pred[walk[-1]] != (v, 0):
+            walk.append(pred[walk[-1]])
+        walk.reverse()
+        legs, before = [], 0.0
+        for s in walk:
+            legs.append(dist[s] - before)
+            before = dist[s]
+        cycles.append((walk, legs))
+    return least, cycles

@@ -1,0 +1,348 @@
+"""The mission planner: plans on hand-made maps whose optimum is known, and against brute
+force over goal orders, realised step by step on the generated mission monitor."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+from hypothesis import event, given, settings
+from hypothesis import strategies as st
+from regex_cases import regex_trees, spec_text
+
+from rvspec.compile import load_spec_text
+from rvspec.nav.mission_planner import PlanChooser
+from rvspec.nav.monitors import RouteMonitor
+from rvspec.nav.routes import RoutePlanner
+from rvspec.nav.scenario import GraphSpec
+
+PRELUDE = "goal inside\ndef reach(L) = (outside(L))*; inside(L)\n"
+
+
+def missions(text: str):
+    return load_spec_text(f"{PRELUDE}mission M = {text}\n", "t.rv")
+
+
+class Walker:
+    """Steps a mission monitor as a robot would: travel (outside every location), then one
+    step inside the goal (a second step inside it when it is the same location again)."""
+
+    def __init__(self, module, locations, here, travel_steps=8):
+        self.monitor = module.Monitor()
+        self.locations = tuple(locations)
+        self.here = here
+        self.travel_steps = travel_steps
+        self.status = None  # of the last step; None before the first
+
+    def copy(self):
+        twin = Walker.__new__(Walker)
+        twin.__dict__.update(self.__dict__)
+        twin.monitor = self.monitor.copy()
+        return twin
+
+    def step(self, inside=None):
+        return self.monitor.step(_observation(self.locations, inside))["M"]
+
+    def go(self, goal, cost=None):
+        """Travel to `goal`; returns the leg's cost (None: no route)."""
+        c = 0.0 if cost is None else cost(self.here, goal)
+        if c is None:
+            return None
+        if goal != self.here:
+            for _ in range(self.travel_steps):
+                self.step()
+        status = self.step(goal)
+        self.here = goal
+        self.status = status
+        return c
+
+
+_OBSERVATIONS: dict = {}
+
+
+def _observation(locations, inside):
+    key = (locations, inside)
+    if key not in _OBSERVATIONS:
+        _OBSERVATIONS[key] = {"inside": frozenset([inside] if inside else ()),
+                              "outside": frozenset(x for x in locations if x != inside)}
+    return _OBSERVATIONS[key]
+
+
+def metric(table, symmetric, nodes):
+    """Shortest-path costs over the legs of `table` (a route between two locations may pass
+    a third): what a route layer's lengths look like. None where there is no way."""
+    d = {(a, b): 0.0 if a == b else None for a in nodes for b in nodes}
+    for (a, b), c in table.items():
+        if c is not None:
+            d[(a, b)] = c if d[(a, b)] is None else min(d[(a, b)], c)
+            if symmetric:
+                d[(b, a)] = c if d[(b, a)] is None else min(d[(b, a)], c)
+    for k in nodes:
+        for a in nodes:
+            for b in nodes:
+                if d[(a, k)] is not None and d[(k, b)] is not None:
+                    via = d[(a, k)] + d[(k, b)]
+                    if d[(a, b)] is None or via < d[(a, b)]:
+                        d[(a, b)] = via
+    return lambda a, b: d[(a, b)]
+
+
+def costs_from(table, symmetric=True):
+    def cost(a, b):
+        if a == b:
+            return 0.0
+        key = (a, b) if (a, b) in table or not symmetric else (b, a)
+        return table.get(key)
+    return cost
+
+
+# ------------------------------------------------------------ by hand
+
+M1 = "(reach(C); (reach(B) | reach(D)); reach(A))*"
+# after C, B is nearer than D, but the round through D is shorter: 2 + 2 + 3 against 1 + 10 + 3
+BY_HAND = {("C", "B"): 1.0, ("C", "D"): 2.0, ("B", "A"): 10.0, ("D", "A"): 2.0,
+           ("A", "C"): 3.0, ("B", "D"): 9.0, ("A", "B"): 9.0, ("A", "D"): 9.0}
+
+
+def test_the_nearest_goal_is_not_the_best_round():
+    walker = Walker(missions(M1), "ABCD", "A")
+    walker.go("C")
+    cost = costs_from(BY_HAND)
+    assert walker.monitor.goals("M") == {"B", "D"}
+    assert min(["B", "D"], key=lambda g: cost("C", g)) == "B"  # what the nearest would take
+    choice = PlanChooser().choose(walker.monitor, "M", "C", cost)
+    # the way to the start of a round (C), then one turn of the cycle
+    assert (choice.goal, choice.plan, choice.cost) == ("D", ("D", "A", "C") * 2, 7.0)
+
+
+def test_a_forbidden_door_changes_the_cost_and_the_plan():
+    walker = Walker(missions(M1), "ABCD", "A")
+    walker.go("C")
+    table = dict(BY_HAND)
+    chooser = PlanChooser()
+    assert chooser.choose(walker.monitor, "M", "C", costs_from(table)).goal == "D"
+    table[("D", "A")] = 20.0  # the short way from D to A is forbidden: a detour
+    choice = chooser.choose(walker.monitor, "M", "C", costs_from(table))
+    assert (choice.goal, choice.plan, choice.cost) == ("B", ("B", "A", "C") * 2, 14.0)
+    assert len(chooser.timings) == 2  # the cost change made it search again
+
+
+ND_ROUTES = "property ND = (visit(A) and once visit(D)) -> (!visit(X) since visit(D))\n"
+
+
+@pytest.mark.parametrize("nd, best", [(False, ("A", "D") * 2), (True, ("B", "D") * 2)])
+def test_with_the_route_planner_and_an_nd_like_route_spec(nd, best):
+    """D-X-A is the short way (10) from D to A, D-Y-A the long one (18.9); B is 12 from D.
+    Without ND the round D A D costs 20, against 24 for D B D; ND forbids X from D to A,
+    so D A D costs 28.9 and D B D is the best round."""
+    graph = GraphSpec(
+        nodes={"D": (0.0, 0.0), "X": (5.0, 0.0), "A": (10.0, 0.0), "Y": (5.0, 8.0),
+               "B": (0.0, -12.0)},
+        edges=tuple(e for a, b in [("D", "X"), ("X", "A"), ("D", "Y"), ("Y", "A"), ("D", "B")]
+                    for e in [(a, b), (b, a)]))
+    spec = ND_ROUTES if nd else "property ND = true\n"
+    routes = RoutePlanner(graph, RouteMonitor(load_spec_text(spec, "r.rv"), ("ND",)))
+
+    def route_cost(a, b):
+        route = routes.plan(a, b)
+        return None if route is None else routes.length(route)
+
+    walker = Walker(missions("(reach(D); (reach(A) | reach(B)))*"), "ABD", "D")
+    walker.go("D")
+    choice = PlanChooser().choose(walker.monitor, "M", "D", route_cost)
+    assert choice.plan == best
+    expected = 12.0 * 2 if nd else 20.0
+    assert choice.cost == pytest.approx(expected)
+    assert route_cost("D", "A") == pytest.approx(2 * math.hypot(5, 8) if nd else 10.0)
+
+
+def test_a_one_shot_choice_visits_exactly_one_branch():
+    module = load_spec_text(PRELUDE + "mission M = (reach(P2) | reach(P3)); reach(DEPOT)\n", "t.rv")
+    # P3 is nearer, but P2 then the depot is shorter: 5 + 2 against 3 + 10
+    cost = costs_from({("H", "P2"): 5.0, ("H", "P3"): 3.0, ("P2", "DEPOT"): 2.0,
+                       ("P3", "DEPOT"): 10.0, ("P2", "P3"): 4.0})
+    walker = Walker(module, ["P2", "P3", "DEPOT"], "H")
+    chooser = PlanChooser()
+    visited = []
+    while True:
+        choice = chooser.choose(walker.monitor, "M", walker.here, cost)
+        if choice is None:
+            break
+        if not visited:
+            assert (choice.plan, choice.cost) == (("P2", "DEPOT"), 7.0)
+        walker.go(choice.goal)
+        visited.append(choice.goal)
+        assert len(visited) < 5
+    assert visited == ["P2", "DEPOT"]
+    assert walker.status.matched
+    # the branch not taken is still pending (P3 is a goal), which is what made the nearest
+    # goal choice visit both branches; the plan is done once the mission is accepted
+    assert walker.monitor.goals("M") == {"P3"}
+    assert len(chooser.timings) == 2  # planned once, followed; at its end a search finds it accepted
+
+
+def test_a_location_entered_on_the_way_makes_it_plan_again():
+    walker = Walker(missions(M1), "ABCD", "A")
+    walker.go("C")
+    chooser = PlanChooser()
+    cost = costs_from(BY_HAND)
+    assert chooser.choose(walker.monitor, "M", "C", cost).goal == "D"
+    walker.go("B")  # not planned: the robot passed through B on its way
+    choice = chooser.choose(walker.monitor, "M", "B", cost)
+    assert len(chooser.timings) == 2
+    assert (choice.goal, choice.cost) == ("A", 7.0)  # A completes the round; D is not needed
+    walker.go("A")
+    assert walker.status.rounds == 1
+    # entering A was planned: the plan goes on without another search
+    assert chooser.choose(walker.monitor, "M", "A", cost).plan == ("C", "D", "A", "C")
+    assert len(chooser.timings) == 2
+
+
+def test_a_dead_mission_gets_no_goal():
+    walker = Walker(load_spec_text("goal inside\nmission M = inside(A); inside(B)\n", "t.rv"),
+                    "AB", "H")
+    walker.go("A")
+    walker.go("B")  # a step outside both kills the run
+    assert not walker.status.alive
+    assert PlanChooser().choose(walker.monitor, "M", "B", costs_from({("A", "B"): 1.0})) is None
+
+
+# ------------------------------------------------------------ against brute force
+
+LOCATIONS = "ABC"
+
+
+def _realise(walker, word, cost):
+    """Walk `word` from `walker`'s state (a copy); (walker after it, total cost or None)."""
+    w = walker.copy()
+    total = 0.0
+    for goal in word:
+        c = w.go(goal, cost)
+        if c is None:
+            return w, None
+        total += c
+    return w, total
+
+
+def _words(max_len):
+    for n in range(1, max_len + 1):
+        yield from itertools.product(LOCATIONS, repeat=n)
+
+
+def _rounds_per_turn(walker, cycle, cost, settle, turns):
+    """Average rounds per turn of `cycle` after `settle` turns; None if a leg has no route or
+    the mission dies."""
+    w = walker.copy()
+    marks = []
+    for turn in range(settle + turns + 1):
+        w, c = _realise(w, cycle, cost)
+        if c is None or not w.status.alive:
+            return None
+        if turn >= settle:
+            marks.append(w.status.rounds)
+    return (marks[-1] - marks[0]) / turns
+
+
+def _brute_one_shot(walker, n_goals, cost, nullable):
+    if (walker.status.matched if walker.status else nullable):
+        return 0.0
+    best = None
+    for word in _words(n_goals):
+        w, c = _realise(walker, word, cost)
+        if c is not None and w.status.matched and (best is None or c < best):
+            best = c
+    return best
+
+
+def _brute_per_round(walker, n_goals, cost):
+    """The least cost per round over prefixes (up to n_goals - 1 goals) and cycles (up to
+    n_goals goals: a simple cycle of the product has at most that many)."""
+    best = None
+    for prefix in [()] + list(_words(n_goals - 1)):
+        start, c = _realise(walker, prefix, cost)
+        if c is None or start.status and not start.status.alive:
+            continue
+        for cycle in _words(n_goals):
+            loop = cost(cycle[-1], cycle[0])
+            if loop is None:
+                continue
+            rounds = _rounds_per_turn(start, cycle, cost, settle=n_goals, turns=6)
+            if not rounds:
+                continue
+            legs = sum(cost(a, b) for a, b in itertools.pairwise(cycle)) + loop
+            ratio = legs / rounds
+            if best is None or ratio < best:
+                best = ratio
+    return best
+
+
+INSTANCES = dict(
+    # half of them repeated as a whole, a quarter one-shot ending in a goal, the rest as drawn
+    tree=st.tuples(st.sampled_from(["star", "plus", "then", "as drawn"]),
+                   regex_trees(3, max_leaves=2), st.integers(0, 2))
+    .map(lambda t: t[1] if t[0] == "as drawn" else ("seq", t[1], ("atom", t[2]))
+         if t[0] == "then" else (t[0], t[1])),
+    table=st.fixed_dictionaries({(a, b): st.integers(1, 11).map(lambda c: None if c > 9 else float(c))
+                                 for a in LOCATIONS + "H" for b in LOCATIONS if a != b}),
+    symmetric=st.booleans(),
+    before=st.lists(st.sampled_from(LOCATIONS), max_size=2))
+
+
+@settings(max_examples=25, deadline=None)
+@given(**INSTANCES)
+def test_planner_against_brute_force(tree, table, symmetric, before):
+    """Random missions of reach(A|B|C) with ; | * + ? and random costs (shortest ways over
+    random legs, symmetric or not, some missing): the plan's cost is the least over all goal
+    orders (one-shot: cost to acceptance; with a final repetition: cost per round), from the
+    monitor's state after a random walk; and the plan, walked, does what it says."""
+    check_against_brute_force(tree, table, symmetric, before)
+
+
+@pytest.mark.deep
+@settings(max_examples=400, deadline=None)
+@given(**INSTANCES)
+def test_planner_against_brute_force_deep(tree, table, symmetric, before):
+    check_against_brute_force(tree, table, symmetric, before)
+
+
+def check_against_brute_force(tree, table, symmetric, before):
+    module = missions(spec_text(tree, [f"reach({x})" for x in LOCATIONS]))
+    data = module.MISSION_AUTOMATA["M"]
+    n_goals = sum(g is not None for g in data["goals"])
+    cost = metric(table, symmetric, LOCATIONS + "H")
+    walker = Walker(module, LOCATIONS, "H", travel_steps=data["positions"] + 1)
+    for goal in before:
+        walker.go(goal)
+    if before and not walker.status.alive:
+        assert PlanChooser().choose(walker.monitor, "M", walker.here, cost) is None
+        return event("dead")
+    choice = PlanChooser().choose(walker.monitor, "M", walker.here, cost)
+    if data["repetition"] is None:
+        best = _brute_one_shot(walker, n_goals, cost, data["nullable"])
+        if best in (None, 0.0):
+            assert choice is None
+            return event("one-shot: accepted" if best == 0.0 else "one-shot: no way")
+        assert choice is not None and choice.cost == pytest.approx(best)
+        done, c = _realise(walker, choice.plan, cost)
+        assert done.status.matched and c == pytest.approx(best)
+        return event("one-shot: planned")
+    best = _brute_per_round(walker, n_goals, cost)
+    if best is None:
+        assert choice is None
+        return event("repeated: no cycle")
+    assert choice is not None and choice.cost == pytest.approx(best)
+    # the lasso walked: its cycle gives the rounds it promised
+    k = len(choice.plan)
+    for split in range(k):
+        start, c = _realise(walker, choice.plan[:split], cost)
+        cycle = choice.plan[split:]
+        if cycle and cost(cycle[-1], cycle[0]) is not None:
+            rounds = _rounds_per_turn(start, cycle, cost, settle=n_goals, turns=6)
+            if rounds:
+                legs = sum(cost(a, b) for a, b in itertools.pairwise(cycle)) + cost(cycle[-1], cycle[0])
+                if legs / rounds == pytest.approx(best):
+                    break
+    else:
+        pytest.fail(f"no split of the plan {choice.plan} gives {best} per round")
+    event("repeated: planned")
