@@ -164,6 +164,7 @@ class PlanChooser:
     def __init__(self):
         self._graphs: dict[tuple[int, str], MissionGraph] = {}
         self._plans: dict[tuple[int, str], Plan] = {}
+        self._done: set[tuple[int, str]] = set()  # one-shot missions accepted
         self.timings: list[float] = []
 
     def graph(self, monitor, mission: str) -> MissionGraph:
@@ -176,10 +177,15 @@ class PlanChooser:
 
     def choose(self, monitor, mission: str, here: str, route_cost: RouteCost) -> GoalChoice | None:
         """The next goal and the plan it is the start of, or None: the mission is accepted
-        (one-shot), dead, or no goal order leads anywhere with the routes there are."""
+        (one-shot: for good, until the monitor is reset), dead, or no goal order leads
+        anywhere with the routes there are."""
         graph = self.graph(monitor, mission)
         state = monitor.mission_state(mission)
         key = (id(monitor), mission)
+        if not state.started:
+            self._done.discard(key)
+        elif key in self._done:
+            return None
         plan = self._plans.get(key)
         if plan is not None and _costs_hold(plan, route_cost):
             choice = self._follow(graph, plan, state, here)
@@ -190,6 +196,10 @@ class PlanChooser:
         self.timings.append(time.perf_counter() - start)
         if plan is None:
             self._plans.pop(key, None)
+            if not graph.repeated and graph.accepts_now(state):
+                # done for good: `matched` holds only at the step a match ends, and the
+                # alternatives not taken stay pending; they must not start it over
+                self._done.add(key)
             return None
         self._plans[key] = plan
         return _choice(graph, plan)

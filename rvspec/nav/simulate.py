@@ -291,7 +291,7 @@ class Simulation:
     def _mission_layer_plan(self, robot: Robot) -> None:
         m = robot.mission
         status = (m.goals, m.rounds, m.alive)
-        if robot.goal is not None and robot.goal in m.goals and status == self._plan_status.get(robot.name):
+        if status == self._plan_status.get(robot.name) and (robot.goal is None or robot.goal in m.goals):
             return
         self._plan_status[robot.name] = status
         if self._chooser is None:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
+from pathlib import Path
 
 import pytest
 from hypothesis import event, given, settings
@@ -15,7 +17,8 @@ from rvspec.compile import load_spec_text
 from rvspec.nav.mission_planner import PlanChooser
 from rvspec.nav.monitors import RouteMonitor
 from rvspec.nav.routes import RoutePlanner
-from rvspec.nav.scenario import GraphSpec
+from rvspec.nav.scenario import GraphSpec, ScenarioError, load_scenario
+from rvspec.nav.simulate import Simulation
 
 PRELUDE = "goal inside\ndef reach(L) = (outside(L))*; inside(L)\n"
 
@@ -180,6 +183,11 @@ def test_a_one_shot_choice_visits_exactly_one_branch():
     # goal choice visit both branches; the plan is done once the mission is accepted
     assert walker.monitor.goals("M") == {"P3"}
     assert len(chooser.timings) == 2  # planned once, followed; at its end a search finds it accepted
+    # staying at the depot, the match is over and the pending P3 branch could match again;
+    # the mission is done all the same
+    assert not walker.step("DEPOT").matched
+    assert chooser.choose(walker.monitor, "M", "DEPOT", cost) is None
+    assert PlanChooser().choose(walker.monitor, "M", "DEPOT", cost).goal == "P3"  # a new chooser
 
 
 def test_a_location_entered_on_the_way_makes_it_plan_again():
@@ -246,7 +254,7 @@ def _rounds_per_turn(walker, cycle, cost, settle, turns):
 
 def _brute_one_shot(walker, n_goals, cost, nullable):
     if (walker.status.matched if walker.status else nullable):
-        return 0.0
+        return "accepted"
     best = None
     for word in _words(n_goals):
         w, c = _realise(walker, word, cost)
@@ -320,9 +328,9 @@ def check_against_brute_force(tree, table, symmetric, before):
     choice = PlanChooser().choose(walker.monitor, "M", walker.here, cost)
     if data["repetition"] is None:
         best = _brute_one_shot(walker, n_goals, cost, data["nullable"])
-        if best in (None, 0.0):
+        if best in (None, "accepted"):
             assert choice is None
-            return event("one-shot: accepted" if best == 0.0 else "one-shot: no way")
+            return event(f"one-shot: {best or 'no way'}")
         assert choice is not None and choice.cost == pytest.approx(best)
         done, c = _realise(walker, choice.plan, cost)
         assert done.status.matched and c == pytest.approx(best)
@@ -346,3 +354,57 @@ def check_against_brute_force(tree, table, symmetric, before):
     else:
         pytest.fail(f"no split of the plan {choice.plan} gives {best} per round")
     event("repeated: planned")
+
+
+# ------------------------------------------------------------ in the simulator
+
+DELIVERY = Path(__file__).resolve().parents[2] / "scenarios" / "delivery.yaml"
+
+
+def _deliver(goal_choice: str, limit: float) -> tuple[list[str], Simulation]:
+    """Simulate the delivery scenario until the mission has no goal left (or `limit` s)."""
+    sc = load_scenario(DELIVERY)
+    sim = Simulation(replace(sc, planner=replace(sc.planner, goal_choice=goal_choice)))
+    (robot,) = sim.robots
+    while sim.time < limit:
+        sim.step()
+        if robot.reached and robot.reached[-1] == "DEPOT":
+            break
+    return robot.reached, sim
+
+
+def test_the_delivery_plans_p2_then_the_depot():
+    sc = load_scenario(DELIVERY)
+    sim = Simulation(sc)
+    for _ in range(5):
+        sim.step()
+    plans = [e for e in sim.events if e["event"] == "plan"]
+    assert [(p["goals"], round(p["cost"])) for p in plans] == [(["P2", "DEPOT"], 157)]
+    assert sim.robots[0].goal == "P2"  # not P3, the nearer pick-up point
+
+
+@pytest.mark.deep
+def test_the_one_shot_delivery_visits_exactly_one_branch():
+    reached, sim = _deliver("plan", 120)
+    assert reached == ["P2", "DEPOT"]
+    for _ in range(25):  # at the depot, and staying: no new goal
+        sim.step()
+    assert sim.robots[0].goal is None and sim.robots[0].reached == ["P2", "DEPOT"]
+    assert len([e for e in sim.events if e["event"] == "plan"]) == 1
+
+
+@pytest.mark.deep
+def test_the_nearest_goal_delivery_visits_both_branches():
+    reached, _ = _deliver("nearest", 200)
+    assert reached == ["P3", "P2", "DEPOT"]
+
+
+def test_goal_choice_is_checked(tmp_path):
+    text = DELIVERY.read_text().replace("  grid_resolution: 0.5",
+                                        "  grid_resolution: 0.5\n  goal_choice: nearst")
+    text = text.replace("../specs/", f"{DELIVERY.parent.parent}/specs/")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    with pytest.raises(ScenarioError, match=r"bad.yaml: planner.goal_choice: expected plan or "
+                                            r"nearest, got 'nearst'"):
+        load_scenario(bad)

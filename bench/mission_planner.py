@@ -1,0 +1,62 @@
+"""Mission planner benchmark: ms per plan (one search of the product of a mission's automaton
+and the route costs) for the missions of a scenario, from the states met along a round.
+
+    PYTHONPATH=. python bench/mission_planner.py [scenario.yaml] [--repeat N]
+
+"cold" is the first plan of a robot, which also asks the route layer for the routes it has
+not been asked for yet (Yen's k shortest paths checked by the route monitor, cached after
+that; the robots share one route layer); "search" is a plan with the route costs known,
+which is what every later plan costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from rvspec.nav.mission_planner import PlanChooser
+from rvspec.nav.scenario import load_scenario
+from rvspec.nav.simulate import Simulation
+
+
+def _states(sim, robot, goals):
+    """The robot's mission monitor after walking `goals` (travel, then a step inside each)."""
+    locations = sorted(sim.locations)
+    monitor = robot.mission.monitor.copy()
+    out = [monitor.copy()]
+    for goal in goals:
+        monitor.step({"inside": set(), "outside": set(locations)})
+        monitor.step({"inside": {goal}, "outside": set(locations) - {goal}})
+        out.append(monitor.copy())
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default="scenarios/office.yaml")
+    ap.add_argument("--repeat", type=int, default=50)
+    args = ap.parse_args()
+    sim = Simulation(load_scenario(args.scenario))
+    for robot in sim.robots:
+        mission = robot.spec.mission
+        here = sim._nearest_node(robot)
+        start = time.perf_counter()
+        first = PlanChooser().choose(robot.mission.monitor, mission, here, sim._route_cost)
+        cold = time.perf_counter() - start
+        walk = first.plan if first else ()
+        times = []
+        for k, monitor in enumerate(_states(sim, robot, walk)):
+            at = here if k == 0 else walk[k - 1]
+            for _ in range(args.repeat):
+                chooser = PlanChooser()
+                chooser.choose(monitor, mission, at, sim._route_cost)
+                times.extend(chooser.timings)
+        print(f"{robot.name} {mission}: plan {' '.join(walk)}; cold {cold * 1e3:.1f} ms, "
+              f"search median {statistics.median(times) * 1e3:.3f} ms, "
+              f"95th percentile {statistics.quantiles(times, n=20)[-1] * 1e3:.3f} ms "
+              f"over {len(times)}")
+
+
+if __name__ == "__main__":
+    main()
