@@ -230,10 +230,9 @@ class PlanChooser:
 
 
 def _automata(monitor) -> dict:
-    import sys
-
-    module = sys.modules.get(type(monitor).__module__)
-    data = getattr(module, "MISSION_AUTOMATA", None)
+    """The MISSION_AUTOMATA of the generated module `monitor` comes from."""
+    method = getattr(type(monitor), "mission_state", None)
+    data = getattr(method, "__globals__", {}).get("MISSION_AUTOMATA")
     if data is None:
         raise TypeError(f"{type(monitor).__module__}: not a generated mission module "
                         "(no MISSION_AUTOMATA); recompile the spec")
