@@ -390,7 +390,9 @@ def test_the_one_shot_delivery_visits_exactly_one_branch():
     for _ in range(25):  # at the depot, and staying: no new goal
         sim.step()
     assert sim.robots[0].goal is None and sim.robots[0].reached == ["P2", "DEPOT"]
-    assert len([e for e in sim.events if e["event"] == "plan"]) == 1
+    # the plan is followed as it goes (one search, then one that finds the mission accepted)
+    assert [e["goals"] for e in sim.events if e["event"] == "plan"] == [["P2", "DEPOT"], ["DEPOT"]]
+    assert len(sim._chooser.timings) == 2
 
 
 @pytest.mark.deep
