@@ -312,10 +312,15 @@ class Simulation:
             self.event(robot, "plan", goals=list(choice.plan), cost=round(choice.cost, 3))
         if choice.goal == robot.goal and robot.route:
             return
+        route = self.routes.plan(source, choice.goal)
+        if route is None:
+            self.event(robot, "no_route", source=source, goals=[choice.goal])
+            robot.goal, robot.route = None, []
+            return
         robot.goal = choice.goal
         self.event(robot, "goal", goal=robot.goal, goals=sorted(m.goals), source=source)
         robot.leg_monitor = self.route_monitor.fresh()
-        self._set_route(robot, self.routes.plan(source, robot.goal), "goal")
+        self._set_route(robot, route, "goal")
 
     def _route_layer(self, robot: Robot) -> None:
         while robot.route and self._reached(robot, robot.sub_goal):
