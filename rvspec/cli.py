@@ -158,5 +158,73 @@ def simulate(scenario, duration, out_dir, quiet):
     click.echo(json.dumps(metrics, indent=2))
 
 
+@main.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--seeds", metavar="0-99", help="Seeds: ranges and lists, e.g. 0-99 or 1,4,7-9 "
+              "(default: the scenario's seed).")
+@click.option("--set", "sets", metavar="KEY=V1,V2", multiple=True,
+              help="Values of a dotted scenario key (robots.0.start, planner.safety_margin; "
+              "robots=N keeps the first N robots); repeatable, the runs are the product.")
+@click.option("--duration", type=float, help="Simulated seconds per run (default: the scenario's).")
+@click.option("--workers", type=int, help="Parallel runs (default: the number of cores).")
+@click.option("--executor", type=click.Choice(["process", "dask"]), default="process",
+              show_default=True, help="A local process pool, or a Dask cluster.")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Dask scheduler to connect to (default with --executor dask: a local cluster).")
+@click.option("--timeout", type=float, help="Seconds a run may take before it is stopped "
+              "and recorded as timed out.")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Directory for the runs, runs.csv and summary.png.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def sweep(scenario, seeds, sets, duration, workers, executor, scheduler, timeout, out_dir,
+          quiet):
+    """Run SCENARIO over seeds and parameter values; one directory per run, runs.csv, summary.png.
+
+    Runs already complete in --out (same scenario, overrides and duration) are skipped. Exit
+    status 1 when some run failed or timed out.
+    """
+    from . import sweep as sw
+
+    for name, value in (("--duration", duration), ("--timeout", timeout)):
+        if value is not None and not value > 0:
+            raise click.BadParameter("must be positive", param_hint=name)
+    if workers is not None and workers < 1:
+        raise click.BadParameter("must be at least 1", param_hint="--workers")
+    if scheduler and executor != "dask":
+        raise click.BadParameter("needs --executor dask", param_hint="--scheduler")
+    try:
+        runs = sw.plan_runs(scenario, sw.parse_seeds(seeds) if seeds else None,
+                            [sw.parse_set(s) for s in sets], duration, out_dir, timeout)
+    except sw.SweepError as e:
+        _fail(e)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RvspecError(f"cannot create the output directory: {e.strerror}", out_dir) from None
+    done = {r.run_id: res for r in runs if (res := sw.completed(r)) is not None}
+    todo = [r for r in runs if r.run_id not in done]
+    if done:
+        click.echo(f"{len(done)} of {len(runs)} runs already complete in {out_dir}", err=True)
+    with click.progressbar(length=len(todo), label=f"{len(todo)} runs", file=sys.stderr,
+                           hidden=quiet or not todo, show_pos=True) as bar:
+        def advance(result):
+            bar.update(1)
+            if result.status != "ok":
+                click.echo(f"\n{result.run.run_id}: {result.status}: {result.error}", err=True)
+        try:
+            fresh = sw.run_all(todo, executor, workers, scheduler, advance)
+        except sw.SweepError as e:
+            _fail(e)
+    by_id = {**done, **{r.run.run_id: r for r in fresh}}
+    results = [by_id[r.run_id] for r in runs]
+    sw.write_csv(out / "runs.csv", results)
+    sw.plot_summary(out / "summary.png", results)
+    failed = [r for r in results if r.status not in ("ok", "skipped")]
+    click.echo(f"{len(runs)} runs: {len(fresh) - len(failed)} run, {len(done)} already complete, "
+               f"{len(failed)} failed; {out / 'runs.csv'}, {out / 'summary.png'}")
+    sys.exit(EXIT_VIOLATION if failed else 0)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()
