@@ -326,65 +326,24 @@ def completed(run: Run) -> RunResult | None:
     return RunResult(run, "skipped", metrics=done["metrics"], stalls=done["stalls"])
 
 
-# ---------------------------------------------------------------- executors
+# ---------------------------------------------------------------- executing
 
 
 def run_all(runs: list[Run], executor: str = "process", workers: int | None = None,
             scheduler: str | None = None,
             on_result: Callable[[RunResult], None] = lambda r: None) -> list[RunResult]:
-    """Execute runs on a process pool or a Dask cluster; results in the order of ``runs``."""
-    results: dict[str, RunResult] = {}
+    """Execute runs on a process pool or a Dask cluster (`rvspec.parallel`); results in the
+    order of ``runs``, ``on_result`` called as each completes."""
+    from .parallel import ExecutorError, run_tasks
 
-    def record(result: RunResult) -> None:
-        results[result.run.run_id] = result
-        on_result(result)
-
-    if not runs:
-        return []
-    if executor == "process":
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(execute_run, r) for r in runs]
-            for fut in as_completed(futures):
-                record(fut.result())
-    elif executor == "dask":
-        for result in _run_dask(runs, workers, scheduler):
-            record(result)
-    else:
-        raise SweepError(f"unknown executor {executor!r}")
-    return [results[r.run_id] for r in runs]
-
-
-def dask_client(workers: int | None, scheduler: str | None):
-    """A Dask client: connected to ``scheduler``, or to a local cluster of processes."""
+    results: list[RunResult | None] = [None] * len(runs)
     try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise SweepError("--executor dask needs Dask: pip install 'rvspec[dask]'") from None
-    if scheduler:
-        try:
-            return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as e:
-            raise SweepError(f"--scheduler {scheduler}: cannot connect: {e}") from None
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                           processes=True, dashboard_address=None)
-    return Client(cluster), cluster
-
-
-def _run_dask(runs: list[Run], workers: int | None, scheduler: str | None):
-    from distributed import as_completed
-
-    client, cluster = dask_client(workers, scheduler)
-    try:
-        futures = [client.submit(execute_run, r, key=f"rvspec-sweep-{r.fingerprint}-{r.run_id}",
-                                 pure=False) for r in runs]
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        for i, result in run_tasks(execute_run, runs, executor, workers, scheduler):
+            results[i] = result
+            on_result(result)
+    except ExecutorError as e:
+        raise SweepError(str(e)) from None
+    return results
 
 
 # ---------------------------------------------------------------- outputs
