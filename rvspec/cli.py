@@ -105,15 +105,39 @@ def compile(specs, out_dir):
 @click.option("--goals", is_flag=True, help="Print each mission's sequence of goals.")
 @click.option("--format", "out_format", type=click.Choice(["text", "json"]), default="text",
               show_default=True)
-def check(spec, trace_path, route, input_format, properties, goals, out_format):
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Check the trace in this many slices in parallel, by the value of the "
+              "properties' top-level forall variable (same report).")
+@click.option("--executor", type=click.Choice(["process", "dask"]), default="process",
+              show_default=True, help="With --jobs: a local process pool, or a Dask cluster.")
+@click.option("--scheduler", metavar="ADDRESS", help="With --executor dask: the scheduler "
+              "to connect to (default: a local cluster).")
+def check(spec, trace_path, route, input_format, properties, goals, out_format, jobs,
+          executor, scheduler):
     """Check a trace or a route against the properties and missions of SPEC."""
-    from .check import format_report, run_check
+    from .check import run_check
     from .compile import load_spec
     from .errors import TraceError
     from .traces import Schema, read_trace, route_trace
 
     if (trace_path is None) == (route is None):
         raise TraceError("give exactly one of --trace FILE and --route N1,N2,...")
+    if jobs > 1 and (route is not None or goals):
+        raise TraceError("--jobs slices a trace file: not with --route or --goals")
+    if jobs > 1:
+        from .parallel import ExecutorError
+        from .slicing import check_sliced
+
+        def fallback(reason):
+            click.echo(f"note: checking without slices: {reason}", err=True)
+
+        try:
+            report = check_sliced(spec, trace_path, input_format, properties, jobs, executor,
+                                  scheduler, fallback)
+        except ExecutorError as e:
+            _fail(e)
+        _print_report(report, goals, out_format)
+        sys.exit(0 if report.ok else EXIT_VIOLATION)
     # Only what is checked is compiled, so a step need carry only what it reads.
     module = load_spec(spec, properties)
     if route is not None:
@@ -122,6 +146,13 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
         steps = read_trace(trace_path, Schema.of_module(module), input_format)
         name = "<stdin>" if trace_path == "-" else trace_path
     report = run_check(module, steps, name, properties, goals)
+    _print_report(report, goals, out_format)
+    sys.exit(0 if report.ok else EXIT_VIOLATION)
+
+
+def _print_report(report, goals: bool, out_format: str) -> None:
+    from .check import format_report
+
     if out_format == "json":
         click.echo(json.dumps({
             "trace": report.trace, "steps": report.steps, "ok": report.ok,
@@ -130,7 +161,6 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format):
         }, indent=2))
     else:
         click.echo(format_report(report, goals))
-    sys.exit(0 if report.ok else EXIT_VIOLATION)
 
 
 @main.command()

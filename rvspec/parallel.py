@@ -26,7 +26,10 @@ def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], executor: str = "p
     function and the items picklable; an exception in a task is raised here."""
     if not items:
         return
-    if executor == "process":
+    if executor == "inline":  # in this process, one after the other: for tests and debugging
+        for i, item in enumerate(items):
+            yield i, fn(item)
+    elif executor == "process":
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(max_workers=min(workers or os.cpu_count() or 1,
