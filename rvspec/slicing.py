@@ -229,23 +229,44 @@ class Router:
 
     def __init__(self, plan: SlicePlan, n: int):
         self.plan, self.n = plan, n
+        # (predicate, value) -> slice: values recur (a file is opened and closed), and the
+        # target depends on nothing else; a value that cannot be sliced is never cached
+        self._targets: dict[tuple, int] = {}
+        self._slices: dict = {}  # key value -> its slice
+        self._info = {name: (plan.arities[name], tuple(sorted(plan.positions.get(name, ()))),
+                             plan.shared.get(name, ()))
+                      for name in set(plan.positions) | set(plan.shared)}
 
     def target(self, pred: str, value, line: int) -> int:
         """The slice of one event (``Router.ALL`` for every slice)."""
-        plan = self.plan
-        arity = plan.arities.get(pred, 1)
-        t = value if arity != 1 else (value,)
-        pos = plan.positions.get(pred, ())
-        keys = [t[i] for i in pos] if isinstance(t, tuple) and len(t) == arity else []
-        shared = any(all(c is None or c == v for c, v in zip(pattern, t, strict=False))
-                     for pattern in plan.shared.get(pred, ()))
-        free = [k for k in keys if k not in plan.constants]
+        info = self._info.get(pred)
+        if info is None:
+            return 0  # read by no atom: harmless anywhere, validated by the monitor of slice 0
+        arity, pos, patterns = info
+        t = (value,) if arity == 1 else value
+        if not isinstance(t, tuple) or len(t) != arity:
+            return 0  # a malformed event: the monitor of slice 0 reports it
+        shared = False
+        for pattern in patterns:
+            if all(c is None or c == v for c, v in zip(pattern, t, strict=True)):
+                shared = True
+                break
+        constants, free = self.plan.constants, []
+        for i in pos:
+            if t[i] not in constants:
+                free.append(t[i])
         if not free:
-            return self.ALL if shared or keys else 0
-        slices = {slice_of(k, self.n) for k in free}
-        if shared or len(free) != len(keys) or len(slices) > 1:
+            return self.ALL if shared or pos else 0
+        cache = self._slices
+        slices = set()
+        for key in free:
+            k = cache.get(key)
+            if k is None:
+                k = cache[key] = slice_of(key, self.n)
+            slices.add(k)
+        if shared or len(free) != len(pos) or len(slices) > 1:
             why = ("it is also read for any value" if shared else
-                   "it mixes a constant of the spec with other values" if len(free) != len(keys)
+                   "it mixes a constant of the spec with other values" if len(free) != len(pos)
                    else "its values at the sliced positions belong to different slices")
             raise SliceRefused(f"line {line}: the event {pred}{_show(t)} cannot be sliced: {why}")
         return slices.pop()
@@ -254,10 +275,19 @@ class Router:
         """The part of a step's state that slice k sees: every signal, and the events routed
         to k."""
         out = {}
+        targets, everywhere = self._targets, self.ALL
         for name, value in state.items():
             if isinstance(value, (set, frozenset)):  # a predicate's events
-                kept = [v for v in value if self.target(name, v, line) in (k, self.ALL)]
-                if kept:
+                kept = []
+                for v in value:
+                    t = targets.get((name, v))
+                    if t is None:
+                        t = targets[(name, v)] = self.target(name, v, line)
+                    if t == k or t == everywhere:
+                        kept.append(v)
+                if len(kept) == len(value):
+                    out[name] = value
+                elif kept:
                     out[name] = frozenset(kept)
             else:
                 out[name] = value
