@@ -388,7 +388,8 @@ def write_csv(path: Path, results: list[RunResult]) -> None:
 
 def plot_summary(path: Path, results: list[RunResult]) -> None:
     """summary.png: per robot, the distributions over runs of rounds, minimum clearances
-    (to walls and to other robots) and stalls (longest time without reaching a location)."""
+    (to walls and to other robots), stalls (longest time without reaching a location, stuck
+    events) and steps spent braking."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -397,10 +398,11 @@ def plot_summary(path: Path, results: list[RunResult]) -> None:
     ok = [r for r in results if r.metrics.get("robots")]
     robots = list(dict.fromkeys(n for r in ok for n in r.metrics["robots"]))
     panels = [("rounds", "rounds completed"), ("min_wall_clearance", "min. clearance to walls"),
-              ("min_robot_distance", "min. distance to robots"),
-              ("longest_without_reaching", "longest time without reaching a location (s)")]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8))
-    for ax, (key, title) in zip(axes, panels, strict=True):
+              ("min_robot_distance", "min. distance to other robots"),
+              ("longest_without_reaching", "stall: longest time without\nreaching a location (s)"),
+              ("stuck_events", "stall: 'stuck' events"), ("brake_steps", "steps braking")]
+    fig, grid = plt.subplots(2, 3, figsize=(12, 7))
+    for ax, (key, title) in zip(grid.flat, panels, strict=True):
         data = []
         for name in robots:
             vals = []

@@ -11,6 +11,7 @@ import pytest
 from click.testing import CliRunner
 from hypothesis import assume, given
 from hypothesis import strategies as st
+from test_first_order import fo_formula
 
 from rvspec import slicing
 from rvspec.check import run_check
@@ -19,61 +20,20 @@ from rvspec.compile import load_spec
 from rvspec.errors import SpecError
 from rvspec.traces import Schema, read_trace
 
-VALUES = ["a", "b", "c", "d", "e", "f", 1, 2, 30]  # c and 2 are also constants of the specs
-CONSTANTS = ["c", "2"]
-
-
-@st.composite
-def body(draw, top: str, bound: tuple[str, ...], depth: int = 0):
-    """A formula over p/1, q/1, r/2, the signal s, the variables ``bound`` (``top`` first) and
-    the constants; comparisons of the top variable with constants (and, rarely, with another
-    variable: a shape the slicing must refuse)."""
-    terms = list(bound) + CONSTANTS
-    leaves = [
-        st.sampled_from(["p", "q"]).flatmap(
-            lambda n: st.sampled_from(terms).map(lambda t: f"{n}({t})")),
-        st.tuples(st.sampled_from(terms), st.sampled_from(terms)).map(
-            lambda t: f"r({t[0]}, {t[1]})"),
-        st.just("s"),
-        st.tuples(st.sampled_from(bound), st.sampled_from(["==", "!="]),
-                  st.sampled_from(CONSTANTS + [top] * 2 + list(bound))).map(
-            lambda t: f"{t[0]} {t[1]} {t[2]}"),
-    ]
-    leaf = st.one_of(*leaves)
-    if depth >= 4 or draw(st.integers(0, 3)) == 0:
-        return draw(leaf)
-    kind = draw(st.sampled_from(["not", "and", "or", "implies", "pre", "once", "hist", "since",
-                                 "once_b", "quant", "quant"]))
-    sub = body(top, bound, depth + 1)
-    if kind == "not":
-        return f"not ({draw(sub)})"
-    if kind in ("and", "or", "implies"):
-        return f"({draw(sub)}) {kind} ({draw(sub)})"
-    if kind == "pre":
-        return f"previously ({draw(sub)})"
-    if kind == "once":
-        return f"once ({draw(sub)})"
-    if kind == "hist":
-        return f"historically ({draw(sub)})"
-    if kind == "since":
-        return f"({draw(sub)}) since ({draw(sub)})"
-    if kind == "once_b":
-        lo = draw(st.integers(0, 2))
-        return f"once[{lo}:{lo + draw(st.integers(0, 2))}] ({draw(sub)})"
-    var = draw(st.sampled_from([v for v in ("Y", "W", top) if v not in bound[1:]]))
-    q = draw(st.sampled_from(["forall", "exists"]))
-    inner = body(top, bound + (var,) if var != top else bound, depth + 1)
-    return f"{q} {var}. ({draw(inner)})"
+VALUES = ["a", "b", "c", "d", "e", "f", 1, 2, 30]  # c is also a constant of the specs
 
 
 @st.composite
 def sliceable_specs(draw):
+    """One or two properties ``forall X. ...`` (or ``forall X, Y.``) whose bodies are the
+    first-order tests' formulas: nested quantifiers, r/2 with variables and the constant c,
+    comparisons with constants and (a shape to refuse) with other variables."""
     props = []
     for i, top in enumerate(draw(st.lists(st.sampled_from(["X", "Z"]), min_size=1,
                                           max_size=2))):
-        head = draw(st.sampled_from([f"forall {top}.", f"forall {top}, Y."]))
-        bound = (top, "Y") if "Y" in head else (top,)
-        props.append(f"property P{i} = {head} {draw(body(top, bound))}\n")
+        bound = draw(st.sampled_from([(top,), (top, "Y")]))
+        props.append(f"property P{i} = forall {', '.join(bound)}. "
+                     f"({draw(fo_formula(bound))})\n")
     return "".join(props)
 
 
@@ -224,6 +184,14 @@ def test_a_block_of_foralls_is_sliced_by_a_variable_that_allows_it(tmp_path):
         slicing.plan_slicing(slicing.selected_spec(str(spec), ("P",)))
     plan = slicing.plan_slicing(slicing.selected_spec(str(spec), ("Q",)))
     assert plan.variables == {"Q": "Y"} and plan.positions == {"q": {0}, "r": {0}}
+
+
+def test_an_inner_quantifier_of_the_same_name_is_another_variable(tmp_path):
+    spec = _write(tmp_path / "s.rv", "property P = forall X. q(X) -> (exists X. p(X) and "
+                  "X == a) or (exists Y. r(X, Y))\n")
+    plan = slicing.plan_slicing(slicing.selected_spec(str(spec), ()))
+    assert plan.positions == {"q": {0}, "r": {0}} and plan.shared == {"p": ((None,),)}
+    assert "a" in plan.constants
 
 
 def test_equal_values_share_a_slice():
