@@ -299,6 +299,7 @@ def execute_run(run: Run) -> RunResult:
                 tail = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])
                 raise RuntimeError(tail[-1])
             done = json.loads((out / _CHILD_RESULT).read_text())
+            (out / _CHILD_RESULT).unlink()
     except subprocess.TimeoutExpired:
         error = f"timed out after {run.timeout:g} s"
         (out / "error.txt").write_text(error + "\n")
