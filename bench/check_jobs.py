@@ -15,6 +15,7 @@ This is a measurement, not a test.
 from __future__ import annotations
 
 import argparse
+import resource
 import subprocess
 import sys
 import tempfile
@@ -27,13 +28,17 @@ sys.path.insert(0, str(ROOT))
 from bench.first_order import FILE, file_log  # noqa: E402
 
 
-def timed(cmd: list[str]) -> tuple[float, str]:
+def timed(cmd: list[str]) -> tuple[float, float, str]:
+    """Wall time, CPU time (the command and its worker processes) and output of a command."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     dt = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode not in (0, 1):
         raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr}")
-    return dt, proc.stdout
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return dt, cpu, proc.stdout
 
 
 def main() -> None:
@@ -52,16 +57,20 @@ def main() -> None:
         base = [sys.executable, "-m", "rvspec.cli", "check", str(spec), "--trace", str(log),
                 "--format", "json"]
         print(f"FILE on {args.events} DejaVu events, --jobs {args.jobs} vs unsliced")
-        ratios = []
+        ratios, bounds = [], []
         for i in range(args.repeat):
-            plain, plain_out = timed(base)
-            sliced, sliced_out = timed(base + ["--jobs", str(args.jobs)])
+            plain, plain_cpu, plain_out = timed(base)
+            sliced, sliced_cpu, sliced_out = timed(base + ["--jobs", str(args.jobs)])
             if sliced_out != plain_out:
                 raise SystemExit("the sliced report differs from the unsliced one")
             ratios.append(plain / sliced)
-            print(f"  run {i + 1}: unsliced {plain:.2f} s, --jobs {args.jobs} {sliced:.2f} s, "
-                  f"speed-up {plain / sliced:.2f}x")
-        print(f"speed-up over {args.repeat} runs: {min(ratios):.2f}-{max(ratios):.2f}x")
+            # with a free core per slice the wall time is about one slice's CPU time
+            bounds.append(plain_cpu / (sliced_cpu / args.jobs))
+            print(f"  run {i + 1}: unsliced {plain:.2f} s ({plain_cpu:.2f} s CPU), --jobs "
+                  f"{args.jobs} {sliced:.2f} s ({sliced_cpu:.2f} s CPU in all), speed-up "
+                  f"{plain / sliced:.2f}x; unsliced CPU / CPU per slice {bounds[-1]:.2f}x")
+        print(f"speed-up over {args.repeat} runs: {min(ratios):.2f}-{max(ratios):.2f}x "
+              f"(unsliced CPU / CPU per slice: {min(bounds):.2f}-{max(bounds):.2f}x)")
 
 
 if __name__ == "__main__":
