@@ -116,8 +116,9 @@ def test_cli_jobs_equal_unsliced_on_a_dejavu_log(file_log, executor):
                  "--executor", executor)
     assert sliced.exit_code == 1, sliced.output
     assert sliced.output == plain.output
-    text = cli("check", spec, "--trace", log, "--jobs", 3)
-    assert text.output == cli("check", spec, "--trace", log).output
+    if executor == "process":
+        text = cli("check", spec, "--trace", log, "--jobs", 3)
+        assert text.output == cli("check", spec, "--trace", log).output
 
 
 def test_an_event_that_cannot_be_sliced_falls_back(tmp_path):

@@ -111,9 +111,16 @@ def test_process_sweep_equals_single_runs_and_resumes(tmp_path, single_runs):
 
 
 def test_dask_sweep_on_a_local_cluster_equals_single_runs(tmp_path, single_runs):
+    """A real cluster of two worker processes, reached through its scheduler's address
+    (without --scheduler the sweep starts such a cluster itself: `rvspec check --jobs
+    --executor dask` takes that path in tests/test_slicing.py)."""
+    from distributed import LocalCluster
+
     out = tmp_path / "sweep"
-    res = cli("sweep", OFFICE, "--seeds", "0-3", "--duration", DURATION, "--workers", 2,
-              "--executor", "dask", "--out", out, "--quiet")
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                      dashboard_address=None) as cluster:
+        res = cli("sweep", OFFICE, "--seeds", "0-3", "--duration", DURATION, "--executor",
+                  "dask", "--scheduler", cluster.scheduler_address, "--out", out, "--quiet")
     assert res.exit_code == 0, res.output
     assert_equal_to_single_runs(out, single_runs)
 
@@ -128,18 +135,6 @@ def test_one_minute_sweeps_equal_single_runs(tmp_path, executor):
               "--executor", executor, "--out", out, "--quiet")
     assert res.exit_code == 0, res.output
     assert_equal_to_single_runs(out, single)
-
-
-def test_dask_connects_to_a_scheduler(tmp_path):
-    from distributed import LocalCluster
-
-    with LocalCluster(n_workers=1, processes=True, threads_per_worker=1,
-                      dashboard_address=None) as cluster:
-        res = cli("sweep", OFFICE, "--seeds", "5", "--duration", 2, "--executor", "dask",
-                  "--scheduler", cluster.scheduler_address, "--out", tmp_path, "--quiet")
-    assert res.exit_code == 0, res.output
-    rows = read_rows(tmp_path / "runs.csv")
-    assert [(r["run_id"], r["status"]) for r in rows] == [("seed=5", "ok")] * 4
 
 
 def test_failed_and_timed_out_runs_are_recorded_and_do_not_stop_the_others(tmp_path):
