@@ -8,14 +8,14 @@ then, for each format and each of ``--repeat`` rounds, measures steps per
 second of:
 - ``rvspec check specs/safety.rv + SPEED`` as a command, start-up included
   (CA, OWE, OWW, OW from specs/safety.rv and ``SPEED = historically[0:20]
-  (speed < 12.5)``), its peak RSS from ``wait4``;
+  (speed < 12.5)``), its peak RSS from GNU time;
 - the same with ``--exact`` (the line-by-line reader);
 - the baseline: a Python loop reading the file with ``json``/``csv`` and
   feeding reelay's discrete-timed monitors for CA, OWE, OWW and SPEED, in
   this process (no start-up counted), which must find the same first
   violations as rvspec.
-``--big`` also measures the peak RSS of the fast path at 10x the steps (to
-show it flat); ``--mcap`` times ``rvspec check`` on a trace of ``--mcap-steps``
+``--big`` also measures the peak RSS of the fast path at 10x the steps (ten
+copies of the trace; to show it flat); ``--mcap`` times ``rvspec check`` on a trace of ``--mcap-steps``
 steps as a ROS 2 MCAP bag (rvspec/bags.py; CA, OWE, OWW, OW, SPEED read from
 Odometry and Bool topics). Prints the ranges over the rounds.
 """
@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -86,19 +85,21 @@ def write_traces(cols, directory: Path, block: int = 200_000) -> dict[str, Path]
 
 
 def run_cli(args: list[str]) -> tuple[float, int, dict]:
-    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command."""
+    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command. The peak
+    is GNU time's (a child forked from this process would count the pages it shares
+    with this one, which holds the trace's columns)."""
+    prefix = ["/usr/bin/time", "-f", "%M"] if Path("/usr/bin/time").exists() else []
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "rvspec.cli", *args, "--format", "json"],
-                            stdout=subprocess.PIPE, cwd=ROOT)
-    out = proc.stdout.read()
-    _, status, usage = os.wait4(proc.pid, 0)
+    proc = subprocess.run([*prefix, sys.executable, "-m", "rvspec.cli", *args,
+                           "--format", "json"], capture_output=True, cwd=ROOT)
     secs = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode not in (0, 1):
-        raise SystemExit(f"rvspec {' '.join(args)} failed with status {proc.returncode}")
-    report = json.loads(out)
+        raise SystemExit(f"rvspec {' '.join(args)} failed with status {proc.returncode}: "
+                         f"{proc.stderr.decode()[-500:]}")
+    rss = int(proc.stderr.split()[-1]) if prefix else 0
+    report = json.loads(proc.stdout)
     firsts = {p["property"]: p.get("step", -1) for p in report["properties"]}
-    return secs, usage.ru_maxrss, firsts
+    return secs, rss, firsts
 
 
 def reelay_monitors():
@@ -192,9 +193,19 @@ def main(argv=None):
                   f"{span(r['base']) if r['base'] else '-':>16} "
                   f"{span(ratios, '{:.1f}x') if ratios else '-':>10} {span(r['rss']):>12}")
         if args.big:
+            # ten copies of the trace, one after the other: these specs count steps, so
+            # the repeated times are not read, and writing is quick
             big = args.steps * 10
-            for fmt, path in write_traces(make_columns(big, args.seed), tmp).items():
-                secs, rss, _ = run_cli(["check", str(spec), "--trace", str(path)])
+            for fmt, path in write_traces(cols, tmp).items():
+                path10 = tmp / f"big.{fmt}"
+                with open(path, "rb") as f, open(path10, "wb") as out:
+                    header = f.readline() if fmt == "csv" else b""
+                    out.write(header)
+                    body = f.read()
+                    for _ in range(10):
+                        out.write(body)
+                del body
+                secs, rss, _ = run_cli(["check", str(spec), "--trace", str(path10)])
                 print(f"{fmt:8} {big} steps: {big / secs:.0f} steps/s, peak RSS {rss / 1024:.0f} MB")
 
 
