@@ -391,7 +391,8 @@ def test_automaton_data_and_state_against_glushkov_and_the_monitor(tree, trace):
     from rvspec import glushkov
     from rvspec.codegen.missions import formula_text, goal_of
 
-    text = f"goal at\nmission M = {spec_text(tree, ATOMS)}\n"
+    body = spec_text(tree, ATOMS)
+    text = ("goal at\n" if "at(" in body else "") + f"mission M = {body}\n"
     spec = analyse(text, "t.rv")
     a = glushkov.automaton(spec.missions[0].regex)
     module = load_spec_text(text, "t.rv")
@@ -445,7 +446,8 @@ def test_formula_text_reads_back_as_the_same_formula():
              'historically[0.5s:2s] (a -> b)', 'at("two words") <-> at(p)', 'previously at(3)',
              'abs(x - 1) <= y / 2', 'exists X in {p, q}. at(X)']
     for text in atoms:
-        spec = analyse(f"goal at\nmission M = {text}\n", "t.rv")
+        goal = "goal at\n" if "at(" in text else ""
+        spec = analyse(f"{goal}mission M = {text}\n", "t.rv")
         [f] = [r.formula for r in [spec.missions[0].regex]]
-        again = analyse(f"goal at\nmission M = {formula_text(f)}\n", "t.rv")
+        again = analyse(f"{goal}mission M = {formula_text(f)}\n", "t.rv")
         assert again.missions[0].regex.formula == f, (text, formula_text(f))
