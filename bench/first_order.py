@@ -1,16 +1,26 @@
-"""First-order monitoring throughput: the FILE property on DejaVu-shaped logs.
+"""First-order monitoring throughput: the FILE property, rvspec against reelay.
 
     forall f. close(f) -> exists m. previously (not close(f) since open(f, m))
 
-Logs like DejaVu's published FILE benchmark: open/close events of many files
-with many modes, one event per step, a few closes of files that are not open.
-rvspec's generated monitor and reelay's data monitor run on the same events
-(each tool in its own process; "RSS growth" is what the monitoring adds to a
-process that already holds its input events), and must agree on the number
-of violating steps.
+Two workloads, one event per step:
 
-    python bench/first_order.py              # 110k and 1.1M events
-    python bench/first_order.py --events 110000
+- "generator 2", the shape of DejaVu's FMSD'18 benchmark: files 1..40000
+  opened (mode read), closed in reverse down to 30000, reopened 30000..40000
+  (mode write), closed in reverse again, one extra close: tens of thousands
+  of files open at once; the one violation is the last event.
+- "churn": files opened and closed at random, about 1% of a pool of 15000
+  open at a time, 20 modes, 150k events, now and then (1 in 1000) a close of
+  a file never opened.
+
+For each workload, each tool runs in its own process: rvspec's generated
+``Monitor.run`` (the stream loop), rvspec's ``Monitor.step`` (one call per
+event) and reelay's discrete-timed data monitor (``update`` per event). They
+must find the same violating steps. "RSS growth" is what monitoring adds to a
+process that already holds its events.
+
+    python bench/first_order.py            # both workloads
+    python bench/first_order.py --repeat 3 # several runs in one go
+    python bench/first_order.py --batch    # batch against copying and stepping
 
 This is a measurement, not a test.
 """
@@ -30,58 +40,77 @@ ROOT = Path(__file__).resolve().parent.parent
 FILE = "property FILE = forall f. close(f) -> exists m. previously (not close(f) since open(f, m))"
 REELAY = ("forall[f]. ({event: close, file: *f} -> (exists[m]. pre(!{event: close, file: *f} "
           "since {event: open, file: *f, mode: *m})))")
+TOOLS = ("rvspec-run", "rvspec-step", "reelay")
 
 
-def file_log(n_events: int, seed: int = 0):
-    """(kind, file, mode) events: ~n/10 files, 20 modes, ~100 open at a time,
-    about one close in a thousand of a file that is not open."""
+def generator_2(n: int = 40000, low: int = 30000):
+    """(kind, file, mode) events of DejaVu's "generator 2" shape."""
+    for i in range(1, n + 1):
+        yield ("open", str(i), "read")
+    for i in range(n, low - 1, -1):
+        yield ("close", str(i), None)
+    for i in range(low, n + 1):
+        yield ("open", str(i), "write")
+    for i in range(n, low - 1, -1):
+        yield ("close", str(i), None)
+    yield ("close", str(n), None)
+
+
+def churn(n_events: int = 150_000, n_files: int = 15_000, seed: int = 0):
+    """Random opens and closes, about 1% of the files open at a time."""
     rng = random.Random(seed)
-    n_files = max(10, n_events // 10)
-    open_files: dict[str, str] = {}
-    order: list[str] = []
+    live: list[str] = []
+    where: dict[str, int] = {}
+    target = n_files // 100
     for _ in range(n_events):
-        if open_files and (len(open_files) > 100 or rng.random() < 0.5):
-            f = order.pop(rng.randrange(len(order)))
-            del open_files[f]
-            yield ("close", f, None)
-        elif rng.random() < 0.001:
+        if rng.random() < 0.001:
             yield ("close", f"ghost{rng.randrange(n_files)}", None)
+        elif live and (len(live) >= target or rng.random() < 0.5):
+            k = rng.randrange(len(live))
+            f = live[k]
+            live[k] = live[-1]
+            where[live[k]] = k
+            live.pop()
+            del where[f]
+            yield ("close", f, None)
         else:
             f = f"file{rng.randrange(n_files)}"
-            if f in open_files:
-                yield ("close", f, None)
-                del open_files[f]
-                order.remove(f)
+            if f in where:
                 continue
-            m = f"mode{rng.randrange(20)}"
-            open_files[f] = m
-            order.append(f)
-            yield ("open", f, m)
+            where[f] = len(live)
+            live.append(f)
+            yield ("open", f, f"mode{rng.randrange(20)}")
 
 
-def rvspec_steps(events):
-    """The events as steps, and a fresh monitor (compiled here, outside the
-    measurements)."""
+WORKLOADS = {"generator 2": generator_2, "churn": churn}
+
+
+def rvspec_prepare(events):
     sys.path.insert(0, str(ROOT))
     from rvspec.compile import load_spec_text
 
-    mon = load_spec_text(FILE, "file.rv").Monitor()
-    return [{"open": {(f, m)}} if k == "open" else {"close": {f}} for k, f, m in events], mon
+    module = load_spec_text(FILE, "file.rv")  # compiled outside the measurement
+    steps = [{"open": {(f, m)}} if k == "open" else {"close": {f}} for k, f, m in events]
+    return steps, module.Monitor()
 
 
-def run_rvspec(steps, mon):
+def rvspec_run(steps, mon):
+    """``run`` reports each property's first violation only."""
     t0 = time.perf_counter()
-    bad = 0
-    for s in steps:
+    first = mon.run(steps)["FILE"]
+    return time.perf_counter() - t0, [first] if first >= 0 else [], mon
+
+
+def rvspec_step(steps, mon):
+    bad = []
+    t0 = time.perf_counter()
+    for i, s in enumerate(steps):
         if not mon.step(s)["FILE"]:
-            bad += 1
-    dt = time.perf_counter() - t0
-    quant = mon._s0
-    inner = sum(bits[0].seen() for bits, _ in quant.states.values())
-    return dt, bad, {"files with a state": quant.seen(), "(file, mode) states": inner}
+            bad.append(i)
+    return time.perf_counter() - t0, bad, mon
 
 
-def reelay_steps(events):
+def reelay_prepare(events):
     import reelay
 
     mon = reelay.discrete_timed_monitor(pattern=REELAY, condense=False)
@@ -89,52 +118,95 @@ def reelay_steps(events):
             {"event": k, "file": f, "time": i} for i, (k, f, m) in enumerate(events)], mon
 
 
-def run_reelay(steps, mon):
+def reelay_update(steps, mon):
+    bad = []
     t0 = time.perf_counter()
-    bad = 0
-    for s in steps:
+    for i, s in enumerate(steps):
         if not mon.update(s)["value"]:
-            bad += 1
-    return time.perf_counter() - t0, bad, {}
+            bad.append(i)
+    return time.perf_counter() - t0, bad, None
 
 
-def child(tool: str, n: int) -> None:
-    prepare, run = {"rvspec": (rvspec_steps, run_rvspec),
-                    "reelay": (reelay_steps, run_reelay)}[tool]
-    steps, monitor = prepare(list(file_log(n)))
+def child(tool: str, workload: str) -> None:
+    prepare, measure = {"rvspec-run": (rvspec_prepare, rvspec_run),
+                        "rvspec-step": (rvspec_prepare, rvspec_step),
+                        "reelay": (reelay_prepare, reelay_update)}[tool]
+    steps, monitor = prepare(list(WORKLOADS[workload]()))
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # inputs are in memory
-    dt, bad, extra = run(steps, monitor)
+    dt, bad, mon = measure(steps, monitor)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    print(json.dumps({"tool": tool, "events": n, "seconds": dt, "violations": bad,
-                      "peak_rss_mb": peak / 1024, "rss_growth_mb": (peak - before) / 1024,
-                      **extra}))
+    extra = {}
+    if mon is not None:
+        quant = mon._s0
+        extra = {"files with a state": quant.seen()}
+    print(json.dumps({"tool": tool, "events": len(steps), "seconds": dt, "violations": bad,
+                      "rss_growth_mb": (peak - before) / 1024, **extra}))
+
+
+def batch_cost(live_counts=(100, 10_000), n: int = 45, t: int = 20) -> None:
+    """``batch`` for FILE (a copy stepped per candidate) against copying and
+    stepping by hand, with this many files open."""
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT))
+    from rvspec.compile import load_spec_text
+
+    module = load_spec_text(FILE, "file.rv")
+    rng = np.random.default_rng(0)
+    inputs = {"close": {str(v): rng.random((n, t)) < 0.05 for v in range(20)},
+              "open": {(str(v), "w"): rng.random((n, t)) < 0.05 for v in range(20)}}
+    futures = [[{name: {v for v, a in table.items() if a[i, k]} for name, table in inputs.items()}
+                for k in range(t)] for i in range(n)]
+    for live in live_counts:
+        mon = module.Monitor()
+        mon.run([{"open": {(str(i), "r")}} for i in range(live)])
+        t0 = time.perf_counter()
+        mon.batch(inputs)
+        t1 = time.perf_counter()
+        for future in futures:
+            m = mon.copy()
+            for state in future:
+                m.step(state)
+        t2 = time.perf_counter()
+        mon.copy()
+        t3 = time.perf_counter()
+        print(f"{live:>6} files open: batch of {n}x{t} {t1 - t0:.3f} s, by hand {t2 - t1:.3f} s, "
+              f"one copy {(t3 - t2) * 1e3:.1f} ms")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--events", type=int, action="append")
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--workload", choices=sorted(WORKLOADS), action="append")
+    ap.add_argument("--batch", action="store_true", help="the cost of batch instead")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    if args.child:
-        child(args.child[0], int(args.child[1]))
+    if args.batch:
+        batch_cost()
         return
-    sizes = args.events or [110_000, 1_100_000]
-    print(f"{'events':>9} {'tool':>7} {'events/s':>10} {'violations':>10} "
-          f"{'peak RSS MB':>11} {'RSS growth MB':>13}")
-    for n in sizes:
-        results = {}
-        for tool in ("rvspec", "reelay"):
-            out = subprocess.run([sys.executable, __file__, "--child", tool, str(n)],
-                                 capture_output=True, text=True, check=True)
-            r = json.loads(out.stdout.strip().splitlines()[-1])
-            results[tool] = r
-            print(f"{n:>9} {tool:>7} {n / r['seconds']:>10.0f} {r['violations']:>10} "
-                  f"{r['peak_rss_mb']:>11.1f} {r['rss_growth_mb']:>13.1f}")
-        rv, re_ = results["rvspec"], results["reelay"]
-        agree = "agree" if rv["violations"] == re_["violations"] else "DISAGREE"
-        print(f"{'':>9} rvspec/reelay speed: {re_['seconds'] / rv['seconds']:.2f}x; verdicts "
-              f"{agree}; rvspec state: {rv['files with a state']} files, "
-              f"{rv['(file, mode) states']} (file, mode) pairs")
+    if args.child:
+        child(*args.child)
+        return
+    print(f"{'workload':>12} {'tool':>12} {'events/s':>10} {'x reelay':>8} "
+          f"{'violations':>10} {'RSS growth MB':>13}")
+    for _ in range(args.repeat):
+        for workload in args.workload or list(WORKLOADS):
+            results = {}
+            for tool in TOOLS:
+                out = subprocess.run([sys.executable, __file__, "--child", tool, workload],
+                                     capture_output=True, text=True, check=True)
+                results[tool] = json.loads(out.stdout.strip().splitlines()[-1])
+            base = results["reelay"]["seconds"]
+            for tool, r in results.items():
+                print(f"{workload:>12} {tool:>12} {r['events'] / r['seconds']:>10.0f} "
+                      f"{base / r['seconds']:>8.2f} {len(r['violations']) if tool != 'rvspec-run' else 'first':>10} "
+                      f"{r['rss_growth_mb']:>13.1f}")
+            want = results["reelay"]["violations"]
+            same = (results["rvspec-step"]["violations"] == want
+                    and results["rvspec-run"]["violations"] == want[:1])
+            print(f"{'':>12} verdicts {'agree' if same else 'DISAGREE'} (violating steps "
+                  f"{results['reelay']['violations'][:3]}...); rvspec state at the end: "
+                  f"{results['rvspec-step'].get('files with a state')} files")
 
 
 if __name__ == "__main__":
