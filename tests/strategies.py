@@ -385,7 +385,7 @@ def fo_plain(draw, bound: tuple[str, ...], depth: int = 0, seconds: bool = True)
     if kind == 0:
         return f"not ({draw(sub)})"
     if kind <= 3:
-        op = (" and ", " or ", " implies ", " iff ")[kind]
+        op = (draw(_pick((" and ", " or "))), " implies ", " iff ")[kind - 1]
         return f"({draw(sub)}){op}({draw(sub)})"
     if kind == 4:
         return f"previously ({draw(sub)})"

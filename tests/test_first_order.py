@@ -14,7 +14,7 @@ import random
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import fo_nested, fo_traces
 
@@ -337,7 +337,12 @@ def test_nested_quantifiers_match_reference(formula, trace, copy_at, suffix, run
     assert mon.steps == len(trace)
 
 
-@given(fo_nested(), fo_traces(max_size=30))
+# Half the profile's examples for the costlier tests (CI time; deep still runs 1000).
+HALF = settings(max_examples=max(10, settings.default.max_examples // 2))
+
+
+@HALF
+@given(fo_nested(), fo_traces(max_size=20))
 def test_skipping_equals_evaluating_everything(formula, trace):
     """The skipping rule against the path without it, on longer traces than
     the reference can afford: the same verdict at every step."""
@@ -359,6 +364,7 @@ def _quantifier_of(node, var):
     return None
 
 
+@HALF
 @given(fo_nested(), fo_traces())
 def test_witness_falsifies(formula, trace):
     """Whenever ``witness`` names a binding, the property is false and the
