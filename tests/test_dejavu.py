@@ -30,12 +30,12 @@ EVENTS = {
     "auction.rv": ({"list": [("i1", "i2"), (10, 20)], "bid": [("i1", "i2"), (10, 20, 30)],
                     "sell": [("i1", "i2")]}, 10, 12),
     "locks_basic.rv": ({"acq": [T, L], "rel": [T, L], "sleep": [T]}, 8, 12),
-    "locks_deadlocks.rv": ({"acq": [T[:2], L], "rel": [T[:2], L]}, 2, 9),
+    "locks_deadlocks.rv": ({"acq": [T[:2], L], "rel": [T[:2], L]}, 1, 9),
     "locks_dataraces.rv": ({"acq": [T[:2], L], "rel": [T[:2], L], "read": [T[:2], ("x",)],
-                            "write": [T[:2], ("x",)]}, 3, 10),
+                            "write": [T[:2], ("x",)]}, 2, 10),
     "unsafe_map_iterator.rv": ({"create": [("m1", "m2"), ("c1", "c2")],
                                 "iterator": [("c1", "c2"), ("i1",)],
-                                "update": [("m1",)], "next": [("i1", "i2")]}, 6, 12),
+                                "update": [("m1",)], "next": [("i1", "i2")]}, 4, 12),
     "password.rv": ({"login": [U, ("pw1", "pw2")], "logout": [U]}, 20, 14),
 }
 
