@@ -374,6 +374,9 @@ def _fo_interval(draw, seconds: bool) -> str:
     return f"[{lo}:]" if draw(st.integers(0, 4)) == 0 else f"[{lo}:{lo + draw(st.integers(0, 2))}]"
 
 
+_FO_PLAIN_UNARY = {0: "not ({})", 4: "previously ({})", 5: "once ({})", 6: "historically ({})"}
+
+
 @st.composite
 def fo_plain(draw, bound: tuple[str, ...], depth: int = 0, seconds: bool = True) -> str:
     """A quantifier-free formula over ``fo_atom``s with every temporal
@@ -382,23 +385,16 @@ def fo_plain(draw, bound: tuple[str, ...], depth: int = 0, seconds: bool = True)
         return draw(fo_atom(bound))
     sub = fo_plain(bound, depth + 1, seconds)
     kind = draw(st.sampled_from([0, 1, 1, 2, 2, 3, 4, 5, 6, 7, 8, 8, 9, 10, 11, 11]))
-    if kind == 0:
-        return f"not ({draw(sub)})"
+    if kind in _FO_PLAIN_UNARY:
+        return _FO_PLAIN_UNARY[kind].format(draw(sub))
     if kind <= 3:
         op = (draw(_pick((" and ", " or "))), " implies ", " iff ")[kind - 1]
         return f"({draw(sub)}){op}({draw(sub)})"
-    if kind == 4:
-        return f"previously ({draw(sub)})"
-    if kind == 5:
-        return f"once ({draw(sub)})"
-    if kind == 6:
-        return f"historically ({draw(sub)})"
     if kind == 7:
         return f"({draw(sub)}) since ({draw(sub)})"
-    if kind == 8:
-        return f"once{_fo_interval(draw, seconds)} ({draw(sub)})"
-    if kind == 9:
-        return f"historically{_fo_interval(draw, seconds)} ({draw(sub)})"
+    if kind in (8, 9):
+        interval = _fo_interval(draw, seconds)  # drawn before the operand
+        return f"{('once', 'historically')[kind - 8]}{interval} ({draw(sub)})"
     return f"({draw(sub)}) since{_fo_interval(draw, seconds)} ({draw(sub)})"
 
 
@@ -410,18 +406,14 @@ def fo_wrap(draw, inner: str, bound: tuple[str, ...], seconds: bool) -> str:
         return inner
     kind = draw(st.integers(0, 8))
     sib = fo_plain(bound, 1, seconds)
-    if kind == 0:
-        return f"not ({inner})"
-    if kind == 1:
-        return f"previously ({inner})"
-    if kind == 2:
-        return f"once ({inner})"
-    if kind == 3:
-        return f"once{_fo_interval(draw, seconds)} ({inner})"
-    if kind == 4:
-        return f"historically{_fo_interval(draw, seconds)} ({inner})"
+    if kind < 3:  # not, previously, once
+        return _FO_PLAIN_UNARY[(0, 4, 5)[kind]].format(inner)
+    if kind in (3, 4):
+        interval = _fo_interval(draw, seconds)
+        return f"{('once', 'historically')[kind - 3]}{interval} ({inner})"
     if kind == 5:
-        return f"({draw(sib)}) since{_fo_interval(draw, seconds)} ({inner})"
+        left = draw(sib)
+        return f"({left}) since{_fo_interval(draw, seconds)} ({inner})"
     if kind == 6:
         return f"({inner}) since ({draw(sib)})"
     op = (" and ", " or ", " implies ", " iff ")[draw(st.integers(0, 3))]
