@@ -411,6 +411,19 @@ def test_witness_names_nested_foralls_and_leaves_out_exists():
         mon.witness("NOPE")
 
 
+def test_no_witness_while_the_property_holds():
+    """A false forall under ``or`` at the top does not make the property false
+    (found by the deep profile): only ``and`` leads to a property's witness."""
+    text = ("property P = (forall X. (not (forall Y. (s)))) or (s)\n"
+            "property Q = s -> forall x. p(x)\n"
+            "property R = (forall x. p(x)) and (s or once s)\n")
+    mon = load_spec_text(text, "w.rv").Monitor()
+    assert mon.step({"s": True, "p": set()}) == {"P": True, "Q": False, "R": False}
+    assert mon.witness("P") is None
+    assert mon.witness("Q") is None  # a forall behind -> at the top names nothing
+    assert mon.witness("R") == {"x": "(any value not seen so far)"}
+
+
 def _generator_2_log(path, n=400, low=300):
     """DejaVu's FMSD'18 "generator 2" shape, small: files 1..n opened, closed
     in reverse down to low, reopened, closed again, one extra close of n."""

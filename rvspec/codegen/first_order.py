@@ -360,19 +360,24 @@ def context_text(scope: Scope, ref, pred_index: dict[str, int]) -> str:
     return "(" + "".join(i + ", " for i in items) + ")"
 
 
-def positive_foralls(node: ir.Node, stop=()) -> list[ir.Quantifier]:
-    """The ``forall`` quantifiers (over every value) reached from ``node``
-    through and, or and the right side of implies only: where such a
-    quantifier is false now and the formula is false, a falsifying binding of
-    the quantifier falsifies the formula too (forall distributes over these
-    connectives). Not through not, iff, temporal operators or exists."""
+def positive_foralls(node: ir.Node, falsified: bool = True) -> list[ir.Quantifier]:
+    """The ``forall`` quantifiers (over every value) that a falsifying binding
+    of ``node`` can be read from: reached through ``and`` and, when ``node``
+    is known to be false (``falsified``: a falsifying binding's body), also
+    through ``or`` and the right side of ``->``. forall distributes over
+    these, so a binding that falsifies such a quantifier falsifies ``node``
+    in prenex form; through ``and`` alone a false quantifier makes ``node``
+    false, so a property's own witness needs no knowledge of its verdict.
+    Not through not, iff, temporal operators or exists."""
     match node:
         case ir.Quantifier(kind="forall", domain=None):
             return [node]
-        case ir.And(args=xs) | ir.Or(args=xs):
-            return [q for x in xs for q in positive_foralls(x)]
-        case ir.Implies(right=b):
-            return positive_foralls(b)
+        case ir.And(args=xs):
+            return [q for x in xs for q in positive_foralls(x, falsified)]
+        case ir.Or(args=xs) if falsified:
+            return [q for x in xs for q in positive_foralls(x, falsified)]
+        case ir.Implies(right=b) if falsified:
+            return positive_foralls(b, falsified)
     return []
 
 

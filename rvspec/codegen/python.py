@@ -221,7 +221,7 @@ class ModuleGenerator:
         for p in self.spec.properties:
             entries = tuple((f"_s{self.dag.ids[q]}", witness_tree(self.planner.scopes[q],
                                                                     slot_in_bits))
-                            for q in positive_foralls(p.formula))
+                            for q in positive_foralls(p.formula, falsified=False))
             if entries:
                 table[p.name] = entries
         return table
