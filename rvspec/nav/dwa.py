@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import compass_degrees, rollout_grid, rollout_profile
+from .dynamics import brake_ramp, compass_degrees, rollout_grid, rollout_profile
 from .labelling import Labeller, MovingObstacles, batch_inputs
 from .scenario import PlannerSpec, RobotSpec
 from .world import DistanceField, World
@@ -97,10 +97,6 @@ class TrajectoryPlanner:
         self.w_clear = planner.weight_clearance
         self.w_heading = planner.weight_heading
         self.clearance_cap = planner.clearance_cap
-        # speed and turn rate lost per step while braking, from step 0 of a future on
-        ramp = np.arange(self.steps)[None, :]
-        self.speed_ramp = self.a_max * self.dt * ramp
-        self.turn_ramp = self.alpha_max * self.dt * ramp
         self._rows_by_size: dict[tuple[int, int], _FutureRows] = {}
 
     @property
@@ -141,21 +137,34 @@ class TrajectoryPlanner:
         # a future's turning depends on its turn rate only, its braking on its speed only:
         # each is worked out once per distinct value (the last one: braking from now)
         v0 = np.append(speeds, v_brake)
-        w0 = np.append(turn_rates, w_brake)[:, None]
-        fading = np.sign(w0) * np.maximum(0.0, np.abs(w0) - self.turn_ramp)
-        speed_profiles = np.vstack([
-            np.broadcast_to(speeds[:, None], (speeds.size, self.steps)),
-            np.maximum(0.0, v0[:, None] - self.speed_ramp),
-        ])
+        w0 = np.append(turn_rates, w_brake)
+        # the same discrete brake as executed (and as other robots are predicted with)
+        braking, fading = brake_ramp(v0, w0, self.a_max, self.alpha_max, self.dt, self.steps)
+        speed_profiles = np.vstack([np.broadcast_to(speeds[:, None], (speeds.size, self.steps)), braking])
         px, py, ph = rollout_profile(
             x, y, heading, speed_profiles[rows.profile_speed], fading, self.dt, rows.profile_turn
         )
         # the headings repeat across speeds: convert each distinct one once
         degrees = compass_degrees(np.vstack([hs[: turn_rates.size], ph[-1:], ph[: turn_rates.size]]))
         return (
-            v0[rows.first_speed], w0[rows.first_turn, 0],
+            v0[rows.first_speed], w0[rows.first_turn],
             np.vstack([xs, px]), np.vstack([ys, py]), np.vstack([hs, ph]), degrees[rows.orientation],
         )
+
+    def evaluate(self, x, y, heading, v, omega, obstacles: MovingObstacles, safety):
+        """The window's futures labelled and checked: (vs, ws, xs, ys, hs, labels, ok,
+        can_stop, safe); see `rollouts` for the rows, `plan` for what `safe` (N,) means."""
+        vs, ws, xs, ys, hs, orientation = self.rollouts(x, y, heading, v, omega)
+        n = (vs.size - 1) // 3
+        travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
+        labels = self.labeller.label_rollouts(
+            xs, ys, hs, obstacles, travel + self.reach_beyond_travel, orientation=orientation
+        )
+        inputs = batch_inputs(labels, self.labeller.batch_region_names, getattr(safety, "reads", None))
+        first_fail = safety.first_failures(inputs)
+        ok = first_fail[: 2 * n] < 0
+        can_stop = first_fail[2 * n : 3 * n] < 0
+        return vs, ws, xs, ys, hs, labels, ok, can_stop, (ok[:n] | ok[n:]) & can_stop
 
     def plan(
         self,
@@ -177,19 +186,20 @@ class TrajectoryPlanner:
         A command is admissible when one of its futures (hold it; or keep the speed and stop
         turning) is safe, and braking fully right after its first step is safe too (as in Fox
         et al.'s DWA: the robot can always still stop, so the brake stays safe next step). It
-        scores as its best safe future.
+        scores as its best safe future. With no admissible command the robot brakes fully.
+
+        Why the brake is always safe (the guarantee): the rollouts are the discrete steps the
+        simulator executes (`dynamics`), and each other robot is predicted by its stopping
+        future, which is exactly what it executes if it brakes after its decided command
+        (robots that chose before this one) or from now (those that choose after it). So if
+        every robot's "brake from now" kept the margin to the walls and to the others' at the
+        start of a step, it still does at the next one, whatever each robot then picks: an
+        admissible command's brake was checked against the others' stopping futures, and the
+        ones that chose later checked theirs against it. A full brake ends at rest within the
+        horizon (the scenario checks the horizon is long enough), after which nothing moves.
         """
-        vs, ws, xs, ys, hs, orientation = self.rollouts(x, y, heading, v, omega)
-        n = (vs.size - 1) // 3
-        travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
-        labels = self.labeller.label_rollouts(
-            xs, ys, hs, obstacles, travel + self.reach_beyond_travel, orientation=orientation
-        )
-        inputs = batch_inputs(labels, self.labeller.batch_region_names, getattr(safety, "reads", None))
-        first_fail = safety.first_failures(inputs)
-        ok = first_fail[: 2 * n] < 0
-        can_stop = first_fail[2 * n : 3 * n] < 0
-        safe = (ok[:n] | ok[n:]) & can_stop
+        vs, ws, xs, ys, hs, labels, ok, can_stop, safe = self.evaluate(x, y, heading, v, omega, obstacles, safety)
+        n = safe.size
         n_safe = int(np.count_nonzero(safe))
         if n_safe:
             lanes = np.zeros(2 * n, dtype=np.uint8)

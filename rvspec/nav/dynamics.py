@@ -9,6 +9,8 @@ the rollout that chose it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -73,14 +75,52 @@ def rollout_profile(
     return x + np.cumsum(chord * sin, axis=1), y + np.cumsum(chord * cos, axis=1), end
 
 
-def braking_profile(
-    v: float, omega: float, accel: float, turn_accel: float, dt: float, steps: int
+def brake_ramp(
+    v0: np.ndarray, w0: np.ndarray, accel: float, turn_accel: float, dt: float, steps: int, first: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-step commands (1, steps) of a full brake: both velocities to zero at the limits."""
-    k = np.arange(1, steps + 1)
-    vs = np.maximum(0.0, v - accel * dt * k)
-    ws = np.sign(omega) * np.maximum(0.0, abs(omega) - turn_accel * dt * k)
-    return vs[None, :], ws[None, :]
+    """Per-step commands of braking fully from speeds v0 (K,) and turn rates w0 (L,): arrays
+    (K, steps) and (L, steps) whose step k holds max(0, v0 - accel dt (k + first)) and the
+    turn rate likewise towards 0. `accel`, `turn_accel` may be (K, 1) arrays, one limit per row.
+
+    This is the discrete brake exactly as executed: a robot that brakes holds each reduced
+    command for a whole step (`first=0`: the first step still holds v0, w0)."""
+    k = np.arange(first, first + steps)[None, :]
+    v0 = np.asarray(v0, dtype=float)[:, None]
+    w0 = np.asarray(w0, dtype=float)[:, None]
+    vs = np.maximum(0.0, v0 - accel * dt * k)
+    ws = np.sign(w0) * np.maximum(0.0, np.abs(w0) - turn_accel * dt * k)
+    return vs, ws
+
+
+def advance(x: float, y: float, heading: float, v: float, omega: float, dt: float) -> tuple[float, float, float]:
+    """The executed step: the pose after holding (v, omega) for dt. The simulator moves robots
+    with this; it is the first step of `rollout` (the same arithmetic)."""
+    xs, ys, hs = rollout(x, y, heading, np.array([v]), np.array([omega]), dt, 1)
+    return float(xs[0, 0]), float(ys[0, 0]), float(hs[0, 0])
+
+
+def future_after(
+    x: float, y: float, heading: float, v: float, omega: float, accel: float, turn_accel: float,
+    dt: float, steps: int, brake: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (steps,) after 1..steps steps of a robot at (x, y, heading) that holds (v, omega)
+    for one step and then brakes fully at its limits (`brake=False`: holds it throughout).
+
+    With (v, omega) its chosen command, this is exactly what it executes if it brakes from
+    the next step on; with (v, omega) the first braking command, what it executes braking now."""
+    if brake:
+        vs, ws = brake_ramp(np.array([v]), np.array([omega]), accel, turn_accel, dt, steps)
+    else:
+        vs, ws = np.full((1, steps), float(v)), np.full((1, steps), float(omega))
+    xs, ys, _ = rollout_profile(x, y, heading, vs, ws, dt)
+    return xs[0], ys[0]
+
+
+def stopping_steps(v_max: float, w_max: float, accel: float, turn_accel: float, dt: float) -> int:
+    """Control steps a robot needs to come to rest from its limits, braking fully (the step
+    of the command itself counted): the horizon must be at least this long for a brake at
+    its end to be at rest."""
+    return 1 + max(math.ceil(v_max / (accel * dt) - 1e-9), math.ceil(w_max / (turn_accel * dt) - 1e-9))
 
 
 def _sinc(a: np.ndarray) -> np.ndarray:

@@ -19,10 +19,43 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import compass_degrees
+from .dynamics import brake_ramp, compass_degrees, future_after, rollout_profile
 from .world import Region, SegmentSet, World
 
 OBSTACLES = "obstacles"
+
+
+@dataclass(frozen=True)
+class OtherRobot:
+    """What a robot's navigator is told of another robot at a control step."""
+
+    name: str
+    x: float
+    y: float
+    heading: float  # radians, compass
+    v: float
+    omega: float  # rad/s
+    radius: float
+    max_accel: float
+    max_turn_accel: float  # rad/s^2
+    max_speed: float
+    decided: tuple[float, float] | None = None  # its command (v, omega) for this step, if chosen
+    yielding: bool = False  # it is backing off to let others pass
+
+    def first_commands(self, dt: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Its first command when stopping (the decided one, or, undecided, the first step of
+        a full brake from now) and when holding (decided, or its current command)."""
+        if self.decided is not None:
+            return self.decided, self.decided
+        v = max(0.0, self.v - self.max_accel * dt)
+        w = math.copysign(max(0.0, abs(self.omega) - self.max_turn_accel * dt), self.omega)
+        return (v, w), (self.v, self.omega)
+
+    def stopping_future(self, dt: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Its centres over steps 1..steps if it brakes fully after its decided command (or, not
+        decided yet, brakes fully from now): exactly what it executes when braking."""
+        (v, w), _ = self.first_commands(dt)
+        return future_after(self.x, self.y, self.heading, v, w, self.max_accel, self.max_turn_accel, dt, steps)
 
 
 @dataclass
@@ -36,6 +69,36 @@ class MovingObstacles:
     @classmethod
     def none(cls, steps: int) -> MovingObstacles:
         return cls(np.zeros((0, steps)), np.zeros((0, steps)), np.zeros(0))
+
+    @classmethod
+    def predicted(cls, others: list[OtherRobot], dt: float, steps: int) -> MovingObstacles:
+        """Two copies of each other robot. Its stopping future (`OtherRobot.stopping_future`):
+        the discrete brake exactly as executed, which is what keeps the guarantee (see
+        `TrajectoryPlanner.plan`). And its holding future, so that a robot does not plan to
+        cross another's way; an undecided robot's holding copy is grown by what its own
+        window lets it deviate in one step (half its accelerations times dt squared), or its
+        choice could leave no gap it can take."""
+        if not others:
+            return cls.none(steps)
+        # row 2k: robot k stopping, row 2k + 1: holding; all rolled out in one call
+        pose = np.array([(o.x, o.y, o.heading) for o in others for _ in (0, 1)])
+        firsts = [o.first_commands(dt) for o in others]
+        stop = np.array([c[0] for c in firsts])
+        hold = np.array([c[1] for c in firsts])
+        accel = np.array([o.max_accel for o in others])[:, None]
+        turn_accel = np.array([o.max_turn_accel for o in others])[:, None]
+        vs = np.empty((2 * len(others), steps))
+        ws = np.empty_like(vs)
+        vs[0::2], ws[0::2] = brake_ramp(stop[:, 0], stop[:, 1], accel, turn_accel, dt, steps)
+        vs[1::2] = hold[:, 0:1]
+        ws[1::2] = hold[:, 1:2]
+        xs, ys, _ = rollout_profile(pose[:, 0:1], pose[:, 1:2], pose[:, 2:3], vs, ws, dt)
+        radius = np.array([
+            r for o in others
+            for r in (o.radius, o.radius + (0.0 if o.decided is not None else
+                                            0.5 * (o.max_accel + o.v * o.max_turn_accel) * dt * dt))
+        ])
+        return cls(xs, ys, radius)
 
     @classmethod
     def constant_velocity(cls, states, dt: float, steps: int, decel: float | None = None) -> MovingObstacles:

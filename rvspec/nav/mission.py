@@ -1,27 +1,153 @@
-"""The mission layer: turn the mission monitor's goals into the robot's next location."""
+"""The mission layer: the mission monitor's goals become the robot's next location.
+
+Interface: `MissionLayer.observe(state)` steps the mission monitor with what the robot did;
+`MissionLayer.next_goal(here, route_cost)` names the location to head for (or None). How a
+goal is chosen among the monitor's goals is pluggable: a `GoalChooser`.
+"""
 
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
 
+from .monitors import MissionMonitor
 from .routes import RoutePlanner
+
+
+@dataclass(frozen=True)
+class GoalChoice:
+    """A chooser's answer: the next goal, the planned goal sequence and its cost."""
+
+    goal: str  # next location (a graph node)
+    plan: tuple[str, ...]  # planned goal sequence, first = goal ((goal,) for nearest)
+    cost: float  # planned cost (route length; per round for repeated missions)
+
+
+class GoalChooser(Protocol):
+    def choose(self, monitor, mission: str, here: str,
+               route_cost: Callable[[str, str], float | None]) -> GoalChoice | None:
+        """`monitor`: the robot's generated mission `Monitor` in its current state; `here`: the
+        robot's current graph node; `route_cost(a, b)`: the length of the route layer's
+        accepted route from a to b (None if none)."""
+        ...
+
+
+class NearestChooser:
+    """The goal nearest by accepted route length; equally near goals drawn by a seeded
+    generator."""
+
+    def __init__(self, rng: random.Random):
+        self.rng = rng
+
+    def choose(self, monitor, mission: str, here: str,
+               route_cost: Callable[[str, str], float | None]) -> GoalChoice | None:
+        goals = frozenset(monitor.goals(mission))
+        options = []
+        for goal in sorted(goals):
+            cost = route_cost(here, goal)
+            if cost is not None:
+                options.append((cost, goal))
+        if not options:
+            return None
+        best = min(cost for cost, _ in options)
+        ties = [goal for cost, goal in options if cost <= best + 1e-9]
+        goal = ties[0] if len(ties) == 1 else self.rng.choice(ties)
+        return GoalChoice(goal, (goal,), best)
+
+
+def make_chooser(kind: str, rng: random.Random) -> GoalChooser:
+    """The chooser the scenario's `planner.goal_choice` names."""
+    if kind == "plan":
+        from .mission_planner import PlanChooser  # written separately; imported only when asked for
+
+        return PlanChooser()
+    return NearestChooser(rng)
 
 
 def choose_goal(
     goals: frozenset[str], source: str, routes: RoutePlanner, rng: random.Random
 ) -> tuple[str, list[str]] | None:
-    """The goal nearest by accepted route length from `source`, with its route.
+    """The goal nearest by accepted route length from `source`, with its route (ties drawn by
+    `rng`); None when no goal can be reached."""
+    choice = NearestChooser(rng).choose(_GoalsOnly(goals), "", source, routes.cost)
+    return None if choice is None else (choice.goal, routes.plan(source, choice.goal))
 
-    Goals without an accepted route are skipped; equally near goals are chosen between by
-    `rng`. Returns None when no goal can be reached.
-    """
-    options = []
-    for goal in sorted(goals):
-        route = routes.plan(source, goal)
-        if route is not None:
-            options.append((routes.length(route), goal, route))
-    if not options:
-        return None
-    best = min(length for length, _, _ in options)
-    ties = [(goal, route) for length, goal, route in options if length <= best + 1e-9]
-    return ties[0] if len(ties) == 1 else rng.choice(ties)
+
+class _GoalsOnly:
+    """A stand-in for a mission monitor whose only state is its goals."""
+
+    def __init__(self, goals: frozenset[str]):
+        self._goals = goals
+
+    def goals(self, mission: str) -> frozenset[str]:
+        return self._goals
+
+
+class MissionLayer:
+    """One robot's mission: its monitor, its current goal and whether it is done."""
+
+    def __init__(self, monitor: MissionMonitor, chooser: GoalChooser, emit: Callable[..., None]):
+        self.monitor = monitor
+        self.chooser = chooser
+        self.emit = emit
+        self.goal: str | None = None
+        self.plan: tuple[str, ...] = ()
+        self.done = False
+        self.dead = False
+        self._status_seen = None
+
+    @property
+    def rounds(self) -> int:
+        """Completed rounds; a mission without repetition counts 1 once it has matched."""
+        return max(self.monitor.rounds, 1 if self.done else 0)
+
+    @property
+    def finished(self) -> bool:
+        """Done or dead: nothing left to do."""
+        return self.done or self.dead
+
+    def observe(self, state: dict) -> None:
+        """Step the monitor with the robot's actual observations; reports rounds, done, dead."""
+        before = self.rounds
+        status = self.monitor.step(state)
+        if not self.finished:
+            if status.matched and not status.goals:
+                self.done = True
+                self.emit("mission_done", mission=self.monitor.mission)
+            elif not status.alive:
+                self.dead = True
+                self.emit("mission_dead", mission=self.monitor.mission)
+        if self.rounds != before:
+            self.emit("round", mission=self.monitor.mission, rounds=self.rounds)
+
+    def next_goal(self, here: Callable[[], str], route_cost: Callable[[str, str], float | None]) -> str | None:
+        """The location to head for now. The chooser is asked when there is no goal, when
+        the current goal is no longer one of the monitor's goals, and whenever the monitor's
+        status changed. `here()` gives the robot's current graph node (asked only then)."""
+        goals = self.monitor.goals
+        key = (goals, self.monitor.rounds)
+        if self.finished or not goals:
+            if self.goal is not None:
+                self.emit("goal", goal=None, goals=sorted(goals))
+            self.goal, self.plan = None, ()
+            return None
+        if self.goal is not None and self.goal in goals and key == self._status_seen:
+            return self.goal
+        self._status_seen = key
+        source = here()
+        choice = self.chooser.choose(self.monitor.monitor, self.monitor.mission, source, route_cost)
+        if choice is None:
+            if self.goal is not None or key != getattr(self, "_no_route_for", None):
+                self.emit("no_route", source=source, goals=sorted(goals))
+            self._no_route_for = key
+            self.goal, self.plan = None, ()
+            return None
+        if choice.plan != self.plan:
+            self.emit("plan", goals=list(choice.plan), cost=round(choice.cost, 3))
+            self.plan = choice.plan
+        if choice.goal != self.goal:
+            self.goal = choice.goal
+            self.emit("goal", goal=self.goal, goals=sorted(goals), source=source)
+        return self.goal

@@ -63,6 +63,7 @@ class SafetyMonitor:
     def __init__(self, module: ModuleType, properties: tuple[str, ...]):
         self.properties = properties
         self.monitor = module.Monitor()
+        self.last_verdicts: dict[str, bool] = {}
         preds = getattr(module, "PREDICATES", None)
         # the signals and predicates the monitor reads, when the module says (else: all)
         self.reads = None if preds is None else (
@@ -81,6 +82,7 @@ class SafetyMonitor:
     def step(self, state: dict) -> list[str]:
         """Advance with the robot's actual observations; returns the violated properties."""
         verdicts = self.monitor.step(state)
+        self.last_verdicts = {name: bool(verdicts[name]) for name in self.properties}
         return [name for name in self.properties if not verdicts[name]]
 
 

@@ -1,5 +1,6 @@
 """The route layer: simple paths over the connectivity graph, shortest first, checked by the
-route monitor; the first route the monitor accepts gives the robot its sub-goals."""
+route monitor; the first route the monitor accepts gives the robot its sub-goals
+(`RoutePlanner`), followed and passed door by door (`RouteLayer`, `DoorReservations`)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import itertools
 import math
 
 import networkx as nx
+import numpy as np
 
 from .scenario import GraphSpec
 
@@ -65,3 +67,201 @@ class RoutePlanner:
 
     def length(self, route: list[str]) -> float:
         return route_length(self.graph, route)
+
+    def cost(self, source: str, target: str) -> float | None:
+        """The length of the accepted route source -> target, None if there is none."""
+        route = self.plan(source, target)
+        return None if route is None else self.length(route)
+
+
+class DoorReservations:
+    """Who may pass which door now: one robot per door, first come first served.
+
+    Shared by every robot's route layer (in a fleet, a small traffic service). A robot claims
+    a door when it comes within the claim distance and releases it when it is through, when
+    its route no longer passes it, or when it is stuck farther than the claim distance from
+    it (so a robot that cannot get to a door never blocks it for others).
+    """
+
+    def __init__(self):
+        self.holder: dict[str, str] = {}
+
+    def claim(self, door: str, robot: str) -> bool:
+        """Claim `door` for `robot` if free; whether `robot` holds it now."""
+        return self.holder.setdefault(door, robot) == robot
+
+    def release(self, door: str, robot: str) -> None:
+        if self.holder.get(door) == robot:
+            del self.holder[door]
+
+    def release_all(self, robot: str, keep: str | None = None) -> list[str]:
+        """Release every door `robot` holds except `keep`; the doors released."""
+        gone = [d for d, r in self.holder.items() if r == robot and d != keep]
+        for d in gone:
+            del self.holder[d]
+        return gone
+
+
+class RouteLayer:
+    """One robot's route: the accepted route to its goal, the current sub-goal, and how it
+    passes doors (through a point on each side, one robot at a time).
+
+    Interface: `set_goal(goal, source)` plans the route; `advance(x, y, inside)` moves past
+    the sub-goals the robot has reached; `target(x, y)` gives the point the trajectory layer
+    steers to now, or None at the end of the route.
+    """
+
+    def __init__(self, navmap, name: str, radius: float, emit):
+        self.map = navmap
+        self.name = name
+        self.emit = emit
+        spec = navmap.planner
+        self.door_offset = radius + spec.safety_margin + navmap.door_clearance
+        self.route: list[str] = []
+        self.index = 0  # of the current sub-goal in route
+        self.leg_monitor = None  # route monitor state of the current leg (real visits)
+        self.passage: tuple | None = None  # (door, side, phase) while the sub-goal is a door
+        self.waiting: bool | str = False  # for a door another robot passes: "here" or "back"
+        self.goal: str | None = None
+        self.violations = 0
+        self.changed = False  # set when the sub-goal changes (the navigator resets its progress)
+
+    @property
+    def sub_goal(self) -> str | None:
+        return self.route[self.index] if self.route else None
+
+    def set_goal(self, goal: str, source: str) -> bool:
+        """Plan the route to `goal` from graph node `source`; whether there is one."""
+        route = self.map.routes.plan(source, goal)
+        self.goal = goal
+        if route is None:
+            self.set_route([], "goal")
+            return False
+        self.leg_monitor = self.map.route_monitor.fresh()
+        self.set_route(route, "goal")
+        return True
+
+    def set_route(self, route: list[str], reason: str, index: int = 0) -> None:
+        self.route = route
+        self.index = index
+        self.passage = None
+        self.changed = True
+        self.map.reservations.release_all(self.name)
+        if route:
+            self.emit("route", reason=reason, goal=self.goal, route=route,
+                      length=round(self.map.routes.length(route), 3))
+
+    def advance(self, x: float, y: float, inside: set[str]) -> None:
+        """Step past every sub-goal reached; each reached node is a visit for the route
+        monitor (violations are reported as events)."""
+        while self.route and self._reached(x, y, self.sub_goal, inside):
+            node = self.sub_goal
+            bad = self.map.route_monitor.violations(self.leg_monitor, node)
+            if bad:
+                self.violations += len(bad)
+                self.emit("violation", layer="route", properties=bad, node=node)
+            if self.index + 1 >= len(self.route):
+                self.route = []  # the goal location itself; the mission layer moves on
+                break
+            self.index += 1
+            self.changed = True
+
+    def target(self, x: float, y: float) -> tuple[str, tuple[float, float], float] | None:
+        """The point to steer to now: (field name, point, reach radius); None without route."""
+        node = self.sub_goal
+        if node is None:
+            return None
+        door = self.map.doors.get(node)
+        if door is None:
+            return node, self.map.nodes[node], self.map.waypoint_radius
+        if self.passage is None or self.passage[0] != node:
+            self.passage = (node, self._approach_side(x, y, door), 0)
+        _, side, phase = self.passage
+        near = math.dist((x, y), door.position) <= self.map.door_claim_distance
+        holds = self.map.reservations.holder.get(node) == self.name
+        if not holds and near:
+            holds = self.map.reservations.claim(node, self.name)
+        free = node not in self.map.reservations.holder
+        self.waiting = phase == 0 and not holds and not free
+        if self.waiting:
+            wait = door.side_point(side, self.map.door_wait_distance)
+            far = math.dist((x, y), door.position) >= self.map.door_wait_distance - self.map.door_wait_tolerance
+            in_lane = self.map.world.lane_code(np.array([wait[0]]), np.array([wait[1]]))[0]
+            self.waiting = "here" if far or in_lane else "back"
+            return f"{node}{side:+d}@wait", wait, 0.0
+        side = side if phase == 0 else -side
+        return (f"{node}{side:+d}@{self.door_offset:.6g}", door.side_point(side, self.door_offset),
+                self.map.door_point_radius)
+
+    def _approach_side(self, x: float, y: float, door) -> int:
+        """The side of `door` to enter it from: away from where the route goes next."""
+        if self.index + 1 < len(self.route):
+            after = self.map.field(self.route[self.index + 1])
+            plus = float(after(*door.side_point(1, self.door_offset)))
+            minus = float(after(*door.side_point(-1, self.door_offset)))
+            return -1 if plus < minus else 1
+        dx, dy = x - door.position[0], y - door.position[1]
+        return 1 if dx * door.normal[0] + dy * door.normal[1] >= 0 else -1
+
+    def _reached(self, x: float, y: float, node: str, inside: set[str]) -> bool:
+        """Whether the robot has got to sub-goal `node` (through it, for a door)."""
+        if node in self.map.locations:
+            return node in inside
+        while True:
+            _, point, radius = self.target(x, y)
+            if self.passage is not None and self.passage[2] == 0:
+                door = self.map.doors[node]
+                dx, dy = x - door.position[0], y - door.position[1]
+                across = (dx * door.normal[0] + dy * door.normal[1]) * self.passage[1]
+                # already through the door (a route that starts at it): on its far side and
+                # no farther from it than its exit point, so a robot merely beyond the door's
+                # line somewhere else still goes through it
+                if across < 0 and math.hypot(dx, dy) <= self.door_offset + self.map.door_point_radius:
+                    self._through(node)
+                    return True
+            if math.dist((x, y), point) > radius:
+                return False
+            if self.passage is None:
+                return True
+            door, side, phase = self.passage
+            if phase == 1:
+                self._through(door)
+                return True
+            self.passage = (door, side, 1)
+            self.changed = True
+
+    def _through(self, door: str) -> None:
+        self.passage = None
+        self.map.reservations.release(door, self.name)
+
+    def release_if_away(self, x: float, y: float) -> None:
+        """Give up door claims the robot is not about to use: a door it holds but is farther
+        than the claim distance from (stuck elsewhere), or no longer its sub-goal."""
+        for door, holder in list(self.map.reservations.holder.items()):
+            if holder != self.name:
+                continue
+            far = math.dist((x, y), self.map.doors[door].position) > self.map.door_claim_distance
+            if door != self.sub_goal or (far and (self.passage is None or self.passage[2] == 0)):
+                self.map.reservations.release(door, self.name)
+                self.emit("release", door=door)
+                if door == self.sub_goal:
+                    self.passage = None
+
+    def replan(self) -> bool:
+        """A route from the last node reached, avoiding the current edge if possible; whether
+        the route changed."""
+        if self.index == 0 or self.goal is None:
+            return False
+        last = self.route[self.index - 1]
+        g = self.map.routes.graph
+        view = nx.restricted_view(g, [], [(last, self.sub_goal)])
+        try:
+            for path in itertools.islice(nx.shortest_simple_paths(view, last, self.goal, weight="length"), 50):
+                if self.map.route_monitor.accepts(path[1:], self.leg_monitor):
+                    if path[1:] != self.route[self.index:]:
+                        self.set_route(list(path), "stuck", index=1)
+                        return True
+                    return False
+        except (nx.NetworkXNoPath, nx.NodeNotFound):
+            return False
+        return False

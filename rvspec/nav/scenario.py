@@ -100,6 +100,7 @@ class PlannerSpec:
     waypoint_radius: float
     stuck_time: float
     grid_resolution: float
+    goal_choice: str = "nearest"  # mission layer: "nearest" or "plan" (rvspec.nav.mission_planner)
 
 
 @dataclass(frozen=True)
@@ -230,6 +231,7 @@ _PLANNER_DEFAULTS: dict[str, Any] = {
     "waypoint_radius": 2.5,
     "stuck_time": 4.0,
     "grid_resolution": 0.5,
+    "goal_choice": "nearest",
 }
 
 
@@ -288,6 +290,18 @@ def parse_scenario(
     )
     if planner.horizon < simulation.time_step:
         raise r.fail("planner.horizon", f"must be at least simulation.time_step ({simulation.time_step})")
+    from .dynamics import stopping_steps  # the shield's guarantee needs a brake to end at rest
+
+    steps = max(1, round(planner.horizon / simulation.time_step))
+    for i, robot in enumerate(robots):
+        need = stopping_steps(robot.max_speed, math.radians(robot.max_turn_rate), robot.max_accel,
+                              math.radians(robot.max_turn_accel), simulation.time_step)
+        if need > steps:
+            raise r.fail(
+                "planner.horizon",
+                f"{planner.horizon:g} s is too short for robots[{i}] ({robot.name}) to brake to rest "
+                f"({need} steps of {simulation.time_step:g} s); the safety shield needs at least that",
+            )
     return Scenario(
         name=name,
         path=Path(file),
@@ -400,6 +414,8 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
     n_w = r.integer(grid[0], "planner.velocity_grid[0]", minimum=1)
     n_v = r.integer(grid[1], "planner.velocity_grid[1]", minimum=1)
     w = r.mapping(p["weights"], "planner.weights", {"speed", "goal_distance", "clearance"}, {"heading"})
+    if p["goal_choice"] not in ("nearest", "plan"):
+        raise r.fail("planner.goal_choice", f"expected 'nearest' or 'plan', got {_show(p['goal_choice'])}")
     return PlannerSpec(
         velocity_grid=(n_w, n_v),
         angular_grid_exponent=r.number(p["angular_grid_exponent"], "planner.angular_grid_exponent", positive=True),
@@ -413,6 +429,7 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
         waypoint_radius=r.number(p["waypoint_radius"], "planner.waypoint_radius", positive=True),
         stuck_time=r.number(p["stuck_time"], "planner.stuck_time", positive=True),
         grid_resolution=r.number(p["grid_resolution"], "planner.grid_resolution", positive=True),
+        goal_choice=p["goal_choice"],
     )
 
 

@@ -175,8 +175,14 @@ class World:
     def from_scenario(cls, scenario: Scenario) -> World:
         return cls(scenario.map, scenario.graph.nodes)
 
-    def doors(self, max_width: float = 8.0, tolerance: float = 0.6) -> dict[str, Door]:
-        """Graph nodes that sit in a gap between two wall ends (a door), with the gap's normal."""
+    def doors(self, robot_radius: float) -> dict[str, Door]:
+        """Graph nodes that sit in a gap between two wall ends (a door), with the gap's normal.
+
+        A door is a gap a robot of `robot_radius` fits through but at most 3.2 robot diameters
+        wide (wider gaps are open space), with the node within 12% of the gap's width of the
+        gap's line. Both bounds scale with the map, so they hold in any unit.
+        """
+        max_width = 6.4 * robot_radius
         ends = {p for wall in self.spec.walls for p in (wall[0], wall[-1])}
         ends |= {p for wall in self.spec.walls for p in wall}
         ends = sorted(ends)
@@ -187,14 +193,14 @@ class World:
             for i, p in enumerate(ends):
                 for q in ends[i + 1 :]:
                     width = math.dist(p, q)
-                    if not 0 < width <= max_width:
+                    if not 2 * robot_radius < width <= max_width:
                         continue
                     gap = shapely.LineString([p, q])
-                    if gap.distance(node) > tolerance:
+                    if gap.distance(node) > 0.12 * width:
                         continue
                     # a gap, not a wall: only its two ends touch the walls
                     inner = shapely.LineString([p, q]).interpolate(0.5, normalized=True)
-                    if self.walls_geometry.distance(inner) < 1e-6:
+                    if self.walls_geometry.distance(inner) < 1e-9 * width:
                         continue
                     if best is None or width < best[0]:
                         best = (width, p, q)

@@ -85,7 +85,7 @@ def test_observe_matches_rollout_labels(world):
 
 
 def test_doors_are_found(world):
-    doors = world.doors()
+    doors = world.doors(1.25)
     assert set(doors) == {"D1", "D2", "D3", "D4", "D5", "D6A", "D6B"}
     assert doors["D5"].normal in ((1.0, 0.0), (-1.0, 0.0), (1.0, -0.0), (-1.0, -0.0))
     assert all(d.width == pytest.approx(5.0) for d in doors.values())

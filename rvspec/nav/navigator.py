@@ -1,0 +1,261 @@
+"""One robot's navigation stack: the paper's three layers composed, callable from a control loop.
+
+    nav = Navigator(robot_spec, navmap, modules, rng, emit)
+    decision = nav.decide(pose, others, now)      # the command for this control step
+    ...                                           # the robot executes it for one step
+    observation = nav.observe(pose, others, now)  # its monitors step with what it did
+
+The mission layer (`mission.MissionLayer`) names the next location, the route layer
+(`routes.RouteLayer`) the sub-goal and the point to steer to, the trajectory layer
+(`dwa.TrajectoryPlanner`) the velocity command. `NavMap` is what every robot shares: the map,
+the graph, the route planner, the distance fields and the door reservations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import shapely
+
+from .dwa import Decision, TrajectoryPlanner
+from .labelling import MovingObstacles, OtherRobot
+from .mission import MissionLayer, make_chooser
+from .monitors import MissionMonitor, RouteMonitor, SafetyMonitor
+from .routes import DoorReservations, RouteLayer, RoutePlanner
+from .scenario import RobotSpec, Scenario
+from .world import DistanceField, World
+
+# cells closer than this to a wall are not free space for the distance fields; with 8-connected
+# grid steps it must exceed half a cell diagonal so paths cannot slip through thin walls
+_FIELD_CLEARANCE_CELLS = 1.2
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A robot's state as its control loop knows it: position, compass heading (radians,
+    unwrapped), forward speed and turn rate (rad/s)."""
+
+    x: float
+    y: float
+    heading: float
+    v: float = 0.0
+    omega: float = 0.0
+
+
+class NavMap:
+    """What all robots' navigators share: the world, graph, routes, fields and door claims.
+
+    Every length here is derived from the scenario: from the largest robot radius `R` (the
+    door points and distances) or from planner keys; see docs/scenario.md.
+    """
+
+    def __init__(self, scenario: Scenario, world: World, route_monitor: RouteMonitor):
+        self.scenario = scenario
+        self.world = world
+        self.planner = scenario.planner
+        self.nodes = scenario.graph.nodes
+        self.locations = set(scenario.map.locations)
+        self.route_monitor = route_monitor
+        self.routes = RoutePlanner(scenario.graph, route_monitor)
+        radius = max(r.radius for r in scenario.robots)
+        # a door is passed through a point on each side of it, along its normal: the robot
+        # lines up with the door before it enters and is clear of it (and of what lies right
+        # behind it) when it leaves
+        self.door_clearance = 0.6 * radius  # beyond the footprint and margin
+        self.door_point_radius = 0.8 * radius
+        # one robot at a time passes a door: it claims the door this near it, and a robot that
+        # finds the door claimed waits this far out on its own side, clear of the way out
+        self.door_claim_distance = 4.8 * radius
+        self.door_wait_distance = 4.4 * radius
+        self.door_wait_tolerance = 0.8 * radius
+        # a sub-goal distance must drop by this to count as progress
+        self.progress_step = 0.4 * radius
+        # a robot that yields backs off to a node at most this far (geodesically)
+        self.retreat_reach = 20.0 * radius
+        self.waypoint_radius = self.planner.waypoint_radius
+        self.doors = world.doors(radius)
+        self.reservations = DoorReservations()
+        self._fields: dict[str, DistanceField] = {}
+
+    def field(self, node: str, point: tuple[float, float] | None = None) -> DistanceField:
+        """The geodesic distance field to a graph node, or to `point` under the name `node`
+        (computed once, on first use)."""
+        f = self._fields.get(node)
+        if f is None:
+            res = self.planner.grid_resolution
+            target = self.nodes[node] if point is None else point
+            f = self._fields[node] = DistanceField(self.world, target, res, _FIELD_CLEARANCE_CELLS * res)
+        return f
+
+    def nearest_node(self, x: float, y: float, exclude: str | None = None) -> str:
+        """The nearest graph node in straight sight of (x, y) (geodesically nearest if none)."""
+        names = sorted(self.nodes, key=lambda n: math.dist((x, y), self.nodes[n]))
+        for n in names:
+            if n == exclude:
+                continue
+            sight = shapely.LineString([(x, y), self.nodes[n]])
+            if not sight.intersects(self.world.walls_geometry):
+                return n
+        return min((n for n in self.nodes if n != exclude), key=lambda n: float(self.field(n)(x, y)))
+
+
+class Navigator:
+    """The three layers of one robot, composed; `decide` and `observe` are its control loop.
+
+    It keeps only what the robot itself can know: its monitors' states, its goal and route,
+    and its progress. The others come in as `OtherRobot`s at each call.
+    """
+
+    def __init__(
+        self, spec: RobotSpec, navmap: NavMap, modules: tuple, rng, emit: Callable[..., None],
+        goal_choice: str = "nearest",
+    ):
+        """`modules`: the compiled (trajectory, mission) spec modules; `emit(kind, **data)`
+        reports an event; `rng`: this robot's seeded generator."""
+        traj_module, mission_module = modules
+        scenario = navmap.scenario
+        self.spec = spec
+        self.name = spec.name
+        self.map = navmap
+        self.dt = scenario.simulation.time_step
+        self.rng = rng
+        self.emit = emit
+        self.trajectory = TrajectoryPlanner(navmap.world, spec, scenario.planner, self.dt)
+        self.safety = SafetyMonitor(traj_module, scenario.trajectory_spec.names)
+        self.mission = MissionLayer(MissionMonitor(mission_module, spec.mission),
+                                    make_chooser(goal_choice, rng), emit)
+        self.route = RouteLayer(navmap, spec.name, spec.radius, emit)
+        self.stuck_time = scenario.planner.stuck_time
+        self.inside: set[str] = set()
+        self.reached: list[str] = []
+        self.violations = 0
+        self.best_distance = math.inf
+        self.progress_time = 0.0
+        self.yield_node: str | None = None
+        self.yield_until = -1.0
+        self.last_reached_time = 0.0  # when it last reached a new location (or started)
+
+    # --- the control loop --------------------------------------------------------------
+
+    def decide(self, pose: Pose, others: list[OtherRobot], now: float) -> Decision:
+        """The command for this control step, from the robot's pose and what it is told of
+        the other robots (their decided commands, for those that already chose this step)."""
+        route = self.route
+        goal = self.mission.next_goal(lambda: self._here(pose), self.map.routes.cost)
+        if goal != route.goal:
+            if goal is None:
+                route.goal = None
+                route.set_route([], "goal")
+            else:
+                route.set_goal(goal, self._here(pose))
+        route.release_if_away(pose.x, pose.y)
+        route.advance(pose.x, pose.y, self.inside)
+        if route.changed:
+            route.changed = False
+            self._reset_progress(now)
+        target = route.target(pose.x, pose.y)
+        if target is None:
+            # at the goal location while the mission monitor has not yet moved on (or done)
+            node = goal if goal is not None else self.map.nearest_node(pose.x, pose.y)
+            target = (node, self.map.nodes[node], 0.0)
+        if self.yield_until > now and self.yield_node is not None:
+            goal_field = self.map.field(self.yield_node)
+        else:
+            if self.yield_node is not None:
+                self.yield_node = None
+                self._reset_progress(now)
+            goal_field = self.map.field(target[0], target[1])
+        obstacles = MovingObstacles.predicted(self._near(pose, others), self.dt, self.trajectory.steps)
+        lane = next((k + 1 for k, n in enumerate(self.map.world.lane_names) if n in self.inside), 0)
+        decision = self.trajectory.plan(
+            pose.x, pose.y, pose.heading, pose.v, pose.omega, goal_field, obstacles, self.safety,
+            stop=route.waiting == "here" or self.mission.finished, lane=lane,
+        )
+        if self.yield_until <= now and route.route:
+            self._check_progress(pose, others, decision.goal_distance, now)
+        return decision
+
+    def observe(self, pose: Pose, others: list[OtherRobot], now: float) -> dict:
+        """Step the robot's monitors with its actual state; returns the observation."""
+        state = self.trajectory.labeller.observe(
+            pose.x, pose.y, pose.heading, [(o.x, o.y, o.radius) for o in others])
+        self.inside = state["inside"]
+        bad = self.safety.step(state)
+        self.verdicts = dict(self.safety.last_verdicts)
+        if bad:
+            self.violations += len(bad)
+            self.emit("violation", layer="trajectory", properties=bad, x=round(pose.x, 4),
+                      y=round(pose.y, 4), orientation=round(state["orientation"], 3))
+            # CA and OW are past-time safety properties: once violated they stay false, and
+            # every candidate would fail from step 0 on. The violation is recorded; the
+            # monitor restarts so the planner can tell futures apart again.
+            self.safety.monitor.reset()
+        self.mission.observe(state)
+        goal = self.mission.goal
+        if goal is not None and goal in self.inside and (not self.reached or self.reached[-1] != goal):
+            self.reached.append(goal)
+            self.last_reached_time = now
+            self.emit("reached", location=goal)
+        return state
+
+    # --- progress ----------------------------------------------------------------------
+
+    def _here(self, pose: Pose) -> str:
+        node = next((n for n in sorted(self.inside) if n in self.map.nodes), None)
+        return node if node is not None else self.map.nearest_node(pose.x, pose.y)
+
+    def _near(self, pose: Pose, others: list[OtherRobot]) -> list[OtherRobot]:
+        """The others that can come within the margin of this robot over the horizon."""
+        horizon = self.trajectory.steps * self.dt
+        mine = self.trajectory.horizon_length + self.spec.radius + self.map.planner.safety_margin
+        return [o for o in others
+                if math.dist((o.x, o.y), (pose.x, pose.y)) <= mine + o.max_speed * horizon + o.radius]
+
+    def _reset_progress(self, now: float) -> None:
+        self.best_distance = math.inf
+        self.progress_time = now
+
+    def _check_progress(self, pose: Pose, others: list[OtherRobot], distance: float, now: float) -> None:
+        """Waiting counts: a robot that gets no nearer its sub-goal for `stuck_time`, waiting
+        for a door or not, is stuck; it gives up door claims it holds from afar, yields to
+        robots close by or re-plans."""
+        if distance < self.best_distance - self.map.progress_step:
+            self.best_distance = distance
+            self.progress_time = now
+            return
+        if now - self.progress_time < self.stuck_time:
+            return
+        self._reset_progress(now)
+        self.best_distance = distance
+        self.emit("stuck", sub_goal=self.route.sub_goal, x=round(pose.x, 2), y=round(pose.y, 2),
+                  waiting=bool(self.route.waiting))
+        if self.route.waiting:
+            return  # a door another robot holds: it is released when that robot is through
+        near = [o for o in others
+                if math.dist((o.x, o.y), (pose.x, pose.y)) <= 4 * (o.radius + self.spec.radius)]
+        if near and not any(o.yielding for o in near):
+            retreat = self._retreat_node(pose, near)
+            self.yield_node = retreat
+            self.yield_until = now + self.stuck_time * self.rng.uniform(0.5, 1.5)
+            self.emit("yield", to=retreat, until=round(self.yield_until, 3),
+                      to_let_pass=[o.name for o in near])
+            return
+        # blocked without anyone to yield to: re-plan from the last node reached
+        self.route.replan()
+
+    def _retreat_node(self, pose: Pose, blockers: list[OtherRobot]) -> str:
+        """A nearby node to back off to, out of the blockers' way: far from them, near to me."""
+        nodes = self.map.nodes
+        best, best_value = None, -math.inf
+        for n in sorted(nodes):
+            if n == self.route.sub_goal:
+                continue
+            mine = float(self.map.field(n)(pose.x, pose.y))
+            if mine > self.map.retreat_reach:
+                continue
+            value = min(math.dist(nodes[n], (o.x, o.y)) for o in blockers) - mine
+            if value > best_value:
+                best, best_value = n, value
+        return best if best is not None else self.map.nearest_node(pose.x, pose.y, exclude=self.route.sub_goal)
