@@ -69,13 +69,25 @@ class NavMap:
         # finds the door claimed waits this far out on its own side, clear of the way out
         self.door_claim_distance = 4.8 * radius
         self.door_wait_distance = 4.4 * radius
-        self.door_wait_tolerance = 0.8 * radius
+        # ... and gives the claim (or its place in the queue) up when it is this far away
+        self.door_release_distance = 9.6 * radius
+        # robots queueing for a door wait this far apart and this far off its axis, where the
+        # footprint with its margin is clear of walls by half a radius
+        self.queue_spacing = 2 * radius + 2 * self.planner.safety_margin
+        self.wait_clearance = 1.5 * radius + self.planner.safety_margin
         # a sub-goal distance must drop by this to count as progress
         self.progress_step = 0.4 * radius
         # a robot that yields backs off to a node at most this far (geodesically)
         self.retreat_reach = 20.0 * radius
         self.waypoint_radius = self.planner.waypoint_radius
         self.doors = world.doors(radius)
+        # door-to-door edges through a passage too narrow for two robots side by side: claimed
+        # as one section (see RouteLayer.section)
+        self.narrow = {
+            frozenset((a, b)) for a, b in scenario.graph.edges
+            if a in self.doors and b in self.doors
+            and world.narrowest(self.nodes[a], self.nodes[b]) < 2 * radius + 1.5 * self.planner.safety_margin
+        }
         self.reservations = DoorReservations()
         self._fields: dict[str, DistanceField] = {}
 
@@ -88,6 +100,10 @@ class NavMap:
             target = self.nodes[node] if point is None else point
             f = self._fields[node] = DistanceField(self.world, target, res, _FIELD_CLEARANCE_CELLS * res)
         return f
+
+    def in_sight(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """Whether the straight line a-b crosses no wall."""
+        return not shapely.LineString([a, b]).intersects(self.world.walls_geometry)
 
     def nearest_node(self, x: float, y: float, exclude: str | None = None) -> str:
         """The nearest graph node in straight sight of (x, y) (geodesically nearest if none)."""

@@ -75,30 +75,69 @@ class RoutePlanner:
 
 
 class DoorReservations:
-    """Who may pass which door now: one robot per door, first come first served.
+    """Who may pass which door now, and in which direction.
 
     Shared by every robot's route layer (in a fleet, a small traffic service). A robot claims
-    a door when it comes within the claim distance and releases it when it is through, when
-    its route no longer passes it, or when it is stuck farther than the claim distance from
-    it (so a robot that cannot get to a door never blocks it for others).
+    the doors of its next section (a door, plus the doors beyond it through narrow passages)
+    all at once, tagged with its way through (the first door and the side it enters from):
+    robots going the same way may hold a door together (they follow each other), robots
+    going the other way wait. Claims are given first come first served: a robot lines up in
+    the door's queue and only the head of the queue may claim. A robot releases each door
+    when it is through, when its route no longer passes it, or when it is far from it before
+    entering (so a robot that cannot get to a door never blocks it for others).
+
+    Why no deadlock: a robot never holds one door while waiting for another (all-or-nothing
+    claims, and a robot only ever claims its next section), so no circular wait can form;
+    and robots in a narrow passage all go the same way, so none meets another head on.
     """
 
     def __init__(self):
-        self.holder: dict[str, str] = {}
+        self.holders: dict[str, set[str]] = {}
+        self.tag: dict[str, tuple] = {}  # door -> the way its holders go through
+        self.queue: dict[str, list[str]] = {}  # door -> robots waiting for it, first come first
 
-    def claim(self, door: str, robot: str) -> bool:
-        """Claim `door` for `robot` if free; whether `robot` holds it now."""
-        return self.holder.setdefault(door, robot) == robot
+    def holds(self, door: str, robot: str) -> bool:
+        return robot in self.holders.get(door, ())
+
+    def held_by(self, robot: str) -> list[str]:
+        return [d for d, rs in self.holders.items() if robot in rs]
+
+    def line_up(self, door: str, robot: str) -> int:
+        """Put `robot` in the queue for `door` (once); its place in the queue, 0 first."""
+        q = self.queue.setdefault(door, [])
+        if robot not in q:
+            q.append(robot)
+        return q.index(robot)
+
+    def leave(self, robot: str, keep: str | None = None) -> None:
+        """Take `robot` out of every queue but `keep`'s."""
+        for door, q in self.queue.items():
+            if door != keep and robot in q:
+                q.remove(robot)
+
+    def claim(self, doors: tuple[str, ...], robot: str, tag: tuple) -> bool:
+        """Claim all of `doors` for `robot` going the way `tag`, or none of them (robots
+        going another way hold one); whether `robot` holds them all now."""
+        if any(self.holders.get(d) and self.tag[d] != tag for d in doors):
+            return False
+        for d in doors:
+            self.holders.setdefault(d, set()).add(robot)
+            self.tag[d] = tag
+        return True
 
     def release(self, door: str, robot: str) -> None:
-        if self.holder.get(door) == robot:
-            del self.holder[door]
+        rs = self.holders.get(door)
+        if rs and robot in rs:
+            rs.discard(robot)
+            if not rs:
+                del self.holders[door]
+                del self.tag[door]
 
-    def release_all(self, robot: str, keep: str | None = None) -> list[str]:
-        """Release every door `robot` holds except `keep`; the doors released."""
-        gone = [d for d, r in self.holder.items() if r == robot and d != keep]
+    def release_all(self, robot: str) -> list[str]:
+        """Release every door `robot` holds; the doors released."""
+        gone = self.held_by(robot)
         for d in gone:
-            del self.holder[d]
+            self.release(d, robot)
         return gone
 
 
@@ -177,21 +216,60 @@ class RouteLayer:
         if self.passage is None or self.passage[0] != node:
             self.passage = (node, self._approach_side(x, y, door), 0)
         _, side, phase = self.passage
-        near = math.dist((x, y), door.position) <= self.map.door_claim_distance
-        holds = self.map.reservations.holder.get(node) == self.name
-        if not holds and near:
-            holds = self.map.reservations.claim(node, self.name)
-        free = node not in self.map.reservations.holder
-        self.waiting = phase == 0 and not holds and not free
+        section = self.section()
+        res = self.map.reservations
+        holds = all(res.holds(d, self.name) for d in section)
+        queued = self.name in res.queue.get(node, ())
+        near = math.dist((x, y), door.position) <= self.map.door_claim_distance or queued
+        place = 0
+        if not holds and near and phase == 0:
+            # first come, first served: only the head of the door's queue may claim it
+            place = res.line_up(node, self.name)
+            if place == 0 and res.claim(section, self.name, (node, side)):
+                holds = True
+                res.leave(self.name)
+        self.waiting = phase == 0 and not holds and near
         if self.waiting:
-            wait = door.side_point(side, self.map.door_wait_distance)
-            far = math.dist((x, y), door.position) >= self.map.door_wait_distance - self.map.door_wait_tolerance
-            in_lane = self.map.world.lane_code(np.array([wait[0]]), np.array([wait[1]]))[0]
-            self.waiting = "here" if far or in_lane else "back"
-            return f"{node}{side:+d}@wait", wait, 0.0
+            wait = self._wait_point(door, side, place)
+            if wait is None:
+                self.waiting = "here"
+                return f"{node}{side:+d}@wait", (x, y), 0.0
+            self.waiting = "back"
+            return f"{node}{side:+d}@wait{place}", wait, 0.0
         side = side if phase == 0 else -side
         return (f"{node}{side:+d}@{self.door_offset:.6g}", door.side_point(side, self.door_offset),
                 self.map.door_point_radius)
+
+    def _wait_point(self, door, side: int, place: int) -> tuple[float, float] | None:
+        """Where the robot `place`-th in the queue of `door` waits: on its own side, off the
+        door's axis (so the robot coming out has its way clear), farther out the later it
+        came; None if that spot is in a one-way lane or too near a wall (it then stops where
+        it is)."""
+        m = self.map
+        out = m.door_wait_distance + place * m.queue_spacing
+        base = door.side_point(side, out)
+        tangent = (-door.normal[1], door.normal[0])
+        best, best_clear = None, -math.inf
+        for lateral in (m.queue_spacing, -m.queue_spacing):
+            p = (base[0] + lateral * tangent[0], base[1] + lateral * tangent[1])
+            clear = m.world.wall_clearance(*p)
+            inside = m.world.bounds[0] < p[0] < m.world.bounds[2] and m.world.bounds[1] < p[1] < m.world.bounds[3]
+            if inside and clear > best_clear and not m.world.lane_code(np.array([p[0]]), np.array([p[1]]))[0]:
+                best, best_clear = p, clear
+        if best is None or best_clear < m.wait_clearance or not m.in_sight(best, door.side_point(side, out)):
+            return None
+        return best
+
+    def section(self) -> tuple[str, ...]:
+        """The doors to claim together at the current sub-goal (a door): it, and the doors
+        that follow it on the route through narrow passages (`NavMap.narrow`), so that a
+        robot enters a one-lane passage only when it may also leave it at the far end."""
+        doors = [self.route[self.index]]
+        for a, b in zip(self.route[self.index:], self.route[self.index + 1:], strict=False):
+            if frozenset((a, b)) not in self.map.narrow:
+                break
+            doors.append(b)
+        return tuple(doors)
 
     def _approach_side(self, x: float, y: float, door) -> int:
         """The side of `door` to enter it from: away from where the route goes next."""
@@ -235,16 +313,26 @@ class RouteLayer:
         self.map.reservations.release(door, self.name)
 
     def release_if_away(self, x: float, y: float) -> None:
-        """Give up door claims the robot is not about to use: a door it holds but is farther
-        than the claim distance from (stuck elsewhere), or no longer its sub-goal."""
-        for door, holder in list(self.map.reservations.holder.items()):
-            if holder != self.name:
-                continue
-            far = math.dist((x, y), self.map.doors[door].position) > self.map.door_claim_distance
-            if door != self.sub_goal or (far and (self.passage is None or self.passage[2] == 0)):
+        """Give up door claims the robot is not about to use: doors its route no longer
+        passes next, and, while it has not entered the claimed section yet, the claims of a
+        section whose first door is farther than the release distance (stuck elsewhere, it
+        must not block the door for others); the same for its place in a door's queue."""
+        held = self.map.reservations.held_by(self.name)
+        node = self.sub_goal
+        ahead = self.section() if node in self.map.doors else ()
+        in_passage = self.index > 0 and frozenset((self.route[self.index - 1], node)) in self.map.narrow
+        entering = self.passage is None or self.passage[2] == 0
+        far = node in self.map.doors and entering and not in_passage and \
+            math.dist((x, y), self.map.doors[node].position) > self.map.door_release_distance
+        if far or node not in self.map.doors:
+            self.map.reservations.leave(self.name)
+        else:
+            self.map.reservations.leave(self.name, keep=node)
+        for door in held:
+            if door not in ahead or far:
                 self.map.reservations.release(door, self.name)
                 self.emit("release", door=door)
-                if door == self.sub_goal:
+                if door == node:
                     self.passage = None
 
     def replan(self) -> bool:

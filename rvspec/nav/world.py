@@ -210,6 +210,14 @@ class World:
                 out[name] = Door(name, pos, (nx, ny), width)
         return out
 
+    def narrowest(self, a: tuple[float, float], b: tuple[float, float]) -> float:
+        """The least wall clearance along the middle half of the segment a-b (its ends, in
+        door gaps, do not count): half the free width of a passage from a to b."""
+        t = np.linspace(0.25, 0.75, 41)
+        xs = a[0] + t * (b[0] - a[0])
+        ys = a[1] + t * (b[1] - a[1])
+        return float(self.walls.distance(xs, ys).min())
+
     def lane_code(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Per point: 0 outside the one-way regions, k + 1 inside the k-th of `lane_names`."""
         code = np.zeros(np.shape(x), dtype=np.uint8)
