@@ -287,6 +287,8 @@ class RouteLayer:
             return node in inside
         while True:
             _, point, radius = self.target(x, y)
+            if self.waiting:
+                return False  # its wait point is not the door
             if self.passage is not None and self.passage[2] == 0:
                 door = self.map.doors[node]
                 dx, dy = x - door.position[0], y - door.position[1]

@@ -173,7 +173,9 @@ class World:
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> World:
-        return cls(scenario.map, scenario.graph.nodes)
+        # the map index's cells: half a distance-field cell (any size gives exact answers;
+        # this one answers most queries from the table in the map's own unit)
+        return cls(scenario.map, scenario.graph.nodes, 0.5 * scenario.planner.grid_resolution)
 
     def doors(self, robot_radius: float) -> dict[str, Door]:
         """Graph nodes that sit in a gap between two wall ends (a door), with the gap's normal.
@@ -410,6 +412,46 @@ class FieldGrid:
         self.lane_code = world.lane_code(self.gx, self.gy)
         self.moves = [(di, dj, cost) for (di, dj, _), cost in zip(self.STEPS, self._move_costs(), strict=True)]
         self.plain_moves = [(di, dj, length * resolution) for di, dj, length in self.STEPS]
+        self._edges = self._move_edges()
+
+    def _move_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The grid as a graph for shortest paths towards the goal: for each move (di, dj)
+        from a free cell u to the free cell v = u + (di, dj) of finite cost c(u), an edge
+        v -> u of weight c(u) (distances run from the goal outwards). Flat cell indices."""
+        ny, nx = self.gx.shape
+        index = np.arange(ny * nx).reshape(ny, nx)
+        sources, targets, weights = [], [], []
+        for di, dj, cost in self.moves:
+            # u ranges over the cells whose neighbour u + (di, dj) is on the grid
+            rows = slice(max(0, -di), ny - max(0, di))
+            cols = slice(max(0, -dj), nx - max(0, dj))
+            u = index[rows, cols]
+            v = index[rows.start + di : rows.stop + di, cols.start + dj : cols.stop + dj]
+            c = np.broadcast_to(cost, (ny, nx))[rows, cols] if isinstance(cost, np.ndarray) else np.full(u.shape, cost)
+            keep = self.free[rows, cols] & self.free.ravel()[v] & np.isfinite(c)
+            sources.append(v[keep])
+            targets.append(u[keep])
+            weights.append(c[keep])
+        return np.concatenate(sources), np.concatenate(targets), np.concatenate(weights)
+
+    def shortest(self, seeds: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """Distances (ny, nx) to the goal: the least of start[s] + the grid path from a seed
+        cell s, over the moves' one-way costs; inf where no path leads. scipy's Dijkstra from
+        one extra node joined to every seed by an edge of start[s] + 1 (a sparse graph cannot
+        hold an edge of weight 0), the 1 taken off after."""
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        n = self.gx.size
+        seed_cells = np.flatnonzero(seeds)
+        src, dst, w = self._edges
+        graph = csr_matrix(
+            (np.concatenate([w, start.ravel()[seed_cells] + 1.0]),
+             (np.concatenate([src, np.full(seed_cells.size, n)]), np.concatenate([dst, seed_cells]))),
+            shape=(n + 1, n + 1),
+        )
+        dist = dijkstra(graph, directed=True, indices=n)[:n] - 1.0
+        return dist.reshape(self.gx.shape)
 
     def _move_costs(self) -> list:
         """Per grid move, its cost from each cell (scalar, or an array where lanes restrict it)."""
@@ -453,38 +495,6 @@ class FieldGrid:
         return seeds
 
 
-def _relax(padded: np.ndarray, moves: list, blocked: np.ndarray) -> None:
-    """Bellman-Ford: lower the distances `padded` (the grid inside a border of inf) along the
-    grid moves until nothing changes; blocked cells stay inf.
-
-    A cell can only change in a sweep if a neighbour changed in the last one, so each sweep
-    visits just the box around the last sweep's changes: the same sweeps as over the whole
-    grid, at a fraction of the cost."""
-    ny, nx = blocked.shape
-    uniform = [(di, dj, cost) for di, dj, cost in moves if not isinstance(cost, np.ndarray)]
-    varying = [(di, dj, cost) for di, dj, cost in moves if isinstance(cost, np.ndarray)]
-    r0, r1, c0, c1 = 0, ny, 0, nx  # the box to sweep, rows r0..r1-1, columns c0..c1-1
-    while True:
-        box = padded[1 + r0 : 1 + r1, 1 + c0 : 1 + c1]
-        best = box.copy()
-        step = np.empty_like(best)
-        for di, dj, cost in uniform:
-            np.add(padded[1 + r0 + di : 1 + r1 + di, 1 + c0 + dj : 1 + c1 + dj], cost, out=step)
-            np.minimum(best, step, out=best)
-        for di, dj, cost in varying:
-            np.add(padded[1 + r0 + di : 1 + r1 + di, 1 + c0 + dj : 1 + c1 + dj], cost[r0:r1, c0:c1], out=step)
-            np.minimum(best, step, out=best)
-        np.copyto(best, np.inf, where=blocked[r0:r1, c0:c1])
-        changed = best < box
-        rows = np.flatnonzero(changed.any(axis=1))
-        if rows.size == 0:
-            return
-        cols = np.flatnonzero(changed.any(axis=0))
-        box[...] = best
-        r0, r1 = max(r0 + rows[0] - 1, 0), min(r0 + rows[-1] + 2, ny)
-        c0, c1 = max(c0 + cols[0] - 1, 0), min(c0 + cols[-1] + 2, nx)
-
-
 class DistanceField:
     """Geodesic (shortest path around walls) distance to one goal point, on a grid.
 
@@ -503,10 +513,11 @@ class DistanceField:
         if not seeds.any():
             d2 = np.where(grid.free, (gx - goal[0]) ** 2 + (gy - goal[1]) ** 2, np.inf)
             seeds = d2 == d2.min()
+        start = np.full((ny, nx), np.inf)
+        start[seeds] = np.hypot(gx[seeds] - goal[0], gy[seeds] - goal[1])
         padded = np.full((ny + 2, nx + 2), np.inf)
         dist = padded[1:-1, 1:-1]
-        dist[seeds] = np.hypot(gx[seeds] - goal[0], gy[seeds] - goal[1])
-        _relax(padded, grid.moves, grid.blocked)
+        dist[...] = grid.shortest(seeds, start)
         # cells next to walls take a neighbour's value (+ the step), so that interpolation near
         # walls stays finite; they never propagate back into free space
         for _ in range(3):
@@ -515,15 +526,21 @@ class DistanceField:
                 np.minimum(fill, padded[1 + di : ny + 1 + di, 1 + dj : nx + 1 + dj] + cost, out=fill)
             dist[grid.blocked] = fill[grid.blocked]
         finite = np.isfinite(dist)
-        self.unreachable = float(dist[finite].max() * 2 + 100) if finite.any() else 1e6
+        # farther than anything reachable: twice the largest distance plus the map's diagonal
+        diagonal = math.hypot(grid.gx[-1, -1] - grid.x0, grid.gy[-1, -1] - grid.y0)
+        self.unreachable = float(dist[finite].max() * 2 + diagonal) if finite.any() else 1e3 * diagonal
         self.grid = np.where(finite, dist, self.unreachable)
         self.lane_code = grid.lane_code
         # flat offsets of a grid point's neighbours right, above and above right
         self._corner_offsets = np.array([0, 1, nx, nx + 1])[:, None]
         # the way to the goal: minus the gradient, normalised (zero where the field is flat)
         gy, gx = np.gradient(self.grid, resolution)
+        # (a distance's gradient is dimensionless, about 1 where defined; where it is not, at
+        # the goal and on ridges, it is near 0 and its direction is rounding noise: no way)
         norm = np.hypot(gx, gy)
-        norm[norm == 0] = 1.0
+        flat = norm < 1e-6
+        norm[flat] = 1.0
+        gx[flat] = gy[flat] = 0.0
         self.way = np.stack([-gx / norm, -gy / norm, self.grid])  # (3, ny, nx)
 
     def _interpolate(self, grids: np.ndarray, x, y, lane=None) -> np.ndarray:

@@ -113,19 +113,18 @@ def test_distance_field_respects_one_way_lanes(world):
     assert float(field(25.0, 32.0)) > math.dist((25, 32), (31.75, 25.15)) + 5
 
 
-def test_distance_field_relaxation_matches_full_sweeps(world):
-    # the relaxation sweeps only boxes around the last changes; sweeping the whole grid
-    # every time must reach the very same numbers
-    from rvspec.nav.world import _relax
-
+@pytest.mark.parametrize("goal", [(31.75, 25.15), (80.0, 10.0), (72.5, 35.3), (7.5, 22.5)])
+def test_distance_field_dijkstra_matches_bellman_ford_sweeps(world, goal):
+    # the fields are scipy's Dijkstra over the grid graph with the one-way move costs; plain
+    # Bellman-Ford sweeps over the whole grid (the fields' former method) must reach the
+    # same numbers, and the same unreachable cells
     grid = world.field_grid(0.5, 0.6)
-    goal = (31.75, 25.15)
     seeds = grid.seeds(goal)
-    start = np.full((grid.ny + 2, grid.nx + 2), np.inf)
-    start[1:-1, 1:-1][seeds] = np.hypot(grid.gx[seeds] - goal[0], grid.gy[seeds] - goal[1])
-    boxed = start.copy()
-    _relax(boxed, grid.moves, grid.blocked)
-    full = start.copy()
+    start = np.full(grid.gx.shape, np.inf)
+    start[seeds] = np.hypot(grid.gx[seeds] - goal[0], grid.gy[seeds] - goal[1])
+    fast = grid.shortest(seeds, start)
+    full = np.full((grid.ny + 2, grid.nx + 2), np.inf)
+    full[1:-1, 1:-1] = start
     ny, nx = grid.ny, grid.nx
     while True:
         best = full[1:-1, 1:-1].copy()
@@ -135,4 +134,8 @@ def test_distance_field_relaxation_matches_full_sweeps(world):
         if np.array_equal(best, full[1:-1, 1:-1]):
             break
         full[1:-1, 1:-1] = best
-    assert np.array_equal(boxed, full)
+    slow = full[1:-1, 1:-1]
+    assert np.array_equal(np.isfinite(fast), np.isfinite(slow))
+    finite = np.isfinite(slow)
+    assert finite.sum() > 1000
+    assert np.abs(fast[finite] - slow[finite]).max() < 1e-9
