@@ -235,6 +235,32 @@ _PLANNER_DEFAULTS: dict[str, Any] = {
 }
 
 
+class _DuplicateKey(Exception):
+    pass
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping (it would keep the
+    last one silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                continue  # the base loader reports unhashable keys
+            if key in seen:
+                mark = key_node.start_mark
+                first = seen[key]
+                raise _DuplicateKey(
+                    f"line {mark.line + 1}, column {mark.column + 1}: key {key!r} given twice "
+                    f"(first at line {first.line + 1}, column {first.column + 1})")
+            seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep)
+
+
 def load_scenario(path: str | Path, *, check_files: bool = True) -> Scenario:
     """Read and validate a scenario file. Raises `ScenarioError` for any problem.
 
@@ -248,7 +274,9 @@ def load_scenario(path: str | Path, *, check_files: bool = True) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"{file}: cannot read: {exc.strerror or exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
+    except _DuplicateKey as exc:
+        raise ScenarioError(f"{file}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -302,6 +330,7 @@ def parse_scenario(
                 f"{planner.horizon:g} s is too short for robots[{i}] ({robot.name}) to brake to rest "
                 f"({need} steps of {simulation.time_step:g} s); the safety shield needs at least that",
             )
+    _check_places(r, map_spec, graph, robots, planner)
     return Scenario(
         name=name,
         path=Path(file),
@@ -504,3 +533,70 @@ def _parse_specs(r: _Reader, value: Any, base_dir: Path, check_files: bool):
         return SpecRef(file, names, titles)
 
     return ref("trajectory", "properties"), ref("route", "properties"), ref("mission", "missions", True)
+
+
+def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, planner: PlannerSpec) -> None:
+    """What the schema alone does not catch: graph nodes and locations off the map, locations
+    no robot fits in, robot starts walled in (inside a solid obstacle or a closed room with
+    no graph node), and locations a robot cannot get to over the graph.
+
+    Free space is the grid of `planner.grid_resolution` cells whose centres are farther than
+    the largest robot radius plus `planner.safety_margin` from every wall, 8-connected."""
+    import networkx as nx
+    import numpy as np
+    from scipy import ndimage
+
+    from .world import SegmentSet
+
+    x0, y0, x1, y1 = map_spec.bounds
+    box = shapely.box(*map_spec.bounds)
+    for n, loc in map_spec.locations.items():
+        if not box.contains(shapely.Point(*loc.center)):
+            raise r.fail(f"map.locations.{n}.center", f"{list(loc.center)} is outside map.bounds")
+    for n, (x, y) in graph.nodes.items():
+        if not box.contains(shapely.Point(x, y)):
+            raise r.fail(f"graph.nodes.{n}", f"({x}, {y}) is outside map.bounds")
+    clearance = max(rb.radius for rb in robots) + planner.safety_margin
+    res = planner.grid_resolution
+    xs = x0 + (np.arange(int(math.ceil((x1 - x0) / res))) + 0.5) * res
+    ys = y0 + (np.arange(int(math.ceil((y1 - y0) / res))) + 0.5) * res
+    gx, gy = np.meshgrid(xs, ys)
+    segs = [(a[0], a[1], b[0], b[1]) for w in map_spec.walls for a, b in zip(w[:-1], w[1:], strict=True) if a != b]
+    walls = SegmentSet(np.array(segs))
+    free = np.zeros(gx.shape, dtype=bool)
+    for k in range(0, gx.shape[0], 64):  # in bands: (cells, segments) temporaries stay small
+        free[k:k + 64] = walls.distance(gx[k:k + 64], gy[k:k + 64]) > clearance
+    parts, _ = ndimage.label(free, structure=np.ones((3, 3)))
+
+    def part_near(x: float, y: float, reach: float) -> set[int]:
+        near = (gx - x) ** 2 + (gy - y) ** 2 <= reach * reach
+        return set(np.unique(parts[near & free]).tolist())
+
+    loc_parts = {}
+    for n, loc in map_spec.locations.items():
+        loc_parts[n] = part_near(*loc.center, loc.radius)
+        if not loc_parts[n]:
+            raise r.fail(f"map.locations.{n}", f"no point of it is farther than the robot radius + "
+                         f"planner.safety_margin ({clearance:g}) from the walls: no robot can get into it")
+    node_parts = {n: part_near(x, y, max(2 * res, clearance)) for n, (x, y) in graph.nodes.items()}
+    g = nx.DiGraph(list(graph.edges))
+    for i, rb in enumerate(robots):
+        here = part_near(rb.start[0], rb.start[1], clearance)
+        same_part = [n for n, p in node_parts.items() if p & here]
+        # where it joins the graph: the nodes of its free space it sees (or the nearest one)
+        wall_lines = shapely.MultiLineString([list(w) for w in map_spec.walls])
+        starts = [n for n in same_part
+                  if not shapely.LineString([rb.start[:2], graph.nodes[n]]).intersects(wall_lines)]
+        if same_part and not starts:
+            starts = [min(same_part, key=lambda n: math.dist(rb.start[:2], graph.nodes[n]))]
+        if not starts:
+            raise r.fail(f"robots[{i}].start", f"({rb.start[0]}, {rb.start[1]}) is walled in: no graph "
+                         "node can be reached from it (inside a solid obstacle or a closed room)")
+        reachable = set(starts)
+        for n in starts:
+            if n in g:
+                reachable |= nx.descendants(g, n)
+        for n in map_spec.locations:
+            if n in graph.nodes and n not in reachable:
+                raise r.fail(f"map.locations.{n}", f"unreachable for robots[{i}] ({rb.name}): no path "
+                             f"over the graph from where it starts ({', '.join(sorted(starts)[:3])})")

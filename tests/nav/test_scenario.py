@@ -151,3 +151,47 @@ def test_parse_defaults_and_headings(tmp_path):
     assert sc.robots[0].start[2] == 270.0
     assert sc.planner.velocity_grid == (5, 9)
     assert math.isclose(sc.robots[0].radius, 1.25)
+
+
+def _office_with(change, tmp_path=None):
+    data = yaml.safe_load(OFFICE.read_text())
+    change(data)
+    return parse_scenario(data, file="office.yaml", base_dir=OFFICE.parent)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d["map"]["locations"]["A"].update(center=[200, 10]),
+     r"office.yaml: map.locations.A.center: \[200.0, 10.0\] is outside map.bounds"),
+    (lambda d: d["map"]["locations"]["A"].update(center=[53, 2], radius=1),
+     r"office.yaml: map.locations.A: no point of it is farther than .* no robot can get into it"),
+    (lambda d: d["graph"]["nodes"].update(N08=[61.25, 70]),
+     r"office.yaml: graph.nodes.N08: \(61.25, 70.0\) is outside map.bounds"),
+    (lambda d: (d["map"]["walls"].append([[58, 44], [68, 44], [68, 54], [58, 54], [58, 44]]),
+                d["robots"][0].update(start=[63, 49, 0])),
+     r"office.yaml: robots\[0\].start: \(63.0, 49.0\) is walled in: no graph node can be reached"),
+    (lambda d: d["graph"].update(twoway=[e for e in d["graph"]["twoway"] if "A" not in e]),
+     r"office.yaml: map.locations.A: unreachable for robots\[0\] \(G1\)"),
+])
+def test_semantic_errors_name_the_key(change, message):
+    with pytest.raises(ScenarioError, match=message):
+        _office_with(change)
+
+
+def test_a_layer_spec_reading_what_its_layer_never_gives(tmp_path):
+    def route_reads_ca(d):
+        d["specs"]["route"] = {"file": "../specs/safety.rv", "properties": ["CA"]}
+    sc = _office_with(route_reads_ca)
+    from rvspec.nav.simulate import Simulation
+
+    with pytest.raises(ScenarioError, match=r"office.yaml: specs.route.properties: \['CA'\] read "
+                                            r"'dangerously_close', which the route layer never gives"):
+        Simulation(sc)
+
+
+def test_a_key_given_twice_is_an_error(tmp_path):
+    text = OFFICE.read_text().replace("  seed: 7", "  seed: 7\n  seed: 8")
+    path = tmp_path / "twice.yaml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError, match=r"twice.yaml: line \d+, column 3: key 'seed' given twice "
+                                            r"\(first at line \d+, column 3\)"):
+        load_scenario(path, check_files=False)
