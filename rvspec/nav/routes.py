@@ -228,9 +228,13 @@ class RouteLayer:
             if place == 0 and res.claim(section, self.name, (node, side)):
                 holds = True
                 res.leave(self.name)
-        self.waiting = phase == 0 and not holds and near
+        # a robot heading for a door others pass the other way stops well before it (within
+        # the release distance), so that the way out of the door stays clear
+        away = math.dist((x, y), door.position)
+        opposed = any(res.holders.get(d) and res.tag[d] != (node, side) for d in section)
+        self.waiting = phase == 0 and not holds and (near or (opposed and away <= self.map.door_release_distance))
         if self.waiting:
-            wait = self._wait_point(door, side, place)
+            wait = self._wait_point(door, side, place) if near else None
             if wait is None:
                 self.waiting = "here"
                 return f"{node}{side:+d}@wait", (x, y), 0.0

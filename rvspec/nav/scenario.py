@@ -600,3 +600,41 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
             if n in graph.nodes and n not in reachable:
                 raise r.fail(f"map.locations.{n}", f"unreachable for robots[{i}] ({rb.name}): no path "
                              f"over the graph from where it starts ({', '.join(sorted(starts)[:3])})")
+
+
+# the planner keys that are lengths (the rest are counts, weights, times or exponents)
+_PLANNER_LENGTHS = ("safety_margin", "clearance_cap", "waypoint_radius", "grid_resolution")
+
+
+def scale_lengths(data: dict, factor: float) -> dict:
+    """A copy of raw scenario data (the YAML mapping) with every length multiplied by
+    `factor`: map coordinates and radii, graph nodes, robot starts, radii, speeds and
+    accelerations, and the planner's length keys. Times and angles stay. E.g. 0.1 turns the
+    office from decimetres into metres."""
+    import copy
+
+    d = copy.deepcopy(data)
+
+    def pts(ps):
+        return [[x * factor, y * factor] for x, y in ps]
+
+    m = d["map"]
+    m["bounds"] = [v * factor for v in m["bounds"]]
+    m["walls"] = [pts(w) for w in m["walls"]]
+    m["rooms"] = {k: pts(p) for k, p in (m.get("rooms") or {}).items()}
+    m["locations"] = {k: {"center": pts([v["center"]])[0], "radius": v["radius"] * factor}
+                      for k, v in (m.get("locations") or {}).items()}
+    for ow in (m.get("oneway") or {}).values():
+        ow["polygons"] = [pts(p) for p in ow["polygons"]]
+    d["graph"]["nodes"] = {k: v if v == "location" else pts([v])[0] for k, v in d["graph"]["nodes"].items()}
+    length_keys = ("radius", "max_speed", "max_accel", "start_speed")
+    for r in [*d["robots"], d.get("robot_defaults") or {}]:
+        if "start" in r:
+            r["start"] = [r["start"][0] * factor, r["start"][1] * factor, r["start"][2]]
+        for k in length_keys:
+            if k in r:
+                r[k] *= factor
+    planner = d.setdefault("planner", {})
+    for k in _PLANNER_LENGTHS:
+        planner[k] = planner.get(k, _PLANNER_DEFAULTS[k]) * factor
+    return d
