@@ -1,0 +1,155 @@
+"""The stack in the field: maps, robot counts and units nobody tuned for, each run checked by
+the independent geometric audit (`rvspec.nav.audit`: shapely and numpy, not the monitors).
+
+Default suite: the one-lane corridor swap (two robots per side, one-shot missions), the door
+"already beyond" rule, and the office in metres against decimetres over a short run. Under
+`-m deep`: 20 seeds of the office, the 8-robot office, the warehouse, the metres office over
+600 s (results tabled in the README).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rvspec.nav.audit import audit
+from rvspec.nav.navigator import NavMap
+from rvspec.nav.routes import RouteLayer
+from rvspec.nav.scenario import load_scenario, parse_scenario, scale_lengths
+from rvspec.nav.simulate import Simulation, run_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def _run(tmp_path, name, duration=None, change=None, scale=1.0):
+    path = SCENARIOS / f"{name}.yaml"
+    data = yaml.safe_load(path.read_text())
+    if change:
+        change(data)
+    if scale != 1.0:
+        data = scale_lengths(data, scale)
+    scenario = parse_scenario(data, file=str(path), base_dir=path.parent)
+    sim = Simulation(scenario)
+    sim.run(scenario.simulation.duration if duration is None else duration)
+    out = tmp_path / f"{name}-{scale:g}"
+    sim.write(out)
+    return scenario, sim, audit(scenario, out)
+
+
+def _clean(a):
+    assert a["contacts"] == 0, a
+    assert a["margin_breaches"] == 0, a
+    assert a["one_way_violations"] == 0, a
+    assert a["monitor_violations"] == 0, a
+
+
+def test_corridor_swap_two_robots_per_side(tmp_path):
+    # a corridor one robot wide between two rooms; both pairs must get through to the far side
+    scenario, sim, a = _run(tmp_path, "corridor_swap")
+    _clean(a)
+    assert set(a["rounds"].values()) == {1}, a
+    events = Counter((e["robot"], e["event"]) for e in sim.events)
+    for r in scenario.robots:
+        # a one-shot mission is done once: rounds 1, one mission_done, no per-step spam
+        assert events[(r.name, "mission_done")] == 1
+        assert events[(r.name, "mission_dead")] == 0
+        assert sim.metrics()["robots"][r.name]["done"] is True
+        assert sim.metrics()["robots"][r.name]["rounds"] == 1
+    assert max(m["longest_without_new_location"] for m in sim.metrics()["robots"].values()) < 120
+
+
+def test_a_door_counts_as_passed_only_next_to_it(office):
+    # route B D2 N08 D6A A: at N08 the robot is beyond D6A's line (x > 53) but 26.6 away from
+    # the door; it must still go through D6A, not straight for A
+    from rvspec.nav.monitors import RouteMonitor, load_spec_module
+    from rvspec.nav.world import World
+
+    module = load_spec_module(office.route_spec, "specs.route", "properties", str(office.path))
+    navmap = NavMap(office, World.from_scenario(office), RouteMonitor(module, office.route_spec.names))
+    layer = RouteLayer(navmap, "G1", 1.25, lambda *a, **k: None)
+    layer.goal = "A"
+    layer.leg_monitor = navmap.route_monitor.fresh()
+    layer.set_route(["N08", "D6A", "A"], "test", index=1)
+    x, y = office.graph.nodes["N08"]
+    layer.advance(x, y, set())
+    assert layer.sub_goal == "D6A"
+    assert layer.target(x, y)[1][0] < 53, "it heads for the corridor side of D6A first"
+    # just through the door on its far side (a route that starts at it), it is passed
+    layer.set_route(["D6A", "A"], "test")
+    layer.passage = ("D6A", -1, 0)  # entering from the corridor (west) side
+    layer.advance(54.5, 7.5, set())
+    assert layer.sub_goal == "A"
+
+
+def test_the_office_in_metres_matches_decimetres(tmp_path):
+    # every length times 0.1: the same decisions, so the same figures (lengths scaled back)
+    _, _, dm = _run(tmp_path, "office", duration=40)
+    _, _, m = _run(tmp_path, "office", duration=40, scale=0.1)
+    assert dm["rounds"] == m["rounds"]
+    assert m["min_robot_gap"] == pytest.approx(0.1 * dm["min_robot_gap"], abs=1e-3)
+    assert m["min_wall_clearance"] == pytest.approx(0.1 * dm["min_wall_clearance"], abs=1e-3)
+    dm_tracks = (tmp_path / "office-1" / "trajectories.csv").read_text().splitlines()
+    m_tracks = (tmp_path / "office-0.1" / "trajectories.csv").read_text().splitlines()
+    last_dm = [float(v) for v in dm_tracks[-1].split(",")[2:4]]
+    last_m = [float(v) for v in m_tracks[-1].split(",")[2:4]]
+    assert last_m == pytest.approx([0.1 * v for v in last_dm], abs=1e-4)
+    doors = json.loads((tmp_path / "office-0.1" / "metrics.json").read_text())
+    assert doors["robots"].keys() == {"G1", "G2", "G3", "G4"}
+
+
+def test_recorders_get_every_step(tmp_path):
+    class Keep:
+        def __init__(self):
+            self.rows, self.closed = [], False
+
+        def record(self, rec):
+            self.rows.append(rec)
+
+        def close(self):
+            self.closed = True
+
+    keep = Keep()
+    run_scenario(SCENARIOS / "corridor_swap.yaml", duration=2, out_dir=tmp_path, progress=False, recorders=[keep])
+    assert keep.closed
+    assert len(keep.rows) == 4 * (round(2 / 0.2) + 1)
+    first = keep.rows[0]
+    assert first.robot == "W1" and first.goal is None or isinstance(first.goal, str)
+    assert set(first.verdicts) == {"CA"} and all(isinstance(v, bool) for v in first.verdicts.values())
+    assert "dangerously_close" in first.observation
+
+
+@pytest.mark.deep
+@pytest.mark.parametrize("seed", range(1, 21))
+def test_office_seeds(tmp_path, seed):
+    def reseed(d):
+        d["simulation"]["seed"] = seed
+    _, _, a = _run(tmp_path, "office", change=reseed)
+    _clean(a)
+    assert min(a["rounds"].values()) >= 1, a
+    assert a["longest_without_new_location"] <= 120, a
+
+
+@pytest.mark.deep
+@pytest.mark.parametrize("name", ["office8", "warehouse"])
+def test_more_robots_and_other_maps(tmp_path, name):
+    _, _, a = _run(tmp_path, name)
+    _clean(a)
+    assert min(a["rounds"].values()) >= 1, a
+    assert a["longest_without_new_location"] <= 120, a
+
+
+@pytest.mark.deep
+def test_the_office_in_metres_matches_decimetres_over_600_s(tmp_path):
+    _, _, dm = _run(tmp_path, "office")
+    _, _, m = _run(tmp_path, "office", scale=0.1)
+    assert dm["rounds"] == m["rounds"]
+    assert m["min_robot_gap"] == pytest.approx(0.1 * dm["min_robot_gap"], abs=1e-3)
+
+
+def test_scenarios_in_the_repository_load():
+    for path in sorted(SCENARIOS.glob("*.yaml")):
+        load_scenario(path)
