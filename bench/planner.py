@@ -1,10 +1,14 @@
 """Planner benchmark: ms per control step of the trajectory layer (monitors included) with 45
-and 400 candidate commands, and simulated seconds per wall second for a scenario.
+and 400 candidate commands (the baseline), the cost per robot-step of the whole stack with 1, 2,
+4, 8 and 16 robots in the office, and simulated seconds per wall second for a scenario; costs
+are also given relative to the baseline measured in the same run (this machine is shared and
+its speed moves by 2x between runs, the ratios much less).
 
-    PYTHONPATH=. python bench/planner.py [scenario.yaml] [--duration S] [--repeat N]
+    PYTHONPATH=. python bench/planner.py [scenario.yaml] [--duration S] [--repeat N] [--scaling S]
 
 Reference: PythonRobotics' DWA takes about 77 ms per step for ~280 candidates.
-Targets: under 2 ms per step for 400 candidates; the office at least 50x faster than real time.
+Targets: under 2 ms per step for 400 candidates; the office at least 50x faster than real time;
+cost per robot-step linear or better in the number of robots.
 """
 
 from __future__ import annotations
@@ -13,11 +17,14 @@ import argparse
 import dataclasses
 import math
 import time
+from pathlib import Path
+
+import yaml
 
 from rvspec.nav.dwa import TrajectoryPlanner
 from rvspec.nav.labelling import MovingObstacles
 from rvspec.nav.monitors import SafetyMonitor, load_spec_module, observed_regions
-from rvspec.nav.scenario import ScenarioError, load_scenario
+from rvspec.nav.scenario import ScenarioError, load_scenario, parse_scenario
 from rvspec.nav.simulate import Simulation
 from rvspec.nav.world import DistanceField, World
 
@@ -72,19 +79,53 @@ def bench_scenario(path: str, duration: float | None) -> tuple[float, float, flo
     return sim.time, wall, time.process_time() - cpu, sim.steps * len(sim.robots)
 
 
+# starts for up to 16 robots in the office (the 8-robot office's, then 8 more), missions M1..M4
+_STARTS = [
+    (20, 50, 90), (90, 48, 180), (10, 10, 0), (65, 12, 270), (60, 50, 90), (30, 8, 0), (90, 12, 270),
+    (10, 45, 90), (25, 52, 90), (88, 52, 180), (15, 4, 90), (46, 50, 180), (47, 10, 0), (62, 4, 90),
+    (96, 6, 0), (46, 30, 0),
+]
+
+
+def bench_robot_counts(path: str, counts, duration: float) -> list[tuple[int, float]]:
+    """CPU ms per robot-step of the whole stack (all layers, the simulator, the monitors) with
+    `counts` robots in the office, over `duration` simulated seconds (fields precomputed)."""
+    data = yaml.safe_load(Path(path).read_text())
+    out = []
+    for n in counts:
+        data["robots"] = [{"name": f"G{k + 1}", "start": list(_STARTS[k]), "mission": f"M{k % 4 + 1}"}
+                          for k in range(n)]
+        scenario = parse_scenario(data, file=path, base_dir=Path(path).parent)
+        sim = Simulation(scenario)
+        for node in scenario.graph.nodes:
+            sim.field(node)
+        cpu = time.process_time()
+        sim.run(duration)
+        out.append((n, (time.process_time() - cpu) / (sim.steps * n) * 1000.0))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenario", nargs="?", default="scenarios/office.yaml")
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     ap.add_argument("--repeat", type=int, default=300)
+    ap.add_argument("--scaling", type=float, default=20.0, help="simulated seconds per robot count")
     args = ap.parse_args()
     scenario = load_scenario(args.scenario, check_files=False)
     print(f"trajectory layer ({scenario.planner.horizon:g} s horizon, dt {scenario.simulation.time_step:g} s, "
           f"{round(scenario.planner.horizon / scenario.simulation.time_step)} steps per rollout):")
+    baseline = None
     for grid in ((5, 9), (20, 20)):
         ms, cpu_ms, n = bench_trajectory_layer(scenario, grid, args.repeat)
+        baseline = cpu_ms if baseline is None else baseline
         print(f"  {n:4d} candidates ({grid[0]} x {grid[1]}): {ms:7.3f} ms per control step "
               f"(CPU {cpu_ms:.3f} ms)")
+    if args.scaling > 0 and scenario.name.startswith("office"):
+        print(f"whole stack, CPU per robot-step ({args.scaling:g} simulated s each; baseline = one "
+              f"45-candidate trajectory-layer call, {baseline:.3f} ms):")
+        for n, ms in bench_robot_counts(args.scenario, (1, 2, 4, 8, 16), args.scaling):
+            print(f"  {n:2d} robots: {ms:7.3f} ms per robot-step = {ms / baseline:5.2f} x baseline")
     try:
         simulated, wall, cpu, robot_steps = bench_scenario(args.scenario, args.duration)
     except ScenarioError as exc:
@@ -92,7 +133,8 @@ def main() -> None:
         return
     print(f"scenario {scenario.name}: {simulated:g} simulated s in {wall:.2f} wall s = "
           f"{simulated / wall:.1f}x real time ({wall / robot_steps * 1000:.3f} ms per robot step, "
-          f"{len(scenario.robots)} robots); CPU {cpu:.2f} s = {simulated / cpu:.1f}x")
+          f"{len(scenario.robots)} robots); CPU {cpu:.2f} s = {simulated / cpu:.1f}x; "
+          f"CPU per robot step {cpu / robot_steps * 1000:.3f} ms = {cpu / robot_steps * 1000 / baseline:.2f} x baseline")
 
 
 if __name__ == "__main__":

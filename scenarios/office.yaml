@@ -1,7 +1,7 @@
 # The office case study of Ulus & Belta, "Reactive Control Meets Runtime
 # Verification: A Case Study of Navigation" (figures 2 and 4), read off the
-# paper's TikZ source (see /work/shared/office-map.md). Units: decimetres,
-# seconds, compass degrees (0 = north = +y, 90 = east = +x).
+# paper's TikZ source; the numbers and their source are in docs/office-map.md.
+# Units: decimetres, seconds, compass degrees (0 = north = +y, 90 = east = +x).
 # Schema: docs/scenario.md
 name: office
 

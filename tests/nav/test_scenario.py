@@ -14,7 +14,7 @@ from rvspec.nav.scenario import ScenarioError, load_scenario, parse_scenario
 
 OFFICE = Path(__file__).resolve().parents[2] / "scenarios" / "office.yaml"
 
-# /work/shared/office-map.md, by figure id
+# docs/office-map.md, by figure id
 FIGURE_IDS = {
     "01": "D1", "02": "D4", "03": "D5", "04": "D6A", "05": "D2", "06": "D3", "07": "D6B",
     "08": "N08", "09": "N09", "10": "N10", "11": "N11", "12": "N12", "13": "N13", "14": "N14",
