@@ -1,9 +1,11 @@
 """The navigation stack and multi-robot simulator: compiled monitors inside the planners.
 
-Layers (one module each): `scenario` (YAML schema), `world` (map geometry), `labelling`
-(observations for the specs), `dynamics` (unicycle), `dwa` (trajectory layer), `routes`
-(route layer), `mission` (mission layer), `monitors` (the interface to compiled monitors),
-`simulate` (the loop and its outputs), `plot` (the figure).
+Modules: `scenario` (YAML schema and checks), `world` (map geometry, distance fields),
+`labelling` (observations for the specs, other robots' predicted futures), `dynamics` (the one
+discrete unicycle model of prediction and execution), the three layers `mission`, `routes` and
+`dwa` (trajectory), `navigator` (the layers composed per robot), `monitors` (the interface to
+compiled monitors), `simulate` (moves the world, calls the navigators, records), `audit` (an
+independent geometric check of a run), `plot` (the figure).
 """
 
 from .scenario import ScenarioError, load_scenario

@@ -220,7 +220,12 @@ class RouteLayer:
         res = self.map.reservations
         holds = all(res.holds(d, self.name) for d in section)
         queued = self.name in res.queue.get(node, ())
-        near = math.dist((x, y), door.position) <= self.map.door_claim_distance or queued
+        away = math.dist((x, y), door.position)
+        # a robot heading for a door others pass the other way joins the queue well before it
+        # (within the release distance) and waits at its place, off the way out of the door
+        opposed = any(res.holders.get(d) and res.tag[d] != (node, side) for d in section)
+        near = away <= self.map.door_claim_distance or queued or (
+            opposed and away <= self.map.door_release_distance)
         place = 0
         if not holds and near and phase == 0:
             # first come, first served: only the head of the door's queue may claim it
@@ -228,13 +233,9 @@ class RouteLayer:
             if place == 0 and res.claim(section, self.name, (node, side)):
                 holds = True
                 res.leave(self.name)
-        # a robot heading for a door others pass the other way stops well before it (within
-        # the release distance), so that the way out of the door stays clear
-        away = math.dist((x, y), door.position)
-        opposed = any(res.holders.get(d) and res.tag[d] != (node, side) for d in section)
-        self.waiting = phase == 0 and not holds and (near or (opposed and away <= self.map.door_release_distance))
+        self.waiting = phase == 0 and not holds and near
         if self.waiting:
-            wait = self._wait_point(door, side, place) if near else None
+            wait = self._wait_point(door, side, place)
             if wait is None:
                 self.waiting = "here"
                 return f"{node}{side:+d}@wait", (x, y), 0.0
@@ -253,15 +254,20 @@ class RouteLayer:
         out = m.door_wait_distance + place * m.queue_spacing
         base = door.side_point(side, out)
         tangent = (-door.normal[1], door.normal[0])
-        best, best_clear = None, -math.inf
+        # robots coming out of the door tend to head where this one came from: wait on the
+        # side away from that (else on the side with more room)
+        came = m.nodes[self.route[self.index - 1]] if self.index > 0 else None
+        best, best_value = None, -math.inf
         for lateral in (m.queue_spacing, -m.queue_spacing):
             p = (base[0] + lateral * tangent[0], base[1] + lateral * tangent[1])
             clear = m.world.wall_clearance(*p)
             inside = m.world.bounds[0] < p[0] < m.world.bounds[2] and m.world.bounds[1] < p[1] < m.world.bounds[3]
-            if inside and clear > best_clear and not m.world.lane_code(np.array([p[0]]), np.array([p[1]]))[0]:
-                best, best_clear = p, clear
-        if best is None or best_clear < m.wait_clearance or not m.in_sight(best, door.side_point(side, out)):
-            return None
+            if (not inside or clear < m.wait_clearance or not m.in_sight(p, base)
+                    or m.world.lane_code(np.array([p[0]]), np.array([p[1]]))[0]):
+                continue
+            value = clear if came is None else math.dist(p, came) + 1e-3 * clear
+            if value > best_value:
+                best, best_value = p, value
         return best
 
     def section(self) -> tuple[str, ...]:
