@@ -331,6 +331,19 @@ def parse_scenario(
     if planner.horizon < simulation.time_step:
         raise r.fail("planner.horizon", f"must be at least simulation.time_step ({simulation.time_step})")
     _check_budgets(r, map_spec, planner, simulation)
+    from .dynamics import stopping_steps  # the shield's guarantee needs a brake to end at rest
+
+    steps = max(1, round(planner.horizon / simulation.time_step))
+    for i, robot in enumerate(robots):
+        need = stopping_steps(robot.max_speed, math.radians(robot.max_turn_rate), robot.max_accel,
+                              math.radians(robot.max_turn_accel), simulation.time_step)
+        if need > steps:
+            raise r.fail(
+                "planner.horizon",
+                f"{planner.horizon:g} s is too short for robots[{i}] ({robot.name}) to brake to rest "
+                f"({need} steps of {simulation.time_step:g} s); the safety shield needs at least that",
+            )
+    _check_places(r, map_spec, graph, robots, planner)
     return Scenario(
         name=name,
         path=Path(file),
@@ -443,6 +456,8 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
     n_w = r.integer(grid[0], "planner.velocity_grid[0]", minimum=1)
     n_v = r.integer(grid[1], "planner.velocity_grid[1]", minimum=1)
     w = r.mapping(p["weights"], "planner.weights", {"speed", "goal_distance", "clearance"}, {"heading"})
+    if p["goal_choice"] not in ("nearest", "plan"):
+        raise r.fail("planner.goal_choice", f"expected 'nearest' or 'plan', got {_show(p['goal_choice'])}")
     return PlannerSpec(
         velocity_grid=(n_w, n_v),
         angular_grid_exponent=r.number(p["angular_grid_exponent"], "planner.angular_grid_exponent", positive=True),
@@ -556,3 +571,108 @@ def _check_budgets(r: _Reader, map_spec: MapSpec, planner: PlannerSpec, simulati
     if not cells <= MAX_GRID_CELLS:
         raise r.fail("planner.grid_resolution", f"{res:g} over map.bounds {xmax - xmin:g} x {ymax - ymin:g} "
                      f"is {cells:.3g} grid cells per distance field; at most {MAX_GRID_CELLS}")
+
+
+def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, planner: PlannerSpec) -> None:
+    """What the schema alone does not catch: graph nodes and locations off the map, locations
+    no robot fits in, robot starts walled in (inside a solid obstacle or a closed room with
+    no graph node), and locations a robot cannot get to over the graph.
+
+    Free space is the grid of `planner.grid_resolution` cells whose centres are farther than
+    the largest robot radius plus `planner.safety_margin` from every wall, 8-connected."""
+    import networkx as nx
+    import numpy as np
+    from scipy import ndimage
+
+    from .world import SegmentSet
+
+    x0, y0, x1, y1 = map_spec.bounds
+    box = shapely.box(*map_spec.bounds)
+    for n, loc in map_spec.locations.items():
+        if not box.contains(shapely.Point(*loc.center)):
+            raise r.fail(f"map.locations.{n}.center", f"{list(loc.center)} is outside map.bounds")
+    for n, (x, y) in graph.nodes.items():
+        if not box.contains(shapely.Point(x, y)):
+            raise r.fail(f"graph.nodes.{n}", f"({x}, {y}) is outside map.bounds")
+    clearance = max(rb.radius for rb in robots) + planner.safety_margin
+    res = planner.grid_resolution
+    xs = x0 + (np.arange(int(math.ceil((x1 - x0) / res))) + 0.5) * res
+    ys = y0 + (np.arange(int(math.ceil((y1 - y0) / res))) + 0.5) * res
+    gx, gy = np.meshgrid(xs, ys)
+    segs = [(a[0], a[1], b[0], b[1]) for w in map_spec.walls for a, b in zip(w[:-1], w[1:], strict=True) if a != b]
+    walls = SegmentSet(np.array(segs))
+    free = np.zeros(gx.shape, dtype=bool)
+    for k in range(0, gx.shape[0], 64):  # in bands: (cells, segments) temporaries stay small
+        free[k:k + 64] = walls.distance(gx[k:k + 64], gy[k:k + 64]) > clearance
+    parts, _ = ndimage.label(free, structure=np.ones((3, 3)))
+
+    def part_near(x: float, y: float, reach: float) -> set[int]:
+        near = (gx - x) ** 2 + (gy - y) ** 2 <= reach * reach
+        return set(np.unique(parts[near & free]).tolist())
+
+    loc_parts = {}
+    for n, loc in map_spec.locations.items():
+        loc_parts[n] = part_near(*loc.center, loc.radius)
+        if not loc_parts[n]:
+            raise r.fail(f"map.locations.{n}", f"no point of it is farther than the robot radius + "
+                         f"planner.safety_margin ({clearance:g}) from the walls: no robot can get into it")
+    node_parts = {n: part_near(x, y, max(2 * res, clearance)) for n, (x, y) in graph.nodes.items()}
+    g = nx.DiGraph(list(graph.edges))
+    for i, rb in enumerate(robots):
+        here = part_near(rb.start[0], rb.start[1], clearance)
+        same_part = [n for n, p in node_parts.items() if p & here]
+        # where it joins the graph: the nodes of its free space it sees (or the nearest one)
+        wall_lines = shapely.MultiLineString([list(w) for w in map_spec.walls])
+        starts = [n for n in same_part
+                  if not shapely.LineString([rb.start[:2], graph.nodes[n]]).intersects(wall_lines)]
+        if same_part and not starts:
+            starts = [min(same_part, key=lambda n: math.dist(rb.start[:2], graph.nodes[n]))]
+        if not starts:
+            raise r.fail(f"robots[{i}].start", f"({rb.start[0]}, {rb.start[1]}) is walled in: no graph "
+                         "node can be reached from it (inside a solid obstacle or a closed room)")
+        reachable = set(starts)
+        for n in starts:
+            if n in g:
+                reachable |= nx.descendants(g, n)
+        for n in map_spec.locations:
+            if n in graph.nodes and n not in reachable:
+                raise r.fail(f"map.locations.{n}", f"unreachable for robots[{i}] ({rb.name}): no path "
+                             f"over the graph from where it starts ({', '.join(sorted(starts)[:3])})")
+
+
+# the planner keys that are lengths (the rest are counts, weights, times or exponents)
+_PLANNER_LENGTHS = ("safety_margin", "clearance_cap", "waypoint_radius", "grid_resolution")
+
+
+def scale_lengths(data: dict, factor: float) -> dict:
+    """A copy of raw scenario data (the YAML mapping) with every length multiplied by
+    `factor`: map coordinates and radii, graph nodes, robot starts, radii, speeds and
+    accelerations, and the planner's length keys. Times and angles stay. E.g. 0.1 turns the
+    office from decimetres into metres."""
+    import copy
+
+    d = copy.deepcopy(data)
+
+    def pts(ps):
+        return [[x * factor, y * factor] for x, y in ps]
+
+    m = d["map"]
+    m["bounds"] = [v * factor for v in m["bounds"]]
+    m["walls"] = [pts(w) for w in m["walls"]]
+    m["rooms"] = {k: pts(p) for k, p in (m.get("rooms") or {}).items()}
+    m["locations"] = {k: {"center": pts([v["center"]])[0], "radius": v["radius"] * factor}
+                      for k, v in (m.get("locations") or {}).items()}
+    for ow in (m.get("oneway") or {}).values():
+        ow["polygons"] = [pts(p) for p in ow["polygons"]]
+    d["graph"]["nodes"] = {k: v if v == "location" else pts([v])[0] for k, v in d["graph"]["nodes"].items()}
+    length_keys = ("radius", "max_speed", "max_accel", "start_speed")
+    for r in [*d["robots"], d.get("robot_defaults") or {}]:
+        if "start" in r:
+            r["start"] = [r["start"][0] * factor, r["start"][1] * factor, r["start"][2]]
+        for k in length_keys:
+            if k in r:
+                r[k] *= factor
+    planner = d.setdefault("planner", {})
+    for k in _PLANNER_LENGTHS:
+        planner[k] = planner.get(k, _PLANNER_DEFAULTS[k]) * factor
+    return d
