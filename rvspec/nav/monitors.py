@@ -12,13 +12,6 @@ import numpy as np
 
 from .scenario import ScenarioError, SpecRef
 
-# what each layer gives its monitors (see docs/scenario.md)
-LAYER_INPUTS = {
-    "specs.trajectory": {"orientation", "inside", "outside", "dangerously_close"},
-    "specs.route": {"visit"},
-    "specs.mission": {"orientation", "inside", "outside", "dangerously_close"},
-}
-
 
 def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) -> ModuleType:
     """Compile and import `ref.file`; check that it defines every name the layer uses.
@@ -35,15 +28,6 @@ def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) ->
         module = load_spec(str(ref.file), ref.names or None)
     except Exception as exc:  # a compile error must read as a scenario problem, not a traceback
         raise ScenarioError(f"{scenario_file}: {where}.file: cannot compile {ref.file}: {exc}") from None
-    gives = LAYER_INPUTS.get(where)
-    if gives is not None and hasattr(module, "PREDICATES"):
-        reads = set(module.PREDICATES) | set(getattr(module, "NUMERIC_SIGNALS", ())) | set(
-            getattr(module, "BOOLEAN_SIGNALS", ()))
-        missing = sorted(reads - gives)
-        if missing:
-            raise ScenarioError(
-                f"{scenario_file}: {where}.{kind}: {list(ref.names)} read {', '.join(map(repr, missing))}, "
-                f"which the {where.split('.')[1]} layer never gives (it gives: {', '.join(sorted(gives))})")
     available = tuple(getattr(module, kind.upper(), ()))
     for i, name in enumerate(ref.names):
         if name not in available:

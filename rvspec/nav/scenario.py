@@ -471,14 +471,8 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
         waypoint_radius=r.number(p["waypoint_radius"], "planner.waypoint_radius", positive=True),
         stuck_time=r.number(p["stuck_time"], "planner.stuck_time", positive=True),
         grid_resolution=r.number(p["grid_resolution"], "planner.grid_resolution", positive=True),
-        goal_choice=_goal_choice(r, p["goal_choice"]),
+        goal_choice=p["goal_choice"],
     )
-
-
-def _goal_choice(r: _Reader, value: Any) -> str:
-    if value not in ("plan", "nearest"):
-        raise r.fail("planner.goal_choice", f"expected plan or nearest, got {_show(value)}")
-    return value
 
 
 def _parse_robots(r: _Reader, value: Any, defaults: Any, map_spec: MapSpec, planner: PlannerSpec):

@@ -407,6 +407,6 @@ def test_goal_choice_is_checked(tmp_path):
     text = text.replace("../specs/", f"{DELIVERY.parent.parent}/specs/")
     bad = tmp_path / "bad.yaml"
     bad.write_text(text)
-    with pytest.raises(ScenarioError, match=r"bad.yaml: planner.goal_choice: expected plan or "
-                                            r"nearest, got 'nearst'"):
+    with pytest.raises(ScenarioError, match=r"bad.yaml: planner.goal_choice: expected 'nearest' or 'plan', "
+                                            r"got 'nearst'"):
         load_scenario(bad)

@@ -183,8 +183,9 @@ def test_a_layer_spec_reading_what_its_layer_never_gives(tmp_path):
     sc = _office_with(route_reads_ca)
     from rvspec.nav.simulate import Simulation
 
-    with pytest.raises(ScenarioError, match=r"office.yaml: specs.route.properties: \['CA'\] read "
-                                            r"'dangerously_close', which the route layer never gives"):
+    with pytest.raises(ScenarioError, match=r"office.yaml: specs.route.properties\[0\]: CA reads "
+                                            r"'dangerously_close', which the route layer does not "
+                                            r"provide"):
         Simulation(sc)
 
 
@@ -192,6 +193,6 @@ def test_a_key_given_twice_is_an_error(tmp_path):
     text = OFFICE.read_text().replace("  seed: 7", "  seed: 7\n  seed: 8")
     path = tmp_path / "twice.yaml"
     path.write_text(text)
-    with pytest.raises(ScenarioError, match=r"twice.yaml: line \d+, column 3: key 'seed' given twice "
-                                            r"\(first at line \d+, column 3\)"):
+    with pytest.raises(ScenarioError, match=r"twice.yaml: simulation.seed: key given twice, at "
+                                            r"line \d+, column 3 and first at line \d+, column 3"):
         load_scenario(path, check_files=False)
