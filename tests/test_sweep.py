@@ -61,7 +61,7 @@ def single_runs(tmp_path_factory):
 
 def assert_equal_to_single_runs(sweep_dir: Path, single_runs: dict) -> None:
     rows = read_rows(sweep_dir / "runs.csv")
-    assert [r["run_id"] for r in rows] == [f"seed={s}" for s in SEEDS for _ in range(4)]
+    assert [r["run_id"] for r in rows] == [f"seed={s}" for s in single_runs for _ in range(4)]
     for seed, out in single_runs.items():
         metrics = json.loads((out / "metrics.json").read_text())
         mine = [r for r in rows if r["seed"] == str(seed)]
@@ -113,16 +113,17 @@ def test_process_sweep_equals_single_runs_and_resumes(tmp_path, single_runs):
 def test_dask_sweep_on_a_local_cluster_equals_single_runs(tmp_path, single_runs):
     """A real cluster of two worker processes, reached through its scheduler's address
     (without --scheduler the sweep starts such a cluster itself: `rvspec check --jobs
-    --executor dask` takes that path in tests/test_slicing.py)."""
+    --executor dask` takes that path in tests/test_slicing.py). Two seeds here for the time
+    of the default suite; the deep test runs the issue's four seeds of 60 s on both executors."""
     from distributed import LocalCluster
 
     out = tmp_path / "sweep"
     with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                       dashboard_address=None) as cluster:
-        res = cli("sweep", OFFICE, "--seeds", "0-3", "--duration", DURATION, "--executor",
+        res = cli("sweep", OFFICE, "--seeds", "0-1", "--duration", DURATION, "--executor",
                   "dask", "--scheduler", cluster.scheduler_address, "--out", out, "--quiet")
     assert res.exit_code == 0, res.output
-    assert_equal_to_single_runs(out, single_runs)
+    assert_equal_to_single_runs(out, {s: single_runs[s] for s in (0, 1)})
 
 
 @pytest.mark.deep
