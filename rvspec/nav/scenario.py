@@ -103,7 +103,7 @@ class PlannerSpec:
     waypoint_radius: float
     stuck_time: float
     grid_resolution: float
-    goal_choice: str = "plan"  # "plan" (mission_planner.PlanChooser) or "nearest"
+    goal_choice: str = "nearest"  # mission layer: "nearest" or "plan" (rvspec.nav.mission_planner)
 
 
 @dataclass(frozen=True)
@@ -264,7 +264,7 @@ _PLANNER_DEFAULTS: dict[str, Any] = {
     "waypoint_radius": 2.5,
     "stuck_time": 4.0,
     "grid_resolution": 0.5,
-    "goal_choice": "plan",
+    "goal_choice": "nearest",
 }
 
 
