@@ -82,6 +82,34 @@ def churn(n_events: int = 150_000, n_files: int = 15_000, seed: int = 0):
             yield ("open", f, f"mode{rng.randrange(20)}")
 
 
+def file_log(n_events: int, seed: int = 0):
+    """(kind, file, mode) events of the earlier benchmark (used by bench/check_jobs.py and
+    the slicing tests): ~n/10 files, 20 modes, ~100 open at a time,
+    about one close in a thousand of a file that is not open."""
+    rng = random.Random(seed)
+    n_files = max(10, n_events // 10)
+    open_files: dict[str, str] = {}
+    order: list[str] = []
+    for _ in range(n_events):
+        if open_files and (len(open_files) > 100 or rng.random() < 0.5):
+            f = order.pop(rng.randrange(len(order)))
+            del open_files[f]
+            yield ("close", f, None)
+        elif rng.random() < 0.001:
+            yield ("close", f"ghost{rng.randrange(n_files)}", None)
+        else:
+            f = f"file{rng.randrange(n_files)}"
+            if f in open_files:
+                yield ("close", f, None)
+                del open_files[f]
+                order.remove(f)
+                continue
+            m = f"mode{rng.randrange(20)}"
+            open_files[f] = m
+            order.append(f)
+            yield ("open", f, m)
+
+
 WORKLOADS = {"generator 2": generator_2, "churn": churn}
 
 

@@ -402,8 +402,7 @@ def test_the_nearest_goal_delivery_visits_both_branches():
 
 
 def test_goal_choice_is_checked(tmp_path):
-    text = DELIVERY.read_text().replace("  grid_resolution: 0.5",
-                                        "  grid_resolution: 0.5\n  goal_choice: nearst")
+    text = DELIVERY.read_text().replace("  goal_choice: plan", "  goal_choice: nearst")
     text = text.replace("../specs/", f"{DELIVERY.parent.parent}/specs/")
     bad = tmp_path / "bad.yaml"
     bad.write_text(text)
