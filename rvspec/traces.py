@@ -40,7 +40,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import TraceError, short_repr
+from .errors import TraceError, did_you_mean, short_repr
 
 FORMATS = ("jsonl", "csv", "monpoly", "dejavu")
 
@@ -62,11 +62,14 @@ class Schema:
     numbers: frozenset[str] = frozenset()
     predicates: dict[str, int] = field(default_factory=dict)  # name -> arity
     uses_time: bool = False
+    declared: frozenset[str] | None = None  # the declared inputs; None: the spec declares none
 
     @classmethod
     def of_module(cls, module) -> Schema:
+        declared = getattr(module, "DECLARED_INPUTS", None)
         return cls(frozenset(module.BOOLEAN_SIGNALS), frozenset(module.NUMERIC_SIGNALS),
-                   dict(module.PREDICATES), bool(module.USES_TIME))
+                   dict(module.PREDICATES), bool(module.USES_TIME),
+                   None if declared is None else frozenset(declared))
 
     def read_names(self) -> frozenset[str]:
         """Every trace key the check reads (``time`` always: reports give it)."""
@@ -233,11 +236,17 @@ class UnreadKeys:
 
     def __init__(self, schema: Schema, file: str, warn: Callable[[str], None] | None):
         self.read = sorted(schema.read_names())
+        self.declared = schema.declared
         self.file = file
         self.warn = warn
         self.seen: set[str] = set()
 
     def see(self, key: str, line: int, col: int) -> None:
+        # With declared inputs an undeclared key is an error, here where its column is known
+        # (check.validate_declared, which sees only the step, stays the backstop).
+        if self.declared is not None and key not in self.declared and key != "time":
+            raise TraceError(f"{key!r} is not an input the spec declares"
+                             f"{did_you_mean(str(key), self.declared)}", self.file, line, col)
         if key in self.seen or len(self.seen) >= MAX_UNREAD_KEYS:
             return
         self.seen.add(key)

@@ -152,7 +152,7 @@ def test_check_trace_with_a_misspelt_key(tmp_path):
                                  "outside": [], "dangerously_clsoe": ["obstacles"]}) + "\n")
     result = CliRunner().invoke(main, ["check", str(SPECS / "safety.rv"), "--trace", str(trace)])
     assert result.exit_code == 2
-    assert result.output.startswith(f"{trace}:1: error: 'dangerously_clsoe' is not an input "
+    assert result.output.startswith(f"{trace}:1:59: error: 'dangerously_clsoe' is not an input "
                                     "the spec declares (did you mean 'dangerously_close'?)")
     trace.write_text(json.dumps({"orientation": 90, "inside": ["eastwya"],
                                  "dangerously_close": []}) + "\n")
@@ -209,5 +209,6 @@ def test_event_logs_with_misspelt_events(tmp_path, name, text):
         assert result.exit_code == 0, result.output
         return
     assert result.exit_code == 2
-    assert result.output.startswith(f"{trace}:2: error: 'vist' is not an input the spec "
-                                    "declares (did you mean 'visit'?)")
+    column = {"t.log": 4, "t.dejavu": 1}[name]  # the event name's column
+    assert result.output.startswith(f"{trace}:2:{column}: error: 'vist' is not an input the "
+                                    "spec declares (did you mean 'visit'?)")
