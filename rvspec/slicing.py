@@ -46,8 +46,11 @@ Several properties are sliced by one routing: the union of their positions, patt
 constants; each argument above holds for each property with these larger sets (more constants
 and more shared events only move values from case 3 to case 2 and events to more slices).
 A witness (the value that falsifies the property) from a slice is a value of case 1 or 2, or a
-value of case 3 standing for a fresh one: merging takes the earliest step's result from the
-lowest-numbered slice.
+value of case 3 standing for a fresh one: merging takes the earliest step's result and, among
+slices failing at that step, the witness first in the unsliced monitor's order (a seen value,
+smallest first, before "any value not seen so far"). A value given as quoted text that reads as
+a number would be ordered as a number here: the one case where the two may name different
+(equally falsifying) values.
 """
 
 from __future__ import annotations
@@ -375,10 +378,26 @@ def check_sliced(spec_path: str, trace_path: str, input_format: str | None,
     assert len(steps) == 1, steps  # every slice keeps every step
     merged = []
     for per_slice in zip(*(r[2] for r in results), strict=True):
-        # the earliest violation; on a tie the lowest slice (see the module docstring)
+        # the earliest violation; on a tie the witness the unsliced check would name
         violated = [p for p in per_slice if not p.holds]
-        merged.append(min(violated, key=lambda p: p.step) if violated else per_slice[0])
+        merged.append(min(violated, key=lambda p: (p.step, _witness_rank(p.witness)))
+                      if violated else per_slice[0])
     return Report(trace_path, steps.pop(), merged, [])
+
+
+def _witness_rank(witness: dict[str, str] | None) -> tuple:
+    """The order in which the unsliced monitor picks a witness (runtime ``_value_order``:
+    numbers by value, then text; "any value not seen so far" only when no seen value
+    falsifies), outer variables first, read back from the witness's text."""
+    def rank(text: str):
+        if text.startswith("(") and text.endswith(")"):  # the unseen values
+            return (2, 0.0, "")
+        try:
+            return (0, float(text), "")
+        except ValueError:
+            return (1, 0.0, text)
+
+    return tuple(rank(v) for v in (witness or {}).values())
 
 
 class _Formatted(TraceError):
