@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import brake_ramp, compass_degrees, rollout_grid, rollout_profile
+from .dynamics import compass_degrees
 from .labelling import Labeller, MovingObstacles, batch_inputs
 from .scenario import PlannerSpec, RobotSpec
 from .world import DistanceField, World
@@ -77,6 +77,7 @@ class TrajectoryPlanner:
         self.w_max = math.radians(robot.max_turn_rate)
         self.alpha_max = math.radians(robot.max_turn_accel)
         self.labeller = Labeller(world, robot.radius, planner.safety_margin, observed, planner.clearance_cap)
+        self._labellers: dict[frozenset[str], Labeller] = {}
         n_w, n_v = planner.velocity_grid
         dw = np.linspace(-1.0, 1.0, n_w) if n_w > 1 else np.zeros(1)
         # small heading corrections must stay possible: inside a one-way region a constant turn
@@ -98,6 +99,12 @@ class TrajectoryPlanner:
         self.w_heading = planner.weight_heading
         self.clearance_cap = planner.clearance_cap
         self._rows_by_size: dict[tuple[int, int], _FutureRows] = {}
+        # per step of a rollout: its time, and how much a full brake has taken off the speed
+        # and the turn rate by then (`dynamics.brake_ramp`'s, made once)
+        k = np.arange(self.steps)[None, :]
+        self._ramps = (
+            dt * np.arange(1, self.steps + 1)[None, :], self.a_max * dt * k, self.alpha_max * dt * k,
+        )
 
     @property
     def candidate_count(self) -> int:
@@ -128,28 +135,73 @@ class TrajectoryPlanner:
         then hold it; rows N..2N-1 keep the speed and stop turning (at the angular limit);
         rows 2N..3N-1 brake fully; row 3N brakes fully from now. Returns (vs, ws, xs, ys,
         hs, orientation); vs, ws (3N + 1,) are the first step's commands, orientation the
-        compass degrees of hs."""
+        compass degrees of hs.
+
+        The numbers are `dynamics.rollout_grid` for rows 0..N-1 and `dynamics.brake_ramp`
+        then `dynamics.rollout_profile` for the rest, operation for operation; fused here so
+        that the turning of both (the sines) is one array and the constants are made once."""
         speeds, turn_rates = self._window_axes(v, omega)
-        rows = self._rows(speeds.size, turn_rates.size)
-        xs, ys, hs = rollout_grid(x, y, heading, speeds, turn_rates, self.dt, self.steps)
-        v_brake = max(0.0, v - self.a_max * self.dt)
-        w_brake = math.copysign(max(0.0, abs(omega) - self.alpha_max * self.dt), omega)
+        n_v, n_w = speeds.size, turn_rates.size
+        n = n_v * n_w
+        rows = self._rows(n_v, n_w)
+        dt, steps = self.dt, self.steps
+        t, brake_v, brake_w = self._ramps
+        v_brake = max(0.0, v - self.a_max * dt)
+        w_brake = math.copysign(max(0.0, abs(omega) - self.alpha_max * dt), omega)
         # a future's turning depends on its turn rate only, its braking on its speed only:
         # each is worked out once per distinct value (the last one: braking from now)
-        v0 = np.append(speeds, v_brake)
-        w0 = np.append(turn_rates, w_brake)
+        v0 = np.empty(n_v + 1)
+        v0[:n_v] = speeds
+        v0[n_v] = v_brake
+        w0 = np.empty(n_w + 1)
+        w0[:n_w] = turn_rates
+        w0[n_w] = w_brake
         # the same discrete brake as executed (and as other robots are predicted with)
-        braking, fading = brake_ramp(v0, w0, self.a_max, self.alpha_max, self.dt, self.steps)
-        speed_profiles = np.vstack([np.broadcast_to(speeds[:, None], (speeds.size, self.steps)), braking])
-        px, py, ph = rollout_profile(
-            x, y, heading, speed_profiles[rows.profile_speed], fading, self.dt, rows.profile_turn
-        )
-        # the headings repeat across speeds: convert each distinct one once
-        degrees = compass_degrees(np.vstack([hs[: turn_rates.size], ph[-1:], ph[: turn_rates.size]]))
-        return (
-            v0[rows.first_speed], w0[rows.first_turn],
-            np.vstack([xs, px]), np.vstack([ys, py]), np.vstack([hs, ph]), degrees[rows.orientation],
-        )
+        speed_profiles = np.empty((2 * n_v + 1, steps))
+        speed_profiles[:n_v] = speeds[:, None]
+        np.maximum(0.0, v0[:, None] - brake_v, out=speed_profiles[n_v:])
+        w0c = w0[:, None]
+        fading = np.sign(w0c) * np.maximum(0.0, np.abs(w0c) - brake_w)
+        # half turns: rows 0..n_w-1 of the constant turns (closed form), then the n_w + 1
+        # fading profiles (step by step)
+        half = np.empty((2 * n_w + 1, steps))
+        np.multiply(0.5 * turn_rates[:, None], t, out=half[:n_w])
+        np.multiply(0.5 * fading, dt, out=half[n_w:])
+        fade_half = half[n_w:]
+        start = np.empty((n_w + 1, steps))
+        start[:, 0] = 0.0
+        np.cumsum((2.0 * fade_half)[:, :-1], axis=1, out=start[:, 1:])
+        start = heading + start
+        mid = np.empty_like(half)
+        np.add(heading, half[:n_w], out=mid[:n_w])
+        np.add(start, fade_half, out=mid[n_w:])
+        nonzero = half != 0
+        sinc = np.where(nonzero, np.sin(half) / np.where(nonzero, half, 1.0), 1.0)
+        sin, cos = np.sin(mid), np.cos(mid)
+        end = start + 2.0 * fade_half
+        # compass headings, in (constant turns, fading from now, fading from each turn)
+        headings = np.empty((2 * n_w + 1, steps))
+        np.add(heading, 2.0 * half[:n_w], out=headings[:n_w])
+        headings[n_w] = end[n_w]
+        headings[n_w + 1 :] = end[:n_w]
+        degrees = compass_degrees(headings)
+        xs = np.empty((3 * n + 1, steps))
+        ys = np.empty_like(xs)
+        hs = np.empty_like(xs)
+        # rows 0..N-1, held commands: chord of the arc v t sinc(omega t / 2), along h + omega t / 2
+        chord = (speeds[:, None] * t)[:, None, :] * sinc[:n_w]  # (speeds, turn rates, steps)
+        np.add(x, chord * sin[:n_w], out=xs[:n].reshape(chord.shape))
+        np.add(y, chord * cos[:n_w], out=ys[:n].reshape(chord.shape))
+        hs[:n].reshape(chord.shape)[...] = headings[:n_w]
+        # rows N..3N, per-step profiles: each row's speeds and turning by index
+        turn = rows.profile_turn
+        chord = speed_profiles[rows.profile_speed] * dt * sinc[n_w:][turn]
+        np.cumsum(chord * sin[n_w:][turn], axis=1, out=xs[n:])
+        np.cumsum(chord * cos[n_w:][turn], axis=1, out=ys[n:])
+        np.add(x, xs[n:], out=xs[n:])
+        np.add(y, ys[n:], out=ys[n:])
+        np.take(end, turn, axis=0, out=hs[n:])
+        return v0[rows.first_speed], w0[rows.first_turn], xs, ys, hs, degrees[rows.orientation]
 
     def evaluate(self, x, y, heading, v, omega, obstacles: MovingObstacles, safety):
         """The window's futures labelled and checked: (vs, ws, xs, ys, hs, labels, ok,
@@ -157,14 +209,29 @@ class TrajectoryPlanner:
         vs, ws, xs, ys, hs, orientation = self.rollouts(x, y, heading, v, omega)
         n = (vs.size - 1) // 3
         travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
-        labels = self.labeller.label_rollouts(
-            xs, ys, hs, obstacles, travel + self.reach_beyond_travel, orientation=orientation
-        )
-        inputs = batch_inputs(labels, self.labeller.batch_region_names, getattr(safety, "reads", None))
+        labeller = self.rollout_labeller(safety)
+        labels = labeller.label_rollouts(xs, ys, hs, obstacles, travel + self.reach_beyond_travel, orientation=orientation)
+        inputs = batch_inputs(labels, labeller.batch_region_names, getattr(safety, "reads", None))
         first_fail = safety.first_failures(inputs)
         ok = first_fail[: 2 * n] < 0
         can_stop = first_fail[2 * n : 3 * n] < 0
         return vs, ws, xs, ys, hs, labels, ok, can_stop, (ok[:n] | ok[n:]) & can_stop
+
+    def rollout_labeller(self, safety) -> Labeller:
+        """The labeller of the rollouts: of the regions given as `observed`, or else of those
+        `safety` reads (`SafetyMonitor.regions`), or else of all. The monitor's verdicts on
+        a rollout depend only on what it reads, and the planner itself reads only the lanes,
+        which every labeller labels: the decisions are the same with any of them."""
+        regions = getattr(safety, "regions", None)
+        if self.labeller.observed is not None or regions is None:
+            return self.labeller
+        key = frozenset(regions)
+        labeller = self._labellers.get(key)
+        if labeller is None:
+            base = self.labeller
+            labeller = self._labellers[key] = Labeller(
+                self.world, base.radius, base.margin, set(key), base.clearance_cap)
+        return labeller
 
     def plan(
         self,

@@ -97,6 +97,8 @@ class SafetyMonitor:
         self.reads = None if preds is None else (
             set(preds) | set(getattr(module, "NUMERIC_SIGNALS", ())) | set(getattr(module, "BOOLEAN_SIGNALS", ()))
         )
+        # the region names it reads through inside/outside, when the module says (else None)
+        self.regions = observed_regions(module)
 
     def first_failures(self, inputs: dict) -> np.ndarray:
         """Earliest step (0..T-1) at which any property fails on each candidate, -1 if none."""

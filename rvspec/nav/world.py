@@ -323,24 +323,42 @@ class MapIndex:
         return i * self.nx + j if 0 <= i < self.ny and 0 <= j < self.nx else -1
 
 
-def _crosses_walls(x: np.ndarray, y: np.ndarray, goal, walls: SegmentSet, chunk: int = 4096) -> np.ndarray:
-    """Whether the segment from each point to `goal` properly crosses a wall segment."""
+def _crosses_walls(x: np.ndarray, y: np.ndarray, goal, walls: SegmentSet) -> np.ndarray:
+    """Whether the segment from each point to `goal` properly crosses a wall segment.
+
+    One wall at a time over the points not yet known to cross one (a point's answer is an
+    "any" over walls, so a point found crossing needs no further wall), and per wall the
+    sight-line test only for points on the far side of the wall's line from the goal (the
+    test's second factor; the first cannot make a near-side point cross). Each value is the
+    same arithmetic, element by element, as the all-pairs test, so the answers are the same."""
     gx, gy = goal
     ax, ay, ex, ey = walls.ax, walls.ay, walls.dx, walls.dy  # (S,)
     bx, by = ax + ex, ay + ey
+    wx, wy = bx - ax, by - ay
     # the sight line's ends either side of the wall: the goal's side, once per wall
-    goal_side = (bx - ax) * (gy - ay) - (by - ay) * (gx - ax)
-    out = np.empty(x.size, dtype=bool)
-    # in chunks, so that the (points, walls) temporaries stay in cache
-    for k in range(0, x.size, chunk):
-        px = x[k : k + chunk, None]
-        py = y[k : k + chunk, None]
-        dx, dy = gx - px, gy - py
-        # the wall's ends on either side of the sight line, and the point's side of the wall
-        s1 = dx * (ay - py) - dy * (ax - px)
-        s2 = dx * (by - py) - dy * (bx - px)
-        s3 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
-        out[k : k + chunk] = ((s1 * s2 <= 0) & (s3 * goal_side <= 0)).any(axis=1)
+    goal_side = wx * (gy - ay) - wy * (gx - ax)
+    out = np.zeros(x.size, dtype=bool)
+    active = np.arange(x.size)  # points not yet known to cross a wall
+    px, py = x, y
+    dx, dy = gx - px, gy - py
+    for k in range(ax.size):
+        # the point's side of the wall
+        s3 = wx[k] * (py - ay[k]) - wy[k] * (px - ax[k])
+        far = np.flatnonzero(s3 * goal_side[k] <= 0)
+        if far.size == 0:
+            continue
+        fx, fy, fdx, fdy = px[far], py[far], dx[far], dy[far]
+        # the wall's ends on either side of the sight line
+        s1 = fdx * (ay[k] - fy) - fdy * (ax[k] - fx)
+        s2 = fdx * (by[k] - fy) - fdy * (bx[k] - fx)
+        hit = far[s1 * s2 <= 0]
+        if hit.size:
+            out[active[hit]] = True
+            keep = np.ones(active.size, dtype=bool)
+            keep[hit] = False
+            active, px, py, dx, dy = active[keep], px[keep], py[keep], dx[keep], dy[keep]
+            if active.size == 0:
+                break
     return out
 
 
@@ -438,20 +456,39 @@ class FieldGrid:
         """Distances (ny, nx) to the goal: the least of start[s] + the grid path from a seed
         cell s, over the moves' one-way costs; inf where no path leads. scipy's Dijkstra from
         one extra node joined to every seed by an edge of start[s] + 1 (a sparse graph cannot
-        hold an edge of weight 0), the 1 taken off after."""
+        hold an edge of weight 0), the 1 taken off after.
+
+        The grid's edges are put in compressed rows once (`_grid_rows`); each goal only adds
+        the extra node's row, the last one. The graph is the same edge set with the same
+        weights as one built from scratch, so Dijkstra gives the same distances."""
         from scipy.sparse import csr_matrix
         from scipy.sparse.csgraph import dijkstra
 
         n = self.gx.size
         seed_cells = np.flatnonzero(seeds)
-        src, dst, w = self._edges
+        indptr, indices, data = self._grid_rows()
         graph = csr_matrix(
-            (np.concatenate([w, start.ravel()[seed_cells] + 1.0]),
-             (np.concatenate([src, np.full(seed_cells.size, n)]), np.concatenate([dst, seed_cells]))),
+            (np.concatenate([data, start.ravel()[seed_cells] + 1.0]),
+             np.concatenate([indices, seed_cells]),
+             np.append(indptr, indptr[-1] + seed_cells.size)),
             shape=(n + 1, n + 1),
         )
         dist = dijkstra(graph, directed=True, indices=n)[:n] - 1.0
         return dist.reshape(self.gx.shape)
+
+    def _grid_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The grid graph's edges as compressed rows (indptr over the n cells, column
+        indices, weights), built on first use and kept."""
+        rows = getattr(self, "_rows", None)
+        if rows is None:
+            from scipy.sparse import csr_matrix
+
+            n = self.gx.size
+            src, dst, w = self._edges
+            grid = csr_matrix((w, (src, dst)), shape=(n, n + 1))
+            grid.sort_indices()
+            rows = self._rows = (grid.indptr, grid.indices, grid.data)
+        return rows
 
     def _move_costs(self) -> list:
         """Per grid move, its cost from each cell (scalar, or an array where lanes restrict it)."""
