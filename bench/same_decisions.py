@@ -3,7 +3,8 @@
 Each case is simulated twice, each in its own process, once with this tree's `rvspec` and once
 with the revision's (`git archive` into a temporary directory, put first on PYTHONPATH); both
 read this tree's scenario files. `trajectories.csv` and `events.jsonl` must be byte-identical.
-Prints one line per case with both wall times, exits 1 on any difference.
+Prints one line per case with both wall and CPU times (set-up and loop, not the writing),
+exits 1 on any difference.
 
     PYTHONPATH=. python bench/same_decisions.py [--rev d47f8a5] [--cases office,office8,...]
 
@@ -44,12 +45,12 @@ data = yaml.safe_load(Path(path).read_text())
 if scale != 1.0:
     data = scale_lengths(data, scale)
 scenario = parse_scenario(data, file=path, base_dir=Path(path).parent)
-start = time.perf_counter()
+start, cpu = time.perf_counter(), time.process_time()
 sim = Simulation(scenario)
 sim.run(scenario.simulation.duration if duration == "" else float(duration))
-wall = time.perf_counter() - start
+wall, cpu = time.perf_counter() - start, time.process_time() - cpu
 sim.write(out)
-print(json.dumps({"wall": wall, "simulated": sim.time}))
+print(json.dumps({"wall": wall, "cpu": cpu, "simulated": sim.time}))
 """
 
 COMPARED = ("trajectories.csv", "events.jsonl")
@@ -108,11 +109,14 @@ def main() -> int:
                      for f in COMPARED]
             diffs = [(f, d) for f, d in diffs if d is not None]
             differing += bool(diffs)
-            b, t = runs["base"]["wall"], runs["this"]["wall"]
             sim_s = runs["this"]["simulated"]
             verdict = "identical" if not diffs else "DIFFERENT: " + "; ".join(f"{f} {d}" for f, d in diffs)
-            print(f"{name}: {sim_s:g} s simulated; wall base {b:.2f} s ({sim_s / b:.1f}x real time), "
-                  f"this {t:.2f} s ({sim_s / t:.1f}x), speed-up {b / t:.2f}x; {verdict}", flush=True)
+            times = "; ".join(
+                f"{what} base {runs['base'][what]:.2f} s ({sim_s / runs['base'][what]:.1f}x real time), this "
+                f"{runs['this'][what]:.2f} s ({sim_s / runs['this'][what]:.1f}x), "
+                f"speed-up {runs['base'][what] / runs['this'][what]:.2f}x"
+                for what in ("wall", "cpu"))
+            print(f"{name}: {sim_s:g} s simulated; {times}; {verdict}", flush=True)
     return 1 if differing else 0
 
 

@@ -303,7 +303,12 @@ class TrajectoryPlanner:
         the distance to the sub-goal from (x, y)."""
         if lanes is None:
             lanes = self.world.lane_code(x_end, y_end)
-        way = goal.way_and_distance(np.append(x_end, x), np.append(y_end, y), np.append(lanes, lane))
+        k = x_end.size
+        px, py, pl = np.empty(k + 1), np.empty(k + 1), np.empty(k + 1, dtype=np.uint8)
+        px[:k], px[k] = x_end, x
+        py[:k], py[k] = y_end, y
+        pl[:k], pl[k] = lanes, lane
+        way = goal.way_and_distance(px, py, pl)
         here = float(way[2, -1])
         way = way[:, :-1]
         progress = (here - way[2]) / self.horizon_length

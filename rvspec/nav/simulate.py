@@ -144,11 +144,13 @@ class Simulation:
 
     def step(self) -> None:
         """One control step for all robots: decide in turn, move, observe."""
-        decided: dict[str, tuple[float, float]] = {}
-        for r in self.robots:
-            others = [o.as_other(decided.get(o.name), self.time) for o in self.robots if o is not r]
+        # what each robot is told of the others: built once per robot and step, and again
+        # after it decides (only its own decision changes what it looks like to the others)
+        told = [o.as_other(None, self.time) for o in self.robots]
+        for k, r in enumerate(self.robots):
+            others = [o for j, o in enumerate(told) if j != k]
             r.decision = r.navigator.decide(r.pose, others, self.time)
-            decided[r.name] = (r.decision.v, r.decision.omega)
+            told[k] = r.as_other((r.decision.v, r.decision.omega), self.time)
         self.time = (self.steps + 1) * self.dt
         self.steps += 1
         for robot in self.robots:
@@ -165,8 +167,9 @@ class Simulation:
         self._observe_all()
 
     def _observe_all(self) -> None:
-        for robot in self.robots:
-            others = [o.as_other() for o in self.robots if o is not robot]
+        told = [o.as_other() for o in self.robots]
+        for k, robot in enumerate(self.robots):
+            others = [o for j, o in enumerate(told) if j != k]
             nav = robot.navigator
             state = nav.observe(robot.pose, others, self.time)
             clearance = nav.trajectory.labeller.last_wall_distance - robot.spec.radius

@@ -568,6 +568,10 @@ class DistanceField:
         self.unreachable = float(dist[finite].max() * 2 + diagonal) if finite.any() else 1e3 * diagonal
         self.grid = np.where(finite, dist, self.unreachable)
         self.lane_code = grid.lane_code
+        # query points are clamped to the grid, x then y: its origin and its last cell
+        self._origin = np.array([[self.x0], [self.y0]])
+        self._last_cell = np.array([[nx - 1.000001], [ny - 1.000001]])
+        self._lane_code_flat = self.lane_code.ravel()
         # flat offsets of a grid point's neighbours right, above and above right
         self._corner_offsets = np.array([0, 1, nx, nx + 1])[:, None]
         # the way to the goal: minus the gradient, normalised (zero where the field is flat)
@@ -581,26 +585,29 @@ class DistanceField:
         self.way = np.stack([-gx / norm, -gy / norm, self.grid])  # (3, ny, nx)
 
     def _interpolate(self, grids: np.ndarray, x, y, lane=None) -> np.ndarray:
-        fx = np.minimum(np.maximum((np.asarray(x, dtype=float) - self.x0) / self.res, 0.0), self.nx - 1.000001)
-        fy = np.minimum(np.maximum((np.asarray(y, dtype=float) - self.y0) / self.res, 0.0), self.ny - 1.000001)
-        shape = fx.shape
-        fx, fy = fx.ravel(), fy.ravel()
-        i = fy.astype(np.intp)
-        j = fx.astype(np.intp)
-        ty = fy - i
-        tx = fx - j
-        corners = (i * self.nx + j) + self._corner_offsets  # (4, K)
-        sx = 1 - tx
-        sy = 1 - ty
-        w = np.empty((4, fx.size))
-        np.multiply(sx, sy, out=w[0])
-        np.multiply(tx, sy, out=w[1])
-        np.multiply(sx, ty, out=w[2])
-        np.multiply(tx, ty, out=w[3])
+        # x and y side by side, so that each step below is one array operation for both
+        x = np.asarray(x, dtype=float)
+        shape = x.shape
+        xy = np.empty((2, x.size))
+        xy[0] = x.ravel()
+        xy[1] = np.ravel(y)
+        np.subtract(xy, self._origin, out=xy)
+        np.divide(xy, self.res, out=xy)
+        np.maximum(xy, 0.0, out=xy)
+        np.minimum(xy, self._last_cell, out=xy)
+        ji = xy.astype(np.intp)
+        t = xy - ji  # (tx, ty)
+        s = 1 - t  # (sx, sy)
+        corners = (ji[1] * self.nx + ji[0]) + self._corner_offsets  # (4, K)
+        w = np.empty((4, x.size))
+        np.multiply(s[0], s[1], out=w[0])
+        np.multiply(t[0], s[1], out=w[1])
+        np.multiply(s[0], t[1], out=w[2])
+        np.multiply(t[0], t[1], out=w[3])
         if lane is not None:
             # the field jumps across a lane's edge (crossing it is not allowed): read it only
             # from grid points on the query point's own side
-            same = self.lane_code.ravel()[corners] == np.ravel(lane)
+            same = self._lane_code_flat[corners] == np.ravel(lane)
             masked = w * same
             total = masked.sum(axis=0)
             ok = total > 0

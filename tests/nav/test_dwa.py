@@ -114,3 +114,71 @@ def test_one_way_lane_is_never_driven_the_wrong_way(office, setup):
     inside = [east.contains(np.array([x]), np.array([y]))[0] for x, y, _, _ in poses]
     assert not inside[-1]
     assert float(field(poses[-1][0], poses[-1][1])) < float(field(20.0, 25.0)) - 15
+
+
+def _rollouts_from_dynamics(planner, x, y, heading, v, omega):
+    """The trajectory layer's futures composed from the public `dynamics` functions, as the
+    planner computed them before its rollouts were fused (the reference of the fused ones)."""
+    from rvspec.nav.dwa import _FutureRows
+    from rvspec.nav.dynamics import brake_ramp, compass_degrees, rollout_grid, rollout_profile
+
+    speeds, turn_rates = planner._window_axes(v, omega)
+    rows = _FutureRows(speeds.size, turn_rates.size)
+    xs, ys, hs = rollout_grid(x, y, heading, speeds, turn_rates, planner.dt, planner.steps)
+    v_brake = max(0.0, v - planner.a_max * planner.dt)
+    w_brake = math.copysign(max(0.0, abs(omega) - planner.alpha_max * planner.dt), omega)
+    v0 = np.append(speeds, v_brake)
+    w0 = np.append(turn_rates, w_brake)
+    braking, fading = brake_ramp(v0, w0, planner.a_max, planner.alpha_max, planner.dt, planner.steps)
+    profiles = np.vstack([np.broadcast_to(speeds[:, None], (speeds.size, planner.steps)), braking])
+    px, py, ph = rollout_profile(x, y, heading, profiles[rows.profile_speed], fading, planner.dt, rows.profile_turn)
+    degrees = compass_degrees(np.vstack([hs[: turn_rates.size], ph[-1:], ph[: turn_rates.size]]))
+    return (v0[rows.first_speed], w0[rows.first_turn], np.vstack([xs, px]), np.vstack([ys, py]),
+            np.vstack([hs, ph]), degrees[rows.orientation])
+
+
+def test_fused_rollouts_are_the_dynamics_numbers_bit_for_bit(office, setup):
+    # the fused rollouts must be the same floating-point numbers, not close ones: the
+    # decisions (and so trajectories.csv) stay byte-identical
+    world, module = setup
+    rng = np.random.default_rng(5)
+    for grid in (None, (3, 5), (1, 1), (20, 20)):
+        planner = _planner(office, world, module, grid)
+        for _ in range(60):
+            v = float(rng.choice([0.0, planner.v_max, rng.uniform(0, planner.v_max)]))
+            w = float(rng.choice([0.0, planner.w_max, -planner.w_max, rng.uniform(-planner.w_max, planner.w_max)]))
+            pose = (float(rng.uniform(0, 100)), float(rng.uniform(0, 55)), float(rng.uniform(-20, 20)), v, w)
+            got = planner.rollouts(*pose)
+            want = _rollouts_from_dynamics(planner, *pose)
+            for a, b in zip(got, want, strict=True):
+                assert a.shape == b.shape and np.array_equal(a, b), pose
+
+
+def test_rollouts_labelled_for_what_the_monitor_reads_decide_the_same(office, setup):
+    # the planner labels the rollouts only for the regions the safety monitor reads (and the
+    # lanes): the same decisions as labelling every region of the map
+    world, module = setup
+    spec = office.planner
+    everything = TrajectoryPlanner(world, office.robots[0], spec, office.simulation.time_step)
+    assert everything.labeller.observed is None
+    safety = SafetyMonitor(module, office.trajectory_spec.names)
+    assert safety.regions is not None
+    assert everything.rollout_labeller(safety).observed == safety.regions & set(world.regions)
+    rng = np.random.default_rng(8)
+    nodes = list(office.graph.nodes.values())
+    fields = [DistanceField(world, nodes[k], spec.grid_resolution, 1.2 * spec.grid_resolution) for k in (0, 5, 9)]
+    checked = 0
+    while checked < 40:
+        x, y = float(rng.uniform(2, 100)), float(rng.uniform(2, 55))
+        if world.wall_clearance(x, y) < 2.0:
+            continue
+        h, v = float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(0, everything.v_max))
+        others = [(x + float(rng.uniform(-6, 6)), y + float(rng.uniform(-6, 6)), 0.0, 1.0, 1.25, 0.0)]
+        obstacles = MovingObstacles.constant_velocity(others, everything.dt, everything.steps)
+        field = fields[checked % 3]
+        fast = everything.plan(x, y, h, v, 0.0, field, obstacles, safety)
+        plain = SafetyMonitor(module, office.trajectory_spec.names)
+        plain.regions = None  # a monitor that does not say what it reads: every region is labelled
+        slow = everything.plan(x, y, h, v, 0.0, field, obstacles, plain)
+        assert fast == slow
+        checked += 1

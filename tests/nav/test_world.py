@@ -139,3 +139,93 @@ def test_distance_field_dijkstra_matches_bellman_ford_sweeps(world, goal):
     finite = np.isfinite(slow)
     assert finite.sum() > 1000
     assert np.abs(fast[finite] - slow[finite]).max() < 1e-9
+
+
+def _crosses_walls_all_pairs(x, y, goal, walls):
+    """The sight test over every (point, wall) pair at once: the reference of `_crosses_walls`."""
+    gx, gy = goal
+    ax, ay, ex, ey = walls.ax, walls.ay, walls.dx, walls.dy
+    bx, by = ax + ex, ay + ey
+    goal_side = (bx - ax) * (gy - ay) - (by - ay) * (gx - ax)
+    px, py = x[:, None], y[:, None]
+    dx, dy = gx - px, gy - py
+    s1 = dx * (ay - py) - dy * (ax - px)
+    s2 = dx * (by - py) - dy * (bx - px)
+    s3 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+    return ((s1 * s2 <= 0) & (s3 * goal_side <= 0)).any(axis=1)
+
+
+def test_sight_test_one_wall_at_a_time_is_the_all_pairs_test(world):
+    from rvspec.nav.world import SegmentSet, _crosses_walls
+
+    grid = world.field_grid(0.5, 0.6)
+    rng = np.random.default_rng(4)
+    goals = list(world.nodes.values())[::6] + [tuple(rng.uniform((0, 0), (104, 59))) for _ in range(2)]
+    # a wall's own end points and points on its line: the collinear cases, where the test's
+    # "<= 0" counts touching as crossing
+    ax, ay, bx, by = world.walls.segments[3]
+    goals += [(ax, ay), (bx, by), (2 * bx - ax, 2 * by - ay)]
+    for goal in goals:
+        got = _crosses_walls(grid.free_x, grid.free_y, goal, world.walls)
+        assert np.array_equal(got, _crosses_walls_all_pairs(grid.free_x, grid.free_y, goal, world.walls)), goal
+    # points exactly on a wall's line, a grid of integers with walls along it
+    walls = SegmentSet(np.array([(0.0, 0.0, 4.0, 0.0), (6.0, 0.0, 9.0, 0.0), (2.0, -3.0, 2.0, 3.0)]))
+    xs, ys = (a.ravel().astype(float) for a in np.meshgrid(np.arange(-2, 12), np.arange(-4, 5)))
+    for goal in [(5.0, 0.0), (0.0, 0.0), (11.0, 0.0), (2.0, 1.0), (3.0, -2.0)]:
+        assert np.array_equal(_crosses_walls(xs, ys, goal, walls), _crosses_walls_all_pairs(xs, ys, goal, walls))
+
+
+def test_distance_fields_with_the_grid_rows_built_once_are_the_graph_from_scratch(world):
+    # the grid graph's rows are kept between fields: the same distances, bit for bit, as
+    # Dijkstra on the graph put together from the move edges for each goal
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    grid = world.field_grid(0.5, 0.6)
+    n = grid.gx.size
+    src, dst, w = grid._edges
+    for goal in [(31.75, 25.15), (80.0, 10.0), (7.5, 22.5)]:
+        seeds = grid.seeds(goal)
+        start = np.full(grid.gx.shape, np.inf)
+        start[seeds] = np.hypot(grid.gx[seeds] - goal[0], grid.gy[seeds] - goal[1])
+        cells = np.flatnonzero(seeds)
+        graph = csr_matrix(
+            (np.concatenate([w, start.ravel()[cells] + 1.0]),
+             (np.concatenate([src, np.full(cells.size, n)]), np.concatenate([dst, cells]))),
+            shape=(n + 1, n + 1),
+        )
+        scratch = (dijkstra(graph, directed=True, indices=n)[:n] - 1.0).reshape(grid.gx.shape)
+        assert np.array_equal(grid.shortest(seeds, start), scratch)
+
+
+def _interpolate_per_axis(field, grids, x, y, lane=None):
+    """Bilinear reading with x and y worked out one after the other (the reference of the
+    fields' `_interpolate`, which does both axes in one array)."""
+    fx = np.minimum(np.maximum((np.asarray(x, dtype=float) - field.x0) / field.res, 0.0), field.nx - 1.000001)
+    fy = np.minimum(np.maximum((np.asarray(y, dtype=float) - field.y0) / field.res, 0.0), field.ny - 1.000001)
+    shape = fx.shape
+    fx, fy = fx.ravel(), fy.ravel()
+    i, j = fy.astype(np.intp), fx.astype(np.intp)
+    ty, tx = fy - i, fx - j
+    corners = (i * field.nx + j) + np.array([0, 1, field.nx, field.nx + 1])[:, None]
+    sx, sy = 1 - tx, 1 - ty
+    w = np.stack([sx * sy, tx * sy, sx * ty, tx * ty])
+    if lane is not None:
+        same = field.lane_code.ravel()[corners] == np.ravel(lane)
+        masked = w * same
+        total = masked.sum(axis=0)
+        ok = total > 0
+        w = np.where(ok, masked / np.where(ok, total, 1.0), w)
+    flat = grids.reshape(grids.shape[:-2] + (-1,))
+    return (flat[..., corners] * w).sum(axis=-2).reshape(grids.shape[:-2] + shape)
+
+
+def test_field_reading_is_the_per_axis_reading_bit_for_bit(world):
+    field = DistanceField(world, (31.75, 25.15), 0.5, 0.6)
+    rng = np.random.default_rng(6)
+    x = rng.uniform(-3, 107, (40, 9))
+    y = rng.uniform(-3, 62, (40, 9))
+    lane = world.lane_code(x, y)
+    assert np.array_equal(field(x, y), _interpolate_per_axis(field, field.grid, x, y))
+    assert np.array_equal(field.way_and_distance(x, y, lane), _interpolate_per_axis(field, field.way, x, y, lane))
+    assert float(field(20.0, 25.15)) == float(_interpolate_per_axis(field, field.grid, 20.0, 25.15))
