@@ -145,6 +145,11 @@ class Labeller:
         self.margin = margin
         self.clearance_cap = max(clearance_cap, margin)
         self.observed = None if observed is None else set(observed) & set(world.regions)
+        # the regions rollouts are labelled for, in the map's order: the lanes are labelled
+        # whatever the monitor reads, the planner itself needs them
+        self.rollout_regions = [
+            r for r in world.regions.values() if self.observed is None or r.name in self.observed or r.kind == "oneway"
+        ]
         self.batch_region_names = (
             world.region_names if observed is None else tuple(n for n in world.region_names if n in self.observed)
         )
@@ -207,10 +212,7 @@ class Labeller:
         """Label rollouts starting near (x[0, 0], y[0, 0]), using only map parts within reach."""
         x0, y0 = float(x[0, 0]), float(y[0, 0])
         walls = self.world.walls_near(x0, y0, reach)
-        regions = self.world.regions_near(x0, y0, reach)
-        if self.observed is not None:
-            # the lanes are labelled whatever the monitor reads: the planner itself needs them
-            regions = [r for r in regions if r.name in self.observed or r.kind == "oneway"]
+        regions = self.world.regions_near(x0, y0, reach, self.rollout_regions)
         return self.label(x, y, heading, walls, regions, obstacles, orientation)
 
     def observe(self, x: float, y: float, heading: float, others) -> dict:

@@ -232,10 +232,11 @@ class World:
         near = _segment_point_distance(self.walls, x, y) <= reach
         return self.walls.subset(np.flatnonzero(near))
 
-    def regions_near(self, x: float, y: float, reach: float) -> list[Region]:
-        """Regions whose bounding box comes within `reach` of (x, y)."""
+    def regions_near(self, x: float, y: float, reach: float, among: list[Region] | None = None) -> list[Region]:
+        """Regions (of `among`, default all, in their order) whose bounding box comes within
+        `reach` of (x, y)."""
         out = []
-        for region in self.regions.values():
+        for region in self.regions.values() if among is None else among:
             x0, y0, x1, y1 = region.bbox
             dx = max(x0 - x, 0.0, x - x1)
             dy = max(y0 - y, 0.0, y - y1)
