@@ -268,6 +268,18 @@ class TrajectoryPlanner:
         vs, ws, xs, ys, hs, labels, ok, can_stop, safe = self.evaluate(x, y, heading, v, omega, obstacles, safety)
         n = safe.size
         n_safe = int(np.count_nonzero(safe))
+        if not n_safe:
+            # The holding copies are courtesy, not part of the guarantee above, which rests on
+            # the stopping futures alone. When they leave nothing admissible (two robots at
+            # rest just over the margin apart, each seeing the other's holding copy grown by
+            # its window: neither would ever move again), the robot is held to the guarantee
+            # only: commands whose futures and brake keep the margin against the stopping
+            # futures.
+            binding = obstacles.binding_only()
+            if binding is not None:
+                vs, ws, xs, ys, hs, labels, ok, can_stop, safe = self.evaluate(
+                    x, y, heading, v, omega, binding, safety)
+                n_safe = int(np.count_nonzero(safe))
         if n_safe:
             lanes = np.zeros(2 * n, dtype=np.uint8)
             for k, name in enumerate(self.world.lane_names):

@@ -65,6 +65,17 @@ class MovingObstacles:
     x: np.ndarray
     y: np.ndarray
     radius: np.ndarray
+    # rows that are courtesy copies (holding futures), not part of the safety guarantee;
+    # None: every row is binding
+    courtesy: np.ndarray | None = None
+
+    def binding_only(self) -> MovingObstacles | None:
+        """The rows the guarantee rests on (the stopping futures), or None when every row
+        already is one."""
+        if self.courtesy is None or not self.courtesy.any():
+            return None
+        keep = ~self.courtesy
+        return MovingObstacles(self.x[keep], self.y[keep], self.radius[keep])
 
     @classmethod
     def none(cls, steps: int) -> MovingObstacles:
@@ -98,7 +109,9 @@ class MovingObstacles:
             for r in (o.radius, o.radius + (0.0 if o.decided is not None else
                                             0.5 * (o.max_accel + o.v * o.max_turn_accel) * dt * dt))
         ])
-        return cls(xs, ys, radius)
+        courtesy = np.zeros(2 * len(others), dtype=bool)
+        courtesy[1::2] = True
+        return cls(xs, ys, radius, courtesy)
 
     @classmethod
     def constant_velocity(cls, states, dt: float, steps: int, decel: float | None = None) -> MovingObstacles:

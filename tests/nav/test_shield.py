@@ -214,3 +214,29 @@ def test_the_executed_step_is_the_first_step_of_the_prediction():
         assert np.allclose(np.column_stack([xs[2 * n + i], ys[2 * n + i]]), track, atol=1e-12)
     assert rollout(0, 0, 0, np.array([1.0]), np.array([0.0]), DT, 1)[1][0, 0] == pytest.approx(DT)
     assert bv.shape == (n, planner.steps) and bw.shape == (n, planner.steps)
+
+
+def test_two_robots_at_rest_just_over_the_margin_are_not_frozen(ca_module):
+    # office seeds 7 and 8 with the planner: two robots at rest 0.257 apart (margin 0.25) each
+    # saw the other's holding copy grown by its window (0.1 here), so no command was
+    # admissible, not even staying put, and both stayed braked for the rest of the run. The
+    # holding copies are courtesy: held to the stopping futures alone, the robot moves away.
+    box, walls = (30.0, 20.0), [((0.0, 0.0), (30.0, 0.0), (30.0, 20.0), (0.0, 20.0), (0.0, 0.0))]
+    world = World(MapSpec((0.0, 0.0, *box), tuple(walls), {}, {}, {}), index_resolution=0.25)
+    gap = 2 * RADIUS + MARGIN + 0.007
+    # facing each other: only turning on the spot (or backing away, which is not in the
+    # window) could keep the margin against the grown holding copy
+    me, other = (12.0, 10.0, math.radians(90)), (12.0 + gap, 10.0, math.radians(270))
+    planner = TrajectoryPlanner(world, _spec("r0"), PLANNER, DT)
+    safety = SafetyMonitor(ca_module, ("CA",))
+    obstacles = MovingObstacles.predicted(
+        [OtherRobot("r1", *other, 0.0, 0.0, RADIUS, ACCEL, math.radians(TURN_ACCEL), V_MAX)],
+        DT, planner.steps)
+    *_, safe = planner.evaluate(*me, 0.0, 0.0, obstacles, safety)
+    assert not safe.any(), "the courtesy copy alone leaves nothing admissible"
+    d = planner.plan(*me, 0.0, 0.0, DistanceField(world, (3.0, 10.0), 0.5, 0.6), obstacles, safety)
+    assert not d.braked and d.safe > 0
+    x, y, h = advance(*me, d.v, d.omega, DT)
+    geometry = shapely.MultiLineString([list(wall) for wall in walls])
+    assert _keeps_margin(geometry, [[(x, y)], [other[:2]]])
+    assert _stopping_keeps_margin(geometry, [(x, y, h, d.v, d.omega), (*other, 0.0, 0.0)])
