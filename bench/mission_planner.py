@@ -22,8 +22,8 @@ from rvspec.nav.simulate import Simulation
 
 def _states(sim, robot, goals):
     """The robot's mission monitor after walking `goals` (travel, then a step inside each)."""
-    locations = sorted(sim.locations)
-    monitor = robot.mission.monitor.copy()
+    locations = sorted(sim.map.locations)
+    monitor = robot.mission.monitor.monitor.copy()
     out = [monitor.copy()]
     for goal in goals:
         monitor.step({"inside": set(), "outside": set(locations)})
@@ -40,9 +40,10 @@ def main() -> None:
     sim = Simulation(load_scenario(args.scenario))
     for robot in sim.robots:
         mission = robot.spec.mission
-        here = sim._nearest_node(robot)
+        here = robot.navigator._here(robot.pose)
+        route_cost = sim.map.routes.cost
         start = time.perf_counter()
-        first = PlanChooser().choose(robot.mission.monitor, mission, here, sim._route_cost)
+        first = PlanChooser().choose(robot.mission.monitor.monitor, mission, here, route_cost)
         cold = time.perf_counter() - start
         walk = first.plan if first else ()
         times = []
@@ -50,7 +51,7 @@ def main() -> None:
             at = here if k == 0 else walk[k - 1]
             for _ in range(args.repeat):
                 chooser = PlanChooser()
-                chooser.choose(monitor, mission, at, sim._route_cost)
+                chooser.choose(monitor, mission, at, route_cost)
                 times.extend(chooser.timings)
         print(f"{robot.name} {mission}: plan {' '.join(walk)}; cold {cold * 1e3:.1f} ms, "
               f"search median {statistics.median(times) * 1e3:.3f} ms, "

@@ -31,6 +31,26 @@ def read_tracks(path: Path) -> dict[str, np.ndarray]:
     return {k: np.array(v) for k, v in rows.items()}
 
 
+def longest_stalls(scenario: Scenario, tracks: dict[str, np.ndarray], metrics: dict) -> dict[str, tuple[float, float]]:
+    """Per robot with an unfinished mission: (start, length) of the longest time it went
+    without entering a location (from time 0 or an entry to the next entry or the end)."""
+    discs = {n: shapely.Point(loc.center).buffer(loc.radius, quad_segs=64)
+             for n, loc in scenario.map.locations.items()}
+    out = {}
+    for name, t in tracks.items():
+        if metrics["robots"][name].get("done"):
+            continue
+        entries = [0.0]
+        for disc in discs.values():
+            inside = shapely.contains_xy(disc, t[:, 1], t[:, 2])
+            entries += list(t[1:, 0][inside[1:] & ~inside[:-1]])
+        entries = sorted(entries) + [float(t[-1, 0])]
+        gaps = np.diff(entries)
+        k = int(gaps.argmax())
+        out[name] = (float(entries[k]), float(gaps[k]))
+    return out
+
+
 def audit(scenario: Scenario, out_dir: str | Path) -> dict:
     out = Path(out_dir)
     tracks = read_tracks(out / "trajectories.csv")
@@ -62,18 +82,8 @@ def audit(scenario: Scenario, out_dir: str | Path) -> dict:
             staying = inside[1:] & inside[:-1]
             off = np.abs((t[1:, 3] - ow.heading_deg + 180.0) % 360.0 - 180.0)
             oneway += int((off[staying] >= 15.0).sum())
-    discs = {n: shapely.Point(loc.center).buffer(loc.radius, quad_segs=64)
-             for n, loc in scenario.map.locations.items()}
-    longest = 0.0
-    for name, t in tracks.items():
-        if metrics["robots"][name].get("done"):
-            continue
-        entries = [0.0]
-        for disc in discs.values():
-            inside = shapely.contains_xy(disc, t[:, 1], t[:, 2])
-            entries += list(t[1:, 0][inside[1:] & ~inside[:-1]])
-        entries = sorted(entries) + [float(t[-1, 0])]
-        longest = max(longest, float(np.diff(entries).max()))
+    stalls = longest_stalls(scenario, tracks, metrics)
+    longest = max((length for _, length in stalls.values()), default=0.0)
     return {
         "robots": len(tracks),
         "rounds": {n: m["rounds"] for n, m in metrics["robots"].items()},
@@ -83,5 +93,6 @@ def audit(scenario: Scenario, out_dir: str | Path) -> dict:
         "min_wall_clearance": round(min_wall, 4),
         "min_robot_gap": round(min_robot, 4),
         "longest_without_new_location": round(longest, 1),
+        "stalls": {n: (round(start, 1), round(length, 1)) for n, (start, length) in stalls.items()},
         "monitor_violations": sum(m["violations"] for m in metrics["robots"].values()),
     }

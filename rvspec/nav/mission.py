@@ -3,6 +3,12 @@
 Interface: `MissionLayer.observe(state)` steps the mission monitor with what the robot did;
 `MissionLayer.next_goal(here, route_cost)` names the location to head for (or None). How a
 goal is chosen among the monitor's goals is pluggable: a `GoalChooser`.
+
+Route costs that change during a run (a door forbidden): the object `route_cost` is a method
+of (or the function itself) carries a `cost_version` that changes whenever any cost may have
+changed, or is replaced by another object; the mission layer then asks its chooser again,
+which plans again if a cost its plan read is different. Without that, costs are read only
+when the mission's status changes.
 """
 
 from __future__ import annotations
@@ -62,8 +68,15 @@ def make_chooser(kind: str, rng: random.Random) -> GoalChooser:
     if kind == "plan":
         from .mission_planner import PlanChooser  # written separately; imported only when asked for
 
-        return PlanChooser()
+        return PlanChooser(rng)
     return NearestChooser(rng)
+
+
+def cost_version(route_cost: Callable) -> tuple:
+    """What identifies the route costs `route_cost` gives now: the object it is a method of
+    (or the function itself) and that object's `cost_version`, if it has one."""
+    owner = getattr(route_cost, "__self__", route_cost)
+    return id(owner), getattr(owner, "cost_version", None)
 
 
 def choose_goal(
@@ -96,7 +109,9 @@ class MissionLayer:
         self.plan: tuple[str, ...] = ()
         self.done = False
         self.dead = False
-        self._status_seen = None
+        self._status_seen = None  # the (goals, rounds) and costs the chooser was last asked with
+        self._costs_seen = None
+        self._matched = False  # the monitor's verdict at the last step
 
     @property
     def rounds(self) -> int:
@@ -112,6 +127,7 @@ class MissionLayer:
         """Step the monitor with the robot's actual observations; reports rounds, done, dead."""
         before = self.rounds
         status = self.monitor.step(state)
+        self._matched = bool(status.matched)
         if not self.finished:
             if status.matched and not status.goals:
                 self.done = True
@@ -123,9 +139,12 @@ class MissionLayer:
             self.emit("round", mission=self.monitor.mission, rounds=self.rounds)
 
     def next_goal(self, here: Callable[[], str], route_cost: Callable[[str, str], float | None]) -> str | None:
-        """The location to head for now. The chooser is asked when there is no goal, when
-        the current goal is no longer one of the monitor's goals, and whenever the monitor's
-        status changed. `here()` gives the robot's current graph node (asked only then)."""
+        """The location to head for now. The chooser is asked only when the monitor's goals or
+        rounds changed or the route costs' `cost_version` did (see the module docstring), so
+        at most once per goal change, never per control step; between those its answer
+        stands (also None: no goal reachable). When the mission has matched and the chooser
+        has nothing more to do, the mission is done. `here()` gives the robot's current graph
+        node (asked only then)."""
         goals = self.monitor.goals
         key = (goals, self.monitor.rounds)
         if self.finished or not goals:
@@ -133,15 +152,23 @@ class MissionLayer:
                 self.emit("goal", goal=None, goals=sorted(goals))
             self.goal, self.plan = None, ()
             return None
-        if self.goal is not None and self.goal in goals and key == self._status_seen:
+        costs = cost_version(route_cost)
+        if key == self._status_seen and costs == self._costs_seen:
             return self.goal
-        self._status_seen = key
+        self._status_seen, self._costs_seen = key, costs
         source = here()
         choice = self.chooser.choose(self.monitor.monitor, self.monitor.mission, source, route_cost)
         if choice is None:
-            if self.goal is not None or key != getattr(self, "_no_route_for", None):
+            if self._matched:
+                # accepted, and the goals still pending (choices not taken) are not worth
+                # going to: the planner's one-shot plan has ended
+                self.done = True
+                self.emit("mission_done", mission=self.monitor.mission)
+                self.emit("round", mission=self.monitor.mission, rounds=self.rounds)
+            else:
                 self.emit("no_route", source=source, goals=sorted(goals))
-            self._no_route_for = key
+            if self.goal is not None:
+                self.emit("goal", goal=None, goals=sorted(goals))
             self.goal, self.plan = None, ()
             return None
         if choice.plan != self.plan:

@@ -26,6 +26,12 @@ mission whose outermost repetition is its last item gets a lasso: the cycle of l
 completed round (a back edge of the repetition on an edge counts one round), and among those
 the one nearest to reach, with the cheapest prefix to it.
 
+**Ties.** Plans of equal cost (and, for lassos, equally cheap to reach) are told apart so
+that robots with the same mission and map do not all take the same one: a re-plan keeps the
+goal already headed for when it is among the best (so equal plans never make a robot turn
+back and forth), otherwise the robot's seeded generator draws among them, as the nearest
+choice does among equally near goals; without a generator the first in node order wins.
+
 **Re-planning.** A plan is kept with the monitor state and the route costs it assumed. It is
 followed while the monitor moves as planned (the planned goal entered; otherwise no goal but
 the one last entered active, and the next planned goal still enterable) and every cost it read
@@ -161,7 +167,8 @@ class PlanChooser:
     the route layer's costs (see the module docstring). `timings` collects the seconds each
     search took."""
 
-    def __init__(self):
+    def __init__(self, rng=None):
+        self.rng = rng  # draws among equally good plans (see "Ties"); None: node order
         self._graphs: dict[tuple[int, str], MissionGraph] = {}
         self._plans: dict[tuple[int, str], Plan] = {}
         self._done: set[tuple[int, str]] = set()  # one-shot missions accepted
@@ -191,8 +198,10 @@ class PlanChooser:
             choice = self._follow(graph, plan, state, here)
             if choice is not None:
                 return choice
+        heading = (graph.goals[plan.nodes[plan.next]]
+                   if plan is not None and plan.next < len(plan.nodes) else None)
         start = time.perf_counter()
-        plan = search(graph, state, here, route_cost)
+        plan = search(graph, state, here, route_cost, rng=self.rng, prefer=heading)
         self.timings.append(time.perf_counter() - start)
         if plan is None:
             self._plans.pop(key, None)
@@ -259,8 +268,11 @@ def _choice(graph: MissionGraph, plan: Plan) -> GoalChoice:
     return GoalChoice(goal=goals[0], plan=goals, cost=cost)
 
 
-def search(graph: MissionGraph, state, here: str, route_cost: RouteCost) -> Plan | None:
-    """A fresh plan from the monitor state `state` (a MissionState) with the robot at `here`."""
+def search(graph: MissionGraph, state, here: str, route_cost: RouteCost, rng=None,
+           prefer: str | None = None) -> Plan | None:
+    """A fresh plan from the monitor state `state` (a MissionState) with the robot at `here`.
+    With `rng` or `prefer`, equally good plans that start towards different goals are told
+    apart (see "Ties"): the one towards `prefer`, else one drawn by `rng`."""
     costs: dict[tuple[str, str], float | None] = {}
 
     def cost(a: str, b: str) -> float | None:
@@ -285,19 +297,41 @@ def search(graph: MissionGraph, state, here: str, route_cost: RouteCost) -> Plan
             if r >= 0:
                 yield v, c, r
 
-    assumed = (state.started, state.active)
     if state.started and not state.active:
         return None  # the mission is dead
+    if not graph.repeated and graph.accepts_now(state):
+        return None  # accepted already: nothing to do
+    found = _search(graph, edges)
+    if found is None:
+        return None
+    firsts = sorted({graph.goals[v] for v, _, _ in edges(_START)})
+    if len(firsts) > 1 and (rng is not None or prefer is not None):
+        # the best plan that starts towards each first goal; the ties among them
+        options = []
+        for goal in firsts:
+            def forced(u, goal=goal):
+                return (e for e in edges(u) if u != _START or graph.goals[e[0]] == goal)
+            other = _search(graph, forced)
+            if other is not None and all(_near(a, b) for a, b in zip(other[1], found[1], strict=True)):
+                options.append((goal, other))
+        if len(options) > 1:
+            kept = [o for g, o in options if g == prefer]
+            found = kept[0] if kept else (options[0][1] if rng is None else rng.choice(options)[1])
+    nodes, legs, cycle_start, value = found[0]
+    return Plan(nodes, legs, cycle_start, value, (state.started, state.active), here, costs)
+
+
+def _search(graph: MissionGraph, edges):
+    """The best plan over the product edges `edges` from the start: ((nodes, legs, cycle
+    start, cost or ratio), key), key what it is best by; None without one."""
     if not graph.repeated:
-        if graph.accepts_now(state):
-            return None  # accepted already: nothing to do
         dist, pred = _dijkstra(edges)
         ends = [v for v in dist if v in graph.accepting]
         if not ends:
             return None
         end = min(ends, key=lambda v: (dist[v], v))
         nodes = _path(pred, end)
-        return Plan(nodes, _legs(nodes, dist), None, dist[end], assumed, here, costs)
+        return (nodes, _legs(nodes, dist), None, dist[end]), (dist[end],)
     reached, _ = _dijkstra(edges)
     best = _best_cycle(graph, reached, edges)
     if best is None:
@@ -307,7 +341,7 @@ def search(graph: MissionGraph, state, here: str, route_cost: RouteCost) -> Plan
     # entered by a back edge) is cheapest to get to, counting each round on the way as
     # worth `ratio`: R rounds from now then cost about that plus R * ratio.
     dist, pred = _bellman_ford(edges, graph.goal_positions, ratio)
-    _, _, j, walk, legs = min(
+    weight, _, j, walk, legs = min(
         ((dist[walk[j][0]], len(walk), j, walk, legs) for walk, legs in cycles
          for j in range(len(walk)) if walk[j][1] > (walk[j - 1][1] if j else 0)),
         key=lambda c: (c[0], c[1], [s for s, _ in c[3]], c[2]))
@@ -316,8 +350,11 @@ def search(graph: MissionGraph, state, here: str, route_cost: RouteCost) -> Plan
     cycle = nodes[j + 1:] + nodes[:j + 1]
     cycle_legs = legs[j + 1:] + legs[:j + 1]
     prefix, prefix_legs = _bf_path(pred, nodes[j])
-    return Plan(prefix + cycle, prefix_legs + cycle_legs, len(prefix), ratio, assumed, here,
-                costs)
+    return (prefix + cycle, prefix_legs + cycle_legs, len(prefix), ratio), (ratio, weight)
+
+
+def _near(a: float, b: float) -> bool:
+    return abs(a - b) <= _TOLERANCE * max(1.0, abs(a), abs(b))
 
 
 def _bellman_ford(edges, nodes, ratio: float):

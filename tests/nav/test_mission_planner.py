@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import random
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,8 +15,9 @@ from hypothesis import strategies as st
 from regex_cases import regex_trees, spec_text
 
 from rvspec.compile import load_spec_text
+from rvspec.nav.mission import MissionLayer, NearestChooser
 from rvspec.nav.mission_planner import PlanChooser
-from rvspec.nav.monitors import RouteMonitor
+from rvspec.nav.monitors import MissionMonitor, RouteMonitor
 from rvspec.nav.routes import RoutePlanner
 from rvspec.nav.scenario import GraphSpec, ScenarioError, load_scenario
 from rvspec.nav.simulate import Simulation
@@ -207,6 +209,167 @@ def test_a_location_entered_on_the_way_makes_it_plan_again():
     assert len(chooser.timings) == 2
 
 
+class CostTable:
+    """Route costs that can change during a run: `cost_version` says when (the protocol the
+    mission layer reads, see rvspec.nav.mission)."""
+
+    def __init__(self, table):
+        self.table = dict(table)
+        self.cost_version = 0
+        self.asked = 0
+
+    def cost(self, a, b):
+        self.asked += 1
+        return costs_from(self.table)(a, b)
+
+    def change(self, leg, cost):
+        self.table[leg] = cost
+        self.cost_version += 1
+
+
+class LayerWalker:
+    """A mission layer driven as the navigator drives it: next_goal before every control
+    step, the monitor stepped after it; travelling takes `travel_steps` steps outside every
+    location, then one step inside the goal."""
+
+    def __init__(self, text, locations, here, chooser, travel_steps=30):
+        self.events = []
+        module = missions(text) if not text.startswith("goal") else load_spec_text(text, "t.rv")
+        self.layer = MissionLayer(MissionMonitor(module, "M"), chooser,
+                                  lambda kind, **data: self.events.append((kind, data)))
+        self.locations = tuple(locations)
+        self.here = here
+        self.travel_steps = travel_steps
+        self.asks = 0
+
+    def ask(self, costs):
+        return self.layer.next_goal(lambda: self.here, costs.cost)
+
+    def step(self, inside=None):
+        self.layer.observe(_observation(self.locations, inside))
+
+    def drive(self, costs, legs, before_step=None):
+        """Follow the layer's goals for `legs` legs; the goals entered, in order."""
+        entered = []
+        for _ in range(legs):
+            goal = self.ask(costs)
+            if goal is None:
+                break
+            for k in range(self.travel_steps):
+                if before_step:
+                    before_step(len(entered), k)
+                goal = self.ask(costs)
+                self.step()
+            self.step(goal)
+            self.here = goal
+            entered.append(goal)
+        return entered
+
+    def kinds(self, kind):
+        return [data for k, data in self.events if k == kind]
+
+
+def test_the_mission_layer_plans_once_per_goal_change_not_per_step():
+    """Over a run of many control steps the planner searches once, at the start: every later
+    goal follows the plan (the monitor moves as planned), and the chooser is only asked when
+    the goals change."""
+    chooser = PlanChooser()
+    walker = LayerWalker(M1, "ABCD", "A", chooser)
+    costs = CostTable(BY_HAND)
+    asked = []
+    original = chooser.choose
+    chooser.choose = lambda *a: (asked.append(1), original(*a))[1]
+    entered = walker.drive(costs, 9)
+    assert entered == ["C", "D", "A"] * 3
+    assert len(chooser.timings) == 1  # one search in 9 legs of 31 control steps each
+    assert len(asked) == 9  # asked once per goal change, not per step
+    assert walker.layer.rounds == 3
+
+
+def test_a_cost_change_mid_leg_makes_it_plan_again():
+    """The short way from D to A is forbidden while the robot is on its way to D: the cost
+    version changes, the layer asks again, the planner searches again and takes B instead;
+    without a version change nothing is searched."""
+    chooser = PlanChooser()
+    walker = LayerWalker(M1, "ABCD", "A", chooser)
+    costs = CostTable(BY_HAND)
+    assert walker.drive(costs, 1) == ["C"]
+    assert walker.ask(costs) == "D" and len(chooser.timings) == 1
+
+    def forbid(leg, step):
+        if leg == 0 and step == 5:
+            costs.change(("D", "A"), 20.0)
+
+    entered = walker.drive(costs, 3, before_step=forbid)
+    assert entered == ["B", "A", "C"]
+    assert len(chooser.timings) == 2
+    plans = walker.kinds("plan")
+    assert plans[-3]["goals"] == ["B", "A", "C"] * 2 and plans[-3]["cost"] == 14.0
+    # the same route costs under a new version: asked again, followed, no search
+    costs.cost_version += 1
+    assert walker.ask(costs) == "B" and len(chooser.timings) == 2
+
+
+def test_no_reachable_goal_is_searched_once_not_per_step():
+    chooser = PlanChooser()
+    walker = LayerWalker(M1, "ABCD", "A", chooser)
+    costs = CostTable({})  # no way anywhere
+    for _ in range(50):
+        assert walker.ask(costs) is None
+        walker.step()
+    assert len(chooser.timings) == 1
+    assert len(walker.kinds("no_route")) == 1
+    costs.change(("A", "C"), 3.0)  # a way to C, but no round: C, then neither B nor D
+    assert walker.ask(costs) is None and len(chooser.timings) == 2
+    costs.change(("C", "D"), 2.0)
+    costs.change(("D", "A"), 2.0)  # a round opens: planned again
+    assert walker.ask(costs) == "C" and len(chooser.timings) == 3
+
+
+@pytest.mark.parametrize("choice", ["plan", "nearest"])
+def test_a_one_shot_mission_is_done_once_accepted(choice):
+    """The mission layer ends a one-shot mission when it has matched and the chooser has
+    nothing more to do: with plan at the depot (the pending P3 not visited), with nearest
+    once both branches are used up. Rounds 1, one mission_done."""
+    cost = CostTable({("H", "P2"): 5.0, ("H", "P3"): 3.0, ("P2", "DEPOT"): 2.0,
+                      ("P3", "DEPOT"): 10.0, ("P2", "P3"): 4.0})
+    chooser = PlanChooser() if choice == "plan" else NearestChooser(random.Random(0))
+    walker = LayerWalker(PRELUDE + "mission M = (reach(P2) | reach(P3)); reach(DEPOT)\n",
+                         ["P2", "P3", "DEPOT"], "H", chooser, travel_steps=5)
+    entered = walker.drive(cost, 5)
+    assert entered == (["P2", "DEPOT"] if choice == "plan" else ["P3", "P2", "DEPOT"])
+    for _ in range(10):  # staying at the depot
+        assert walker.ask(cost) is None
+        walker.step("DEPOT")
+    layer = walker.layer
+    assert layer.done and layer.finished and layer.rounds == 1
+    assert len(walker.kinds("mission_done")) == 1 and not walker.kinds("no_route")
+
+
+def test_equal_plans_are_drawn_by_the_robots_generator_and_kept():
+    """Two rounds of equal cost (via B or via D): robots with different seeds do not all take
+    the same one, a seed always takes the same, and a re-plan (a goal entered on the way)
+    keeps the goal already headed for when it is still among the best."""
+    tie = {("C", "B"): 2.0, ("C", "D"): 2.0, ("B", "A"): 2.0, ("D", "A"): 2.0, ("A", "C"): 3.0,
+           ("B", "D"): 9.0, ("A", "B"): 9.0, ("A", "D"): 9.0}
+    walker = Walker(missions(M1), "ABCD", "A")
+    walker.go("C")
+
+    def first(seed):
+        return PlanChooser(random.Random(seed)).choose(walker.monitor, "M", "C", costs_from(tie)).goal
+
+    picks = [first(seed) for seed in range(20)]
+    assert set(picks) == {"B", "D"}
+    assert picks == [first(seed) for seed in range(20)]
+    assert PlanChooser().choose(walker.monitor, "M", "C", costs_from(tie)).goal == "B"  # node order
+    for seed in range(20):
+        chooser = PlanChooser(random.Random(seed))
+        goal = chooser.choose(walker.monitor, "M", "C", costs_from(tie)).goal
+        # the cost of A -> C changes (both rounds alike): searched again, same goal kept
+        again = chooser.choose(walker.monitor, "M", "C", costs_from({**tie, ("A", "C"): 4.0}))
+        assert len(chooser.timings) == 2 and again.goal == goal and again.cost == 8.0
+
+
 def test_a_dead_mission_gets_no_goal():
     walker = Walker(load_spec_text("goal inside\nmission M = inside(A); inside(B)\n", "t.rv"),
                     "AB", "H")
@@ -373,14 +536,29 @@ def _deliver(goal_choice: str, limit: float) -> tuple[list[str], Simulation]:
     return robot.reached, sim
 
 
-def test_the_delivery_plans_p2_then_the_depot():
+def test_the_delivery_plans_p2_then_the_depot_and_a_door_forbidden_mid_run():
+    """The plan goes for P2 (not P3, the nearer pick-up point); then door D5, P2's only way
+    in, is forbidden mid-run (the map's route planner replaced by one without it): the
+    mission layer plans again from where the robot is and heads for P3."""
     sc = load_scenario(DELIVERY)
     sim = Simulation(sc)
     for _ in range(5):
         sim.step()
     plans = [e for e in sim.events if e["event"] == "plan"]
     assert [(p["goals"], round(p["cost"])) for p in plans] == [(["P2", "DEPOT"], 157)]
-    assert sim.robots[0].goal == "P2"  # not P3, the nearer pick-up point
+    (robot,) = sim.robots
+    assert robot.goal == "P2"
+    chooser = robot.navigator.mission.chooser
+    assert len(chooser.timings) == 1
+    graph = sc.graph
+    sim.map.routes = RoutePlanner(GraphSpec(graph.nodes, tuple(e for e in graph.edges if "D5" not in e)),
+                                  sim.route_monitor)
+    for _ in range(5):
+        sim.step()
+    plans = [e for e in sim.events if e["event"] == "plan"]
+    assert [(p["goals"], round(p["cost"])) for p in plans[1:]] == [(["P3", "DEPOT"], 169)]
+    assert robot.goal == "P3" and robot.navigator.route.route[-1] == "P3"
+    assert len(chooser.timings) == 2
 
 
 @pytest.mark.deep
@@ -392,7 +570,8 @@ def test_the_one_shot_delivery_visits_exactly_one_branch():
     assert sim.robots[0].goal is None and sim.robots[0].reached == ["P2", "DEPOT"]
     # the plan is followed as it goes (one search, then one that finds the mission accepted)
     assert [e["goals"] for e in sim.events if e["event"] == "plan"] == [["P2", "DEPOT"], ["DEPOT"]]
-    assert len(sim._chooser.timings) == 2
+    assert len(sim.robots[0].navigator.mission.chooser.timings) == 2
+    assert [e['event'] for e in sim.events].count('mission_done') == 1
 
 
 @pytest.mark.deep

@@ -1,0 +1,194 @@
+"""Goal choice compared: each seed simulated with `planner.goal_choice: plan` and with
+`nearest` (same build, one fresh process per run), audited by `rvspec.nav.audit`.
+
+    python -m bench.goal_choice SCENARIO --seeds 1-10 [--duration S] [--jobs N] [--out DIR]
+
+Prints one line per run as it finishes, then per seed the rounds of each robot with both
+choices, the totals and the ratios (plan / nearest; "inf" when nearest got 0), the longest stall
+of each choice (robot, start, length: the longest time a robot with an unfinished mission went
+without entering a location), and a verdict against issue 10's criteria: total rounds with plan
+at least 1.25x nearest, the focus robot (`--focus`, default the first robot) at least 1.5x, no
+robot fewer. The last line sums over the seeds. Run outputs go to `--out` (default a temporary
+directory): `seed7-plan/events.jsonl` and so on, for diagnosis.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import multiprocessing
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+CHOICES = ("plan", "nearest")
+TOTAL_RATIO = 1.25
+FOCUS_RATIO = 1.5
+
+
+def source_digest() -> str:
+    """A digest of the rvspec package's source as this process imported it: every run must
+    see the same build (editing the code during a sweep would mix two builds)."""
+    import hashlib
+
+    import rvspec
+
+    h = hashlib.sha256()
+    root = Path(rvspec.__file__).parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def run_one(path: str, seed: int, choice: str, duration: float | None, out: str) -> dict:
+    """One simulation (in its own process); its audit, with the wall time and the build."""
+    build = source_digest()
+    from rvspec.nav.audit import audit
+    from rvspec.nav.scenario import load_scenario
+    from rvspec.nav.simulate import Simulation
+
+    sc = load_scenario(path)
+    sc = replace(sc, simulation=replace(sc.simulation, seed=seed),
+                 planner=replace(sc.planner, goal_choice=choice))
+    start = time.perf_counter()
+    sim = Simulation(sc)
+    sim.run(sc.simulation.duration if duration is None else duration)
+    wall = time.perf_counter() - start
+    sim.write(out)
+    result = audit(sc, out)
+    result.update(seed=seed, choice=choice, wall=wall, order=[r.name for r in sc.robots],
+                  out=out, build=build)
+    return result
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'1-10', '3,5', '1-3,7' -> sorted seeds."""
+    seeds: set[int] = set()
+    for part in text.split(","):
+        a, _, b = part.strip().partition("-")
+        try:
+            lo, hi = int(a), int(b or a)
+        except ValueError:
+            raise SystemExit(f"--seeds: expected e.g. 1-10 or 3,5, got {text!r}") from None
+        if lo < 0 or hi < lo:
+            raise SystemExit(f"--seeds: bad range {part!r}")
+        seeds.update(range(lo, hi + 1))
+    return sorted(seeds)
+
+
+def ratio(a: int, b: int) -> float:
+    return a / b if b else (1.0 if a == 0 else float("inf"))
+
+
+def stall_text(result: dict) -> str:
+    stalls = result["stalls"]
+    if not stalls:
+        return "none (all done)"
+    name, (start, length) = max(stalls.items(), key=lambda kv: kv[1][1])
+    return f"{name} {length:.0f} s from {start:.0f} s"
+
+
+def verdict(plan: dict, nearest: dict, focus: str) -> tuple[bool, list[str]]:
+    """Whether plan meets issue 10's criteria against nearest, and what fails."""
+    p, n = plan["rounds"], nearest["rounds"]
+    fails = []
+    if ratio(sum(p.values()), sum(n.values())) < TOTAL_RATIO:
+        fails.append(f"total {sum(p.values())}/{sum(n.values())} < {TOTAL_RATIO}x")
+    if focus in p and ratio(p[focus], n[focus]) < FOCUS_RATIO:
+        fails.append(f"{focus} {p[focus]}/{n[focus]} < {FOCUS_RATIO}x")
+    fewer = [r for r in p if p[r] < n[r]]
+    if fewer:
+        fails.append("fewer: " + ", ".join(f"{r} {p[r]}<{n[r]}" for r in fewer))
+    return not fails, fails
+
+
+def report(results: dict, seeds: list[int], focus: str) -> None:
+    order = results[(seeds[0], "plan")]["order"]
+    width = max(len(r) for r in order)
+    print()
+    print("seed | " + " | ".join(f"{r:>{width}} p/n" for r in order)
+          + " | total p/n (ratio) | longest stall plan | longest stall nearest | verdict")
+    met = 0
+    tp = tn = 0
+    per_robot = {r: [0, 0] for r in order}
+    for seed in seeds:
+        plan, nearest = results[(seed, "plan")], results[(seed, "nearest")]
+        p, n = plan["rounds"], nearest["rounds"]
+        for r in order:
+            per_robot[r][0] += p[r]
+            per_robot[r][1] += n[r]
+        sp, sn = sum(p.values()), sum(n.values())
+        tp, tn = tp + sp, tn + sn
+        ok, fails = verdict(plan, nearest, focus)
+        met += ok
+        print(f"{seed:>4} | " + " | ".join(f"{p[r]:>{width}}/{n[r]:<3}" for r in order)
+              + f" | {sp}/{sn} ({ratio(sp, sn):.2f}) | {stall_text(plan)} | {stall_text(nearest)} | "
+              + ("met" if ok else "not met: " + "; ".join(fails)))
+    print("sum  | " + " | ".join(f"{a:>{width}}/{b:<3}" for a, b in per_robot.values())
+          + f" | {tp}/{tn} ({ratio(tp, tn):.2f})")
+    print("ratio per robot (plan/nearest, summed over seeds): "
+          + ", ".join(f"{r} {ratio(a, b):.2f}" for r, (a, b) in per_robot.items()))
+    print(f"VERDICT: issue 10's criteria (total >= {TOTAL_RATIO}x, {focus} >= {FOCUS_RATIO}x, "
+          f"no robot fewer) met on {met} of {len(seeds)} seeds; rounds summed plan {tp}, "
+          f"nearest {tn} ({ratio(tp, tn):.2f}x)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("scenario")
+    ap.add_argument("--seeds", default="1-10", help="e.g. 1-10 or 3,5 (default 1-10)")
+    ap.add_argument("--duration", type=float, default=None, help="simulated s (default: the scenario's)")
+    ap.add_argument("--jobs", type=int, default=1, help="simulations at once (default 1)")
+    ap.add_argument("--focus", default=None, help="the robot held to 1.5x (default: the first)")
+    ap.add_argument("--out", default=None, help="directory for the runs' outputs")
+    args = ap.parse_args(argv)
+    seeds = parse_seeds(args.seeds)
+    if args.jobs < 1:
+        raise SystemExit("--jobs: must be at least 1")
+    from rvspec.nav.scenario import ScenarioError, load_scenario
+
+    try:
+        sc = load_scenario(args.scenario)  # fail here, once, with the scenario's own message
+    except ScenarioError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    focus = args.focus or sc.robots[0].name
+    if focus not in {r.name for r in sc.robots}:
+        print(f"--focus: no robot {focus!r} in {args.scenario}", file=sys.stderr)
+        return 2
+    out = Path(args.out or tempfile.mkdtemp(prefix="goal_choice-"))
+    build = source_digest()
+    print(f"{args.scenario}: seeds {args.seeds}, duration {args.duration or sc.simulation.duration:g} s, "
+          f"{args.jobs} job(s), build {build}; outputs in {out}", flush=True)
+    results: dict = {}
+    # one fresh process per run: no state (caches, generated modules) carried between runs
+    ctx = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(args.jobs, mp_context=ctx, max_tasks_per_child=1) as pool:
+        futures = {pool.submit(run_one, args.scenario, seed, choice, args.duration,
+                               str(out / f"seed{seed}-{choice}")): (seed, choice)
+                   for seed in seeds for choice in CHOICES}
+        for future in cf.as_completed(futures):
+            seed, choice = futures[future]
+            try:
+                r = future.result()
+            except Exception as exc:  # a crashed run is reported, not hidden
+                print(f"seed {seed} {choice}: FAILED: {type(exc).__name__}: {exc}", file=sys.stderr)
+                return 1
+            if r["build"] != build:
+                print(f"seed {seed} {choice}: ran on build {r['build']}, not {build}: the source "
+                      "changed during the bench; run it again on a fixed tree", file=sys.stderr)
+                return 1
+            results[(seed, choice)] = r
+            safety = "" if r["contacts"] == r["margin_breaches"] == r["one_way_violations"] == 0 else (
+                f" SAFETY: contacts {r['contacts']}, breaches {r['margin_breaches']}, "
+                f"one-way {r['one_way_violations']}")
+            print(f"seed {seed:>3} {choice:>7}: rounds " + " ".join(f"{k} {v}" for k, v in r["rounds"].items())
+                  + f"; longest stall {stall_text(r)}; {r['wall']:.0f} s wall{safety}", flush=True)
+    report(results, seeds, focus)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
