@@ -67,9 +67,9 @@ def parse_seeds(text: str) -> list[int]:
     """'1-10', '3,5', '1-3,7' -> sorted seeds."""
     seeds: set[int] = set()
     for part in text.split(","):
-        a, _, b = part.strip().partition("-")
+        a, dash, b = part.strip().partition("-")
         try:
-            lo, hi = int(a), int(b or a)
+            lo, hi = int(a), int(b if dash else a)
         except ValueError:
             raise SystemExit(f"--seeds: expected e.g. 1-10 or 3,5, got {text!r}") from None
         if lo < 0 or hi < lo:

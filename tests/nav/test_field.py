@@ -40,6 +40,12 @@ def _run(tmp_path, name, duration=None, change=None, scale=1.0):
     return scenario, sim, audit(scenario, out)
 
 
+def _nearest(data):
+    """The goal choice the deep tests' expectations (stalls, xfails) were measured with,
+    whatever the default is."""
+    data.setdefault("planner", {})["goal_choice"] = "nearest"
+
+
 def _clean(a):
     assert a["contacts"] == 0, a
     assert a["margin_breaches"] == 0, a
@@ -134,6 +140,7 @@ SLOW_SEEDS = {5, 8, 11, 13, 17, 20}
 def test_office_seeds(tmp_path, seed):
     def reseed(d):
         d["simulation"]["seed"] = seed
+        _nearest(d)  # SLOW_SEEDS were measured with it
     _, _, a = _run(tmp_path, "office", change=reseed)
     _clean(a)
     assert min(a["rounds"].values()) >= 2, a
@@ -148,7 +155,7 @@ def test_office_seeds(tmp_path, seed):
     pytest.param("warehouse", marks=pytest.mark.xfail(strict=True, reason="aisle jam: no reservation without doors")),
 ])
 def test_more_robots_and_other_maps(tmp_path, name):
-    _, _, a = _run(tmp_path, name)
+    _, _, a = _run(tmp_path, name, change=_nearest)
     _clean(a)
     assert min(a["rounds"].values()) >= 1, a
 
@@ -156,7 +163,7 @@ def test_more_robots_and_other_maps(tmp_path, name):
 @pytest.mark.deep
 @pytest.mark.xfail(strict=True, reason="robots queueing at a door by a one-way lane stall one robot over 120 s (README)")
 def test_office8_no_robot_goes_120_s_without_a_new_location(tmp_path):
-    _, _, a = _run(tmp_path, "office8")
+    _, _, a = _run(tmp_path, "office8", change=_nearest)
     assert a["longest_without_new_location"] <= 120, a
 
 

@@ -588,3 +588,52 @@ def test_goal_choice_is_checked(tmp_path):
     with pytest.raises(ScenarioError, match=r"bad.yaml: planner.goal_choice: expected 'nearest' or 'plan', "
                                             r"got 'nearst'"):
         load_scenario(bad)
+
+
+# ------------------------------------------------------------ the comparison bench
+
+def _result(seed, choice, rounds, stalls=None):
+    return {"seed": seed, "choice": choice, "rounds": rounds, "order": list(rounds),
+            "stalls": stalls or {}}
+
+
+def test_goal_choice_bench_verdict_and_report(capsys):
+    from bench.goal_choice import parse_seeds, report, verdict
+
+    assert parse_seeds("1-3,7") == [1, 2, 3, 7] and parse_seeds("5") == [5]
+    for bad in ("x", "3-1", "1-"):
+        with pytest.raises(SystemExit, match="--seeds"):
+            parse_seeds(bad)
+    nearest = _result(7, "nearest", {"G1": 2, "G2": 4, "G3": 3, "G4": 3}, {"G1": (326.0, 78.0)})
+    ok, fails = verdict(_result(7, "plan", {"G1": 3, "G2": 4, "G3": 4, "G4": 4}), nearest, "G1")
+    assert ok and not fails  # 15 >= 1.25 * 12, G1 3 >= 1.5 * 2, none fewer
+    ok, fails = verdict(_result(7, "plan", {"G1": 2, "G2": 2, "G3": 2, "G4": 2}), nearest, "G1")
+    assert not ok and fails == ["total 8/12 < 1.25x", "G1 2/2 < 1.5x", "fewer: G2 2<4, G3 2<3, G4 2<3"]
+    ok, fails = verdict(_result(7, "plan", {"G1": 4, "G2": 3, "G3": 4, "G4": 4}), nearest, "G1")
+    assert fails == ["fewer: G2 3<4"]
+    results = {(7, "plan"): _result(7, "plan", {"G1": 3, "G2": 4, "G3": 4, "G4": 4}, {"G2": (10.0, 50.0)}),
+               (7, "nearest"): nearest}
+    report(results, [7], "G1")
+    out = capsys.readouterr().out
+    assert "15/12 (1.25)" in out and "G2 50 s from 10 s" in out and "G1 78 s from 326 s" in out
+    assert out.rstrip().splitlines()[-1].startswith("VERDICT: issue 10's criteria") and "met on 1 of 1" in out
+
+
+def test_goal_choice_bench_refuses_a_bad_scenario(tmp_path, capsys):
+    from bench.goal_choice import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\n")
+    assert main([str(bad), "--seeds", "1"]) == 2
+    assert "bad.yaml" in capsys.readouterr().err
+
+
+@pytest.mark.deep
+def test_goal_choice_bench_end_to_end(tmp_path, capsys):
+    """Two short delivery runs, one process each; the outputs are written per seed and choice."""
+    from bench.goal_choice import main
+
+    assert main([str(DELIVERY), "--seeds", "7", "--duration", "3", "--jobs", "2", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "VERDICT" in out and (tmp_path / "seed7-plan" / "events.jsonl").exists()
+    assert (tmp_path / "seed7-nearest" / "metrics.json").exists()
