@@ -59,8 +59,20 @@ def run_one(path: str, seed: int, choice: str, duration: float | None, out: str)
     sim.write(out)
     result = audit(sc, out)
     result.update(seed=seed, choice=choice, wall=wall, order=[r.name for r in sc.robots],
-                  out=out, build=build)
+                  out=out, build=build, steps=sim.steps,
+                  searches=[t for r in sim.robots for t in getattr(r.mission.chooser, "timings", ())],
+                  goal_changes=sum(e["event"] == "goal" for e in sim.events))
     return result
+
+
+def search_text(result: dict) -> str:
+    """How often the planner searched over the run, against the goal changes and steps."""
+    times = sorted(result["searches"])
+    if not times:
+        return ""
+    return (f"; {len(times)} searches for {result['goal_changes']} goal changes in "
+            f"{result['steps']} steps x {len(result['order'])} robots, median "
+            f"{times[len(times) // 2] * 1e3:.2f} ms, max {times[-1] * 1e3:.1f} ms")
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -185,7 +197,8 @@ def main(argv: list[str] | None = None) -> int:
                 f" SAFETY: contacts {r['contacts']}, breaches {r['margin_breaches']}, "
                 f"one-way {r['one_way_violations']}")
             print(f"seed {seed:>3} {choice:>7}: rounds " + " ".join(f"{k} {v}" for k, v in r["rounds"].items())
-                  + f"; longest stall {stall_text(r)}; {r['wall']:.0f} s wall{safety}", flush=True)
+                  + f"; longest stall {stall_text(r)}; {r['wall']:.0f} s wall{search_text(r)}{safety}",
+                  flush=True)
     report(results, seeds, focus)
     return 0
 

@@ -6,12 +6,14 @@ and the route costs) for the missions of a scenario, from the states met along a
 "cold" is the first plan of a robot, which also asks the route layer for the routes it has
 not been asked for yet (Yen's k shortest paths checked by the route monitor, cached after
 that; the robots share one route layer); "search" is a plan with the route costs known,
-which is what every later plan costs.
+which is what every later plan costs (with a generator, as in the stack, so the search for
+equally good plans towards other first goals is included).
 """
 
 from __future__ import annotations
 
 import argparse
+import random
 import statistics
 import time
 
@@ -43,14 +45,14 @@ def main() -> None:
         here = robot.navigator._here(robot.pose)
         route_cost = sim.map.routes.cost
         start = time.perf_counter()
-        first = PlanChooser().choose(robot.mission.monitor.monitor, mission, here, route_cost)
+        first = PlanChooser(random.Random(0)).choose(robot.mission.monitor.monitor, mission, here, route_cost)
         cold = time.perf_counter() - start
         walk = first.plan if first else ()
         times = []
         for k, monitor in enumerate(_states(sim, robot, walk)):
             at = here if k == 0 else walk[k - 1]
             for _ in range(args.repeat):
-                chooser = PlanChooser()
+                chooser = PlanChooser(random.Random(0))  # as in the stack: ties are looked for
                 chooser.choose(monitor, mission, at, route_cost)
                 times.extend(chooser.timings)
         print(f"{robot.name} {mission}: plan {' '.join(walk)}; cold {cold * 1e3:.1f} ms, "
