@@ -89,6 +89,11 @@ class SimulationSpec:
     seed: int
 
 
+# the mission layer's goal choice when a scenario names none ("nearest" or "plan"); the one
+# line to change to make the planner the default (README, docs/scenario.md say which it is)
+GOAL_CHOICE_DEFAULT = "nearest"
+
+
 @dataclass(frozen=True)
 class PlannerSpec:
     velocity_grid: tuple[int, int]  # (changes of angular velocity, changes of forward velocity)
@@ -103,7 +108,7 @@ class PlannerSpec:
     waypoint_radius: float
     stuck_time: float
     grid_resolution: float
-    goal_choice: str = "nearest"  # mission layer: "nearest" or "plan" (rvspec.nav.mission_planner)
+    goal_choice: str = GOAL_CHOICE_DEFAULT  # mission layer: "nearest" or "plan" (rvspec.nav.mission_planner)
 
 
 @dataclass(frozen=True)
@@ -264,7 +269,7 @@ _PLANNER_DEFAULTS: dict[str, Any] = {
     "waypoint_radius": 2.5,
     "stuck_time": 4.0,
     "grid_resolution": 0.5,
-    "goal_choice": "nearest",
+    "goal_choice": GOAL_CHOICE_DEFAULT,
 }
 
 

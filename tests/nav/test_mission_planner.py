@@ -10,6 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import yaml
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from regex_cases import regex_trees, spec_text
@@ -578,6 +579,22 @@ def test_the_one_shot_delivery_visits_exactly_one_branch():
 def test_the_nearest_goal_delivery_visits_both_branches():
     reached, _ = _deliver("nearest", 200)
     assert reached == ["P3", "P2", "DEPOT"]
+
+
+def test_the_default_goal_choice_is_the_documented_one():
+    """The default is one constant (the one line to change); a scenario without the key gets
+    it, and docs/scenario.md and the README name the same one."""
+    from rvspec.nav.scenario import GOAL_CHOICE_DEFAULT, PlannerSpec, parse_scenario
+
+    data = yaml.safe_load(DELIVERY.read_text())
+    del data["planner"]["goal_choice"]
+    sc = parse_scenario(data, file=str(DELIVERY), base_dir=DELIVERY.parent)
+    assert sc.planner.goal_choice == GOAL_CHOICE_DEFAULT
+    assert PlannerSpec.__dataclass_fields__["goal_choice"].default == GOAL_CHOICE_DEFAULT
+    root = DELIVERY.parents[1]
+    docs = (root / "docs" / "scenario.md").read_text()
+    assert f"| `goal_choice` | `{GOAL_CHOICE_DEFAULT}` |" in docs
+    assert f"by default (`planner.goal_choice: {GOAL_CHOICE_DEFAULT}`)" in (root / "README.md").read_text()
 
 
 def test_goal_choice_is_checked(tmp_path):
