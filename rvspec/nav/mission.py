@@ -76,7 +76,8 @@ def cost_version(route_cost: Callable) -> tuple:
     """What identifies the route costs `route_cost` gives now: the object it is a method of
     (or the function itself) and that object's `cost_version`, if it has one."""
     owner = getattr(route_cost, "__self__", route_cost)
-    return id(owner), getattr(owner, "cost_version", None)
+    # the object itself, not its id: a replaced planner could get a freed one's id
+    return owner, getattr(owner, "cost_version", None)
 
 
 def choose_goal(
