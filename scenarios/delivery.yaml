@@ -137,7 +137,7 @@ simulation:
   seed: 7
 
 planner:
-  goal_choice: plan        # this scenario shows the planner (the default is nearest)
+  goal_choice: plan        # this scenario shows the planner, whatever the default
   velocity_grid: [5, 9]   # changes of angular x forward velocity (paper: 5 x 9)
   angular_grid_exponent: 3  # spacing of the angular changes: 1 even, 3 fine near "no change"
   horizon: 2.0            # s of rollout per candidate
