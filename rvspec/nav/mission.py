@@ -72,6 +72,16 @@ def make_chooser(kind: str, rng: random.Random) -> GoalChooser:
     return NearestChooser(rng)
 
 
+def mission_automata(monitor) -> dict:
+    """The MISSION_AUTOMATA of the generated module the mission `monitor` comes from."""
+    method = getattr(type(monitor), "mission_state", None)
+    data = getattr(method, "__globals__", {}).get("MISSION_AUTOMATA")
+    if data is None:
+        raise TypeError(f"{type(monitor).__module__}: not a generated mission module "
+                        "(no MISSION_AUTOMATA); recompile the spec")
+    return data
+
+
 def cost_version(route_cost: Callable) -> tuple:
     """What identifies the route costs `route_cost` gives now: the object it is a method of
     (or the function itself) and that object's `cost_version`, if it has one."""
@@ -113,6 +123,9 @@ class MissionLayer:
         self._status_seen = None  # the (goals, rounds) and costs the chooser was last asked with
         self._costs_seen = None
         self._matched = False  # the monitor's verdict at the last step
+        # a mission without repetition ends at its first match (once the chooser has nothing
+        # more to do); one with a repetition never ends
+        self.one_shot = mission_automata(monitor.monitor)[monitor.mission]["repetition"] is None
 
     @property
     def rounds(self) -> int:
@@ -160,7 +173,7 @@ class MissionLayer:
         source = here()
         choice = self.chooser.choose(self.monitor.monitor, self.monitor.mission, source, route_cost)
         if choice is None:
-            if self._matched:
+            if self._matched and self.one_shot:
                 # accepted, and the goals still pending (choices not taken) are not worth
                 # going to: the planner's one-shot plan has ended
                 self.done = True

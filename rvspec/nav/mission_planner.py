@@ -48,7 +48,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .mission import GoalChoice
+from .mission import GoalChoice, mission_automata
 
 RouteCost = Callable[[str, str], "float | None"]
 _START = -1  # the product node "the robot now"
@@ -175,7 +175,7 @@ class PlanChooser:
         self.timings: list[float] = []
 
     def graph(self, monitor, mission: str) -> MissionGraph:
-        data = _automata(monitor)[mission]
+        data = mission_automata(monitor)[mission]
         key = (id(data), mission)
         g = self._graphs.get(key)
         if g is None:
@@ -236,16 +236,6 @@ class PlanChooser:
             return None
         plan.state, plan.here = now, here
         return _choice(graph, plan)
-
-
-def _automata(monitor) -> dict:
-    """The MISSION_AUTOMATA of the generated module `monitor` comes from."""
-    method = getattr(type(monitor), "mission_state", None)
-    data = getattr(method, "__globals__", {}).get("MISSION_AUTOMATA")
-    if data is None:
-        raise TypeError(f"{type(monitor).__module__}: not a generated mission module "
-                        "(no MISSION_AUTOMATA); recompile the spec")
-    return data
 
 
 def _costs_hold(plan: Plan, route_cost: RouteCost) -> bool:

@@ -654,3 +654,15 @@ def test_goal_choice_bench_end_to_end(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "VERDICT" in out and (tmp_path / "seed7-plan" / "events.jsonl").exists()
     assert (tmp_path / "seed7-nearest" / "metrics.json").exists()
+
+
+def test_a_repeated_mission_with_no_way_on_is_not_done():
+    """Matched at the end of a round, but no way to the next one: no_route, not done."""
+    walker = LayerWalker("(reach(A); reach(B))*", "AB", "H", PlanChooser(), travel_steps=3)
+    costs = CostTable({("H", "A"): 1.0, ("A", "B"): 1.0, ("B", "A"): 1.0})
+    assert walker.drive(costs, 2) == ["A", "B"]
+    assert walker.layer.rounds == 1
+    costs.change(("B", "A"), None)  # the way back to A closes at the end of the round
+    costs.change(("A", "B"), None)
+    assert walker.ask(costs) is None
+    assert not walker.layer.done and walker.kinds("no_route") and not walker.kinds("mission_done")
