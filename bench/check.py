@@ -37,7 +37,7 @@ from bench.peers import to_reelay
 from rvspec.compile import analyse
 
 ROOT = Path(__file__).resolve().parent.parent
-SPEED = "property SPEED = historically[0:20] (speed < 12.5)"
+SPEED = "input speed: number\nproperty SPEED = historically[0:20] (speed < 12.5)"
 
 PEER_SPEC = """
 def going_east = 75 < orientation < 105

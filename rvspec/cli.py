@@ -43,11 +43,12 @@ def _fail(e: Exception) -> None:
 
 
 def _input_errors() -> tuple[type[Exception], ...]:
-    try:
-        from .nav.scenario import ScenarioError
-    except ImportError:
+    # A ScenarioError exists only once rvspec.nav.scenario has been imported: importing it
+    # here otherwise would load the navigation stack (scipy, shapely, ...) for nothing.
+    scenario = sys.modules.get(f"{__package__}.nav.scenario")
+    if scenario is None:
         return (RvspecError,)
-    return (RvspecError, ScenarioError)
+    return (RvspecError, scenario.ScenarioError)
 
 
 class _Group(click.Group):
@@ -160,8 +161,8 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
           map_path, scenario_path, jobs, executor, scheduler):
     """Check a trace or a route against the properties and missions of SPEC."""
     from .check import run_check
-    from .compile import load_spec
     from .errors import TraceError
+    from .monitor_cache import load_spec_cached as load_spec
     from .traces import Schema, read_trace, route_trace
 
     if (trace_path is None) == (route is None):

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import itertools
 import reprlib
+from typing import TYPE_CHECKING
 
-from .ir import Span
+if TYPE_CHECKING:  # only a type here; importing the IR costs `rvspec check` start-up time
+    from .ir import Span
 
 _SHOWN = 160  # characters of a long line shown around the error's column
 

@@ -50,3 +50,16 @@ def check_golden(name: str, text: str) -> None:
 def golden():
     """``golden(name, text)``: compare with (or regenerate) tests/golden/name.txt."""
     return check_golden
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _monitor_cache_dir(tmp_path_factory):
+    """``rvspec check`` caches compiled monitors (rvspec/monitor_cache.py): in the tests, in a
+    directory of their own rather than the user's ~/.cache (subprocesses inherit it)."""
+    before = os.environ.get("RVSPEC_CACHE_DIR")
+    os.environ["RVSPEC_CACHE_DIR"] = str(tmp_path_factory.mktemp("monitor-cache"))
+    yield
+    if before is None:
+        os.environ.pop("RVSPEC_CACHE_DIR", None)
+    else:
+        os.environ["RVSPEC_CACHE_DIR"] = before
