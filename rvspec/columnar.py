@@ -26,6 +26,7 @@ returns None and the caller reads the trace line by line.
 from __future__ import annotations
 
 import io
+import json
 import re
 
 import numpy as np
@@ -217,26 +218,36 @@ class _Checker:
         exact reader might read the block differently."""
         if b"\r" in block and b"\r" in block.replace(b"\r\n", b""):
             raise _Exact  # a lone CR ends a line there
-        # Blank lines are skipped by both readers, which changes the numbering. In
-        # CSV a line gives at most one row, so rows == lines below excludes them; in
-        # JSON two objects on one line could make up for one.
-        if self.fmt == "jsonl" and (block[:1] in (b"\n", b"\r", b" ", b"\t")
-                                    or _BLANK_LINE.search(block)):
-            raise _Exact
         if not block.isascii():
             try:
                 block.decode("utf-8")
             except UnicodeDecodeError:
                 raise _Exact from None
+        resolved = None
         if self.fmt == "csv":
             table = self._read_csv(block)
         else:
-            table = self._read_json(block)
+            # (a blank line is a row of one cell there: not of the template)
+            read = self._read_template(block, lines)
+            if read is None:
+                self._refuse_blank_lines(block)
+                table, time_text = self._read_json(block), None
+            else:
+                table, resolved, time_text = read
         if table.num_rows != lines:
             raise _Exact
         if self.fmt == "csv":
             return self._csv_columns(table)
-        return self._json_columns(table, block)
+        return self._json_columns(table, block, resolved, time_text)
+
+    @staticmethod
+    def _refuse_blank_lines(block: bytes) -> None:
+        """Blank lines are skipped by both readers, which changes the numbering. In
+        CSV a line gives at most one row, so rows == lines excludes them; in JSON
+        two objects on one line could make up for one: _Exact."""
+        if block[:1] in (b"\n", b"\r", b" ", b"\t") or (
+                _maybe_blank(block) and _BLANK_LINE.search(block)):
+            raise _Exact
 
     # ------------------------------------------------------------ CSV
 
@@ -342,6 +353,103 @@ class _Checker:
 
     # ------------------------------------------------------------ JSON Lines
 
+    def _read_template(self, block: bytes, lines: int):
+        """(table, predicate lists as {value: bool array}) of a block whose lines
+        all follow its first line's template (``json_template``); None when they
+        do not, or when a cell is not what the schema reads there (the other
+        readers decide).
+
+        pyarrow's CSV parser cuts the block at every colon. In a line of the
+        template, the colons are those after the keys (a key has none, and a
+        value with one gives the line a cell too many: an error, so None), so
+        cell 0 is the ``{`` and first key, cell j the rest of separator j-1,
+        value j-1 and the start of separator j (``}`` after the last value).
+        Each cell is checked to start and end so, and what lies between them to
+        be a JSON value (a number, true or false, or what json decodes for a
+        predicate's list), the same JSON value in every line. The line is then
+        the template's object with these keys once each and these values,
+        which is what the exact reader reads."""
+        import pyarrow as pa
+        import pyarrow.compute as pc
+        import pyarrow.csv as pcsv
+
+        if b"\\" in block:
+            return None
+        first = block[:block.find(b"\n") + 1] or block
+        template = json_template(first.decode("utf-8"))
+        if template is None:
+            return None
+        keys, seps = template
+        cuts = [sep.decode("utf-8").split(":") for sep in seps]
+        names = [f"\x00{j}" for j in range(len(keys) + 1)]
+        try:
+            table = pcsv.read_csv(
+                io.BytesIO(block),
+                read_options=pcsv.ReadOptions(column_names=names),
+                parse_options=pcsv.ParseOptions(delimiter=":", quote_char=False,
+                                                ignore_empty_lines=False),
+                convert_options=pcsv.ConvertOptions(
+                    column_types=dict.fromkeys(names, pa.string()),
+                    strings_can_be_null=False, quoted_strings_can_be_null=False))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
+            return None
+        if table.num_rows != lines:
+            return None
+        if not pc.all(pc.equal(table.column(0), cuts[0][0])).as_py():
+            return None
+        s = self.schema
+        columns, resolved, time_text = [], {}, None
+        for j, h in enumerate(keys):
+            start, end = cuts[j][1], cuts[j + 1][0] if j + 1 < len(keys) else "}"
+            cells = table.column(j + 1)
+            if not pc.all(pc.and_(pc.starts_with(cells, start),
+                                  pc.ends_with(cells, end))).as_py():
+                return None
+            # a cell shorter than start + end would give "": never a value below
+            col = pc.utf8_slice_codeunits(cells, len(start), -len(end))
+            pred = traces.split_pred_key(h) if "(" in h else None
+            if h == "time":
+                time_text = col
+            if h in s.numbers or h == "time":
+                col = _template_numbers(col)
+            elif h in s.booleans or pred is not None:
+                true = pc.equal(col, "true")
+                if not pc.all(pc.or_(true, pc.equal(col, "false"))).as_py():
+                    return None
+                col = true
+            elif h in s.predicates:
+                values = self._template_list(h, col)
+                if values is None:
+                    return None
+                resolved[h] = values
+            if col is None:
+                return None
+            columns.append(col)
+        return pa.table(columns, names=keys), resolved, time_text
+
+    def _template_list(self, key, col):
+        """A predicate's cells (JSON text): {value: bool array} for the values the
+        spec reads, each distinct cell decoded as the exact reader decodes it; None
+        for a cell the exact reader would refuse (it says where)."""
+        encoded = col.combine_chunks().dictionary_encode()
+        indices = encoded.indices.to_numpy()
+        arity = self.schema.predicates[key]
+        values = []
+        for cell in encoded.dictionary.to_pylist():
+            try:
+                v = traces.JSON_DECODER.decode(cell)
+                if not isinstance(v, list):
+                    return None
+                values.append(traces.pred_values(v, key, arity))
+            except Exception:  # noqa: BLE001 - whatever it is, the exact reader says it
+                return None
+        self._require_domain(key, set().union(*values))
+        out = {}
+        for c in self.module.PREDICATE_VALUES.get(key) or ():
+            hit = np.array([c in vs for vs in values], dtype=bool)
+            out[c] = hit[indices]
+        return out
+
     def _read_json(self, block: bytes):
         import pyarrow as pa
         import pyarrow.json as pjson
@@ -351,7 +459,10 @@ class _Checker:
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
             raise _Exact from None
 
-    def _json_columns(self, table, block: bytes):
+    def _json_columns(self, table, block: bytes, resolved=None, time_text=None):
+        """The columns of a JSON table (pyarrow's, or the template reader's with
+        ``resolved``: its predicate lists already as {value: bool array}, and
+        the text of its times)."""
         import pyarrow as pa
 
         s = self.schema
@@ -373,6 +484,7 @@ class _Checker:
             pred = traces.split_pred_key(h) if "(" in h else None
             if (pred[0] if pred is not None else h) not in self.read_names:
                 raise _Exact  # a key no property reads: the exact reader decides
+            if pred is not None:
                 pname, arg = pred
                 if not pa.types.is_boolean(col.type) and not pa.types.is_null(col.type):
                     raise _Exact
@@ -387,6 +499,9 @@ class _Checker:
                     if x.any():
                         self._require_domain(pname, {arg})
                     self._add_pred(columns, pname, arg, x)
+            elif h in s.predicates and resolved is not None:
+                for value, x in resolved[h].items():
+                    self._add_pred(columns, h, value, x)
             elif h in s.predicates:
                 if not missing_ok(col):
                     raise _Exact
@@ -404,7 +519,11 @@ class _Checker:
         if "time" in plain:
             col = table.column("time")
             times = _json_numbers(col, TIME_INT_LIMIT)
-            report_times = col.to_pylist() if pa.types.is_integer(col.type) else times.tolist()
+            if time_text is not None:  # the time as json reads it: 3 stays an int, 3.0 a float
+                report_times = _JsonTexts(time_text)
+            else:
+                report_times = col.to_pylist() if pa.types.is_integer(col.type) \
+                    else times.tolist()
         elif s.uses_time:
             raise _Exact
         return columns, times if s.uses_time else None, report_times
@@ -466,6 +585,66 @@ class _Checker:
         table[value] = table[value] | x if value in table else x
 
 
+def _maybe_blank(block: bytes) -> bool:
+    """False when no line of ``block`` can be blank (the exact test is a regular
+    expression, ten times slower than these searches)."""
+    return any(x in block for x in (b"\n\n", b"\n ", b"\n\t", b"\n\r"))
+
+
+# ---------------------------------------------------------------- JSON templates
+
+_MAX_TEMPLATE_KEYS = 200
+_JSON_NUMBER = r"^-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?$"
+_WS = " \t"
+
+
+def json_template(line: str) -> tuple[list[str], list[bytes]] | None:
+    """A flat JSON object line cut around its values: (keys, separators) with
+    ``line == sep[0] + v0 + sep[1] + v1 + ... + "}\n"``, ``sep[0]`` the ``{``
+    and the first key, ``sep[i]`` the comma and key before value i, exactly as
+    written; None when the line is not of that form (or has a key twice, a
+    key with a colon, or a backslash: a quote is then never inside a string)."""
+    if "\\" in line or not line.startswith("{"):
+        return None
+    decoder = json.JSONDecoder()
+    keys: list[str] = []
+    seps: list[bytes] = []
+    start, i = 0, 1
+    try:
+        while True:
+            while line[i] in _WS:
+                i += 1
+            if line[i] != '"':
+                return None
+            end = line.index('"', i + 1)
+            keys.append(line[i + 1:end])
+            i = end + 1
+            while line[i] in _WS:
+                i += 1
+            if line[i] != ":":
+                return None
+            i += 1
+            while line[i] in _WS:
+                i += 1
+            seps.append(line[start:i].encode())
+            _, i = decoder.raw_decode(line, i)
+            start = i
+            while line[i] in _WS:
+                i += 1
+            if line[i] == ",":
+                i += 1
+                continue
+            if line[start:] not in ("}\n", "}"):
+                return None
+            break
+    except (IndexError, ValueError):
+        return None
+    if len(set(keys)) != len(keys) or len(keys) > _MAX_TEMPLATE_KEYS or any(
+            sep.count(b":") != 1 for sep in seps):
+        return None
+    return keys, seps
+
+
 def _count_lines(block: bytes) -> int:
     """Lines as Python's text streams count them (LF, CRLF or a lone CR ends
     a line; a last line without an end counts)."""
@@ -486,6 +665,37 @@ def _bools(col) -> np.ndarray:
         return np.zeros(len(col), dtype=bool)
     x = col.to_numpy(zero_copy_only=False)  # nulls (missing keys) become None
     return x.astype(bool) if x.dtype == object else x
+
+
+class _JsonTexts:
+    """A column of JSON texts, each decoded when it is looked at."""
+
+    def __init__(self, texts):
+        self.texts = texts
+
+    def __getitem__(self, i: int):
+        return json.loads(self.texts[i].as_py())
+
+
+def _template_numbers(col):
+    """A column of JSON number texts as int64 (every cell an integer) or float64,
+    None when a cell is not a JSON number. Arrow's text-to-float conversion is
+    correctly rounded, as Python's float() is."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if not pc.all(pc.match_substring_regex(col, _JSON_NUMBER)).as_py():
+        return None
+    # JSON numbers that Arrow reads as int64 are the integers (digits and a sign):
+    # ints in the exact reader too; any fraction or exponent makes the column floats
+    try:
+        return pc.cast(col, pa.int64())
+    except pa.ArrowInvalid:
+        pass
+    try:
+        return pc.cast(col, pa.float64())
+    except pa.ArrowInvalid:
+        return None
 
 
 def _json_numbers(col, int_limit: float) -> np.ndarray:

@@ -374,6 +374,9 @@ def _unique_keys(pairs):
 
 
 _DECODER = json.JSONDecoder(object_pairs_hook=_unique_keys)
+# The JSON Lines reader's own pieces, for the fast path (rvspec/columnar.py), which
+# decodes the distinct predicate cells of a block exactly as this reader does.
+JSON_DECODER, pred_values, BadValue = _DECODER, _pred_values, _BadValue
 _LONG_DIGITS = re.compile(rf"\d{{{MAX_INT_DIGITS + 1},}}")
 
 
