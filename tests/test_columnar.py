@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from hypothesis import given, note
+from hypothesis import given, note, settings
 from hypothesis import strategies as st
 from strategies import Signature, traces
 
@@ -179,3 +179,180 @@ def test_without_pyarrow_the_exact_reader_is_used(module, tmp_path, monkeypatch)
     r = CliRunner().invoke(main, ["check", str(tmp_path / "s.rv"), "--trace", str(path), "--exact"])
     assert outputs[0] == outputs[1] == (r.exit_code, r.output)
     assert outputs[0][0] == 1 and "VIOLATED" in outputs[0][1]
+
+
+# ---------------------------------------------------------------- JSON templates
+
+# Mutations of one line of a regular JSON Lines file (every line json.dumps of the same
+# keys in the same order, which the template reader reads), each something the template
+# must not misread: a different order or spacing, values of another JSON type, numbers
+# JSON does not allow (Python's float() does), keys and separators inside values, ...
+TEMPLATE_MUTATIONS = [
+    None,
+    ("swap", None),  # the same keys in another order
+    ("sub", ('"x": ', '"x":')), ("sub", ('"p": ', '"p" : ')), ("sub", ("}", " }")),
+    ("sub", ('{"time"', ' {"time"')), ("sub", ('"x": ', '"x":  ')),
+    ("value", ("x", "null")), ("value", ("x", "NaN")), ("value", ("x", "+1")),
+    ("value", ("x", "01")), ("value", ("x", "1.")), ("value", ("x", ".5")),
+    ("value", ("x", "1e2")), ("value", ("x", "-0")), ("value", ("x", "2E-1")),
+    ("value", ("x", "12345678901234567890")), ("value", ("x", "1e400")),
+    ("value", ("x", "true")), ("value", ("x", '"1"')), ("value", ("x", "[1]")),
+    ("value", ("x", '{"p": 1, "x": 2}')), ("value", ("p", "1")), ("value", ("p", "True")),
+    ("value", ("p", "null")), ("value", ("time", "-1")), ("value", ("time", '"soon"')),
+    ("value", ("at", '["a", 3]')), ("value", ("at", '["a:b"]')), ("value", ("at", "[[\"a\"]]")),
+    ("value", ("at", '["a", {"x": 1}]')), ("value", ("at", '[true]')), ("value", ("at", "[3.0]")),
+    ("value", ("at", '"a"')), ("value", ("at", '["\\u0061"]')), ("value", ("at", '["c"]')),
+    ("value", ("at", '[{"a": 1, "a": 2}]')), ("value", ("at", '["b", "b"]')),
+    ("value", ("at", '[ "a" ,3 ]')), ("value", ("at", '["a"], "x": 5')),
+    ("dup", "x"), ("drop", "p"), ("extra", '"q": 1'), ("extra", '"at(b)": true'),
+    ("extra", '"at(z, 2)": true'), ("truncate", None), ("two", None),
+]
+
+
+def mutate(line, kind):
+    if kind is None:
+        return line
+    what, arg = kind
+    d = json.loads(line)
+    if what == "swap":
+        keys = list(d)
+        keys[1], keys[2] = keys[2], keys[1]
+        return json.dumps({k: d[k] for k in keys})
+    if what == "sub":
+        return line.replace(arg[0], arg[1], 1)
+    if what == "value":
+        key, text = arg
+        return line.replace(f'"{key}": {json.dumps(d[key])}', f'"{key}": {text}', 1)
+    if what == "dup":
+        return line[:-1] + f', "{arg}": {json.dumps(d[arg])}}}'
+    if what == "drop":
+        return json.dumps({k: v for k, v in d.items() if k != arg})
+    if what == "extra":
+        return line[:-1] + f", {arg}}}"
+    if what == "truncate":
+        return line[:-1]
+    return line + " " + line  # two objects on one line
+
+
+@settings(max_examples=40)
+@given(traces(SIG, min_size=2, max_size=25), st.sampled_from(TEMPLATE_MUTATIONS),
+       st.integers(0, 1000), st.integers(40, 2000), st.booleans())
+def test_template_reader_equals_exact_reader(tmp_path_factory, module, trace, mutation, at,
+                                             block, ints):
+    lines = []
+    for s in trace:
+        d = {"time": s["time"], "p": s["p"], "x": s["x"], "at": sorted(s["at"], key=repr)}
+        if ints and d["x"] == int(d["x"]):
+            d["x"] = int(d["x"])
+        lines.append(json.dumps(d))
+    i = at % len(lines)
+    lines[i] = mutate(lines[i], mutation)
+    path = tmp_path_factory.mktemp("t") / "trace.jsonl"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    note(path.read_text())
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    fast = outcome(lambda: columnar.check_file(module, str(path), "jsonl", str(path),
+                                               block_bytes=block))
+    assert fast == exact
+
+
+def test_json_template():
+    keys, seps = columnar.json_template('{"time": 1.5, "at": ["a", "b"], "p(x)": true}\n')
+    assert keys == ["time", "at", "p(x)"]
+    assert seps == [b'{"time": ', b', "at": ', b', "p(x)": ']
+    assert columnar.json_template('{"a":1,"b" : [2]}')[1] == [b'{"a":', b',"b" : ']
+    for bad in ['{"a": 1, "a": 2}\n', '{"a:b": 1}\n', '{"a": "\\u0061"}\n', '[1]\n',
+                '{"a": 1} \n', '{"a": 1', ' {"a": 1}\n', '{"a": 1,}\n', "{}\n"]:
+        assert columnar.json_template(bad) is None, bad
+
+
+def _without_pyarrow_json(monkeypatch):
+    """Fail the test if a block reaches pyarrow's JSON reader or the exact reader."""
+    def fail(self, *a):
+        raise AssertionError("left the template reader")
+    monkeypatch.setattr(columnar._Checker, "_read_json", fail)
+    monkeypatch.setattr(columnar._Checker, "_exact", fail)
+
+
+def test_template_blocks_are_read_by_the_template(tmp_path, module, monkeypatch):
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join(json.dumps({"time": i / 4, "p": i % 3 > 0, "x": i % 5 - 1.5,
+                                        "at": ["a", 3][: i % 3]}) + "\n" for i in range(300)))
+    want = run_check(module, read_trace(str(path), Schema.of_module(module)), "t")
+    _without_pyarrow_json(monkeypatch)
+    got = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=1000)
+    assert got.steps == 300
+    assert [p.as_json() for p in got.properties] == [p.as_json() for p in want.properties]
+    assert any(not p.holds for p in got.properties)
+
+
+MULTI = """
+property OPEN = not opened(f1, r) or once opened(f1, w)
+property TWO = historically (not link(a, 2) or previously link(b, 3))
+"""
+
+
+@settings(max_examples=30)
+@given(st.lists(st.tuples(st.sets(st.sampled_from([("f1", "r"), ("f1", "w"), ("f2", "r")])),
+                          st.sets(st.sampled_from([("a", 2), ("b", 3), ("a", "2")]))),
+                min_size=1, max_size=20),
+       st.sampled_from([None, '[["f1"]]', '[["f1", "r", 1]]', '["f1"]', '[["f1", 2.5]]',
+                        '[["f1", true]]', '[["f1", null]]', '[["f1", "r"], []]']),
+       st.integers(0, 100), st.integers(30, 600), st.sampled_from(["jsonl", "csv"]))
+def test_multi_argument_predicates(tmp_path_factory, data, bad, at, block, fmt):
+    """Predicates of two arguments: JSON lists of lists (the template reader decodes
+    each distinct cell as the exact reader does), CSV columns ``p(a, b)``."""
+    module = load_spec_text(MULTI, "multi.rv")
+    if fmt == "jsonl":
+        lines = [json.dumps({"opened": sorted(map(list, o)), "link": sorted(map(list, k),
+                                                                            key=repr)})
+                 for o, k in data]
+        if bad is not None:
+            i = at % len(lines)
+            lines[i] = lines[i].replace('"opened": [', f'"opened": {bad[:-1]}, ', 1) \
+                if bad != '[["f1", "r"], []]' else lines[i].replace(
+                    '"opened": [', '"opened": [["f1", "r"], [], ', 1)
+    else:
+        cols = [("opened", ("f1", "r")), ("opened", ("f1", "w")), ("link", ("a", 2)),
+                ("link", ("b", 3))]
+        lines = ["opened(f1, r),opened(f1, w),link(a, 2),link(b, 3)"]
+        lines += [",".join(str(v in (o if n == "opened" else k)).lower() for n, v in cols)
+                  for o, k in data]
+    path = tmp_path_factory.mktemp("m") / f"trace.{fmt}"
+    path.write_text("\n".join(lines) + "\n")
+    note(path.read_text())
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    fast = outcome(lambda: columnar.check_file(module, str(path), fmt, str(path),
+                                               block_bytes=block))
+    assert fast == exact
+
+
+def test_multi_argument_lists_take_the_fast_path(tmp_path, monkeypatch):
+    module = load_spec_text(MULTI, "multi.rv")
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join(json.dumps({"opened": [["f1", "r"]] if i == 7 else [["f2", "r"]],
+                                        "link": [["a", 2], ["b", 3]]}) + "\n"
+                            for i in range(50)))
+    _without_pyarrow_json(monkeypatch)
+    r = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=400)
+    assert [(p.name, p.step) for p in r.properties] == [("OPEN", 7), ("TWO", 0)]
+
+
+def test_every_template_mutation(tmp_path, module):
+    """Each mutation above, at the first line of a block and inside one."""
+    base = [json.dumps({"time": i / 4, "p": i % 4 != 1, "x": [0.5, 2, -1.25][i % 3],
+                        "at": [["a"], [3, "b"], []][i % 3]}) for i in range(12)]
+    for mutation in TEMPLATE_MUTATIONS:
+        for i in (0, 5):
+            lines = list(base)
+            lines[i] = mutate(lines[i], mutation)
+            path = tmp_path / "trace.jsonl"
+            path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+            exact = outcome(lambda path=path: run_check(
+                module, read_trace(str(path), Schema.of_module(module)), str(path)))
+            for block in (150, 1 << 20):
+                fast = outcome(lambda path=path, block=block: columnar.check_file(
+                    module, str(path), "jsonl", str(path), block_bytes=block))
+                assert fast == exact, (mutation, i, block)
