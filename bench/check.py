@@ -1,6 +1,6 @@
 """End-to-end throughput of ``rvspec check`` against a plain Python loop.
 
-    python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--mcap]
+    python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--bags]
 
 Writes one random robot trace of ``--steps`` steps (time, orientation, speed,
 ``inside`` and ``dangerously_close`` as value lists) as JSON Lines and as CSV,
@@ -8,16 +8,23 @@ then, for each format and each of ``--repeat`` rounds, measures steps per
 second of:
 - ``rvspec check specs/safety.rv + SPEED`` as a command, start-up included
   (CA, OWE, OWW, OW from specs/safety.rv and ``SPEED = historically[0:20]
-  (speed < 12.5)``), its peak RSS from GNU time;
+  (speed < 12.5)``), and its peak RSS (``getrusage(RUSAGE_CHILDREN)`` in a
+  small runner process that starts it, so that this process's memory is not
+  counted). The compiled-monitor cache (rvspec/monitor_cache.py) is warmed by
+  one run first, in a cache directory of the bench's own; ``--cold`` empties
+  it before every run;
 - the same with ``--exact`` (the line-by-line reader);
 - the baseline: a Python loop reading the file with ``json``/``csv`` and
   feeding reelay's discrete-timed monitors for CA, OWE, OWW and SPEED, in
   this process (no start-up counted), which must find the same first
   violations as rvspec.
-``--big`` also measures the peak RSS of the fast path at 10x the steps (ten
-copies of the trace; to show it flat); ``--mcap`` times ``rvspec check`` on a trace of ``--mcap-steps``
-steps as a ROS 2 MCAP bag (rvspec/bags.py; CA, OWE, OWW, OW, SPEED read from
-Odometry and Bool topics). Prints the ranges over the rounds.
+``--big`` also checks ten copies of the trace (10x the steps) and prints the
+peak RSS next to that of the ``--steps`` run, to show it flat. ``--bags``
+times ``rvspec check`` on a trace of ``--bag-steps`` steps written as a ROS 2
+MCAP bag and as a ROS 2 sqlite3 (.db3) bag (rvspec/bags.py; CA, OWE, OWW, OW,
+SPEED read from Odometry and Bool topics, three messages a step); their
+baseline is a plain loop reading and deserialising the same messages with
+rosbags, without any monitor. Prints the ranges over the rounds.
 """
 
 from __future__ import annotations
@@ -25,6 +32,8 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -84,22 +93,31 @@ def write_traces(cols, directory: Path, block: int = 200_000) -> dict[str, Path]
     return paths
 
 
+# Runs a command and reports its wall time and peak RSS: RUSAGE_CHILDREN covers only the
+# children this small process waited for (the command), not the bench's own pages.
+RUNNER = """
+import resource, subprocess, sys, time
+t0 = time.perf_counter()
+status = subprocess.run(sys.argv[2:], stdout=open(sys.argv[1], "wb")).returncode
+secs = time.perf_counter() - t0
+print(secs, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, status)
+"""
+
+
 def run_cli(args: list[str]) -> tuple[float, int, dict]:
-    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command. The peak
-    is GNU time's (a child forked from this process would count the pages it shares
-    with this one, which holds the trace's columns)."""
-    prefix = ["/usr/bin/time", "-f", "%M"] if Path("/usr/bin/time").exists() else []
-    t0 = time.perf_counter()
-    proc = subprocess.run([*prefix, sys.executable, "-m", "rvspec.cli", *args,
-                           "--format", "json"], capture_output=True, cwd=ROOT)
-    secs = time.perf_counter() - t0
-    if proc.returncode not in (0, 1):
-        raise SystemExit(f"rvspec {' '.join(args)} failed with status {proc.returncode}: "
+    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command."""
+    with tempfile.NamedTemporaryFile(suffix=".json") as out:
+        proc = subprocess.run([sys.executable, "-c", RUNNER, out.name, sys.executable, "-m",
+                               "rvspec.cli", *args, "--format", "json"],
+                              capture_output=True, cwd=ROOT)
+        secs, rss, status = proc.stdout.split()
+        report = Path(out.name).read_bytes()
+    if int(status) not in (0, 1):
+        raise SystemExit(f"rvspec {' '.join(args)} failed with status {status}: "
                          f"{proc.stderr.decode()[-500:]}")
-    rss = int(proc.stderr.split()[-1]) if prefix else 0
-    report = json.loads(proc.stdout)
+    report = json.loads(report)
     firsts = {p["property"]: p.get("step", -1) for p in report["properties"]}
-    return secs, rss, firsts
+    return float(secs), int(rss), firsts
 
 
 def reelay_monitors():
@@ -136,6 +154,21 @@ def baseline(path: Path, fmt: str) -> tuple[float, dict]:
     return time.perf_counter() - t0, first
 
 
+def bag_baseline(path: Path) -> float:
+    """A plain rosbags loop: every message of the bag read and deserialised, nothing
+    monitored (the floor under any checker of the bag written with rosbags)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    t0 = time.perf_counter()
+    count = 0
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        for conn, _, raw in reader.messages(connections=reader.connections):
+            reader.deserialize(raw, conn.msgtype)
+            count += 1
+    return time.perf_counter() - t0
+
+
 def span(xs, fmt="{:.0f}"):
     lo, hi = min(xs), max(xs)
     return fmt.format(lo) if lo == hi else f"{fmt.format(lo)}-{fmt.format(hi)}"
@@ -147,30 +180,47 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--big", action="store_true", help="peak RSS at 10x the steps too")
-    ap.add_argument("--mcap", action="store_true", help="also check a trace as MCAP")
-    ap.add_argument("--mcap-steps", type=int, default=100_000)
+    ap.add_argument("--bags", "--mcap", action="store_true",
+                    help="also check the trace as MCAP and .db3 bags")
+    ap.add_argument("--bag-steps", "--mcap-steps", type=int, default=100_000)
     ap.add_argument("--skip-exact", action="store_true", help="do not time --exact")
+    ap.add_argument("--cold", action="store_true",
+                    help="empty the compiled-monitor cache before every rvspec run")
     args = ap.parse_args(argv)
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        cache = tmp / "monitor-cache"
+        os.environ["RVSPEC_CACHE_DIR"] = str(cache)
+
+        def check(path, *extra):
+            if args.cold:
+                shutil.rmtree(cache, ignore_errors=True)
+            return run_cli(["check", str(spec), "--trace", str(path), *extra])
+
         spec = tmp / "bench.rv"
         spec.write_text((ROOT / "specs" / "safety.rv").read_text() + "\n" + SPEED + "\n")
         cols = make_columns(args.steps, args.seed)
         paths = write_traces(cols, tmp)
-        if args.mcap:
-            paths["mcap"] = write_mcap(make_columns(args.mcap_steps, args.seed),
-                                       tmp / "trace.mcap")
+        steps = dict.fromkeys(paths, args.steps)
+        if args.bags:
+            bag_cols = make_columns(args.bag_steps, args.seed)
+            for kind in ("mcap", "db3"):
+                paths[kind] = write_bag(bag_cols, tmp / f"trace.{kind}", kind)
+                steps[kind] = args.bag_steps
             (tmp / "map.yaml").write_text(MCAP_MAP)
+        check(paths["csv"])  # warms the cache (and the page cache)
         results: dict[str, dict[str, list]] = {}
         for _ in range(args.repeat):
             for fmt, path in paths.items():
                 r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": []})
-                extra = ["--map", str(tmp / "map.yaml")] if fmt == "mcap" else []
-                secs, rss, firsts = run_cli(["check", str(spec), "--trace", str(path), *extra])
-                r["fast"].append((args.mcap_steps if fmt == "mcap" else args.steps) / secs)
+                bag = fmt in ("mcap", "db3")
+                extra = ["--map", str(tmp / "map.yaml")] if bag else []
+                secs, rss, firsts = check(path, *extra)
+                r["fast"].append(steps[fmt] / secs)
                 r["rss"].append(rss / 1024)
-                if fmt == "mcap":
+                if bag:
+                    r["base"].append(steps[fmt] / bag_baseline(path))
                     continue
                 b_secs, b_first = baseline(path, fmt)
                 r["base"].append(args.steps / b_secs)
@@ -179,34 +229,39 @@ def main(argv=None):
                         raise SystemExit(f"{fmt} {name}: rvspec's first violation is at "
                                          f"{firsts[name]}, reelay's at {step}")
                 if not args.skip_exact:
-                    e_secs, _, e_firsts = run_cli(["check", str(spec), "--trace", str(path),
-                                                   "--exact"])
+                    e_secs, _, e_firsts = check(path, "--exact")
                     assert e_firsts == firsts
                     r["exact"].append(args.steps / e_secs)
-        print(f"{args.steps} steps, {args.repeat} rounds; steps/s end to end "
-              f"(rvspec as a command, start-up included; the baseline loop in-process)")
-        print(f"{'format':8} {'rvspec check':>16} {'--exact':>14} {'json/csv+reelay':>16} "
-              f"{'ratio':>10} {'peak RSS MB':>12}")
+        print(f"{args.steps} steps ({args.bag_steps} for the bags), {args.repeat} rounds; "
+              f"steps/s end to end (rvspec as a command, start-up included, monitor cache "
+              f"{'cold' if args.cold else 'warm'}; the baselines in-process)")
+        print(f"{'format':8} {'rvspec check':>16} {'--exact':>14} {'baseline':>16} "
+              f"{'ratio':>10} {'peak RSS MB':>12}  baseline")
         for fmt, r in results.items():
             ratios = [f / b for f, b in zip(r["fast"], r["base"], strict=False)]
+            what = "rosbags read+deserialise only" if fmt in ("mcap", "db3") \
+                else f"{'json' if fmt == 'jsonl' else 'csv'} + reelay"
             print(f"{fmt:8} {span(r['fast']):>16} {span(r['exact']) if r['exact'] else '-':>14} "
-                  f"{span(r['base']) if r['base'] else '-':>16} "
-                  f"{span(ratios, '{:.1f}x') if ratios else '-':>10} {span(r['rss']):>12}")
+                  f"{span(r['base']):>16} {span(ratios, '{:.1f}x'):>10} "
+                  f"{span(r['rss']):>12}  {what}")
         if args.big:
             # ten copies of the trace, one after the other: these specs count steps, so
             # the repeated times are not read, and writing is quick
             big = args.steps * 10
-            for fmt, path in write_traces(cols, tmp).items():
+            for fmt in ("jsonl", "csv"):
                 path10 = tmp / f"big.{fmt}"
-                with open(path, "rb") as f, open(path10, "wb") as out:
+                with open(paths[fmt], "rb") as f, open(path10, "wb") as out:
                     header = f.readline() if fmt == "csv" else b""
                     out.write(header)
                     body = f.read()
                     for _ in range(10):
                         out.write(body)
                 del body
-                secs, rss, _ = run_cli(["check", str(spec), "--trace", str(path10)])
-                print(f"{fmt:8} {big} steps: {big / secs:.0f} steps/s, peak RSS {rss / 1024:.0f} MB")
+                secs, rss, _ = check(path10)
+                print(f"{fmt:8} {big} steps: {big / secs:.0f} steps/s, peak RSS "
+                      f"{rss / 1024:.0f} MB (at {args.steps} steps: "
+                      f"{span(results[fmt]['rss'])} MB)")
+                path10.unlink()
 
 
 MCAP_MAP = """\
@@ -217,10 +272,10 @@ dangerously_close(obstacles): {topic: /close, field: data}
 """
 
 
-def write_mcap(cols, path: Path) -> Path:
-    """The columns as a ROS 2 MCAP file: Odometry on /odom (the compass heading as a
-    yaw quaternion, the speed as linear.x), Bools on /inside_eastway and /close, all
-    three at each step's time. Written by rosbags into a bag directory."""
+def write_bag(cols, path: Path, kind: str = "mcap") -> Path:
+    """The columns as a ROS 2 bag (``kind`` mcap or db3): Odometry on /odom (the compass
+    heading as a yaw quaternion, the speed as linear.x), Bools on /inside_eastway and
+    /close, all three at each step's time. Written by rosbags into a bag directory."""
     import math
 
     from rosbags.rosbag2 import StoragePlugin, Writer
@@ -229,7 +284,8 @@ def write_mcap(cols, path: Path) -> Path:
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T, g = ts.types, "geometry_msgs/msg/"
     zeros = np.zeros(36)
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+    plugin = StoragePlugin.MCAP if kind == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as w:
         odom = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
         inside = w.add_connection("/inside_eastway", "std_msgs/msg/Bool", typestore=ts)
         close = w.add_connection("/close", "std_msgs/msg/Bool", typestore=ts)
@@ -256,6 +312,7 @@ def write_mcap(cols, path: Path) -> Path:
             w.write(close, t_ns, ts.serialize_cdr(T["std_msgs/msg/Bool"](data=c),
                                                   "std_msgs/msg/Bool"))
     return path
+
 
 if __name__ == "__main__":
     main()

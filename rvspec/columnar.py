@@ -402,42 +402,42 @@ class _Checker:
         for j, h in enumerate(keys):
             start, end = cuts[j][1], cuts[j + 1][0] if j + 1 < len(keys) else "}"
             cells = table.column(j + 1)
-            if not pc.all(pc.and_(pc.starts_with(cells, start),
-                                  pc.ends_with(cells, end))).as_py():
-                return None
-            # a cell shorter than start + end would give "": never a value below
-            col = pc.utf8_slice_codeunits(cells, len(start), -len(end))
             pred = traces.split_pred_key(h) if "(" in h else None
-            if h == "time":
-                time_text = col
+            col = cells  # a key no property reads: _json_columns leaves it to the exact reader
             if h in s.numbers or h == "time":
-                col = _template_numbers(col)
-            elif h in s.booleans or pred is not None:
-                true = pc.equal(col, "true")
-                if not pc.all(pc.or_(true, pc.equal(col, "false"))).as_py():
+                numbers = _template_numbers(cells, start, end)
+                if numbers is None:
                     return None
-                col = true
+                col, texts = numbers
+                if h == "time":
+                    time_text = texts
+            elif h in s.booleans or pred is not None:
+                col = pc.equal(cells, f"{start}true{end}")
+                if not pc.all(pc.or_(col, pc.equal(cells, f"{start}false{end}"))).as_py():
+                    return None
             elif h in s.predicates:
-                values = self._template_list(h, col)
+                values = self._template_list(h, cells, start, end)
                 if values is None:
                     return None
                 resolved[h] = values
-            if col is None:
-                return None
             columns.append(col)
         return pa.table(columns, names=keys), resolved, time_text
 
-    def _template_list(self, key, col):
-        """A predicate's cells (JSON text): {value: bool array} for the values the
-        spec reads, each distinct cell decoded as the exact reader decodes it; None
-        for a cell the exact reader would refuse (it says where)."""
-        encoded = col.combine_chunks().dictionary_encode()
+    def _template_list(self, key, cells, start: str, end: str):
+        """A predicate's cells (``start + JSON text + end``): {value: bool array}
+        for the values the spec reads, each distinct cell decoded as the exact
+        reader decodes it; None for a cell the exact reader would refuse (it says
+        where)."""
+        encoded = cells.combine_chunks().dictionary_encode()
         indices = encoded.indices.to_numpy()
         arity = self.schema.predicates[key]
         values = []
         for cell in encoded.dictionary.to_pylist():
+            if len(cell) <= len(start) + len(end) or not (
+                    cell.startswith(start) and cell.endswith(end)):
+                return None
             try:
-                v = traces.JSON_DECODER.decode(cell)
+                v = traces.JSON_DECODER.decode(cell[len(start):len(cell) - len(end)])
                 if not isinstance(v, list):
                     return None
                 values.append(traces.pred_values(v, key, arity))
@@ -594,7 +594,6 @@ def _maybe_blank(block: bytes) -> bool:
 # ---------------------------------------------------------------- JSON templates
 
 _MAX_TEMPLATE_KEYS = 200
-_JSON_NUMBER = r"^-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?$"
 _WS = " \t"
 
 
@@ -677,25 +676,71 @@ class _JsonTexts:
         return json.loads(self.texts[i].as_py())
 
 
-def _template_numbers(col):
-    """A column of JSON number texts as int64 (every cell an integer) or float64,
-    None when a cell is not a JSON number. Arrow's text-to-float conversion is
-    correctly rounded, as Python's float() is."""
+# byte classes of JSON numbers (0: no byte of a number)
+_DIGIT, _MINUS, _PLUS, _DOT, _EXP = 1, 2, 3, 4, 5
+_NUMBER_BYTES = np.zeros(256, dtype=np.uint8)
+_NUMBER_BYTES[ord("0"):ord("9") + 1] = _DIGIT
+_NUMBER_BYTES[[ord("-"), ord("+"), ord("."), ord("e"), ord("E")]] = [_MINUS, _PLUS, _DOT,
+                                                                    _EXP, _EXP]
+
+
+def floats_are_json(data: np.ndarray, offsets: np.ndarray) -> bool:
+    """Whether every text ``data[offsets[i]:offsets[i + 1]]``, each one that
+    Arrow's text-to-float cast accepts, is a JSON number
+    ``-?(0|[1-9][0-9]*)(\\.[0-9]+)?([eE][+-]?[0-9]+)?`` (ten times faster than
+    pyarrow's regular expressions). Arrow's parser takes ``[+-]?``, digits with
+    a dot anywhere among them and an optional exponent (``[eE][+-]?digits``),
+    ``inf``, ``nan``, ``infinity``; JSON wants no letters but e and E, no plus
+    sign in front, a digit on each side of the dot, and no leading zero, which
+    is what is checked (tests/test_columnar.py compares the two grammars)."""
+    if len(offsets) < 2:
+        return True
+    base = offsets[0]
+    cls = _NUMBER_BYTES[data[base:offsets[-1]]]
+    if not cls.all():
+        return False  # a byte no number has: inf, nan
+    starts, ends = offsets[:-1] - base, offsets[1:] - base - 1
+    if (ends < starts).any():
+        return False
+    digit0 = starts + (cls[starts] == _MINUS)  # where the integer part starts
+    if (digit0 > ends).any() or (cls[digit0] != _DIGIT).any() or (cls[ends] != _DIGIT).any():
+        return False  # "+1", ".5", "-.5", "1."
+    zero = (data[digit0 + base] == ord("0")) & (digit0 < ends)
+    if (cls[digit0[zero] + 1] == _DIGIT).any():
+        return False  # a leading zero: "01"
+    # a dot is neither first nor last (above), so its neighbours are in its text
+    dots = np.flatnonzero(cls == _DOT)
+    return not ((cls[dots - 1] != _DIGIT) | (cls[dots + 1] != _DIGIT)).any()  # "1.e5"
+
+
+def _template_numbers(cells, start: str, end: str):
+    """The numbers of a column of cells ``start + number + end`` as float64, None
+    when a cell is not of that form with a JSON number. Arrow's text-to-float
+    conversion is correctly rounded, as Python's float() is."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    if not pc.all(pc.match_substring_regex(col, _JSON_NUMBER)).as_py():
+    if not pc.all(pc.and_(pc.starts_with(cells, start), pc.ends_with(cells, end))).as_py():
         return None
-    # JSON numbers that Arrow reads as int64 are the integers (digits and a sign):
-    # ints in the exact reader too; any fraction or exponent makes the column floats
+    a, b = len(start.encode()), len(end.encode())
+    texts = pc.binary_slice(cells.cast(pa.binary()), a, -b).combine_chunks()
+    offsets = np.frombuffer(texts.buffers()[1], dtype=np.int32)[
+        texts.offset:texts.offset + len(texts) + 1]
+    data = np.frombuffer(texts.buffers()[2], dtype=np.uint8) if len(texts) else \
+        np.zeros(0, dtype=np.uint8)
+    # a cell shorter than start + end slices to an overlap, which is never a number:
+    # lengths are checked against the cells'
+    if (np.diff(offsets) != pc.binary_length(cells).to_numpy() - a - b).any():
+        return None
+    texts = texts.cast(pa.string())
+    # Integers become floats too, as pyarrow's JSON reader's columns do in
+    # _json_numbers, which refuses the integral values too big to mean the same
+    # as a float; reports take the time from the text (_JsonTexts).
     try:
-        return pc.cast(col, pa.int64())
-    except pa.ArrowInvalid:
-        pass
-    try:
-        return pc.cast(col, pa.float64())
+        numbers = pc.cast(texts, pa.float64())
     except pa.ArrowInvalid:
         return None
+    return (numbers, texts) if floats_are_json(data, offsets) else None
 
 
 def _json_numbers(col, int_limit: float) -> np.ndarray:

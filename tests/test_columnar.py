@@ -9,6 +9,7 @@ bytes up to the whole file so that every kind of block boundary happens.
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from hypothesis import given, note, settings
@@ -356,3 +357,47 @@ def test_every_template_mutation(tmp_path, module):
                 fast = outcome(lambda path=path, block=block: columnar.check_file(
                     module, str(path), "jsonl", str(path), block_bytes=block))
                 assert fast == exact, (mutation, i, block)
+
+
+JSON_NUMBER = re.compile(r"-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?")
+
+
+def _floats_are_json(texts):
+    """columnar.floats_are_json over ``texts``, given only what Arrow's cast accepts
+    (as in the reader), or None when the cast refuses one of them."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    arr = pa.array(texts, pa.string())
+    try:
+        floats = pc.cast(arr, pa.float64()).to_pylist()
+    except pa.ArrowInvalid:
+        return None
+    data = b"".join(t.encode() for t in texts)
+    offsets = np.cumsum([0] + [len(t.encode()) for t in texts])
+    return columnar.floats_are_json(np.frombuffer(data, dtype=np.uint8), offsets), floats
+
+
+@settings(max_examples=300)
+@given(st.lists(st.text("0123456789-+.eEinfaxd ", max_size=7), min_size=1, max_size=4))
+def test_floats_are_json_is_the_json_number_grammar(texts):
+    """The fast check of the template reader (numbers Arrow accepts, narrowed to
+    JSON's) accepts exactly JSON's numbers, and their floats are Python's."""
+    json_ok = all(JSON_NUMBER.fullmatch(t) for t in texts)
+    got = _floats_are_json(texts)
+    if got is None:
+        assert not json_ok  # every JSON number is one Arrow reads
+        return
+    ok, floats = got
+    assert ok == json_ok
+    if ok:
+        assert floats == [float(json.loads(t)) for t in texts]
+
+
+def test_floats_are_json_cases():
+    for good in ["0", "-0", "10", "1.5", "-0.25e-3", "1E+05", "0e5", "123456789012345678901"]:
+        assert _floats_are_json([good, "7"])[0], good
+    for bad in ["01", "-01", "+1", ".5", "1.", "-.5", "1.e5", "inf", "nan", "Infinity", "00"]:
+        got = _floats_are_json(["7", bad, "8"])
+        assert got is None or not got[0], bad
