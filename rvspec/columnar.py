@@ -337,7 +337,7 @@ class _Checker:
         """A column of ``;``-separated values: each distinct cell's values as
         the exact reader parses them (``traces.event_value``)."""
         arity = self.schema.predicates[key]
-        encoded = col.combine_chunks().dictionary_encode()
+        encoded = _arrow("dictionary_encode", col.combine_chunks())
         cells = encoded.dictionary.to_pylist()
         indices = encoded.indices.to_numpy()
         if not self.csv_typed and any(not cell.strip() for cell in cells):
@@ -370,7 +370,6 @@ class _Checker:
         the template's object with these keys once each and these values,
         which is what the exact reader reads."""
         import pyarrow as pa
-        import pyarrow.compute as pc
         import pyarrow.csv as pcsv
 
         if b"\\" in block:
@@ -395,7 +394,7 @@ class _Checker:
             return None
         if table.num_rows != lines:
             return None
-        if not pc.all(pc.equal(table.column(0), cuts[0][0])).as_py():
+        if not _all(_arrow("equal", table.column(0), cuts[0][0])):
             return None
         s = self.schema
         columns, resolved, time_text = [], {}, None
@@ -412,8 +411,8 @@ class _Checker:
                 if h == "time":
                     time_text = texts
             elif h in s.booleans or pred is not None:
-                col = pc.equal(cells, f"{start}true{end}")
-                if not pc.all(pc.or_(col, pc.equal(cells, f"{start}false{end}"))).as_py():
+                col = _arrow("equal", cells, f"{start}true{end}")
+                if not _all(_arrow("or", col, _arrow("equal", cells, f"{start}false{end}"))):
                     return None
             elif h in s.predicates:
                 values = self._template_list(h, cells, start, end)
@@ -428,7 +427,7 @@ class _Checker:
         for the values the spec reads, each distinct cell decoded as the exact
         reader decodes it; None for a cell the exact reader would refuse (it says
         where)."""
-        encoded = cells.combine_chunks().dictionary_encode()
+        encoded = _arrow("dictionary_encode", cells.combine_chunks())
         indices = encoded.indices.to_numpy()
         arity = self.schema.predicates[key]
         values = []
@@ -540,28 +539,25 @@ class _Checker:
         if pa.types.is_null(item):
             return  # only empty lists
         if self.schema.predicates[key] != 1 or not (
-                pa.types.is_string(item) or pa.types.is_integer(item)
-                or pa.types.is_floating(item)):
-            raise _Exact  # tuples, Booleans (True == 1 in a Python set), nesting
+                pa.types.is_string(item) or pa.types.is_integer(item)):
+            # tuples, Booleans (True == 1 in a Python set), nesting; and floats, which
+            # the exact reader refuses (pyarrow also makes integers beyond int64 floats)
+            raise _Exact
         col = col.combine_chunks()
         offsets = col.offsets.to_numpy()
-        flat = col.values.slice(offsets[0], offsets[-1] - offsets[0]).to_numpy(
-            zero_copy_only=False)
+        flat = col.values.slice(offsets[0], offsets[-1] - offsets[0])
+        if flat.null_count:
+            raise _Exact  # a null value: the exact reader refuses it
         if self.declared:
-            self._require_domain(key, set(np.unique(flat).tolist()))
+            self._require_domain(key, set(_arrow("unique", flat).to_pylist()))
         parents = np.repeat(np.arange(len(col)), np.diff(offsets))
         n = len(col)
         for c in self.module.PREDICATE_VALUES.get(key) or ():
-            if pa.types.is_string(item):
-                if not isinstance(c, str):
-                    continue  # a JSON string never equals a number
-                hit = flat == c
-            else:
-                if isinstance(c, str):
-                    continue
-                if abs(c) >= TIME_INT_LIMIT:
-                    raise _Exact
-                hit = flat == float(c) if pa.types.is_floating(item) else flat == c
+            if isinstance(c, str) != pa.types.is_string(item):
+                continue  # a JSON string never equals a number
+            if not isinstance(c, str) and abs(c) >= 2**63:
+                continue  # never an int64
+            hit = _arrow("equal", flat, c).to_numpy(zero_copy_only=False)
             x = np.zeros(n, dtype=bool)
             x[parents[hit]] = True
             self._add_pred(columns, key, c, x)
@@ -644,6 +640,32 @@ def json_template(line: str) -> tuple[list[str], list[bytes]] | None:
     return keys, seps
 
 
+def _compute():
+    # pyarrow.compute builds a Python wrapper for each of its hundreds of functions
+    # when imported (0.1-0.3 s of a check's start-up here); its kernels are called
+    # by name instead
+    import pyarrow._compute
+
+    return pyarrow._compute
+
+
+def _arrow(name: str, *args, options=None):
+    """Arrow's compute function ``name`` on ``args``."""
+    return _compute().call_function(name, list(args), options)
+
+
+def _all(mask) -> bool:
+    return _arrow("all", mask).as_py()
+
+
+def _substring(pattern: str):
+    return _compute().MatchSubstringOptions(pattern)
+
+
+def _cast(x, target):
+    return _arrow("cast", x, options=_compute().CastOptions.safe(target))
+
+
 def _count_lines(block: bytes) -> int:
     """Lines as Python's text streams count them (LF, CRLF or a lone CR ends
     a line; a last line without an end counts)."""
@@ -718,26 +740,27 @@ def _template_numbers(cells, start: str, end: str):
     when a cell is not of that form with a JSON number. Arrow's text-to-float
     conversion is correctly rounded, as Python's float() is."""
     import pyarrow as pa
-    import pyarrow.compute as pc
 
-    if not pc.all(pc.and_(pc.starts_with(cells, start), pc.ends_with(cells, end))).as_py():
+    if not _all(_arrow("and", _arrow("starts_with", cells, options=_substring(start)),
+                       _arrow("ends_with", cells, options=_substring(end)))):
         return None
     a, b = len(start.encode()), len(end.encode())
-    texts = pc.binary_slice(cells.cast(pa.binary()), a, -b).combine_chunks()
+    texts = _arrow("binary_slice", _cast(cells, pa.binary()),
+                   options=_compute().SliceOptions(a, -b)).combine_chunks()
     offsets = np.frombuffer(texts.buffers()[1], dtype=np.int32)[
         texts.offset:texts.offset + len(texts) + 1]
     data = np.frombuffer(texts.buffers()[2], dtype=np.uint8) if len(texts) else \
         np.zeros(0, dtype=np.uint8)
     # a cell shorter than start + end slices to an overlap, which is never a number:
     # lengths are checked against the cells'
-    if (np.diff(offsets) != pc.binary_length(cells).to_numpy() - a - b).any():
+    if (np.diff(offsets) != _arrow("binary_length", cells).to_numpy() - a - b).any():
         return None
-    texts = texts.cast(pa.string())
+    texts = _cast(texts, pa.string())
     # Integers become floats too, as pyarrow's JSON reader's columns do in
     # _json_numbers, which refuses the integral values too big to mean the same
     # as a float; reports take the time from the text (_JsonTexts).
     try:
-        numbers = pc.cast(texts, pa.float64())
+        numbers = _cast(texts, pa.float64())
     except pa.ArrowInvalid:
         return None
     return (numbers, texts) if floats_are_json(data, offsets) else None

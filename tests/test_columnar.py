@@ -401,3 +401,19 @@ def test_floats_are_json_cases():
     for bad in ["01", "-01", "+1", ".5", "1.", "-.5", "1.e5", "inf", "nan", "Infinity", "00"]:
         got = _floats_are_json(["7", bad, "8"])
         assert got is None or not got[0], bad
+
+
+@pytest.mark.parametrize("cell", ["[3.0]", "[2.5]", "[1e20]", "[12345678901234567890]", "[null]",
+                                  '["3"]', "[3, 1]", "[true]", "[-9223372036854775809]"])
+def test_number_lists(tmp_path, cell):
+    """Predicate lists of numbers only (pyarrow types them numbers): floats, nulls
+    and integers beyond int64 are errors of the exact reader, not values."""
+    module = load_spec_text("property A = not at(3)\nproperty B = once at(1)", "n.rv")
+    path = tmp_path / "t.jsonl"
+    for first in ('{"at": [1]}', '{"at":[1]}'):  # with and without the template
+        path.write_text(f'{first}\n{{"at": {cell}}}\n{{"at": []}}\n')
+        exact = outcome(lambda: run_check(module, read_trace(str(path),
+                                                             Schema.of_module(module)),
+                                          str(path)))
+        fast = outcome(lambda: columnar.check_file(module, str(path), "jsonl", str(path)))
+        assert fast == exact, cell
