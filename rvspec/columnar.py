@@ -153,6 +153,7 @@ class _Checker:
             step = first.get(p.name, -1)
             if p.holds and step >= 0:
                 t = None if report_times is None else report_times[step - n0]
+                t = t.item() if isinstance(t, np.generic) else t
                 p.violated_at(step, line + step - n0, {"time": t})
 
     def _exact(self, line, chunks, text=()):
@@ -331,7 +332,7 @@ class _Checker:
                 if key in s.numbers:
                     columns[key] = x
         times = report_times if s.uses_time else None
-        return columns, times, None if report_times is None else report_times.tolist()
+        return columns, times, report_times
 
     def _csv_list(self, columns, key, col):
         """A column of ``;``-separated values: each distinct cell's values as
