@@ -219,6 +219,8 @@ class _Checker:
         exact reader might read the block differently."""
         if b"\r" in block and b"\r" in block.replace(b"\r\n", b""):
             raise _Exact  # a lone CR ends a line there
+        if block.startswith(b"\xef\xbb\xbf"):
+            raise _Exact  # a byte-order mark inside the file (pyarrow would skip it)
         if not block.isascii():
             try:
                 block.decode("utf-8")

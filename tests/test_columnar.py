@@ -417,3 +417,19 @@ def test_number_lists(tmp_path, cell):
                                           str(path)))
         fast = outcome(lambda: columnar.check_file(module, str(path), "jsonl", str(path)))
         assert fast == exact, cell
+
+
+@pytest.mark.parametrize("fmt,text", [("jsonl", '{"x": 1}\n\ufeff{"x": 2}\n{"x": 3}\n'),
+                                      ("csv", "x\n1\n\ufeff2\n3\n")])
+def test_a_byte_order_mark_inside_the_file(tmp_path, fmt, text):
+    """pyarrow skips a byte-order mark at the start of what it parses: one that starts
+    a block in the middle of the file is the exact reader's error, not skipped."""
+    module = load_spec_text("property A = x < 5", "b.rv")
+    path = tmp_path / f"t.{fmt}"
+    path.write_text(text, encoding="utf-8")
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    assert exact[0] == "error"
+    for block in range(1, len(text.encode()) + 1):
+        assert outcome(lambda block=block: columnar.check_file(
+            module, str(path), fmt, str(path), block_bytes=block)) == exact
