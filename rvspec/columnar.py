@@ -738,27 +738,31 @@ def floats_are_json(data: np.ndarray, offsets: np.ndarray) -> bool:
     return not ((cls[dots - 1] != _DIGIT) | (cls[dots + 1] != _DIGIT)).any()  # "1.e5"
 
 
+def _offsets(arr) -> np.ndarray:
+    """The value offsets of a string or binary Array (int32)."""
+    return np.frombuffer(arr.buffers()[1], dtype=np.int32)[arr.offset:arr.offset + len(arr) + 1]
+
+
 def _template_numbers(cells, start: str, end: str):
-    """The numbers of a column of cells ``start + number + end`` as float64, None
-    when a cell is not of that form with a JSON number. Arrow's text-to-float
-    conversion is correctly rounded, as Python's float() is."""
+    """The numbers of a column of cells ``start + number + end`` as float64 (and
+    the numbers' texts, binary), None when a cell is not of that form with a JSON
+    number. Arrow's text-to-float conversion is correctly rounded, as Python's
+    float() is."""
     import pyarrow as pa
 
     if not _all(_arrow("and", _arrow("starts_with", cells, options=_substring(start)),
                        _arrow("ends_with", cells, options=_substring(end)))):
         return None
     a, b = len(start.encode()), len(end.encode())
-    texts = _arrow("binary_slice", _cast(cells, pa.binary()),
-                   options=_compute().SliceOptions(a, -b)).combine_chunks()
-    offsets = np.frombuffer(texts.buffers()[1], dtype=np.int32)[
-        texts.offset:texts.offset + len(texts) + 1]
-    data = np.frombuffer(texts.buffers()[2], dtype=np.uint8) if len(texts) else \
-        np.zeros(0, dtype=np.uint8)
+    cells = _cast(cells, pa.binary()).combine_chunks()
+    texts = _arrow("binary_slice", cells, options=_compute().SliceOptions(a, -b))
+    offsets = _offsets(texts)
     # a cell shorter than start + end slices to an overlap, which is never a number:
     # lengths are checked against the cells'
-    if (np.diff(offsets) != _arrow("binary_length", cells).to_numpy() - a - b).any():
+    if (np.diff(offsets) != np.diff(_offsets(cells)) - a - b).any():
         return None
-    texts = _cast(texts, pa.string())
+    buffer = texts.buffers()[2]
+    data = np.zeros(0, dtype=np.uint8) if buffer is None else np.frombuffer(buffer, np.uint8)
     # Integers become floats too, as pyarrow's JSON reader's columns do in
     # _json_numbers, which refuses the integral values too big to mean the same
     # as a float; reports take the time from the text (_JsonTexts).

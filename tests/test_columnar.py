@@ -193,6 +193,7 @@ TEMPLATE_MUTATIONS = [
     ("swap", None),  # the same keys in another order
     ("sub", ('"x": ', '"x":')), ("sub", ('"p": ', '"p" : ')), ("sub", ("}", " }")),
     ("sub", ('{"time"', ' {"time"')), ("sub", ('"x": ', '"x":  ')),
+    ("value", ("x", "")), ("value", ("time", "")), ("value", ("p", "")), ("value", ("at", "")),
     ("value", ("x", "null")), ("value", ("x", "NaN")), ("value", ("x", "+1")),
     ("value", ("x", "01")), ("value", ("x", "1.")), ("value", ("x", ".5")),
     ("value", ("x", "1e2")), ("value", ("x", "-0")), ("value", ("x", "2E-1")),
