@@ -8,6 +8,7 @@ bytes up to the whole file so that every kind of block boundary happens.
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 
@@ -184,6 +185,12 @@ def test_without_pyarrow_the_exact_reader_is_used(module, tmp_path, monkeypatch)
 
 # ---------------------------------------------------------------- JSON templates
 
+
+def examples(fraction: float) -> int:
+    """This fraction of the current hypothesis profile's examples (60 in CI, 2000 deep)."""
+    return max(10, int(settings().max_examples * fraction))
+
+
 # Mutations of one line of a regular JSON Lines file (every line json.dumps of the same
 # keys in the same order, which the template reader reads), each something the template
 # must not misread: a different order or spacing, values of another JSON type, numbers
@@ -236,7 +243,7 @@ def mutate(line, kind):
     return line + " " + line  # two objects on one line
 
 
-@settings(max_examples=40)
+@settings(max_examples=examples(1 / 3))
 @given(traces(SIG, min_size=2, max_size=25), st.sampled_from(TEMPLATE_MUTATIONS),
        st.integers(0, 1000), st.integers(40, 2000), st.booleans())
 def test_template_reader_equals_exact_reader(tmp_path_factory, module, trace, mutation, at,
@@ -295,7 +302,12 @@ property TWO = historically (not link(a, 2) or previously link(b, 3))
 """
 
 
-@settings(max_examples=30)
+@functools.cache
+def multi_module():
+    return load_spec_text(MULTI, "multi.rv")
+
+
+@settings(max_examples=examples(1 / 4))
 @given(st.lists(st.tuples(st.sets(st.sampled_from([("f1", "r"), ("f1", "w"), ("f2", "r")])),
                           st.sets(st.sampled_from([("a", 2), ("b", 3), ("a", "2")]))),
                 min_size=1, max_size=20),
@@ -305,7 +317,7 @@ property TWO = historically (not link(a, 2) or previously link(b, 3))
 def test_multi_argument_predicates(tmp_path_factory, data, bad, at, block, fmt):
     """Predicates of two arguments: JSON lists of lists (the template reader decodes
     each distinct cell as the exact reader does), CSV columns ``p(a, b)``."""
-    module = load_spec_text(MULTI, "multi.rv")
+    module = multi_module()
     if fmt == "jsonl":
         lines = [json.dumps({"opened": sorted(map(list, o)), "link": sorted(map(list, k),
                                                                             key=repr)})
@@ -332,7 +344,7 @@ def test_multi_argument_predicates(tmp_path_factory, data, bad, at, block, fmt):
 
 
 def test_multi_argument_lists_take_the_fast_path(tmp_path, monkeypatch):
-    module = load_spec_text(MULTI, "multi.rv")
+    module = multi_module()
     path = tmp_path / "t.jsonl"
     path.write_text("".join(json.dumps({"opened": [["f1", "r"]] if i == 7 else [["f2", "r"]],
                                         "link": [["a", 2], ["b", 3]]}) + "\n"
@@ -380,7 +392,7 @@ def _floats_are_json(texts):
     return columnar.floats_are_json(np.frombuffer(data, dtype=np.uint8), offsets), floats
 
 
-@settings(max_examples=300)
+@settings(max_examples=examples(1))
 @given(st.lists(st.text("0123456789-+.eEinfaxd ", max_size=7), min_size=1, max_size=4))
 def test_floats_are_json_is_the_json_number_grammar(texts):
     """The fast check of the template reader (numbers Arrow accepts, narrowed to
