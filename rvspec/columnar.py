@@ -25,6 +25,7 @@ returns None and the caller reads the trace line by line.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import re
@@ -80,11 +81,26 @@ def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
         f = open(path, "rb")
     except OSError as e:
         raise TraceError(f"cannot read trace: {e.strerror}", path) from None
-    with f:
+    with f, _system_memory_pool():
         report = _Checker(module, schema, f, fmt, trace_name, report, block_bytes,
                           traces.UnreadKeys(schema, trace_name, warn)).run()
     _require_steps(report.steps, trace_name)
     return report
+
+
+@contextlib.contextmanager
+def _system_memory_pool():
+    """pyarrow's allocations from the C library's malloc while checking: its default
+    pool (mimalloc) keeps the blocks' freed memory, which made the peak RSS grow by
+    20-40 MB from 1 M to 10 M steps; malloc returns it (and measured no slower)."""
+    import pyarrow as pa
+
+    before = pa.default_memory_pool()
+    pa.set_memory_pool(pa.system_memory_pool())
+    try:
+        yield
+    finally:
+        pa.set_memory_pool(before)
 
 
 class _Checker:
