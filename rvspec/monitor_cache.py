@@ -13,8 +13,8 @@ the generated module is a function of:
   its locations and reports),
 - the properties and missions selected (``--property``),
 - the compiler itself: the contents of every source file of the pipeline
-  (``rvspec/*.py``, ``rvspec/passes``, ``rvspec/codegen``, the grammar) and
-  rvspec's version, so that any edit of the compiler misses the cache,
+  (``rvspec/*.py``, ``rvspec/passes``, ``rvspec/codegen``, the grammar),
+  rvspec's version and Lark's, so that any edit of the compiler misses the cache,
 - the Python implementation and version (the code object's format).
 A different value of any of these is a different key: a miss, which compiles
 and stores. A spec that does not compile is never stored, so its errors are
@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.util
 import marshal
 import os
 import sys
@@ -64,17 +65,22 @@ def compiler_digest() -> str:
     for f in files:
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     h.update(_grammar_bytes())
+    # the parser generator's version (its __init__ names it), found without importing it
+    lark = importlib.util.find_spec("lark")
+    if lark is not None and lark.origin:
+        h.update(Path(lark.origin).read_bytes())
     return h.hexdigest()
 
 
 def _grammar_bytes() -> bytes:
-    from importlib import resources
-
-    try:
-        return resources.files("rvspec.grammar").joinpath("rvspec.lark").read_bytes()
-    except (ModuleNotFoundError, OSError):
-        checkout = Path(__file__).resolve().parent.parent / "grammar" / "rvspec.lark"
-        return checkout.read_bytes()
+    # found as a file (importlib.resources costs 0.1 s of start-up); rvspec.parser reads
+    # the same file, from the rvspec.grammar package or else the checkout's grammar/
+    spec = importlib.util.find_spec("rvspec.grammar")
+    for directory in (spec.submodule_search_locations or []) if spec else []:
+        path = Path(directory) / "rvspec.lark"
+        if path.exists():
+            return path.read_bytes()
+    return (Path(__file__).resolve().parent.parent / "grammar" / "rvspec.lark").read_bytes()
 
 
 def cache_key(spec_bytes: bytes, path: str, select) -> str:
