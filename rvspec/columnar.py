@@ -656,7 +656,11 @@ def json_template(line: str) -> tuple[list[str], list[bytes]] | None:
     if len(set(keys)) != len(keys) or len(keys) > _MAX_TEMPLATE_KEYS or any(
             sep.count(b":") != 1 for sep in seps):
         return None
-    return keys, seps
+    try:  # the keys as the exact reader decodes them (a raw control character is an error)
+        obj = traces.JSON_DECODER.decode(line)
+    except Exception:  # noqa: BLE001 - any refusal: the other readers say what it is
+        return None
+    return (keys, seps) if isinstance(obj, dict) and list(obj) == keys else None
 
 
 def _compute():

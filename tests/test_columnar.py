@@ -213,6 +213,7 @@ TEMPLATE_MUTATIONS = [
     ("value", ("at", '"a"')), ("value", ("at", '["\\u0061"]')), ("value", ("at", '["c"]')),
     ("value", ("at", '[{"a": 1, "a": 2}]')), ("value", ("at", '["b", "b"]')),
     ("value", ("at", '[ "a" ,3 ]')), ("value", ("at", '["a"], "x": 5')),
+    ("sub", ('"at": ', '"at(\tb)": true, "at": ')), ("value", ("at", '["a\tb"]')),
     ("dup", "x"), ("drop", "p"), ("extra", '"q": 1'), ("extra", '"at(b)": true'),
     ("extra", '"at(z, 2)": true'), ("truncate", None), ("two", None),
 ]
@@ -271,7 +272,7 @@ def test_json_template():
     assert keys == ["time", "at", "p(x)"]
     assert seps == [b'{"time": ', b', "at": ', b', "p(x)": ']
     assert columnar.json_template('{"a":1,"b" : [2]}')[1] == [b'{"a":', b',"b" : ']
-    for bad in ['{"a": 1, "a": 2}\n', '{"a:b": 1}\n', '{"a": "\\u0061"}\n', '[1]\n',
+    for bad in ['{"a": 1, "a": 2}\n', '{"a\tb": 1}\n', '{"a": [1, "\x01"]}\n', '{"a:b": 1}\n', '{"a": "\\u0061"}\n', '[1]\n',
                 '{"a": 1} \n', '{"a": 1', ' {"a": 1}\n', '{"a": 1,}\n', "{}\n"]:
         assert columnar.json_template(bad) is None, bad
 
@@ -446,3 +447,14 @@ def test_a_byte_order_mark_inside_the_file(tmp_path, fmt, text):
     for block in range(1, len(text.encode()) + 1):
         assert outcome(lambda block=block: columnar.check_file(
             module, str(path), fmt, str(path), block_bytes=block)) == exact
+
+
+def test_template_keys_are_decoded_as_the_exact_reader_does(tmp_path, module):
+    """A raw tab in a key is invalid JSON: on every line of a block, not one template."""
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join('{"time": ' + str(i) + ', "p": true, "x": 0, "at(\tb)": true}\n'
+                            for i in range(5)))
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    assert exact[0] == "error"
+    assert outcome(lambda: columnar.check_file(module, str(path), "jsonl", str(path))) == exact
