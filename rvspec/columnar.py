@@ -92,7 +92,7 @@ def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
 def _system_memory_pool():
     """pyarrow's allocations from the C library's malloc while checking: its default
     pool (mimalloc) keeps the blocks' freed memory, which made the peak RSS grow by
-    20-40 MB from 1 M to 10 M steps; malloc returns it (and measured no slower)."""
+    15-24 MB from 1 M to 10 M steps; malloc returns it (and measured no slower)."""
     import pyarrow as pa
 
     before = pa.default_memory_pool()
