@@ -25,7 +25,9 @@ returns None and the caller reads the trace line by line.
 
 from __future__ import annotations
 
+import contextlib
 import io
+import json
 import re
 
 import numpy as np
@@ -79,11 +81,26 @@ def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
         f = open(path, "rb")
     except OSError as e:
         raise TraceError(f"cannot read trace: {e.strerror}", path) from None
-    with f:
+    with f, _system_memory_pool():
         report = _Checker(module, schema, f, fmt, trace_name, report, block_bytes,
                           traces.UnreadKeys(schema, trace_name, warn)).run()
     _require_steps(report.steps, trace_name)
     return report
+
+
+@contextlib.contextmanager
+def _system_memory_pool():
+    """pyarrow's allocations from the C library's malloc while checking: its default
+    pool (mimalloc) keeps the blocks' freed memory, which made the peak RSS grow by
+    15-24 MB from 1 M to 10 M steps; malloc returns it (and measured no slower)."""
+    import pyarrow as pa
+
+    before = pa.default_memory_pool()
+    pa.set_memory_pool(pa.system_memory_pool())
+    try:
+        yield
+    finally:
+        pa.set_memory_pool(before)
 
 
 class _Checker:
@@ -152,6 +169,7 @@ class _Checker:
             step = first.get(p.name, -1)
             if p.holds and step >= 0:
                 t = None if report_times is None else report_times[step - n0]
+                t = t.item() if isinstance(t, np.generic) else t
                 p.violated_at(step, line + step - n0, {"time": t})
 
     def _exact(self, line, chunks, text=()):
@@ -217,26 +235,38 @@ class _Checker:
         exact reader might read the block differently."""
         if b"\r" in block and b"\r" in block.replace(b"\r\n", b""):
             raise _Exact  # a lone CR ends a line there
-        # Blank lines are skipped by both readers, which changes the numbering. In
-        # CSV a line gives at most one row, so rows == lines below excludes them; in
-        # JSON two objects on one line could make up for one.
-        if self.fmt == "jsonl" and (block[:1] in (b"\n", b"\r", b" ", b"\t")
-                                    or _BLANK_LINE.search(block)):
-            raise _Exact
+        if block.startswith(b"\xef\xbb\xbf"):
+            raise _Exact  # a byte-order mark inside the file (pyarrow would skip it)
         if not block.isascii():
             try:
                 block.decode("utf-8")
             except UnicodeDecodeError:
                 raise _Exact from None
+        resolved = None
         if self.fmt == "csv":
             table = self._read_csv(block)
         else:
-            table = self._read_json(block)
+            # (a blank line is a row of one cell there: not of the template)
+            read = self._read_template(block, lines)
+            if read is None:
+                self._refuse_blank_lines(block)
+                table, time_text = self._read_json(block), None
+            else:
+                table, resolved, time_text = read
         if table.num_rows != lines:
             raise _Exact
         if self.fmt == "csv":
             return self._csv_columns(table)
-        return self._json_columns(table, block)
+        return self._json_columns(table, block, resolved, time_text)
+
+    @staticmethod
+    def _refuse_blank_lines(block: bytes) -> None:
+        """Blank lines are skipped by both readers, which changes the numbering. In
+        CSV a line gives at most one row, so rows == lines excludes them; in JSON
+        two objects on one line could make up for one: _Exact."""
+        if block[:1] in (b"\n", b"\r", b" ", b"\t") or (
+                _maybe_blank(block) and _BLANK_LINE.search(block)):
+            raise _Exact
 
     # ------------------------------------------------------------ CSV
 
@@ -320,13 +350,13 @@ class _Checker:
                 if key in s.numbers:
                     columns[key] = x
         times = report_times if s.uses_time else None
-        return columns, times, None if report_times is None else report_times.tolist()
+        return columns, times, report_times
 
     def _csv_list(self, columns, key, col):
         """A column of ``;``-separated values: each distinct cell's values as
         the exact reader parses them (``traces.event_value``)."""
         arity = self.schema.predicates[key]
-        encoded = col.combine_chunks().dictionary_encode()
+        encoded = _arrow("dictionary_encode", col.combine_chunks())
         cells = encoded.dictionary.to_pylist()
         indices = encoded.indices.to_numpy()
         if not self.csv_typed and any(not cell.strip() for cell in cells):
@@ -342,6 +372,102 @@ class _Checker:
 
     # ------------------------------------------------------------ JSON Lines
 
+    def _read_template(self, block: bytes, lines: int):
+        """(table, predicate lists as {value: bool array}) of a block whose lines
+        all follow its first line's template (``json_template``); None when they
+        do not, or when a cell is not what the schema reads there (the other
+        readers decide).
+
+        pyarrow's CSV parser cuts the block at every colon. In a line of the
+        template, the colons are those after the keys (a key has none, and a
+        value with one gives the line a cell too many: an error, so None), so
+        cell 0 is the ``{`` and first key, cell j the rest of separator j-1,
+        value j-1 and the start of separator j (``}`` after the last value).
+        Each cell is checked to start and end so, and what lies between them to
+        be a JSON value (a number, true or false, or what json decodes for a
+        predicate's list), the same JSON value in every line. The line is then
+        the template's object with these keys once each and these values,
+        which is what the exact reader reads."""
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+
+        if b"\\" in block:
+            return None
+        first = block[:block.find(b"\n") + 1] or block
+        template = json_template(first.decode("utf-8"))
+        if template is None:
+            return None
+        keys, seps = template
+        cuts = [sep.decode("utf-8").split(":") for sep in seps]
+        names = [f"\x00{j}" for j in range(len(keys) + 1)]
+        try:
+            table = pcsv.read_csv(
+                io.BytesIO(block),
+                read_options=pcsv.ReadOptions(column_names=names),
+                parse_options=pcsv.ParseOptions(delimiter=":", quote_char=False,
+                                                ignore_empty_lines=False),
+                convert_options=pcsv.ConvertOptions(
+                    column_types=dict.fromkeys(names, pa.string()),
+                    strings_can_be_null=False, quoted_strings_can_be_null=False))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
+            return None
+        if table.num_rows != lines:
+            return None
+        if not _all(_arrow("equal", table.column(0), cuts[0][0])):
+            return None
+        s = self.schema
+        columns, resolved, time_text = [], {}, None
+        for j, h in enumerate(keys):
+            start, end = cuts[j][1], cuts[j + 1][0] if j + 1 < len(keys) else "}"
+            cells = table.column(j + 1)
+            pred = traces.split_pred_key(h) if "(" in h else None
+            col = cells  # a key no property reads: _json_columns leaves it to the exact reader
+            if h in s.numbers or h == "time":
+                numbers = _template_numbers(cells, start, end)
+                if numbers is None:
+                    return None
+                col, texts = numbers
+                if h == "time":
+                    time_text = texts
+            elif h in s.booleans or pred is not None:
+                col = _arrow("equal", cells, f"{start}true{end}")
+                if not _all(_arrow("or", col, _arrow("equal", cells, f"{start}false{end}"))):
+                    return None
+            elif h in s.predicates:
+                values = self._template_list(h, cells, start, end)
+                if values is None:
+                    return None
+                resolved[h] = values
+            columns.append(col)
+        return pa.table(columns, names=keys), resolved, time_text
+
+    def _template_list(self, key, cells, start: str, end: str):
+        """A predicate's cells (``start + JSON text + end``): {value: bool array}
+        for the values the spec reads, each distinct cell decoded as the exact
+        reader decodes it; None for a cell the exact reader would refuse (it says
+        where)."""
+        encoded = _arrow("dictionary_encode", cells.combine_chunks())
+        indices = encoded.indices.to_numpy()
+        arity = self.schema.predicates[key]
+        values = []
+        for cell in encoded.dictionary.to_pylist():
+            if len(cell) <= len(start) + len(end) or not (
+                    cell.startswith(start) and cell.endswith(end)):
+                return None
+            try:
+                v = traces.JSON_DECODER.decode(cell[len(start):len(cell) - len(end)])
+                if not isinstance(v, list):
+                    return None
+                values.append(traces.pred_values(v, key, arity))
+            except Exception:  # noqa: BLE001 - whatever it is, the exact reader says it
+                return None
+        self._require_domain(key, set().union(*values))
+        out = {}
+        for c in self.module.PREDICATE_VALUES.get(key) or ():
+            hit = np.array([c in vs for vs in values], dtype=bool)
+            out[c] = hit[indices]
+        return out
+
     def _read_json(self, block: bytes):
         import pyarrow as pa
         import pyarrow.json as pjson
@@ -351,7 +477,10 @@ class _Checker:
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
             raise _Exact from None
 
-    def _json_columns(self, table, block: bytes):
+    def _json_columns(self, table, block: bytes, resolved=None, time_text=None):
+        """The columns of a JSON table (pyarrow's, or the template reader's with
+        ``resolved``: its predicate lists already as {value: bool array}, and
+        the text of its times)."""
         import pyarrow as pa
 
         s = self.schema
@@ -373,6 +502,7 @@ class _Checker:
             pred = traces.split_pred_key(h) if "(" in h else None
             if (pred[0] if pred is not None else h) not in self.read_names:
                 raise _Exact  # a key no property reads: the exact reader decides
+            if pred is not None:
                 pname, arg = pred
                 if not pa.types.is_boolean(col.type) and not pa.types.is_null(col.type):
                     raise _Exact
@@ -387,6 +517,9 @@ class _Checker:
                     if x.any():
                         self._require_domain(pname, {arg})
                     self._add_pred(columns, pname, arg, x)
+            elif h in s.predicates and resolved is not None:
+                for value, x in resolved[h].items():
+                    self._add_pred(columns, h, value, x)
             elif h in s.predicates:
                 if not missing_ok(col):
                     raise _Exact
@@ -404,7 +537,11 @@ class _Checker:
         if "time" in plain:
             col = table.column("time")
             times = _json_numbers(col, TIME_INT_LIMIT)
-            report_times = col.to_pylist() if pa.types.is_integer(col.type) else times.tolist()
+            if time_text is not None:  # the time as json reads it: 3 stays an int, 3.0 a float
+                report_times = _JsonTexts(time_text)
+            else:
+                report_times = col.to_pylist() if pa.types.is_integer(col.type) \
+                    else times.tolist()
         elif s.uses_time:
             raise _Exact
         return columns, times if s.uses_time else None, report_times
@@ -421,28 +558,25 @@ class _Checker:
         if pa.types.is_null(item):
             return  # only empty lists
         if self.schema.predicates[key] != 1 or not (
-                pa.types.is_string(item) or pa.types.is_integer(item)
-                or pa.types.is_floating(item)):
-            raise _Exact  # tuples, Booleans (True == 1 in a Python set), nesting
+                pa.types.is_string(item) or pa.types.is_integer(item)):
+            # tuples, Booleans (True == 1 in a Python set), nesting; and floats, which
+            # the exact reader refuses (pyarrow also makes integers beyond int64 floats)
+            raise _Exact
         col = col.combine_chunks()
         offsets = col.offsets.to_numpy()
-        flat = col.values.slice(offsets[0], offsets[-1] - offsets[0]).to_numpy(
-            zero_copy_only=False)
+        flat = col.values.slice(offsets[0], offsets[-1] - offsets[0])
+        if flat.null_count:
+            raise _Exact  # a null value: the exact reader refuses it
         if self.declared:
-            self._require_domain(key, set(np.unique(flat).tolist()))
+            self._require_domain(key, set(_arrow("unique", flat).to_pylist()))
         parents = np.repeat(np.arange(len(col)), np.diff(offsets))
         n = len(col)
         for c in self.module.PREDICATE_VALUES.get(key) or ():
-            if pa.types.is_string(item):
-                if not isinstance(c, str):
-                    continue  # a JSON string never equals a number
-                hit = flat == c
-            else:
-                if isinstance(c, str):
-                    continue
-                if abs(c) >= TIME_INT_LIMIT:
-                    raise _Exact
-                hit = flat == float(c) if pa.types.is_floating(item) else flat == c
+            if isinstance(c, str) != pa.types.is_string(item):
+                continue  # a JSON string never equals a number
+            if not isinstance(c, str) and abs(c) >= 2**63:
+                continue  # never an int64
+            hit = _arrow("equal", flat, c).to_numpy(zero_copy_only=False)
             x = np.zeros(n, dtype=bool)
             x[parents[hit]] = True
             self._add_pred(columns, key, c, x)
@@ -466,6 +600,95 @@ class _Checker:
         table[value] = table[value] | x if value in table else x
 
 
+def _maybe_blank(block: bytes) -> bool:
+    """False when no line of ``block`` can be blank (the exact test is a regular
+    expression, ten times slower than these searches)."""
+    return any(x in block for x in (b"\n\n", b"\n ", b"\n\t", b"\n\r"))
+
+
+# ---------------------------------------------------------------- JSON templates
+
+_MAX_TEMPLATE_KEYS = 200
+_WS = " \t"
+
+
+def json_template(line: str) -> tuple[list[str], list[bytes]] | None:
+    """A flat JSON object line cut around its values: (keys, separators) with
+    ``line == sep[0] + v0 + sep[1] + v1 + ... + "}\n"``, ``sep[0]`` the ``{``
+    and the first key, ``sep[i]`` the comma and key before value i, exactly as
+    written; None when the line is not of that form (or has a key twice, a
+    key with a colon, or a backslash: a quote is then never inside a string)."""
+    if "\\" in line or not line.startswith("{"):
+        return None
+    decoder = json.JSONDecoder()
+    keys: list[str] = []
+    seps: list[bytes] = []
+    start, i = 0, 1
+    try:
+        while True:
+            while line[i] in _WS:
+                i += 1
+            if line[i] != '"':
+                return None
+            end = line.index('"', i + 1)
+            keys.append(line[i + 1:end])
+            i = end + 1
+            while line[i] in _WS:
+                i += 1
+            if line[i] != ":":
+                return None
+            i += 1
+            while line[i] in _WS:
+                i += 1
+            seps.append(line[start:i].encode())
+            _, i = decoder.raw_decode(line, i)
+            start = i
+            while line[i] in _WS:
+                i += 1
+            if line[i] == ",":
+                i += 1
+                continue
+            if line[start:] not in ("}\n", "}"):
+                return None
+            break
+    except (IndexError, ValueError):
+        return None
+    if len(set(keys)) != len(keys) or len(keys) > _MAX_TEMPLATE_KEYS or any(
+            sep.count(b":") != 1 for sep in seps):
+        return None
+    try:  # the keys as the exact reader decodes them (a raw control character is an error)
+        obj = traces.JSON_DECODER.decode(line)
+    except Exception:  # noqa: BLE001 - any refusal: the other readers say what it is
+        return None
+    return (keys, seps) if isinstance(obj, dict) and list(obj) == keys else None
+
+
+def _compute():
+    # pyarrow.compute builds a Python wrapper for each of its hundreds of functions
+    # when imported (0.1-0.3 s of a check's start-up here); its kernels are called
+    # by name instead
+    import pyarrow._compute
+
+    return pyarrow._compute
+
+
+def _arrow(name: str, *args, options=None):
+    """Arrow's compute function ``name`` on ``args``."""
+    return _compute().call_function(name, list(args), options)
+
+
+def _all(mask) -> bool:
+    return _arrow("all", mask).as_py()
+
+
+def _substring(pattern: str):
+    return _compute().MatchSubstringOptions(pattern)
+
+
+def _cast(x, target):
+    return _arrow("cast", x, options=_compute().CastOptions.safe(target))
+
+
 def _count_lines(block: bytes) -> int:
     """Lines as Python's text streams count them (LF, CRLF or a lone CR ends
     a line; a last line without an end counts)."""
@@ -486,6 +709,88 @@ def _bools(col) -> np.ndarray:
         return np.zeros(len(col), dtype=bool)
     x = col.to_numpy(zero_copy_only=False)  # nulls (missing keys) become None
     return x.astype(bool) if x.dtype == object else x
+
+
+class _JsonTexts:
+    """A column of JSON texts, each decoded when it is looked at."""
+
+    def __init__(self, texts):
+        self.texts = texts
+
+    def __getitem__(self, i: int):
+        return json.loads(self.texts[i].as_py())
+
+
+# byte classes of JSON numbers (0: no byte of a number)
+_DIGIT, _MINUS, _PLUS, _DOT, _EXP = 1, 2, 3, 4, 5
+_NUMBER_BYTES = np.zeros(256, dtype=np.uint8)
+_NUMBER_BYTES[ord("0"):ord("9") + 1] = _DIGIT
+_NUMBER_BYTES[[ord("-"), ord("+"), ord("."), ord("e"), ord("E")]] = [_MINUS, _PLUS, _DOT,
+                                                                    _EXP, _EXP]
+
+
+def floats_are_json(data: np.ndarray, offsets: np.ndarray) -> bool:
+    """Whether every text ``data[offsets[i]:offsets[i + 1]]``, each one that
+    Arrow's text-to-float cast accepts, is a JSON number
+    ``-?(0|[1-9][0-9]*)(\\.[0-9]+)?([eE][+-]?[0-9]+)?`` (ten times faster than
+    pyarrow's regular expressions). Arrow's parser takes ``[+-]?``, digits with
+    a dot anywhere among them and an optional exponent (``[eE][+-]?digits``),
+    ``inf``, ``nan``, ``infinity``; JSON wants no letters but e and E, no plus
+    sign in front, a digit on each side of the dot, and no leading zero, which
+    is what is checked (tests/test_columnar.py compares the two grammars)."""
+    if len(offsets) < 2:
+        return True
+    base = offsets[0]
+    cls = _NUMBER_BYTES[data[base:offsets[-1]]]
+    if not cls.all():
+        return False  # a byte no number has: inf, nan
+    starts, ends = offsets[:-1] - base, offsets[1:] - base - 1
+    if (ends < starts).any():
+        return False
+    digit0 = starts + (cls[starts] == _MINUS)  # where the integer part starts
+    if (digit0 > ends).any() or (cls[digit0] != _DIGIT).any() or (cls[ends] != _DIGIT).any():
+        return False  # "+1", ".5", "-.5", "1."
+    zero = (data[digit0 + base] == ord("0")) & (digit0 < ends)
+    if (cls[digit0[zero] + 1] == _DIGIT).any():
+        return False  # a leading zero: "01"
+    # a dot is neither first nor last (above), so its neighbours are in its text
+    dots = np.flatnonzero(cls == _DOT)
+    return not ((cls[dots - 1] != _DIGIT) | (cls[dots + 1] != _DIGIT)).any()  # "1.e5"
+
+
+def _offsets(arr) -> np.ndarray:
+    """The value offsets of a string or binary Array (int32)."""
+    return np.frombuffer(arr.buffers()[1], dtype=np.int32)[arr.offset:arr.offset + len(arr) + 1]
+
+
+def _template_numbers(cells, start: str, end: str):
+    """The numbers of a column of cells ``start + number + end`` as float64 (and
+    the numbers' texts, binary), None when a cell is not of that form with a JSON
+    number. Arrow's text-to-float conversion is correctly rounded, as Python's
+    float() is."""
+    import pyarrow as pa
+
+    if not _all(_arrow("and", _arrow("starts_with", cells, options=_substring(start)),
+                       _arrow("ends_with", cells, options=_substring(end)))):
+        return None
+    a, b = len(start.encode()), len(end.encode())
+    cells = _cast(cells, pa.binary()).combine_chunks()
+    texts = _arrow("binary_slice", cells, options=_compute().SliceOptions(a, -b))
+    offsets = _offsets(texts)
+    # a cell shorter than start + end slices to an overlap, which is never a number:
+    # lengths are checked against the cells'
+    if (np.diff(offsets) != np.diff(_offsets(cells)) - a - b).any():
+        return None
+    buffer = texts.buffers()[2]
+    data = np.zeros(0, dtype=np.uint8) if buffer is None else np.frombuffer(buffer, np.uint8)
+    # Integers become floats too, as pyarrow's JSON reader's columns do in
+    # _json_numbers, which refuses the integral values too big to mean the same
+    # as a float; reports take the time from the text (_JsonTexts).
+    try:
+        numbers = _cast(texts, pa.float64())
+    except pa.ArrowInvalid:
+        return None
+    return (numbers, texts) if floats_are_json(data, offsets) else None
 
 
 def _json_numbers(col, int_limit: float) -> np.ndarray:
