@@ -136,6 +136,13 @@ class ScopeWriter:
     def write(self, scope: Scope) -> None:
         for inner in scope.nested.values():
             self.write(inner)
+        w = self.w
+        if idle_memo_ok(scope):
+            w.line(f"# idle steps of {comment_text(scope.var)}: (bits, ctx) -> (bits, verdict)")
+            w.line(f"_qidle{scope.key} = {{}}")
+        else:
+            w.line(f"_qidle{scope.key} = None  # no memo: see idle_memo_ok")
+        w.line()
         self._init(scope)
         self._touch(scope)
         self._body(scope)
@@ -151,9 +158,7 @@ class ScopeWriter:
         for k in self.layout(scope):
             n = scope.nodes[k]
             if isinstance(n, ir.Quantifier):
-                inner = scope.nested[n]
-                items.append(f"_Quant({n.kind == 'forall'!r}, _qbody{inner.key}, "
-                             f"_qtouch{inner.key}, _qinit{inner.key})")
+                items.append(quant_constructor(scope.nested[n]))
             elif getattr(n, "interval", None) is not None:
                 items.append("None")
             else:
@@ -310,6 +315,35 @@ class ScopeWriter:
     def _bounds(self, interval: ir.Interval) -> str:
         hi = "None" if interval.hi is None else _float_literal(interval.hi)
         return f"{_float_literal(interval.lo)}, {hi}"
+
+
+def quant_constructor(scope: Scope) -> str:
+    """The expression that makes a fresh ``_Quant`` for ``scope``."""
+    return (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, _qtouch{scope.key}, "
+            f"_qinit{scope.key}, _qidle{scope.key})")
+
+
+def idle_memo_ok(scope: Scope) -> bool:
+    """Whether the step of a binding that no event mentions (an *idle* step)
+    is a function of its bits and the context alone, so that it can be
+    memoised per scope (``_Quant.idle``).
+
+    It is when the scope is flat (no nested quantifier: its state is a tuple
+    of Booleans and its context the enclosing scope's Boolean values, no
+    event sets), has no bounded operator (whose step reads the clock) and
+    compares its variable with nothing (``x == c`` singles out ``c`` at every
+    step). Then every atom of the body that mentions the variable is an event
+    test ``(.., x, ..) in I[p]`` whose other places are constants or outer
+    values, and ``_qtouch`` names every value for which such a test holds: for
+    a value it does not name, all of them are false, exactly as for a value
+    that occurs nowhere (``_Quant.unseen``). The body's other inputs come in
+    the context."""
+    if scope.nested:
+        return False
+    for n in scope.nodes:
+        if isinstance(n, ir.TermCompare) or getattr(n, "interval", None) is not None:
+            return False
+    return True
 
 
 def _linked_vars(scope: Scope) -> set[str]:

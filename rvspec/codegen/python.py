@@ -22,6 +22,7 @@ from .first_order import (
     ScopeWriter,
     context_text,
     positive_foralls,
+    quant_constructor,
     slot_in_bits,
     witness_tree,
 )
@@ -155,8 +156,7 @@ class ModuleGenerator:
                     self.windows.add(f"_s{k}")
             case ir.Quantifier():
                 scope = self.planner.scopes[node]
-                self.slots.append((f"_s{k}", f"_Quant({node.kind == 'forall'!r}, "
-                                   f"_qbody{scope.key}, _qtouch{scope.key}, _qinit{scope.key})"))
+                self.slots.append((f"_s{k}", quant_constructor(scope)))
                 self.windows.add(f"_s{k}")
 
     # ------------------------------------------------------------ module

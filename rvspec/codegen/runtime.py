@@ -211,14 +211,15 @@ class _Quant:
 
     exhaustive = False
 
-    __slots__ = ("forall", "body", "touch", "init", "unseen", "default", "dverdict", "dlive",
-                 "states", "nbad", "active", "ctx", "result", "nested")
+    __slots__ = ("forall", "body", "touch", "init", "idle", "unseen", "default", "dverdict",
+                 "dlive", "states", "nbad", "active", "ctx", "result", "nested")
 
-    def __init__(self, forall, body, touch, init):
+    def __init__(self, forall, body, touch, init, idle=None):
         self.forall = forall
         self.body = body
         self.touch = touch
         self.init = init
+        self.idle = idle
         self.unseen = object()  # the value standing for every value not seen yet
         self.default = init()
         self.nested = any(b.__class__ is _Quant for b in self.default)
@@ -233,7 +234,7 @@ class _Quant:
     def copy(self):
         q = _Quant.__new__(_Quant)
         q.forall, q.body, q.touch, q.init = self.forall, self.body, self.touch, self.init
-        q.unseen, q.nested = self.unseen, self.nested
+        q.idle, q.unseen, q.nested = self.idle, self.unseen, self.nested
         q.default = _copy_bits(self.default) if self.nested else self.default
         q.dverdict, q.dlive = self.dverdict, self.dlive
         q.states = ({v: (_copy_bits(b), ok) for v, (b, ok) in self.states.items()}
@@ -249,6 +250,18 @@ class _Quant:
         del self.states[v]
         if verdict != self.forall:
             self.nbad -= 1
+
+    def _idle(self, bits, env, inputs, ctx):
+        """The idle step (no event mentions the value) from ``bits`` under
+        ``ctx``: (new bits, verdict), memoised in ``idle`` (one table per
+        scope, shared by every instance: see ``first_order.idle_memo_ok`` for
+        why the step depends on nothing else)."""
+        key = (bits, ctx)
+        out = self.idle.get(key)
+        if out is None:
+            nb, verdict, _ = self.body(bits, self.unseen, env, inputs, ctx)
+            out = self.idle[key] = (nb, verdict)
+        return out
 
     def step(self, env, inputs, ctx):
         touched = self.touch(env, inputs)
@@ -268,6 +281,8 @@ class _Quant:
                 todo = ()
             else:
                 return self.result, False  # every binding is at a fixed point
+        if self.idle is not None and not self.exhaustive:
+            return self._step_memo(env, inputs, ctx, touched, todo, fresh)
         bad = not self.forall
         default = self.default
         dverdict = self.dverdict
@@ -311,6 +326,66 @@ class _Quant:
             self.dverdict = verdict
             changed = changed or self.dlive
         self.active = active
+        return self._conclude(changed)
+
+    def _step_memo(self, env, inputs, ctx, touched, todo, fresh):
+        """``step`` for a scope with an idle table. An untouched binding's step
+        is a lookup, and a binding stays active only while its idle step would
+        change it (the idle step of its new state is not itself), so the step
+        after a touch is not spent finding that nothing changed. Skipping stays
+        sound: a binding left out is untouched under the same context, and its
+        idle step from its state was checked to be itself. A binding that
+        comes out of its step in the unseen values' new state (bits and
+        verdict) is forgotten at once: from the same state, untouched bindings
+        take the same steps, and a touched one starts from that state."""
+        bad = not self.forall
+        states = self.states
+        body = self.body
+        idle = self.idle
+        default, dverdict = self.default, self.dverdict
+        if fresh or self.dlive:
+            nd, ndv = idle.get((default, ctx)) or self._idle(default, env, inputs, ctx)
+            self.default, self.dverdict = nd, ndv
+            self.dlive = (idle.get((nd, ctx)) or self._idle(nd, env, inputs, ctx)) != (nd, ndv)
+        else:
+            nd, ndv = default, dverdict
+        active = set()
+        changed = bool(touched) or self.dlive  # touched again next step, a parent must look
+        for v in todo:
+            known = states.get(v)
+            if v in touched:
+                bits, was = known if known is not None else (default, None)
+                nb, verdict, _ = body(bits, v, env, inputs, ctx)
+            else:
+                bits, was = known
+                if was == dverdict and bits == default:
+                    self._forget(v, was)
+                    continue
+                nb, verdict = idle.get((bits, ctx)) or self._idle(bits, env, inputs, ctx)
+            if verdict != was:
+                if was is not None:
+                    self.nbad += 1 if verdict == bad else -1
+                elif verdict == bad:
+                    self.nbad += 1
+            if verdict == ndv and nb == nd:
+                if known is not None:
+                    self._forget(v, verdict)
+                elif verdict == bad:
+                    self.nbad -= 1
+                continue
+            states[v] = (nb, verdict)
+            if (idle.get((nb, ctx)) or self._idle(nb, env, inputs, ctx)) != (nb, verdict):
+                active.add(v)
+                changed = True
+        self.active = active
+        # Not whether the result changed: a parent that reads it now does not
+        # need to read it again while no binding here would change.
+        self._conclude(False)
+        return self.result, changed
+
+    def _conclude(self, changed):
+        """The quantifier's verdict from its bindings'; (verdict, whether the
+        step changed anything: the verdict included)."""
         if self.forall:
             result = self.dverdict and self.nbad == 0
         else:
