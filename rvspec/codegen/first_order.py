@@ -294,7 +294,9 @@ class ScopeWriter:
                     case ir.Quantifier():
                         inner = scope.nested[node]
                         ctx = context_text(inner, ref.__getitem__, self.pred_index)
-                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].step(env + (x,), I, {ctx})")
+                        # a flat inner scope's memo step directly (it checks exhaustive)
+                        step = "_step_memo" if idle_memo_ok(inner) else "step"
+                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].{step}(env + (x,), I, {ctx})")
                         news[k] = f"bits[{slot_of[k]}]"
                         changed.append(f"ch{k}")
                     case _:

@@ -237,10 +237,14 @@ class _Quant:
         q.idle, q.unseen, q.nested = self.idle, self.unseen, self.nested
         q.default = _copy_bits(self.default) if self.nested else self.default
         q.dverdict, q.dlive = self.dverdict, self.dlive
-        q.states = ({v: (_copy_bits(b), ok) for v, (b, ok) in self.states.items()}
-                    if self.nested else dict(self.states))
+        if not self.states:  # the common case: the unseen values' state copied for a new one
+            q.states = {}
+        elif self.nested:
+            q.states = {v: (_copy_bits(b), ok) for v, (b, ok) in self.states.items()}
+        else:
+            q.states = self.states.copy()
         q.nbad = self.nbad
-        q.active = set(self.active)
+        q.active = self.active.copy() if self.active else set()
         q.ctx = self.ctx
         q.result = self.result
         return q
@@ -253,17 +257,26 @@ class _Quant:
 
     def _idle(self, bits, env, inputs, ctx):
         """The idle step (no event mentions the value) from ``bits`` under
-        ``ctx``: (new bits, verdict), memoised in ``idle`` (one table per
-        scope, shared by every instance: see ``first_order.idle_memo_ok`` for
-        why the step depends on nothing else)."""
+        ``ctx``: (new bits, verdict, whether the idle step from there changes
+        nothing), memoised in ``idle`` (one table per scope, shared by every
+        instance: see ``first_order.idle_memo_ok`` for why the step depends on
+        nothing else)."""
         key = (bits, ctx)
         out = self.idle.get(key)
         if out is None:
             nb, verdict, _ = self.body(bits, self.unseen, env, inputs, ctx)
-            out = self.idle[key] = (nb, verdict)
+            out = self.idle[key] = [nb, verdict, None]  # None while being worked out
+            if nb == bits:
+                out[2] = True  # the same step again
+            else:
+                then = self._idle(nb, env, inputs, ctx)
+                out[2] = then[0] == nb and then[1] == verdict
         return out
 
     def step(self, env, inputs, ctx):
+        """One step of every binding that needs it: (verdict, changed)."""
+        if self.idle is not None and not self.exhaustive:
+            return self._step_memo(env, inputs, ctx)
         touched = self.touch(env, inputs)
         if ctx != self.ctx or self.exhaustive:
             self.ctx = ctx
@@ -281,8 +294,6 @@ class _Quant:
                 todo = ()
             else:
                 return self.result, False  # every binding is at a fixed point
-        if self.idle is not None and not self.exhaustive:
-            return self._step_memo(env, inputs, ctx, touched, todo, fresh)
         bad = not self.forall
         default = self.default
         dverdict = self.dverdict
@@ -328,60 +339,85 @@ class _Quant:
         self.active = active
         return self._conclude(changed)
 
-    def _step_memo(self, env, inputs, ctx, touched, todo, fresh):
+    def _step_memo(self, env, inputs, ctx):
         """``step`` for a scope with an idle table. An untouched binding's step
         is a lookup, and a binding stays active only while its idle step would
-        change it (the idle step of its new state is not itself), so the step
-        after a touch is not spent finding that nothing changed. Skipping stays
-        sound: a binding left out is untouched under the same context, and its
-        idle step from its state was checked to be itself. A binding that
-        comes out of its step in the unseen values' new state (bits and
-        verdict) is forgotten at once: from the same state, untouched bindings
-        take the same steps, and a touched one starts from that state."""
-        bad = not self.forall
+        change it (the lookup says whether the idle step of its new state is
+        itself), so the step after a touch is not spent finding that nothing
+        changed. Skipping stays sound: a binding left out is untouched under
+        the same context, and its idle step from its state was checked to be
+        itself. A binding that comes out of its step in the unseen values' new
+        state (bits and verdict) is forgotten at once: from the same state,
+        untouched bindings take the same steps, and a touched one starts from
+        that state. ``changed`` (for a parent) says whether the next step under
+        the same context, with no event for the parent's value, could differ:
+        only if a binding is touched now or active, or the unseen state is."""
+        if self.exhaustive:
+            return _Quant.step(self, env, inputs, ctx)
+        touched = self.touch(env, inputs)
         states = self.states
-        body = self.body
+        if ctx != self.ctx:
+            self.ctx = ctx
+            todo = list(states)
+            todo.extend(v for v in touched if v not in states)
+            fresh = True
+        else:
+            fresh = False
+            todo = self.active
+            if todo:
+                if touched:
+                    todo = todo | touched
+            elif touched:
+                todo = touched
+            elif not self.dlive:
+                return self.result, False  # every binding is at a fixed point
         idle = self.idle
         default, dverdict = self.default, self.dverdict
         if fresh or self.dlive:
-            nd, ndv = idle.get((default, ctx)) or self._idle(default, env, inputs, ctx)
-            self.default, self.dverdict = nd, ndv
-            self.dlive = (idle.get((nd, ctx)) or self._idle(nd, env, inputs, ctx)) != (nd, ndv)
+            out = idle.get((default, ctx)) or self._idle(default, env, inputs, ctx)
+            nd, ndv, fixed = out
+            self.default, self.dverdict, self.dlive = nd, ndv, not fixed
         else:
             nd, ndv = default, dverdict
+        bad = not self.forall
+        body = self.body
+        nbad = self.nbad
         active = set()
-        changed = bool(touched) or self.dlive  # touched again next step, a parent must look
         for v in todo:
             known = states.get(v)
             if v in touched:
-                bits, was = known if known is not None else (default, None)
+                if known is None:
+                    bits, was = default, not bad  # the new one counts from here
+                else:
+                    bits, was = known
                 nb, verdict, _ = body(bits, v, env, inputs, ctx)
+                out = idle.get((nb, ctx)) or self._idle(nb, env, inputs, ctx)
+                fixed = out[0] == nb and out[1] == verdict
             else:
                 bits, was = known
                 if was == dverdict and bits == default:
-                    self._forget(v, was)
+                    del states[v]  # its steps are the unseen values' from here
+                    if was == bad:
+                        nbad -= 1
                     continue
-                nb, verdict = idle.get((bits, ctx)) or self._idle(bits, env, inputs, ctx)
-            if verdict != was:
-                if was is not None:
-                    self.nbad += 1 if verdict == bad else -1
-                elif verdict == bad:
-                    self.nbad += 1
+                nb, verdict, fixed = idle.get((bits, ctx)) or self._idle(bits, env, inputs, ctx)
             if verdict == ndv and nb == nd:
                 if known is not None:
-                    self._forget(v, verdict)
-                elif verdict == bad:
-                    self.nbad -= 1
+                    del states[v]
+                    if was == bad:
+                        nbad -= 1
                 continue
+            if verdict != was:
+                nbad += 1 if verdict == bad else -1
             states[v] = (nb, verdict)
-            if (idle.get((nb, ctx)) or self._idle(nb, env, inputs, ctx)) != (nb, verdict):
+            if not fixed:
                 active.add(v)
-                changed = True
         self.active = active
+        self.nbad = nbad
+        self.result = (ndv and nbad == 0) if self.forall else (ndv or nbad > 0)
         # Not whether the result changed: a parent that reads it now does not
         # need to read it again while no binding here would change.
-        self._conclude(False)
-        return self.result, changed
+        return self.result, bool(touched or active) or self.dlive
 
     def _conclude(self, changed):
         """The quantifier's verdict from its bindings'; (verdict, whether the
@@ -461,7 +497,7 @@ def _monitor_witness(monitor, table, properties, name):
 
 
 def _copy_bits(bits):
-    return tuple(b.copy() if b.__class__ is _Quant else b for b in bits)
+    return tuple([b.copy() if b.__class__ is _Quant else b for b in bits])
 
 
 def _batch_by_stepping(monitor, inputs, time, names):
