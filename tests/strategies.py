@@ -378,13 +378,15 @@ _FO_PLAIN_UNARY = {0: "not ({})", 4: "previously ({})", 5: "once ({})", 6: "hist
 
 
 @st.composite
-def fo_plain(draw, bound: tuple[str, ...], depth: int = 0, seconds: bool = True) -> str:
+def fo_plain(draw, bound: tuple[str, ...], depth: int = 0, seconds: bool = True,
+             bounded: bool = True) -> str:
     """A quantifier-free formula over ``fo_atom``s with every temporal
-    operator, bounded and not."""
+    operator, bounded (unless not ``bounded``) and not."""
     if depth >= 2 or draw(st.integers(0, 5)) < 1 + 3 * depth:
         return draw(fo_atom(bound))
-    sub = fo_plain(bound, depth + 1, seconds)
-    kind = draw(st.sampled_from([0, 1, 1, 2, 2, 3, 4, 5, 6, 7, 8, 8, 9, 10, 11, 11]))
+    sub = fo_plain(bound, depth + 1, seconds, bounded)
+    kinds = [0, 1, 1, 2, 2, 3, 4, 5, 6, 7] + ([8, 8, 9, 10, 11, 11] if bounded else [])
+    kind = draw(st.sampled_from(kinds))
     if kind in _FO_PLAIN_UNARY:
         return _FO_PLAIN_UNARY[kind].format(draw(sub))
     if kind <= 3:
@@ -469,3 +471,28 @@ def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True) -> 
             s["time"] = t
             t += draw(time_steps())
     return out
+
+
+@st.composite
+def fo_guarded(draw) -> str:
+    """The shape of DejaVu's FILE property, ``forall X. close(X) -> exists Y.
+    ...``: a quantifier whose body is decided by atoms of its variable when no
+    event mentions it (``A -> R`` under forall, ``A and R`` under exists),
+    with 1-2 quantifiers nested in ``R`` over unbounded temporal formulas.
+    These reach the monitor's lazy path (``first_order.lazy_ok``) often, and
+    its fallbacks (a comparison, a temporal node of the outer scope) now and
+    then."""
+    top = draw(_pick(("forall", "exists")))
+    guard_atoms = ["p(X)", "q(X, c)", "q(c, X)", "q(X, X)", "r(X, a, X)"]
+    guard = " and ".join(draw(st.lists(st.sampled_from(guard_atoms), min_size=1, max_size=2)))
+    parts = []
+    for y in ("Y", "Z")[:draw(st.integers(1, 2))]:
+        q = draw(_pick(("forall", "exists")))
+        body = draw(fo_plain(("X", y), 0, seconds=False, bounded=False))
+        parts.append(f"{q} {y}. ({body})")
+    if draw(st.integers(0, 2)) == 0:
+        parts.append(draw(fo_atom(("X",))))
+    rest = draw(_pick((" and ", " or "))).join(f"({x})" for x in parts)
+    if top == "forall":
+        return f"forall X. ({guard}) implies ({rest})"
+    return f"exists X. ({guard}) and ({rest})"

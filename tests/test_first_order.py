@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from strategies import fo_nested, fo_traces
+from strategies import fo_guarded, fo_nested, fo_traces
 
 from rvspec import ir
 from rvspec.check import run_check
@@ -312,6 +312,19 @@ def test_nested_quantifiers_match_reference(formula, trace, copy_at, suffix, run
     """2-4 nested quantifiers against the reference at every step: stepping,
     a copy taken mid-trace and stepped on another suffix (the original goes
     on unchanged), and ``run`` from reset and from mid-trace."""
+    check_against_reference(formula, trace, copy_at, suffix, run_from)
+
+
+@given(fo_guarded(), fo_traces(max_size=12), st.integers(0, 8), fo_traces(max_size=4),
+       st.integers(0, 8))
+def test_guarded_quantifiers_match_reference(formula, trace, copy_at, suffix, run_from):
+    """The FILE shape (``lazy_ok``: touched bindings left alone while idle,
+    their nested quantifiers catching up later) against the reference, as
+    above."""
+    check_against_reference(formula, trace, copy_at, suffix, run_from)
+
+
+def check_against_reference(formula, trace, copy_at, suffix, run_from):
     text = f"property P = {formula}\n"
     module = load_spec_text(text, "fo.rv")
     (prop,) = analyse(text, "fo.rv").properties
@@ -349,6 +362,45 @@ def test_skipping_equals_evaluating_everything(formula, trace):
     text = f"property P = {formula}\n"
     fast, slow = load_spec_text(text, "fo.rv"), exhaustive_module(text)
     assert verdicts(fast, trace) == verdicts(slow, trace), (text, trace)
+
+
+@HALF
+@given(fo_guarded(), fo_traces(max_size=30), st.integers(0, 30))
+def test_guarded_skipping_equals_evaluating_everything(formula, trace, copy_at):
+    """The lazy path against the path without any skipping on longer traces,
+    with a copy taken mid-trace (lagging nested quantifiers copied)."""
+    text = f"property P = {formula}\n"
+    fast, slow = load_spec_text(text, "fo.rv"), exhaustive_module(text)
+    assert verdicts(fast, trace, copy_at) == verdicts(slow, trace), (text, trace)
+
+
+def test_lazy_path_is_taken_where_it_applies():
+    """FILE and the guarded shapes get ``_qlazy``; a temporal node of the
+    outer scope, a comparison, a bounded operator inside, or an idle verdict
+    that decides the quantifier do not."""
+    def lazy(formula):
+        return "def _qlazy" in compile_source(f"property P = {formula}\n", "fo.rv")
+    assert lazy("forall f. close(f) -> exists m. previously (not close(f) since open(f, m))")
+    assert lazy("exists x. p(x) and (forall y. once q(x, y))")
+    assert not lazy("forall x. previously p(x) -> exists y. q(x, y)")
+    assert not lazy("forall x. p(x) -> exists y. (y != c and q(x, y))")
+    assert not lazy("forall x. p(x) -> exists y. once[0:2] q(x, y)")
+    assert not lazy("forall x. p(x) or (exists y. q(x, y))")  # idle: exists y decides
+
+
+def test_lazy_binding_catches_up_before_it_is_compared():
+    """An opened file left alone for many steps, then the context of the whole
+    quantifier changing (``s``), a copy, a close: the nested quantifier has to
+    catch up with the idle steps it missed each time."""
+    text = ("property P = forall f. (close(f) and s) -> exists m. previously "
+            "(not close(f) since open(f, m))\n")
+    trace = ([{"open": {("a", "r")}, "s": True}] + [{"s": True}] * 5 + [{"s": False}] * 3
+             + [{"close": {"a"}, "s": True}, {"s": True}, {"close": {"a"}, "s": True}])
+    spec = analyse(text, "fo.rv")
+    want = evaluate(spec.properties[0].formula, trace)
+    assert want[-1] is False and all(want[:-1])
+    for copy_at in (None, 3, 7, 10):
+        assert verdicts(load_spec_text(text, "fo.rv"), trace, copy_at)["P"] == want
 
 
 # ---------------------------------------------------------------- witnesses

@@ -146,6 +146,38 @@ class ScopeWriter:
         self._init(scope)
         self._touch(scope)
         self._body(scope)
+        if lazy_ok(scope):
+            self._lazy(scope)
+
+    def _lazy(self, scope: Scope) -> None:
+        """``_qlazy``: whether the nested quantifiers of a binding just stepped
+        were handed the context an idle step would hand them (see ``lazy_ok``)."""
+        w = self.w
+        slot_of = {k: j for j, k in enumerate(self.layout(scope))}
+        ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
+        w.line(f"def _qlazy{scope.key}(bits, C):")
+        with w.indent():
+            w.line('"""Whether idle steps would hand the nested quantifiers the contexts they '
+                   'have now."""')
+            tests = []
+            for k, node in enumerate(scope.nodes):
+                v = f"v{k}"
+                match node:
+                    case ir.Pred():
+                        w.line(f"{v} = False")
+                    case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                        if any(c in scope.ids and c not in ref for c in ir.children(node)):
+                            continue  # reads a nested quantifier: no context needs it
+                        w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
+                    case _:
+                        continue
+                ref[node] = v
+            for k, node in enumerate(scope.nodes):
+                if isinstance(node, ir.Quantifier):
+                    ctx = context_text(scope.nested[node], ref.__getitem__, self.pred_index)
+                    tests.append(f"bits[{slot_of[k]}].ctx == {ctx}")
+            w.line(f"return {' and '.join(tests)}")
+        w.line()
 
     # -- state layout: one entry per temporal node and nested quantifier
 
@@ -158,7 +190,7 @@ class ScopeWriter:
         for k in self.layout(scope):
             n = scope.nodes[k]
             if isinstance(n, ir.Quantifier):
-                items.append(quant_constructor(scope.nested[n]))
+                items.append(quant_constructor(scope.nested[n], self.clock_index["steps"]))
             elif getattr(n, "interval", None) is not None:
                 items.append("None")
             else:
@@ -319,10 +351,75 @@ class ScopeWriter:
         return f"{_float_literal(interval.lo)}, {hi}"
 
 
-def quant_constructor(scope: Scope) -> str:
-    """The expression that makes a fresh ``_Quant`` for ``scope``."""
+def quant_constructor(scope: Scope, steps_index: int) -> str:
+    """The expression that makes a fresh ``_Quant`` for ``scope``
+    (``steps_index``: where the step count is in ``I``)."""
+    lazy = f"_qlazy{scope.key}" if lazy_ok(scope) else "None"
     return (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, _qtouch{scope.key}, "
-            f"_qinit{scope.key}, _qidle{scope.key})")
+            f"_qinit{scope.key}, _qidle{scope.key}, {lazy}, {steps_index})")
+
+
+def _idle_value(scope: Scope, node: ir.Node):
+    """``node``'s value in an idle step of a binding (no event mentions its
+    value: every atom of the scope is false), True or False, or None when it
+    depends on more than that (the context, a nested quantifier)."""
+    if node not in scope.ids:
+        return None  # hoisted: the enclosing scope's
+    match node:
+        case ir.Pred():
+            return False
+        case ir.Not(arg=a):
+            v = _idle_value(scope, a)
+            return None if v is None else not v
+        case ir.And(args=xs) | ir.Or(args=xs):
+            vals = [_idle_value(scope, x) for x in xs]
+            short = isinstance(node, ir.Or)
+            if short in vals:
+                return short
+            return (not short) if None not in vals else None
+        case ir.Implies(left=a, right=b):
+            va, vb = _idle_value(scope, a), _idle_value(scope, b)
+            if va is False or vb is True:
+                return True
+            return False if (va is True and vb is False) else None
+        case ir.Iff(left=a, right=b):
+            va, vb = _idle_value(scope, a), _idle_value(scope, b)
+            return None if va is None or vb is None else va == vb
+    return None
+
+
+def _reads_quantifier(scope: Scope, node: ir.Node) -> bool:
+    if node not in scope.ids:
+        return False
+    if isinstance(node, ir.Quantifier):
+        return True
+    return any(_reads_quantifier(scope, c) for c in ir.children(node))
+
+
+def lazy_ok(scope: Scope) -> bool:
+    """Whether a binding of this top-level scope that was touched may be left
+    alone in the steps after, while no event mentions its value and the
+    context stays, instead of being evaluated once more (``_Quant.lazy``).
+
+    It may when an idle step (no event for the value) can change nothing the
+    scope itself keeps: the scope has no temporal node of its own and no
+    comparison of its variable; its verdict in an idle step is the one that
+    does not decide the quantifier (True under forall, False under exists)
+    whatever the nested quantifiers say; and each nested quantifier is flat
+    (``idle_memo_ok``) and handed a context made of atoms and the enclosing
+    values only, so that in an idle step it gets a context known in advance
+    (``_qlazy``). Such a nested quantifier catches up with the idle steps it
+    missed the next time it is stepped (``_Quant._catch_up``): they are
+    lookups in its idle table, under the context it had."""
+    if scope.env or not scope.nested:
+        return False
+    for n in scope.nodes:
+        if is_temporal(n) or isinstance(n, ir.TermCompare):
+            return False
+    for inner in scope.nested.values():
+        if not idle_memo_ok(inner) or any(_reads_quantifier(scope, h) for h in inner.hoisted):
+            return False
+    return _idle_value(scope, scope.node.body) is (scope.node.kind == "forall")
 
 
 def idle_memo_ok(scope: Scope) -> bool:

@@ -156,7 +156,8 @@ class ModuleGenerator:
                     self.windows.add(f"_s{k}")
             case ir.Quantifier():
                 scope = self.planner.scopes[node]
-                self.slots.append((f"_s{k}", quant_constructor(scope)))
+                self.slots.append((f"_s{k}", quant_constructor(
+                    scope, self._input_tuple().index("steps"))))
                 self.windows.add(f"_s{k}")
 
     # ------------------------------------------------------------ module

@@ -211,15 +211,19 @@ class _Quant:
 
     exhaustive = False
 
-    __slots__ = ("forall", "body", "touch", "init", "idle", "unseen", "default", "dverdict",
-                 "dlive", "states", "nbad", "active", "ctx", "result", "nested")
+    __slots__ = ("forall", "body", "touch", "init", "idle", "lazy", "clock", "at", "unseen",
+                 "default", "dverdict", "dlive", "states", "nbad", "active", "ctx", "result",
+                 "nested")
 
-    def __init__(self, forall, body, touch, init, idle=None):
+    def __init__(self, forall, body, touch, init, idle=None, lazy=None, clock=None):
         self.forall = forall
         self.body = body
         self.touch = touch
         self.init = init
         self.idle = idle
+        self.lazy = lazy
+        self.clock = clock  # where the step count is in the inputs
+        self.at = -1  # the step this quantifier was last stepped at
         self.unseen = object()  # the value standing for every value not seen yet
         self.default = init()
         self.nested = any(b.__class__ is _Quant for b in self.default)
@@ -235,6 +239,7 @@ class _Quant:
         q = _Quant.__new__(_Quant)
         q.forall, q.body, q.touch, q.init = self.forall, self.body, self.touch, self.init
         q.idle, q.unseen, q.nested = self.idle, self.unseen, self.nested
+        q.lazy, q.clock, q.at = self.lazy, self.clock, self.at
         q.default = _copy_bits(self.default) if self.nested else self.default
         q.dverdict, q.dlive = self.dverdict, self.dlive
         if not self.states:  # the common case: the unseen values' state copied for a new one
@@ -303,6 +308,7 @@ class _Quant:
         settled = not (fresh or self.dlive)  # the unseen values' state stays this step
         active = set()
         changed = False
+        lazy = None if self.exhaustive else self.lazy
         for v in todo:
             known = states.get(v)
             if known is None:
@@ -313,10 +319,15 @@ class _Quant:
                     self.nbad += 1
             else:
                 bits, was = known
-                if (was == dverdict and v not in touched and bits == default
-                        and not self.exhaustive):
-                    self._forget(v, was)
-                    continue
+                if was == dverdict and v not in touched and not self.exhaustive:
+                    if lazy is not None:  # its nested quantifiers may lag: bring them up
+                        k = inputs[self.clock]
+                        for b in bits:
+                            if b.__class__ is _Quant:
+                                b._sync(k, env + (v,), inputs)
+                    if bits == default:
+                        self._forget(v, was)
+                        continue
                 nb, verdict, ch = body(bits, v, env, inputs, ctx)
                 if verdict != was:
                     self.nbad += 1 if verdict == bad else -1
@@ -328,8 +339,11 @@ class _Quant:
                     continue
             states[v] = (nb, verdict)
             if ch or v in touched:
-                active.add(v)
                 changed = True
+                # See first_order.lazy_ok: idle steps leave the verdict as it is, and
+                # the nested quantifiers catch up with them when next stepped.
+                if lazy is None or verdict != self.forall or not lazy(nb, ctx):
+                    active.add(v)
         if fresh or self.dlive:
             nb, verdict, ch = body(default, self.unseen, env, inputs, ctx)
             self.default = nb
@@ -354,6 +368,10 @@ class _Quant:
         only if a binding is touched now or active, or the unseen state is."""
         if self.exhaustive:
             return _Quant.step(self, env, inputs, ctx)
+        k = inputs[self.clock]
+        if k - self.at > 1 and (self.active or self.dlive):
+            self._catch_up(k - self.at - 1, env, inputs)
+        self.at = k
         touched = self.touch(env, inputs)
         states = self.states
         if ctx != self.ctx:
@@ -371,6 +389,29 @@ class _Quant:
                 todo = touched
             elif not self.dlive:
                 return self.result, False  # every binding is at a fixed point
+        return self._advance(env, inputs, ctx, touched, todo, fresh)
+
+    def _catch_up(self, gap, env, inputs):
+        """The ``gap`` idle steps this quantifier missed, under the context it
+        had: its parent skipped them (``lazy``) because in them no event
+        mentioned the parent's value and this context was handed on
+        unchanged. Only idle-table lookups: no event is read."""
+        ctx = self.ctx
+        for _ in range(gap):
+            if not (self.active or self.dlive):
+                break
+            self._advance(env, inputs, ctx, _EMPTY, self.active, False)
+
+    def _sync(self, k, env, inputs):
+        """Catch up to the state after step ``k - 1`` (before comparing it)."""
+        if k - 1 - self.at > 0:
+            if self.active or self.dlive:
+                self._catch_up(k - 1 - self.at, env, inputs)
+            self.at = k - 1
+
+    def _advance(self, env, inputs, ctx, touched, todo, fresh):
+        """The bindings' part of ``_step_memo`` (``todo``: those to step)."""
+        states = self.states
         idle = self.idle
         default, dverdict = self.default, self.dverdict
         if fresh or self.dlive:
