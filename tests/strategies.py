@@ -458,7 +458,11 @@ def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True) -> 
         if draw(st.integers(0, 9)) == 0:
             signal = not signal
         step: dict = {"s": signal}
-        if draw(st.floats(0, 1)) >= quiet:
+        if out and draw(st.integers(0, 4)) == 0:
+            # some predicates' events again, the others gone: contexts that stay while
+            # the values the others mentioned go idle
+            step.update({k: v for k, v in out[-1].items() if k != "s" and draw(st.booleans())})
+        elif draw(st.floats(0, 1)) >= quiet:
             for name, (arity, _) in FO_SIGNATURE.predicates.items():
                 one = (st.sampled_from(values) if arity == 1
                        else st.tuples(*[st.sampled_from(values)] * arity))
@@ -488,7 +492,14 @@ def fo_guarded(draw) -> str:
     parts = []
     for y in ("Y", "Z")[:draw(st.integers(1, 2))]:
         q = draw(_pick(("forall", "exists")))
-        body = draw(fo_plain(("X", y), 0, seconds=False, bounded=False))
+        if draw(st.booleans()):
+            body = draw(fo_plain(("X", y), 0, seconds=False, bounded=False))
+        else:  # one temporal operator over atoms with and without X: the FILE body's shape
+            atoms = [f"q(X, {y})", f"q({y}, X)", f"r(X, {y}, c)", f"p({y})", f"q({y}, c)", "s"]
+            a, b = (draw(st.sampled_from(atoms)) for _ in range(2))
+            body = draw(st.sampled_from([f"previously ({a} or {b})", f"once ({a} and not {b})",
+                                         f"(not {a}) since ({b})", f"historically ({a} or {b})",
+                                         f"previously ((not {a}) since {b})"]))
         parts.append(f"{q} {y}. ({body})")
     if draw(st.integers(0, 2)) == 0:
         parts.append(draw(fo_atom(("X",))))

@@ -386,6 +386,15 @@ def test_lazy_path_is_taken_where_it_applies():
     assert not lazy("forall x. p(x) -> exists y. (y != c and q(x, y))")
     assert not lazy("forall x. p(x) -> exists y. once[0:2] q(x, y)")
     assert not lazy("forall x. p(x) or (exists y. q(x, y))")  # idle: exists y decides
+    assert not lazy("forall x. q(x, c) -> exists y. previously (p(y) or q(x, y))")
+
+
+def test_inner_atom_without_the_outer_variable_is_not_idle():
+    """p(Y) singles out Y = d at steps where no event mentions X = a: those
+    steps are not idle for a (a lazy path here said False at step 3)."""
+    text = "property P = forall X. q(X, c) -> exists Y. previously (p(Y) or q(X, Y))\n"
+    trace = [{"q": {("a", "b")}}, {"p": {"d"}}, {"p": {"d"}}, {"p": {"d"}, "q": {("a", "c")}}]
+    check_every_step(text, trace)
 
 
 def test_lazy_binding_catches_up_before_it_is_compared():

@@ -406,9 +406,10 @@ def lazy_ok(scope: Scope) -> bool:
     comparison of its variable; its verdict in an idle step is the one that
     does not decide the quantifier (True under forall, False under exists)
     whatever the nested quantifiers say; and each nested quantifier is flat
-    (``idle_memo_ok``) and handed a context made of atoms and the enclosing
-    values only, so that in an idle step it gets a context known in advance
-    (``_qlazy``). Such a nested quantifier catches up with the idle steps it
+    (``idle_memo_ok``), its atoms all mention the outer variable (so that no
+    event singles out an inner value while none mentions the outer one), and
+    it is handed a context made of atoms and the enclosing values only, so
+    that in an idle step it gets a context known in advance (``_qlazy``). Such a nested quantifier catches up with the idle steps it
     missed the next time it is stepped (``_Quant._catch_up``): they are
     lookups in its idle table, under the context it had."""
     if scope.env or not scope.nested:
@@ -418,6 +419,10 @@ def lazy_ok(scope: Scope) -> bool:
             return False
     for inner in scope.nested.values():
         if not idle_memo_ok(inner) or any(_reads_quantifier(scope, h) for h in inner.hoisted):
+            return False
+        # An atom without the outer variable (p(Y)) would single out inner values in
+        # steps where no event mentions the outer one: those steps would not be idle.
+        if any(isinstance(n, ir.Pred) and scope.var not in free_vars(n) for n in inner.nodes):
             return False
     return _idle_value(scope, scope.node.body) is (scope.node.kind == "forall")
 
