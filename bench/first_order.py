@@ -21,6 +21,11 @@ process that already holds its events.
     python bench/first_order.py            # both workloads
     python bench/first_order.py --repeat 3 # several runs in one go
     python bench/first_order.py --batch    # batch against copying and stepping
+    python bench/first_order.py --cpu 3    # all tools in this process, best CPU time of 3
+
+``--cpu K`` is for a loaded machine: the tools take turns K times in one
+process and each keeps its smallest CPU time (``time.process_time``), which
+other processes' load disturbs less than wall time; no RSS figures.
 
 This is a measurement, not a test.
 """
@@ -202,13 +207,41 @@ def batch_cost(live_counts=(100, 10_000), n: int = 45, t: int = 20) -> None:
               f"one copy {(t3 - t2) * 1e3:.1f} ms")
 
 
+def best_cpu(repeat: int) -> None:
+    """Each tool in turn, ``repeat`` times, in this process: the smallest CPU
+    time of each, and the ratios to reelay's."""
+    tools = {"rvspec-run": (rvspec_prepare, rvspec_run),
+             "rvspec-step": (rvspec_prepare, rvspec_step),
+             "reelay": (reelay_prepare, reelay_update)}
+    for workload, make in WORKLOADS.items():
+        events = list(make())
+        best: dict[str, float] = {}
+        found: dict[str, list] = {}
+        for _ in range(repeat):
+            for tool, (prepare, measure) in tools.items():
+                steps, monitor = prepare(events)
+                t0 = time.process_time()
+                _, bad, _ = measure(steps, monitor)
+                best[tool] = min(best.get(tool, float("inf")), time.process_time() - t0)
+                found[tool] = bad
+        same = found["rvspec-step"] == found["reelay"] and found["rvspec-run"] == found["reelay"][:1]
+        print(f"{workload:>12}: " + ", ".join(
+            f"{tool} {len(events) / best[tool]:.0f}/s ({best['reelay'] / best[tool]:.2f}x)"
+            for tool in tools) + f"; verdicts {'agree' if same else 'DISAGREE'}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--workload", choices=sorted(WORKLOADS), action="append")
     ap.add_argument("--batch", action="store_true", help="the cost of batch instead")
+    ap.add_argument("--cpu", type=int, metavar="K",
+                    help="all tools in this process, the best CPU time of K turns")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.cpu:
+        best_cpu(args.cpu)
+        return
     if args.batch:
         batch_cost()
         return
