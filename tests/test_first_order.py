@@ -307,6 +307,11 @@ def _first_false(verdict_list, start=0):
     return next((i for i in range(start, len(verdict_list)) if not verdict_list[i]), -1)
 
 
+# Half (a third) of the profile's examples for the costlier tests (CI time; deep still runs 1000).
+HALF = settings(max_examples=max(10, settings.default.max_examples // 2))
+THIRD = settings(max_examples=max(10, settings.default.max_examples // 3))
+
+
 @given(fo_nested(), fo_traces(), st.integers(0, 8), fo_traces(max_size=4), st.integers(0, 8))
 def test_nested_quantifiers_match_reference(formula, trace, copy_at, suffix, run_from):
     """2-4 nested quantifiers against the reference at every step: stepping,
@@ -315,6 +320,7 @@ def test_nested_quantifiers_match_reference(formula, trace, copy_at, suffix, run
     check_against_reference(formula, trace, copy_at, suffix, run_from)
 
 
+@HALF
 @given(fo_guarded(), fo_traces(max_size=12), st.integers(0, 8), fo_traces(max_size=4),
        st.integers(0, 8))
 def test_guarded_quantifiers_match_reference(formula, trace, copy_at, suffix, run_from):
@@ -350,9 +356,6 @@ def check_against_reference(formula, trace, copy_at, suffix, run_from):
     assert mon.steps == len(trace)
 
 
-# Half the profile's examples for the costlier tests (CI time; deep still runs 1000).
-HALF = settings(max_examples=max(10, settings.default.max_examples // 2))
-
 
 @HALF
 @given(fo_nested(), fo_traces(max_size=20))
@@ -364,7 +367,7 @@ def test_skipping_equals_evaluating_everything(formula, trace):
     assert verdicts(fast, trace) == verdicts(slow, trace), (text, trace)
 
 
-@HALF
+@THIRD
 @given(fo_guarded(), fo_traces(max_size=30), st.integers(0, 30))
 def test_guarded_skipping_equals_evaluating_everything(formula, trace, copy_at):
     """The lazy path against the path without any skipping on longer traces,
