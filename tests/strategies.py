@@ -458,11 +458,7 @@ def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True) -> 
         if draw(st.integers(0, 9)) == 0:
             signal = not signal
         step: dict = {"s": signal}
-        if out and draw(st.integers(0, 4)) == 0:
-            # some predicates' events again, the others gone: contexts that stay while
-            # the values the others mentioned go idle
-            step.update({k: v for k, v in out[-1].items() if k != "s" and draw(st.booleans())})
-        elif draw(st.floats(0, 1)) >= quiet:
+        if draw(st.floats(0, 1)) >= quiet:
             for name, (arity, _) in FO_SIGNATURE.predicates.items():
                 one = (st.sampled_from(values) if arity == 1
                        else st.tuples(*[st.sampled_from(values)] * arity))

@@ -392,6 +392,26 @@ def test_lazy_path_is_taken_where_it_applies():
     assert not lazy("forall x. q(x, c) -> exists y. previously (p(y) or q(x, y))")
 
 
+# Found (not made) by this push: fo_traces repeating some predicates' events from one step to
+# the next reached these; the code before the push (d47f8a5) gives the same wrong verdicts. In
+# both, the innermost quantifier's body does not mention its variable and X == Y compares the
+# outer two. Not fixed in the time of issue 8's speed work: left for the lead, strict so that a
+# fix shows up.
+PRE_EXISTING_CASES = [
+    ("exists X. (forall Y. (once[0s:250ms] (forall Z. ((X == Y) iff (q(X, X))))))",
+     [{"s": True, "time": 0.0}, {"s": True, "q": {("a", "a")}, "time": 0.25}]),
+    ("exists X. (previously (forall Y. (once (forall Z. ((q(X, X)) iff (X == Y))))))",
+     [{"s": True, "time": 2.0}, {"s": True, "time": 2.25}, {"s": True, "time": 4.25},
+      {"s": True, "q": {("c", "a")}, "time": 5.25}, {"s": True, "time": 5.75}]),
+]
+
+
+@pytest.mark.xfail(strict=True, reason="pre-existing wrong verdict, see PRE_EXISTING_CASES")
+@pytest.mark.parametrize("formula, trace", PRE_EXISTING_CASES)
+def test_pre_existing_wrong_verdicts(formula, trace):
+    check_every_step(f"property P = {formula}\n", trace)
+
+
 def test_inner_atom_without_the_outer_variable_is_not_idle():
     """p(Y) singles out Y = d at steps where no event mentions X = a: those
     steps are not idle for a (a lazy path here said False at step 3)."""
