@@ -211,14 +211,19 @@ class _Quant:
 
     exhaustive = False
 
-    __slots__ = ("forall", "body", "touch", "init", "unseen", "default", "dverdict", "dlive",
-                 "states", "nbad", "active", "ctx", "result", "nested")
+    __slots__ = ("forall", "body", "touch", "init", "idle", "lazy", "clock", "at", "unseen",
+                 "default", "dverdict", "dlive", "states", "nbad", "active", "ctx", "result",
+                 "nested")
 
-    def __init__(self, forall, body, touch, init):
+    def __init__(self, forall, body, touch, init, idle=None, lazy=None, clock=None):
         self.forall = forall
         self.body = body
         self.touch = touch
         self.init = init
+        self.idle = idle
+        self.lazy = lazy
+        self.clock = clock  # where the step count is in the inputs
+        self.at = -1  # the step this quantifier was last stepped at
         self.unseen = object()  # the value standing for every value not seen yet
         self.default = init()
         self.nested = any(b.__class__ is _Quant for b in self.default)
@@ -233,13 +238,18 @@ class _Quant:
     def copy(self):
         q = _Quant.__new__(_Quant)
         q.forall, q.body, q.touch, q.init = self.forall, self.body, self.touch, self.init
-        q.unseen, q.nested = self.unseen, self.nested
+        q.idle, q.unseen, q.nested = self.idle, self.unseen, self.nested
+        q.lazy, q.clock, q.at = self.lazy, self.clock, self.at
         q.default = _copy_bits(self.default) if self.nested else self.default
         q.dverdict, q.dlive = self.dverdict, self.dlive
-        q.states = ({v: (_copy_bits(b), ok) for v, (b, ok) in self.states.items()}
-                    if self.nested else dict(self.states))
+        if not self.states:  # the common case: the unseen values' state copied for a new one
+            q.states = {}
+        elif self.nested:
+            q.states = {v: (_copy_bits(b), ok) for v, (b, ok) in self.states.items()}
+        else:
+            q.states = self.states.copy()
         q.nbad = self.nbad
-        q.active = set(self.active)
+        q.active = self.active.copy() if self.active else set()
         q.ctx = self.ctx
         q.result = self.result
         return q
@@ -250,7 +260,28 @@ class _Quant:
         if verdict != self.forall:
             self.nbad -= 1
 
+    def _idle(self, bits, env, inputs, ctx):
+        """The idle step (no event mentions the value) from ``bits`` under
+        ``ctx``: (new bits, verdict, whether the idle step from there changes
+        nothing), memoised in ``idle`` (one table per scope, shared by every
+        instance: see ``first_order.idle_memo_ok`` for why the step depends on
+        nothing else)."""
+        key = (bits, ctx)
+        out = self.idle.get(key)
+        if out is None:
+            nb, verdict, _ = self.body(bits, self.unseen, env, inputs, ctx)
+            out = self.idle[key] = [nb, verdict, None]  # None while being worked out
+            if nb == bits:
+                out[2] = True  # the same step again
+            else:
+                then = self._idle(nb, env, inputs, ctx)
+                out[2] = then[0] == nb and then[1] == verdict
+        return out
+
     def step(self, env, inputs, ctx):
+        """One step of every binding that needs it: (verdict, changed)."""
+        if self.idle is not None and not self.exhaustive:
+            return self._step_memo(env, inputs, ctx)
         touched = self.touch(env, inputs)
         if ctx != self.ctx or self.exhaustive:
             self.ctx = ctx
@@ -277,6 +308,7 @@ class _Quant:
         settled = not (fresh or self.dlive)  # the unseen values' state stays this step
         active = set()
         changed = False
+        lazy = None if self.exhaustive else self.lazy
         for v in todo:
             known = states.get(v)
             if known is None:
@@ -287,10 +319,15 @@ class _Quant:
                     self.nbad += 1
             else:
                 bits, was = known
-                if (was == dverdict and v not in touched and bits == default
-                        and not self.exhaustive):
-                    self._forget(v, was)
-                    continue
+                if was == dverdict and v not in touched and not self.exhaustive:
+                    if lazy is not None:  # its nested quantifiers may lag: bring them up
+                        k = inputs[self.clock]
+                        for b in bits:
+                            if b.__class__ is _Quant:
+                                b._sync(k, env + (v,), inputs)
+                    if bits == default:
+                        self._forget(v, was)
+                        continue
                 nb, verdict, ch = body(bits, v, env, inputs, ctx)
                 if verdict != was:
                     self.nbad += 1 if verdict == bad else -1
@@ -302,8 +339,11 @@ class _Quant:
                     continue
             states[v] = (nb, verdict)
             if ch or v in touched:
-                active.add(v)
                 changed = True
+                # See first_order.lazy_ok: idle steps leave the verdict as it is, and
+                # the nested quantifiers catch up with them when next stepped.
+                if lazy is None or verdict != self.forall or not lazy(nb, ctx):
+                    active.add(v)
         if fresh or self.dlive:
             nb, verdict, ch = body(default, self.unseen, env, inputs, ctx)
             self.default = nb
@@ -311,6 +351,118 @@ class _Quant:
             self.dverdict = verdict
             changed = changed or self.dlive
         self.active = active
+        return self._conclude(changed)
+
+    def _step_memo(self, env, inputs, ctx):
+        """``step`` for a scope with an idle table. An untouched binding's step
+        is a lookup, and a binding stays active only while its idle step would
+        change it (the lookup says whether the idle step of its new state is
+        itself), so the step after a touch is not spent finding that nothing
+        changed. Skipping stays sound: a binding left out is untouched under
+        the same context, and its idle step from its state was checked to be
+        itself. A binding that comes out of its step in the unseen values' new
+        state (bits and verdict) is forgotten at once: from the same state,
+        untouched bindings take the same steps, and a touched one starts from
+        that state. ``changed`` (for a parent) says whether the next step under
+        the same context, with no event for the parent's value, could differ:
+        only if a binding is touched now or active, or the unseen state is."""
+        if self.exhaustive:
+            return _Quant.step(self, env, inputs, ctx)
+        k = inputs[self.clock]
+        if k - self.at > 1 and (self.active or self.dlive):
+            self._catch_up(k - self.at - 1, env, inputs)
+        self.at = k
+        touched = self.touch(env, inputs)
+        states = self.states
+        if ctx != self.ctx:
+            self.ctx = ctx
+            todo = list(states)
+            todo.extend(v for v in touched if v not in states)
+            fresh = True
+        else:
+            fresh = False
+            todo = self.active
+            if todo:
+                if touched:
+                    todo = todo | touched
+            elif touched:
+                todo = touched
+            elif not self.dlive:
+                return self.result, False  # every binding is at a fixed point
+        return self._advance(env, inputs, ctx, touched, todo, fresh)
+
+    def _catch_up(self, gap, env, inputs):
+        """The ``gap`` idle steps this quantifier missed, under the context it
+        had: its parent skipped them (``lazy``) because in them no event
+        mentioned the parent's value and this context was handed on
+        unchanged. Only idle-table lookups: no event is read."""
+        ctx = self.ctx
+        for _ in range(gap):
+            if not (self.active or self.dlive):
+                break
+            self._advance(env, inputs, ctx, _EMPTY, self.active, False)
+
+    def _sync(self, k, env, inputs):
+        """Catch up to the state after step ``k - 1`` (before comparing it)."""
+        if k - 1 - self.at > 0:
+            if self.active or self.dlive:
+                self._catch_up(k - 1 - self.at, env, inputs)
+            self.at = k - 1
+
+    def _advance(self, env, inputs, ctx, touched, todo, fresh):
+        """The bindings' part of ``_step_memo`` (``todo``: those to step)."""
+        states = self.states
+        idle = self.idle
+        default, dverdict = self.default, self.dverdict
+        if fresh or self.dlive:
+            out = idle.get((default, ctx)) or self._idle(default, env, inputs, ctx)
+            nd, ndv, fixed = out
+            self.default, self.dverdict, self.dlive = nd, ndv, not fixed
+        else:
+            nd, ndv = default, dverdict
+        bad = not self.forall
+        body = self.body
+        nbad = self.nbad
+        active = set()
+        for v in todo:
+            known = states.get(v)
+            if v in touched:
+                if known is None:
+                    bits, was = default, not bad  # the new one counts from here
+                else:
+                    bits, was = known
+                nb, verdict, _ = body(bits, v, env, inputs, ctx)
+                out = idle.get((nb, ctx)) or self._idle(nb, env, inputs, ctx)
+                fixed = out[0] == nb and out[1] == verdict
+            else:
+                bits, was = known
+                if was == dverdict and bits == default:
+                    del states[v]  # its steps are the unseen values' from here
+                    if was == bad:
+                        nbad -= 1
+                    continue
+                nb, verdict, fixed = idle.get((bits, ctx)) or self._idle(bits, env, inputs, ctx)
+            if verdict == ndv and nb == nd:
+                if known is not None:
+                    del states[v]
+                    if was == bad:
+                        nbad -= 1
+                continue
+            if verdict != was:
+                nbad += 1 if verdict == bad else -1
+            states[v] = (nb, verdict)
+            if not fixed:
+                active.add(v)
+        self.active = active
+        self.nbad = nbad
+        self.result = (ndv and nbad == 0) if self.forall else (ndv or nbad > 0)
+        # Not whether the result changed: a parent that reads it now does not
+        # need to read it again while no binding here would change.
+        return self.result, bool(touched or active) or self.dlive
+
+    def _conclude(self, changed):
+        """The quantifier's verdict from its bindings'; (verdict, whether the
+        step changed anything: the verdict included)."""
         if self.forall:
             result = self.dverdict and self.nbad == 0
         else:
@@ -386,7 +538,7 @@ def _monitor_witness(monitor, table, properties, name):
 
 
 def _copy_bits(bits):
-    return tuple(b.copy() if b.__class__ is _Quant else b for b in bits)
+    return tuple([b.copy() if b.__class__ is _Quant else b for b in bits])
 
 
 def _batch_by_stepping(monitor, inputs, time, names):
