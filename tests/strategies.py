@@ -445,10 +445,13 @@ def fo_nested(draw, min_quantifiers: int = 2, max_quantifiers: int = 4,
 
 
 @st.composite
-def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True) -> list[dict]:
+def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True,
+              repeat: bool = False) -> list[dict]:
     """Sparse event traces for ``FO_SIGNATURE``: most steps carry no event
     (or only one), and the signal changes rarely, so that bindings sit at
-    fixed points and the monitor's skipping is exercised."""
+    fixed points and the monitor's skipping is exercised. With ``repeat``, a
+    step often carries the previous step's events again (a value first seen
+    under a nested quantifier's history: the cases ``_rebind`` is for)."""
     n = draw(st.integers(min_size, max_size))
     out = []
     values = ("a", "b", "c")
@@ -458,7 +461,9 @@ def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True) -> 
         if draw(st.integers(0, 9)) == 0:
             signal = not signal
         step: dict = {"s": signal}
-        if draw(st.floats(0, 1)) >= quiet:
+        if repeat and out and draw(st.integers(0, 2)) == 0:
+            step.update({k: v for k, v in out[-1].items() if k != "s"})
+        elif draw(st.floats(0, 1)) >= quiet:
             for name, (arity, _) in FO_SIGNATURE.predicates.items():
                 one = (st.sampled_from(values) if arity == 1
                        else st.tuples(*[st.sampled_from(values)] * arity))

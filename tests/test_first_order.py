@@ -406,10 +406,23 @@ PRE_EXISTING_CASES = [
 ]
 
 
-@pytest.mark.xfail(strict=True, reason="pre-existing wrong verdict, see PRE_EXISTING_CASES")
 @pytest.mark.parametrize("formula, trace", PRE_EXISTING_CASES)
-def test_pre_existing_wrong_verdicts(formula, trace):
-    check_every_step(f"property P = {formula}\n", trace)
+def test_a_value_first_seen_keeps_its_nested_history_as_x(formula, trace):
+    """Wrong verdicts since the unseen-values state (found by repeating
+    events): ``Y == X`` inside, and X's value first seen late. The nested
+    state for "Y is X's value" was kept under the stand-in of the unseen Xs
+    (see the runtime's ``_rebind``), in the monitor and in the exhaustive path."""
+    text = f"property P = {formula}\n"
+    check_every_step(text, trace)
+    check_every_step(text, trace, exhaustive_module(text))
+
+
+@THIRD
+@given(fo_nested(), fo_traces(repeat=True), st.integers(0, 8), fo_traces(max_size=4), st.integers(0, 8))
+def test_nested_quantifiers_on_repeated_events_match_reference(formula, trace, copy_at, suffix, run_from):
+    """As ``test_nested_quantifiers_match_reference``, on traces whose steps
+    often repeat the previous events (what found the cases above)."""
+    check_against_reference(formula, trace, copy_at, suffix, run_from)
 
 
 def test_inner_atom_without_the_outer_variable_is_not_idle():

@@ -312,8 +312,12 @@ class _Quant:
         for v in todo:
             known = states.get(v)
             if known is None:
-                nb, verdict, ch = body(_copy_bits(default) if nested else default,
-                                       v, env, inputs, ctx)
+                if nested:
+                    bits = _copy_bits(default)
+                    _rebind(bits, self.unseen, v)
+                else:
+                    bits = default
+                nb, verdict, ch = body(bits, v, env, inputs, ctx)
                 ch = True
                 if verdict == bad:
                     self.nbad += 1
@@ -325,14 +329,15 @@ class _Quant:
                         for b in bits:
                             if b.__class__ is _Quant:
                                 b._sync(k, env + (v,), inputs)
-                    if bits == default:
+                    if bits == default and not (nested and _mentions(default, v)):
                         self._forget(v, was)
                         continue
                 nb, verdict, ch = body(bits, v, env, inputs, ctx)
                 if verdict != was:
                     self.nbad += 1 if verdict == bad else -1
                     ch = True
-                if settled and verdict == dverdict and v not in touched and nb == default:
+                if (settled and verdict == dverdict and v not in touched and nb == default
+                        and not (nested and _mentions(default, v))):
                     # In the unseen values' state now, which stays as it is.
                     self._forget(v, verdict)
                     changed = True
@@ -539,6 +544,53 @@ def _monitor_witness(monitor, table, properties, name):
 
 def _copy_bits(bits):
     return tuple([b.copy() if b.__class__ is _Quant else b for b in bits])
+
+
+def _rebind(bits, old, new):
+    """Copied bits of the unseen values' binding made the bits of value ``new``.
+
+    A nested quantifier that compares its variable with this one (``Y == X``)
+    keeps a state for "Y is X's value": in the unseen values' binding it is
+    keyed by their stand-in ``old`` (X's value, whatever it is), and in the
+    binding of ``new`` it must be keyed by ``new``. Without this, the copy
+    would keep Y = ``old`` as some other value and start Y = ``new`` afresh,
+    as if X == Y had been false until now. If ``old`` has no state (it was
+    forgotten: equal to the unseen Ys'), neither may ``new``. At any depth."""
+    for q in bits:
+        if q.__class__ is not _Quant:
+            continue
+        states = q.states
+        entry = states.pop(old, None)
+        prev = states.pop(new, None)
+        if prev is not None and prev[1] != q.forall:
+            q.nbad -= 1
+        q.active.discard(new)
+        if entry is not None:
+            states[new] = entry
+            if old in q.active:
+                q.active.discard(old)
+                q.active.add(new)
+        if q.nested:
+            _rebind(q.default, old, new)
+            for b, _ in states.values():
+                _rebind(b, old, new)
+    return bits
+
+
+def _mentions(bits, v):
+    """Whether a nested quantifier in ``bits`` keeps a state of its own for
+    ``v``. A binding of ``v`` equal to the unseen values' may be forgotten only
+    if not: otherwise, in the unseen values' binding, that state stands for
+    "some value other than X" that would become X's own if ``v`` came back
+    through ``_rebind``."""
+    for q in bits:
+        if q.__class__ is _Quant:
+            if v in q.states:
+                return True
+            if q.nested and (_mentions(q.default, v)
+                             or any(_mentions(b, v) for b, _ in q.states.values())):
+                return True
+    return False
 
 
 def _batch_by_stepping(monitor, inputs, time, names):
