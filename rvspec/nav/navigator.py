@@ -8,7 +8,7 @@
 The mission layer (`mission.MissionLayer`) names the next location, the route layer
 (`routes.RouteLayer`) the sub-goal and the point to steer to, the trajectory layer
 (`dwa.TrajectoryPlanner`) the velocity command. `NavMap` is what every robot shares: the map,
-the graph, the route planner, the distance fields and the door reservations.
+the graph, the route planner, the distance fields and the traffic reservations.
 """
 
 from __future__ import annotations
@@ -23,8 +23,9 @@ from .dwa import Decision, TrajectoryPlanner
 from .labelling import MovingObstacles, OtherRobot
 from .mission import MissionLayer, make_chooser
 from .monitors import MissionMonitor, RouteMonitor, SafetyMonitor
-from .routes import DoorReservations, RouteLayer, RoutePlanner
+from .routes import RouteLayer, RoutePlanner
 from .scenario import RobotSpec, Scenario
+from .traffic import Reservations, narrow_edges
 from .world import DistanceField, World
 
 # cells closer than this to a wall are not free space for the distance fields; with 8-connected
@@ -45,7 +46,7 @@ class Pose:
 
 
 class NavMap:
-    """What all robots' navigators share: the world, graph, routes, fields and door claims.
+    """What all robots' navigators share: the world, graph, routes, fields and traffic claims.
 
     Every length here is derived from the scenario: from the largest robot radius `R` (the
     door points and distances) or from planner keys; see docs/scenario.md.
@@ -88,7 +89,10 @@ class NavMap:
             if a in self.doors and b in self.doors
             and world.narrowest(self.nodes[a], self.nodes[b]) < 2 * radius + 1.5 * self.planner.safety_margin
         }
-        self.reservations = DoorReservations()
+        # two-way edges along passages too narrow for two robots to pass head on (aisles,
+        # corridors between halls): taken one way at a time, as doors are
+        self.narrow_edges = narrow_edges(world, scenario.graph.edges, self.doors, radius, self.planner.safety_margin)
+        self.reservations = Reservations()
         self._fields: dict[str, DistanceField] = {}
 
     def field(self, node: str, point: tuple[float, float] | None = None) -> DistanceField:
@@ -166,6 +170,7 @@ class Navigator:
                 route.set_route([], "goal")
             else:
                 route.set_goal(goal, self._here(pose))
+        route.detour(pose.x, pose.y, now, hold=4 * self.stuck_time)
         route.release_if_away(pose.x, pose.y)
         route.advance(pose.x, pose.y, self.inside)
         if route.changed:
@@ -248,7 +253,9 @@ class Navigator:
         self.emit("stuck", sub_goal=self.route.sub_goal, x=round(pose.x, 2), y=round(pose.y, 2),
                   waiting=bool(self.route.waiting))
         if self.route.waiting:
-            return  # a door another robot holds: it is released when that robot is through
+            return  # a section another robot holds: it is released when that robot is through
+        # holding a section it cannot get into: let the next in the queue have it
+        self.route.give_way()
         near = [o for o in others
                 if math.dist((o.x, o.y), (pose.x, pose.y)) <= 4 * (o.radius + self.spec.radius)]
         if near and not any(o.yielding for o in near):
@@ -259,7 +266,7 @@ class Navigator:
                       to_let_pass=[o.name for o in near])
             return
         # blocked without anyone to yield to: re-plan from the last node reached
-        self.route.replan()
+        self.route.replan(now, hold=4 * self.stuck_time)
 
     def _retreat_node(self, pose: Pose, blockers: list[OtherRobot]) -> str:
         """A nearby node to back off to, out of the blockers' way: far from them, near to me."""

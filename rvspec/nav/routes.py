@@ -1,6 +1,7 @@
 """The route layer: simple paths over the connectivity graph, shortest first, checked by the
 route monitor; the first route the monitor accepts gives the robot its sub-goals
-(`RoutePlanner`), followed and passed door by door (`RouteLayer`, `DoorReservations`)."""
+(`RoutePlanner`), followed and passed door by door and narrow edge by narrow edge, taking turns
+through `traffic.Reservations` (`RouteLayer`)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import networkx as nx
 import numpy as np
 
 from .scenario import GraphSpec
+from .traffic import edge_key
+from .world import Door
 
 
 def build_graph(graph: GraphSpec) -> nx.DiGraph:
@@ -74,76 +77,17 @@ class RoutePlanner:
         return None if route is None else self.length(route)
 
 
-class DoorReservations:
-    """Who may pass which door now, and in which direction.
-
-    Shared by every robot's route layer (in a fleet, a small traffic service). A robot claims
-    the doors of its next section (a door, plus the doors beyond it through narrow passages)
-    all at once, tagged with its way through (the first door and the side it enters from):
-    robots going the same way may hold a door together (they follow each other), robots
-    going the other way wait. Claims are given first come first served: a robot lines up in
-    the door's queue and only the head of the queue may claim. A robot releases each door
-    when it is through, when its route no longer passes it, or when it is far from it before
-    entering (so a robot that cannot get to a door never blocks it for others).
-
-    Why no deadlock: a robot never holds one door while waiting for another (all-or-nothing
-    claims, and a robot only ever claims its next section), so no circular wait can form;
-    and robots in a narrow passage all go the same way, so none meets another head on.
-    """
-
-    def __init__(self):
-        self.holders: dict[str, set[str]] = {}
-        self.tag: dict[str, tuple] = {}  # door -> the way its holders go through
-        self.queue: dict[str, list[str]] = {}  # door -> robots waiting for it, first come first
-
-    def holds(self, door: str, robot: str) -> bool:
-        return robot in self.holders.get(door, ())
-
-    def held_by(self, robot: str) -> list[str]:
-        return [d for d, rs in self.holders.items() if robot in rs]
-
-    def line_up(self, door: str, robot: str) -> int:
-        """Put `robot` in the queue for `door` (once); its place in the queue, 0 first."""
-        q = self.queue.setdefault(door, [])
-        if robot not in q:
-            q.append(robot)
-        return q.index(robot)
-
-    def leave(self, robot: str, keep: str | None = None) -> None:
-        """Take `robot` out of every queue but `keep`'s."""
-        for door, q in self.queue.items():
-            if door != keep and robot in q:
-                q.remove(robot)
-
-    def claim(self, doors: tuple[str, ...], robot: str, tag: tuple) -> bool:
-        """Claim all of `doors` for `robot` going the way `tag`, or none of them (robots
-        going another way hold one); whether `robot` holds them all now."""
-        if any(self.holders.get(d) and self.tag[d] != tag for d in doors):
-            return False
-        for d in doors:
-            self.holders.setdefault(d, set()).add(robot)
-            self.tag[d] = tag
-        return True
-
-    def release(self, door: str, robot: str) -> None:
-        rs = self.holders.get(door)
-        if rs and robot in rs:
-            rs.discard(robot)
-            if not rs:
-                del self.holders[door]
-                del self.tag[door]
-
-    def release_all(self, robot: str) -> list[str]:
-        """Release every door `robot` holds; the doors released."""
-        gone = self.held_by(robot)
-        for d in gone:
-            self.release(d, robot)
-        return gone
+def _wait_name(point: tuple[float, float]) -> str:
+    """The distance field name of a wait point: the point itself, since the same door, side
+    and place give different points for robots that came from different ways (the fields are
+    cached by name; the wait points are finitely many)."""
+    return f"wait@{point[0]:.9g},{point[1]:.9g}"
 
 
 class RouteLayer:
     """One robot's route: the accepted route to its goal, the current sub-goal, and how it
-    passes doors (through a point on each side, one robot at a time).
+    takes turns: doors (passed through a point on each side, one way at a time) and narrow
+    edges (taken one way at a time, entered only with a claim, waited for off the way).
 
     Interface: `set_goal(goal, source)` plans the route; `advance(x, y, inside)` moves past
     the sub-goals the robot has reached; `target(x, y)` gives the point the trajectory layer
@@ -156,6 +100,7 @@ class RouteLayer:
         self.emit = emit
         spec = navmap.planner
         self.door_offset = radius + spec.safety_margin + navmap.door_clearance
+        self.footprint = radius + spec.safety_margin  # the robot with its margin
         self.route: list[str] = []
         self.index = 0  # of the current sub-goal in route
         self.leg_monitor = None  # route monitor state of the current leg (real visits)
@@ -164,6 +109,8 @@ class RouteLayer:
         self.goal: str | None = None
         self.violations = 0
         self.changed = False  # set when the sub-goal changes (the navigator resets its progress)
+        # edges re-planned away from, and until when a re-plan avoids them (no flip-flop)
+        self.avoid: dict[tuple[str, str], float] = {}
 
     @property
     def sub_goal(self) -> str | None:
@@ -195,6 +142,9 @@ class RouteLayer:
         monitor (violations are reported as events)."""
         while self.route and self._reached(x, y, self.sub_goal, inside):
             node = self.sub_goal
+            if self.index > 0:
+                # through a narrow edge once at its far end (out of the passage, in the open)
+                self.map.reservations.release(edge_key(self.route[self.index - 1], node), self.name)
             bad = self.map.route_monitor.violations(self.leg_monitor, node)
             if bad:
                 self.violations += len(bad)
@@ -212,6 +162,10 @@ class RouteLayer:
             return None
         door = self.map.doors.get(node)
         if door is None:
+            self.waiting = False
+            turn = self._edge_turn(x, y)
+            if turn is not None:
+                return turn
             return node, self.map.nodes[node], self.map.waypoint_radius
         if self.passage is None or self.passage[0] != node:
             self.passage = (node, self._approach_side(x, y, door), 0)
@@ -240,7 +194,7 @@ class RouteLayer:
                 self.waiting = "here"
                 return f"{node}{side:+d}@wait", (x, y), 0.0
             self.waiting = "back"
-            return f"{node}{side:+d}@wait{place}", wait, 0.0
+            return _wait_name(wait), wait, 0.0
         side = side if phase == 0 else -side
         return (f"{node}{side:+d}@{self.door_offset:.6g}", door.side_point(side, self.door_offset),
                 self.map.door_point_radius)
@@ -269,6 +223,61 @@ class RouteLayer:
             if value > best_value:
                 best, best_value = p, value
         return best
+
+    def narrow_run(self) -> tuple[list[tuple[str, str]], bool]:
+        """The narrow edges (`NavMap.narrow_edges`) the robot is on or takes next, in route
+        order, as one run to claim at once; and whether it has entered the run."""
+        r, i = self.route, self.index
+        if not r:
+            return [], False
+        narrow = self.map.narrow_edges
+        entered = i > 0 and frozenset((r[i - 1], r[i])) in narrow
+        start = i - 1 if entered else i
+        run = []
+        for a, b in itertools.pairwise(r[start:]):
+            if frozenset((a, b)) not in narrow:
+                break
+            run.append((a, b))
+        return run, entered
+
+    def _edge_turn(self, x: float, y: float) -> tuple[str, tuple[float, float], float] | None:
+        """For a robot about to take a run of narrow edges: claim the run when near its
+        entry (head of the queue, nobody going the other way), else the point to wait at;
+        None when it may go on (it holds the run, or is not near it yet)."""
+        run, entered = self.narrow_run()
+        if not run:
+            return None
+        res = self.map.reservations
+        ways = {edge_key(a, b): (a, b) for a, b in run}
+        if all(res.holds(k, self.name) for k in ways):
+            return None
+        if entered:
+            # inside without a claim (a route that starts inside): claim what it can, and go
+            # on either way, since waiting inside would block the passage for everyone
+            res.claim_ways(ways, self.name)
+            return None
+        first = edge_key(*run[0])
+        entry = self.map.nodes[run[0][0]]
+        away = math.dist((x, y), entry)
+        queued = self.name in res.queue.get(first, ())
+        near = away <= self.map.door_claim_distance or queued or (
+            res.opposed(ways, self.name) and away <= self.map.door_release_distance)
+        if not near:
+            return None
+        place = res.line_up(first, self.name)
+        if place == 0 and res.claim_ways(ways, self.name):
+            res.leave(self.name)
+            return None
+        # wait as for a door at the entry whose far side is the passage
+        beyond = self.map.nodes[run[0][1]]
+        length = math.dist(entry, beyond)
+        mouth = Door(run[0][0], entry, ((beyond[0] - entry[0]) / length, (beyond[1] - entry[1]) / length), 0.0)
+        wait = self._wait_point(mouth, -1, place)
+        if wait is None:
+            self.waiting = "here"
+            return f"{first}@wait", (x, y), 0.0
+        self.waiting = "back"
+        return _wait_name(wait), wait, 0.0
 
     def section(self) -> tuple[str, ...]:
         """The doors to claim together at the current sub-goal (a door): it, and the doors
@@ -299,14 +308,22 @@ class RouteLayer:
             _, point, radius = self.target(x, y)
             if self.waiting:
                 return False  # its wait point is not the door
-            if self.passage is not None and self.passage[2] == 0:
+            if self.passage is not None:
                 door = self.map.doors[node]
                 dx, dy = x - door.position[0], y - door.position[1]
                 across = (dx * door.normal[0] + dy * door.normal[1]) * self.passage[1]
                 # already through the door (a route that starts at it): on its far side and
                 # no farther from it than its exit point, so a robot merely beyond the door's
                 # line somewhere else still goes through it
-                if across < 0 and math.hypot(dx, dy) <= self.door_offset + self.map.door_point_radius:
+                if self.passage[2] == 0 and across < 0 and \
+                        math.hypot(dx, dy) <= self.door_offset + self.map.door_point_radius:
+                    self._through(node)
+                    return True
+                # entered from its own side and now with the whole footprint on the far side:
+                # through, wherever the others pushed it (else it keeps the door, and the
+                # robots waiting for it, while it tries to get back to the exact exit point)
+                if self.passage[2] == 1 and -across >= self.footprint and \
+                        math.hypot(dx, dy) <= self.map.door_release_distance:
                     self._through(node)
                     return True
             if math.dist((x, y), point) > radius:
@@ -325,43 +342,111 @@ class RouteLayer:
         self.map.reservations.release(door, self.name)
 
     def release_if_away(self, x: float, y: float) -> None:
-        """Give up door claims the robot is not about to use: doors its route no longer
-        passes next, and, while it has not entered the claimed section yet, the claims of a
-        section whose first door is farther than the release distance (stuck elsewhere, it
-        must not block the door for others); the same for its place in a door's queue."""
-        held = self.map.reservations.held_by(self.name)
+        """Give up claims the robot is not about to use: doors and narrow edges its route no
+        longer passes next, and, while it has not entered the claimed section or run yet, the
+        claims of one whose entry is farther than the release distance (stuck elsewhere, it
+        must not block it for others); the same for its place in a queue."""
+        res = self.map.reservations
+        held = res.held_by(self.name)
         node = self.sub_goal
-        ahead = self.section() if node in self.map.doors else ()
-        in_passage = self.index > 0 and frozenset((self.route[self.index - 1], node)) in self.map.narrow
-        entering = self.passage is None or self.passage[2] == 0
-        far = node in self.map.doors and entering and not in_passage and \
-            math.dist((x, y), self.map.doors[node].position) > self.map.door_release_distance
-        if far or node not in self.map.doors:
-            self.map.reservations.leave(self.name)
+        doors = self.map.doors
+        far, keep, ahead = False, None, set()
+        if node in doors:
+            ahead = set(self.section())
+            in_passage = self.index > 0 and frozenset((self.route[self.index - 1], node)) in self.map.narrow
+            entering = self.passage is None or self.passage[2] == 0
+            far = entering and not in_passage and \
+                math.dist((x, y), doors[node].position) > self.map.door_release_distance
+            keep = node
         else:
-            self.map.reservations.leave(self.name, keep=node)
+            run, entered = self.narrow_run()
+            ahead = {edge_key(a, b) for a, b in run}
+            if run and not entered:
+                far = math.dist((x, y), self.map.nodes[run[0][0]]) > self.map.door_release_distance
+                keep = edge_key(*run[0])
+        res.leave(self.name, keep=None if far else keep)
         for door in held:
             if door not in ahead or far:
-                self.map.reservations.release(door, self.name)
+                res.release(door, self.name)
                 self.emit("release", door=door)
                 if door == node:
                     self.passage = None
 
-    def replan(self) -> bool:
-        """A route from the last node reached, avoiding the current edge if possible; whether
-        the route changed."""
+    def give_way(self) -> list[str]:
+        """A stuck robot that holds the section or run ahead but has not entered it gives its
+        claims up and goes to the back of the queue, so a robot it blocks (or that blocks it)
+        may go first; the claims given up."""
+        res = self.map.reservations
+        node = self.sub_goal
+        if node in self.map.doors:
+            in_passage = self.index > 0 and frozenset((self.route[self.index - 1], node)) in self.map.narrow
+            if in_passage or (self.passage is not None and self.passage[2] == 1):
+                return []
+            first = node
+        else:
+            run, entered = self.narrow_run()
+            if not run or entered:
+                return []
+            first = edge_key(*run[0])
+        gone = res.release_all(self.name)
+        res.to_back(first, self.name)
+        if gone:
+            self.emit("give_way", released=gone)
+        return gone
+
+    def detour(self, x: float, y: float, now: float, hold: float) -> bool:
+        """Near a run of narrow edges that robots going the other way hold: take the shortest
+        accepted route around it instead, if one exists that is longer by at most the run's
+        own length (about what waiting for the others to come through would cost). The run is
+        then avoided for `hold` seconds, so the robot does not flip back and forth between two
+        routes; whether the route changed."""
+        run, entered = self.narrow_run()
+        if not run or entered or self.index == 0 or self.goal is None:
+            return False
+        res = self.map.reservations
+        ways = {edge_key(a, b): (a, b) for a, b in run}
+        if not res.opposed(ways, self.name):
+            return False
+        if math.dist((x, y), self.map.nodes[run[0][0]]) > self.map.door_release_distance:
+            return False
+        self.avoid = {e: t for e, t in self.avoid.items() if t > now}
+        for a, b in run:
+            self.avoid[(a, b)] = self.avoid[(b, a)] = now + hold
+        last = self.route[self.index - 1]
+        g = self.map.routes.graph
+        budget = route_length(g, self.route[self.index - 1:]) + route_length(g, [run[0][0]] + [b for _, b in run])
+        view = nx.restricted_view(g, [], list(self.avoid))
+        try:
+            for path in itertools.islice(nx.shortest_simple_paths(view, last, self.goal, weight="length"), 20):
+                if route_length(g, path) > budget:
+                    return False
+                if self.map.route_monitor.accepts(path[1:], self.leg_monitor):
+                    self.set_route(list(path), "traffic", index=1)
+                    return True
+        except (nx.NetworkXNoPath, nx.NodeNotFound):
+            return False
+        return False
+
+    def replan(self, now: float = 0.0, hold: float = 0.0) -> bool:
+        """A route from the last node reached, avoiding the current edge if possible, and the
+        edges re-planned away from in the last `hold` seconds too (hysteresis: a robot blocked
+        on two routes in turn does not flip between them every few seconds); whether the
+        route changed."""
         if self.index == 0 or self.goal is None:
             return False
         last = self.route[self.index - 1]
+        self.avoid = {e: t for e, t in self.avoid.items() if t > now}
+        self.avoid[(last, self.sub_goal)] = now + hold
         g = self.map.routes.graph
-        view = nx.restricted_view(g, [], [(last, self.sub_goal)])
-        try:
-            for path in itertools.islice(nx.shortest_simple_paths(view, last, self.goal, weight="length"), 50):
-                if self.map.route_monitor.accepts(path[1:], self.leg_monitor):
-                    if path[1:] != self.route[self.index:]:
-                        self.set_route(list(path), "stuck", index=1)
-                        return True
-                    return False
-        except (nx.NetworkXNoPath, nx.NodeNotFound):
-            return False
+        for avoided in (list(self.avoid), [(last, self.sub_goal)]):
+            view = nx.restricted_view(g, [], avoided)
+            try:
+                for path in itertools.islice(nx.shortest_simple_paths(view, last, self.goal, weight="length"), 50):
+                    if self.map.route_monitor.accepts(path[1:], self.leg_monitor):
+                        if path[1:] != self.route[self.index:]:
+                            self.set_route(list(path), "stuck", index=1)
+                            return True
+                        return False
+            except (nx.NetworkXNoPath, nx.NodeNotFound):
+                continue
         return False
