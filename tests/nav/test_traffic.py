@@ -1,0 +1,190 @@
+"""Traffic: narrow edges found from the map geometry, reservations one way at a time, waiting
+outside the passage, detours around opposed passages, and no circular wait."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import pytest
+import shapely
+import yaml
+
+from rvspec.nav.monitors import RouteMonitor, load_spec_module
+from rvspec.nav.navigator import NavMap
+from rvspec.nav.routes import RouteLayer
+from rvspec.nav.scenario import load_scenario, parse_scenario, scale_lengths
+from rvspec.nav.traffic import Reservations, edge_key, narrow_edges, passing_width
+from rvspec.nav.world import World
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def _navmap(scenario):
+    module = load_spec_module(scenario.route_spec, "specs.route", "properties", str(scenario.path))
+    return NavMap(scenario, World.from_scenario(scenario), RouteMonitor(module, scenario.route_spec.names))
+
+
+@pytest.fixture(scope="module")
+def warehouse():
+    return _navmap(load_scenario(SCENARIOS / "warehouse.yaml"))
+
+
+def _two_halls(width: float, scale: float = 1.0):
+    """Two 20 x 20 halls joined by a 30 long corridor of `width`, nodes in the halls only."""
+    y0, y1 = 10 - width / 2, 10 + width / 2
+    data = yaml.safe_load((SCENARIOS / "warehouse.yaml").read_text())
+    data["map"] = {
+        "bounds": [0, 0, 70, 20],
+        "walls": [[[20, y1], [20, 20], [0, 20], [0, 0], [20, 0], [20, y0]],
+                  [[20, y1], [50, y1]], [[20, y0], [50, y0]],
+                  [[50, y1], [50, 20], [70, 20], [70, 0], [50, 0], [50, y0]]],
+        "rooms": {"WESTBAY": [[0, 0], [20, 0], [20, 20], [0, 20]], "EASTBAY": [[50, 0], [70, 0], [70, 20], [50, 20]]},
+        "locations": {"L1": {"center": [8, 15], "radius": 3}, "L2": {"center": [8, 5], "radius": 3},
+                      "R1": {"center": [62, 15], "radius": 3}, "R2": {"center": [62, 5], "radius": 3}},
+    }
+    data["graph"] = {
+        "nodes": {"L1": "location", "L2": "location", "R1": "location", "R2": "location",
+                  "W": [14, 10], "E": [56, 10]},
+        "twoway": [["L1", "W"], ["L2", "W"], ["R1", "E"], ["R2", "E"], ["W", "E"]],
+    }
+    data["robots"] = [{"name": "K1", "start": [4, 15, 90], "mission": "SHUTTLE_1"}]
+    if scale != 1.0:
+        data = scale_lengths(data, scale)
+    return parse_scenario(data, file=str(SCENARIOS / "warehouse.yaml"), base_dir=SCENARIOS)
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.1])
+def test_a_passage_is_narrow_below_the_passing_width_in_any_unit(scale):
+    limit = passing_width(1.25, 0.25)
+    for width, narrow in ((4.0, True), (limit - 0.2, True), (limit + 0.2, False)):
+        scenario = _two_halls(width, scale)
+        world = World.from_scenario(scenario)
+        r = scenario.robots[0].radius
+        found = narrow_edges(world, scenario.graph.edges, world.doors(r), r, scenario.planner.safety_margin)
+        assert (frozenset(("W", "E")) in found) is narrow, (width, scale)
+        assert len(found) == int(narrow)  # the edges within the halls are open
+
+
+def test_the_warehouse_aisles_are_narrow_and_the_office_has_none(warehouse, office):
+    aisles = {frozenset((f"A{k}W", f"A{k}E")) for k in range(4)}
+    assert warehouse.narrow_edges == aisles
+    assert _navmap(office).narrow_edges == frozenset()
+
+
+def test_reservations_one_way_at_a_time_all_or_nothing():
+    res = Reservations()
+    east, west = ("W", "E"), ("E", "W")
+    assert res.claim_ways({"E~W": east, "E~X": ("E", "X")}, "a")
+    assert res.claim_ways({"E~W": east}, "b")  # the same way: followers share
+    assert not res.claim_ways({"E~W": west}, "c")
+    assert not res.claim_ways({"Q~R": ("Q", "R"), "E~W": west}, "c")  # all or nothing
+    assert res.held_by("c") == [] and "Q~R" not in res.holders
+    assert res.opposed({"E~W": west}, "c") and not res.opposed({"E~W": east}, "c")
+    res.release_all("a")
+    assert not res.claim_ways({"E~W": west}, "c")  # b still in it
+    res.release("E~W", "b")
+    assert res.claim_ways({"E~W": west}, "c")
+    # first come first served, and a stuck robot goes to the back of the queue
+    assert [res.line_up("E~W", r) for r in ("x", "y", "z")] == [0, 1, 2]
+    res.to_back("E~W", "x")
+    assert res.queue["E~W"] == ["y", "z", "x"]
+    res.leave("y")
+    assert res.line_up("E~W", "z") == 0
+
+
+def _layer(navmap, name, route, index):
+    layer = RouteLayer(navmap, name, 1.25, lambda *a, **k: None)
+    layer.goal = route[-1]
+    layer.leg_monitor = navmap.route_monitor.fresh()
+    layer.set_route(route, "test", index=index)
+    return layer
+
+
+def _aisle(navmap, k):
+    world = navmap.world
+    # the aisle between the shelf blocks (x 20..60), as wide as the free width across it
+    y = navmap.nodes[f"A{k}W"][1]
+    return shapely.box(20, y - 3, 60, y + 3), world
+
+
+def test_head_on_at_an_aisle_one_goes_the_other_waits_outside(warehouse):
+    east = _layer(warehouse, "E1", ["L2", "WH", "A1W", "A1E", "EH", "R2"], 2)
+    west = _layer(warehouse, "W1", ["R2", "EH", "A1E", "A1W", "WH", "L2"], 2)
+    # both near their ends of aisle 1 (within the claim distance), E1 first
+    west_end, east_end = (14, 17), (66, 17)
+    assert east.target(*west_end)[0] == "A1W" and not east.waiting
+    name, point, _ = west.target(*east_end)
+    assert west.waiting == "back"
+    aisle, world = _aisle(warehouse, 1)
+    assert not aisle.buffer(1.25 + 0.25).contains(shapely.Point(point)), "it waits outside the aisle"
+    assert world.wall_clearance(*point) >= warehouse.wait_clearance
+    assert point[0] > 60 and name.startswith("wait@")
+    # the eastbound robot goes through; at the far end it lets go and the other may enter
+    x, y = warehouse.nodes["A1W"]
+    east.advance(x, y, set())
+    assert east.sub_goal == "A1E" and warehouse.reservations.holds("A1E~A1W", "E1")
+    assert west.target(*east_end)[1] == point  # still waiting
+    x, y = warehouse.nodes["A1E"]
+    east.advance(x, y, set())
+    assert east.sub_goal == "EH" and not warehouse.reservations.held_by("E1")
+    assert west.target(*east_end)[0] == "A1E" and not west.waiting
+    warehouse.reservations.release_all("W1")
+    warehouse.reservations.leave("W1")
+
+
+def test_an_opposed_aisle_is_detoured_once_and_not_flipped_back(warehouse):
+    east = _layer(warehouse, "E2", ["L2", "WH", "A1W", "A1E", "EH", "R2"], 2)
+    west = _layer(warehouse, "W2", ["R2", "EH", "A1E", "A1W", "WH", "L2"], 2)
+    east.target(14, 17)  # E2 holds aisle 1 going east
+    x, y = 66, 17
+    before = warehouse.routes.length(west.route[west.index - 1:])
+    assert west.detour(x, y, now=10.0, hold=16.0)
+    assert ("A1E", "A1W") not in zip(west.route, west.route[1:], strict=False)
+    g = warehouse.routes.graph
+    assert warehouse.routes.length(west.route) <= before + g.edges["A1E", "A1W"]["length"] + 1e-9
+    # the new route's aisle is opposed too (E2 turns into it): A1 is still avoided, so W2
+    # does not flip back to it while the hold lasts
+    aisle = next(e for e in zip(west.route, west.route[1:], strict=False) if frozenset(e) in warehouse.narrow_edges)
+    warehouse.reservations.claim_ways({edge_key(*aisle): (aisle[1], aisle[0])}, "E3")
+    west.detour(x, y, now=12.0, hold=16.0)
+    assert ("A1E", "A1W") not in zip(west.route, west.route[1:], strict=False)
+    for r in ("E2", "W2", "E3"):
+        warehouse.reservations.release_all(r)
+        warehouse.reservations.leave(r)
+
+
+def test_no_circular_wait_among_random_claims(warehouse):
+    # robots at random places on random routes through the aisles, stepped in random order:
+    # a robot waits only while holding nothing, so the wait-for graph has no cycle
+    rng = random.Random(4)
+    nodes = warehouse.nodes
+    routes = [["L1", "WH", f"A{k}W", f"A{k}E", "EH", "R1"] for k in range(4)]
+    routes += [list(reversed(r)) for r in routes]
+    navmap = _navmap(load_scenario(SCENARIOS / "warehouse.yaml"))
+    seen_waits = 0
+    for _trial in range(30):
+        navmap.reservations = Reservations()
+        layers = [_layer(navmap, f"R{i}", rng.choice(routes), 2) for i in range(6)]
+        for _ in range(40):
+            layer = rng.choice(layers)
+            a, b = layer.route[layer.index - 1], layer.sub_goal
+            t = rng.random()
+            x, y = (nodes[a][0] + t * (nodes[b][0] - nodes[a][0]), nodes[a][1] + t * (nodes[b][1] - nodes[a][1]))
+            if rng.random() < 0.3 and not layer.waiting:
+                x, y = nodes[b]
+            layer.advance(x, y, set())
+            if layer.route:
+                layer.target(x, y)
+                layer.release_if_away(x, y)
+            res = navmap.reservations
+            waits = {}
+            for other in layers:
+                if other.waiting:
+                    assert not res.held_by(other.name), "a waiting robot holds nothing"
+                    run, _ = other.narrow_run()
+                    waits[other.name] = {h for a, b in run for h in res.holders.get(edge_key(a, b), ())}
+            for blockers in waits.values():
+                assert not any(b in waits for b in blockers), "who it waits for is not waiting"
+            seen_waits += len(waits)
+    assert seen_waits > 50  # the check was exercised
