@@ -240,8 +240,8 @@ class Navigator:
 
     def _check_progress(self, pose: Pose, others: list[OtherRobot], distance: float, now: float) -> None:
         """Waiting counts: a robot that gets no nearer its sub-goal for `stuck_time`, waiting
-        for a door or not, is stuck; it gives up door claims it holds from afar, yields to
-        robots close by or re-plans."""
+        for a section or not, is stuck; it gives way to robots queueing for what it holds,
+        yields to robots close by, re-plans, or backs off."""
         if distance < self.best_distance - self.map.progress_step:
             self.best_distance = distance
             self.progress_time = now
@@ -265,8 +265,13 @@ class Navigator:
             self.emit("yield", to=retreat, until=round(self.yield_until, 3),
                       to_let_pass=[o.name for o in near])
             return
-        # blocked without anyone to yield to: re-plan from the last node reached
-        self.route.replan(now, hold=4 * self.stuck_time)
+        # blocked without anyone to yield to: re-plan from the last node reached; with no
+        # other way, back off to the nearest other node for a while and come at it afresh
+        # (a robot the trajectory layer cannot get round a corner of a lane stays stuck else)
+        if not self.route.replan(now, hold=4 * self.stuck_time):
+            self.yield_node = self.map.nearest_node(pose.x, pose.y, exclude=self.route.sub_goal)
+            self.yield_until = now + self.stuck_time * self.rng.uniform(0.5, 1.5)
+            self.emit("back_off", to=self.yield_node, until=round(self.yield_until, 3))
 
     def _retreat_node(self, pose: Pose, blockers: list[OtherRobot]) -> str:
         """A nearby node to back off to, out of the blockers' way: far from them, near to me."""

@@ -111,6 +111,10 @@ class RouteLayer:
         self.changed = False  # set when the sub-goal changes (the navigator resets its progress)
         # edges re-planned away from, and until when a re-plan avoids them (no flip-flop)
         self.avoid: dict[tuple[str, str], float] = {}
+        # the door or narrow edge just passed, and the point (its door, its exit node) the robot
+        # must get clear of before robots going the other way may claim it: they would drive
+        # at its way out while it still stands there
+        self.clearing: tuple[str, tuple[float, float]] | None = None
 
     @property
     def sub_goal(self) -> str | None:
@@ -133,6 +137,7 @@ class RouteLayer:
         self.passage = None
         self.changed = True
         self.map.reservations.release_all(self.name)
+        self.clearing = None
         if route:
             self.emit("route", reason=reason, goal=self.goal, route=route,
                       length=round(self.map.routes.length(route), 3))
@@ -142,9 +147,15 @@ class RouteLayer:
         monitor (violations are reported as events)."""
         while self.route and self._reached(x, y, self.sub_goal, inside):
             node = self.sub_goal
-            if self.index > 0:
-                # through a narrow edge once at its far end (out of the passage, in the open)
-                self.map.reservations.release(edge_key(self.route[self.index - 1], node), self.name)
+            if self.index > 0 and frozenset((self.route[self.index - 1], node)) in self.map.narrow_edges:
+                # through a narrow edge once at its far end (out of the passage, in the open);
+                # the last of a run is kept until the robot is clear of its end
+                key = edge_key(self.route[self.index - 1], node)
+                nxt = self.route[self.index + 1] if self.index + 1 < len(self.route) else None
+                if nxt is not None and frozenset((node, nxt)) in self.map.narrow_edges:
+                    self.map.reservations.release(key, self.name)
+                else:
+                    self._clear(key, self.map.nodes[node])
             bad = self.map.route_monitor.violations(self.leg_monitor, node)
             if bad:
                 self.violations += len(bad)
@@ -189,6 +200,7 @@ class RouteLayer:
                 res.leave(self.name)
         self.waiting = phase == 0 and not holds and near
         if self.waiting:
+            self._clear(None)
             wait = self._wait_point(door, side, place)
             if wait is None:
                 self.waiting = "here"
@@ -268,6 +280,7 @@ class RouteLayer:
         if place == 0 and res.claim_ways(ways, self.name):
             res.leave(self.name)
             return None
+        self._clear(None)
         # wait as for a door at the entry whose far side is the passage
         beyond = self.map.nodes[run[0][1]]
         length = math.dist(entry, beyond)
@@ -339,7 +352,15 @@ class RouteLayer:
 
     def _through(self, door: str) -> None:
         self.passage = None
-        self.map.reservations.release(door, self.name)
+        self._clear(door, self.map.doors[door].position)
+
+    def _clear(self, resource: str | None, point: tuple[float, float] | None = None) -> None:
+        """Start clearing `resource` (kept until the robot is away from `point`), ending the
+        clearing of the one before; `None`: end clearing (a robot about to wait holds
+        nothing, so no holder ever waits)."""
+        if self.clearing is not None and self.clearing[0] != resource:
+            self.map.reservations.release(self.clearing[0], self.name)
+        self.clearing = None if resource is None else (resource, point)
 
     def release_if_away(self, x: float, y: float) -> None:
         """Give up claims the robot is not about to use: doors and narrow edges its route no
@@ -365,31 +386,42 @@ class RouteLayer:
                 far = math.dist((x, y), self.map.nodes[run[0][0]]) > self.map.door_release_distance
                 keep = edge_key(*run[0])
         res.leave(self.name, keep=None if far else keep)
+        clearing = None
+        if self.clearing is not None:
+            if math.dist((x, y), self.clearing[1]) > self.map.door_claim_distance:
+                self._clear(None)
+            else:
+                clearing = self.clearing[0]
         for door in held:
-            if door not in ahead or far:
+            if door != clearing and (door not in ahead or far):
                 res.release(door, self.name)
                 self.emit("release", door=door)
                 if door == node:
                     self.passage = None
 
     def give_way(self) -> list[str]:
-        """A stuck robot that holds the section or run ahead but has not entered it gives its
-        claims up and goes to the back of the queue, so a robot it blocks (or that blocks it)
-        may go first; the claims given up."""
+        """A stuck robot that others queue for gives way: it gives up the claim it keeps
+        while clearing a passage, and, if it holds the section or run ahead but has not
+        entered it, those claims too, and lets the robot at the head of the queue go first
+        (then it is first again, so no robot starves); the claims given up."""
         res = self.map.reservations
+        gone = []
+        if self.clearing is not None and res.others_waiting(self.clearing[0], self.name):
+            gone.append(self.clearing[0])
+            self._clear(None)
         node = self.sub_goal
+        first = None
         if node in self.map.doors:
             in_passage = self.index > 0 and frozenset((self.route[self.index - 1], node)) in self.map.narrow
-            if in_passage or (self.passage is not None and self.passage[2] == 1):
-                return []
-            first = node
+            if not in_passage and (self.passage is None or self.passage[2] == 0):
+                first = node
         else:
             run, entered = self.narrow_run()
-            if not run or entered:
-                return []
-            first = edge_key(*run[0])
-        gone = res.release_all(self.name)
-        res.to_back(first, self.name)
+            if run and not entered:
+                first = edge_key(*run[0])
+        if first is not None and res.others_waiting(first, self.name):
+            gone += res.release_all(self.name)
+            res.let_next_go(first, self.name)
         if gone:
             self.emit("give_way", released=gone)
         return gone

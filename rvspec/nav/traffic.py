@@ -111,12 +111,17 @@ class Reservations:
             q.append(robot)
         return q.index(robot)
 
-    def to_back(self, resource: str, robot: str) -> None:
-        """Move `robot` to the back of `resource`'s queue (it is stuck: let others go first)."""
-        q = self.queue.get(resource)
-        if q and robot in q:
+    def others_waiting(self, resource: str, robot: str) -> bool:
+        """Whether robots other than `robot` queue for `resource`."""
+        return any(r != robot for r in self.queue.get(resource, ()))
+
+    def let_next_go(self, resource: str, robot: str) -> None:
+        """Put `robot` second in `resource`'s queue, behind the robot at its head: a stuck
+        robot lets one robot go first, then has its turn again (so it cannot starve)."""
+        q = self.queue.setdefault(resource, [])
+        if robot in q:
             q.remove(robot)
-            q.append(robot)
+        q.insert(min(1, len(q)), robot)
 
     def leave(self, robot: str, keep: str | None = None) -> None:
         """Take `robot` out of every queue but `keep`'s."""

@@ -85,12 +85,15 @@ def test_reservations_one_way_at_a_time_all_or_nothing():
     assert not res.claim_ways({"E~W": west}, "c")  # b still in it
     res.release("E~W", "b")
     assert res.claim_ways({"E~W": west}, "c")
-    # first come first served, and a stuck robot goes to the back of the queue
+    # first come first served; a stuck robot lets the head of the queue go first, once
     assert [res.line_up("E~W", r) for r in ("x", "y", "z")] == [0, 1, 2]
-    res.to_back("E~W", "x")
-    assert res.queue["E~W"] == ["y", "z", "x"]
-    res.leave("y")
-    assert res.line_up("E~W", "z") == 0
+    assert res.others_waiting("E~W", "s") and not res.others_waiting("Q~R", "s")
+    res.let_next_go("E~W", "s")  # s held the passage (out of the queue) and got stuck
+    assert res.queue["E~W"] == ["x", "s", "y", "z"]
+    res.leave("x")
+    assert res.line_up("E~W", "s") == 0
+    res.let_next_go("Q~R", "s")
+    assert res.queue["Q~R"] == ["s"]
 
 
 def _layer(navmap, name, route, index):
@@ -127,7 +130,12 @@ def test_head_on_at_an_aisle_one_goes_the_other_waits_outside(warehouse):
     assert west.target(*east_end)[1] == point  # still waiting
     x, y = warehouse.nodes["A1E"]
     east.advance(x, y, set())
-    assert east.sub_goal == "EH" and not warehouse.reservations.held_by("E1")
+    # at the far end it keeps the aisle while it clears the way out, then lets go
+    assert east.sub_goal == "EH" and warehouse.reservations.held_by("E1") == ["A1E~A1W"]
+    east.release_if_away(x + 0.5 * warehouse.door_claim_distance, y)
+    assert west.target(*east_end)[1] == point
+    east.release_if_away(x + 1.1 * warehouse.door_claim_distance, y)
+    assert not warehouse.reservations.held_by("E1")
     assert west.target(*east_end)[0] == "A1E" and not west.waiting
     warehouse.reservations.release_all("W1")
     warehouse.reservations.leave("W1")
@@ -188,3 +196,19 @@ def test_no_circular_wait_among_random_claims(warehouse):
                 assert not any(b in waits for b in blockers), "who it waits for is not waiting"
             seen_waits += len(waits)
     assert seen_waits > 50  # the check was exercised
+
+
+def test_replanning_when_stuck_does_not_flip_between_two_routes(warehouse):
+    layer = _layer(warehouse, "F1", ["L2", "WH", "A1W", "A1E", "EH", "R2"], 2)
+    assert layer.replan(now=0.0, hold=16.0)
+    first = layer.route[layer.index]
+    assert first != "A1W"
+    layer.index = layer.route.index(first)
+    assert layer.replan(now=4.0, hold=16.0)
+    # blocked on the second way too: not back to the first within the hold
+    assert layer.route[layer.index] not in ("A1W", first)
+    # once the hold is over the first way is open again
+    layer.route, layer.index = ["L2", "WH", "A3W", "A3E", "EH", "R2"], 2
+    layer.replan(now=30.0, hold=16.0)
+    assert layer.route[layer.index] in ("A1W", "A2W")
+    warehouse.reservations.release_all("F1")
