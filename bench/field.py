@@ -2,6 +2,7 @@
 (`rvspec.nav.audit`), one Markdown table row per run.
 
     python -m bench.field scenarios/office.yaml --seeds 1-20 [--duration S] [--scale F] [--out DIR]
+                          [--goal-choice plan]
 """
 
 from __future__ import annotations
@@ -17,10 +18,13 @@ from rvspec.nav.scenario import parse_scenario, scale_lengths
 from rvspec.nav.simulate import Simulation
 
 
-def run(path: str, seed: int | None, duration: float | None, scale: float, out: Path) -> dict:
+def run(path: str, seed: int | None, duration: float | None, scale: float, out: Path,
+        goal_choice: str | None = None) -> dict:
     data = yaml.safe_load(Path(path).read_text())
     if seed is not None:
         data["simulation"]["seed"] = seed
+    if goal_choice is not None:
+        data["planner"]["goal_choice"] = goal_choice
     if scale != 1.0:
         data = scale_lengths(data, scale)
     scenario = parse_scenario(data, file=path, base_dir=Path(path).parent)
@@ -37,6 +41,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=None)
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--goal-choice", default=None, help="override planner.goal_choice (nearest, plan)")
     args = ap.parse_args()
     seeds: list[int | None] = [None]
     if args.seeds:
@@ -49,9 +54,11 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     for seed in seeds:
         out = Path(args.out or tempfile.mkdtemp()) / f"seed{seed}"
-        a = run(args.scenario, seed, args.duration, args.scale, out)
+        a = run(args.scenario, seed, args.duration, args.scale, out, args.goal_choice)
         r = list(a["rounds"].values())
-        print(f"| {Path(args.scenario).stem}{'' if args.scale == 1 else f' x{args.scale:g}'} | {seed} | "
+        label = Path(args.scenario).stem + ("" if args.scale == 1 else f" x{args.scale:g}") + \
+            ("" if args.goal_choice is None else f" ({args.goal_choice})")
+        print(f"| {label} | {seed} | "
               f"{a['robots']} | {min(r)}-{max(r)} | {a['contacts']} | {a['margin_breaches']} | "
               f"{a['one_way_violations']} | {a['min_wall_clearance']:g} | {a['min_robot_gap']:g} | "
               f"{a['longest_without_new_location']:g} |", flush=True)
