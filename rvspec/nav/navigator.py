@@ -109,6 +109,10 @@ class NavMap:
         """Whether the straight line a-b crosses no wall."""
         return not shapely.LineString([a, b]).intersects(self.world.walls_geometry)
 
+    def clear_way(self, a: tuple[float, float], b: tuple[float, float], width: float) -> bool:
+        """Whether the straight way a-b, `width` to each side, is clear of walls."""
+        return shapely.LineString([a, b]).distance(self.world.walls_geometry) > width
+
     def nearest_node(self, x: float, y: float, exclude: str | None = None) -> str:
         """The nearest graph node in straight sight of (x, y) (geodesically nearest if none)."""
         names = sorted(self.nodes, key=lambda n: math.dist((x, y), self.nodes[n]))

@@ -340,7 +340,7 @@ class RouteLayer:
                     self._through(node)
                     return True
             if math.dist((x, y), point) > radius:
-                return False
+                return self.passage is None and self._past(x, y, node)
             if self.passage is None:
                 return True
             door, side, phase = self.passage
@@ -349,6 +349,19 @@ class RouteLayer:
                 return True
             self.passage = (door, side, 1)
             self.changed = True
+
+    def _past(self, x: float, y: float, node: str) -> bool:
+        """Whether the robot, near waypoint `node` (a node neither a door nor a location) but
+        not within the waypoint radius, may take it as passed: within twice that radius and
+        with a straight way to the next node as wide as the robot (robots crowding a
+        waypoint, a hub, otherwise keep each other from ever reaching it). The next node's
+        own rules (a door's points, a run's claim) apply from then on."""
+        if node in self.map.doors or self.index + 1 >= len(self.route):
+            return False
+        here, at = (x, y), self.map.nodes[node]
+        if math.dist(here, at) > 2 * self.map.waypoint_radius:
+            return False
+        return self.map.clear_way(here, self.map.nodes[self.route[self.index + 1]], self.footprint)
 
     def _through(self, door: str) -> None:
         self.passage = None

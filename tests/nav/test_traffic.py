@@ -212,3 +212,24 @@ def test_replanning_when_stuck_does_not_flip_between_two_routes(warehouse):
     layer.replan(now=30.0, hold=16.0)
     assert layer.route[layer.index] in ("A1W", "A2W")
     warehouse.reservations.release_all("F1")
+
+
+def test_a_crowded_waypoint_counts_as_passed_near_it_with_a_clear_way_on(warehouse):
+    r = warehouse.waypoint_radius
+    layer = _layer(warehouse, "H1", ["L2", "WH", "A0W", "A0E", "EH", "R2"], 1)
+    wx, wy = warehouse.nodes["WH"]
+    layer.advance(wx + 2.2 * r, wy, set())  # too far from the hub
+    assert layer.sub_goal == "WH"
+    layer.advance(wx + 1.2 * r, wy, set())  # near it, the way to A0W clear
+    assert layer.sub_goal == "A0W"
+    # near A2W but with a shelf block between the robot and A2E: not passed
+    layer = _layer(warehouse, "H2", ["L1", "WH", "A2W", "A2E", "EH", "R1"], 2)
+    ax, ay = warehouse.nodes["A2W"]
+    assert warehouse.reservations.claim_ways({"A2E~A2W": ("A2W", "A2E")}, "H2")
+    layer.advance(ax, ay - 1.4 * r, set())
+    assert layer.sub_goal == "A2W"
+    layer.advance(ax + 1.2 * r, ay, set())
+    assert layer.sub_goal == "A2E"
+    for name in ("H1", "H2"):
+        warehouse.reservations.release_all(name)
+        warehouse.reservations.leave(name)
