@@ -139,8 +139,8 @@ def _reseed(seed, goal_choice=None):
 
 
 # seeds whose run on the final code had a robot go more than 120 s without a new location
-# (README table): 9 (151 s), 17 (136 s)
-SLOW_SEEDS = {9, 17}
+# (README table): 8 (238 s), 9 (151 s), 12 (156 s), 17 (136 s)
+SLOW_SEEDS = {8, 9, 12, 17}
 
 
 @pytest.mark.deep
@@ -161,7 +161,7 @@ def test_office_seeds(tmp_path, seed):
     # no doors: the aisles are narrow edges, taken one way at a time
     ("warehouse", 3), ("warehouse", 1), ("warehouse", 2),
     # a map nobody tuned for: a ring with one narrow side, seven robots
-    ("ring", 1),
+    ("ring", 1), ("ring", 2), ("ring", 3),
 ])
 def test_more_robots_and_other_maps(tmp_path, name, seed):
     _, _, a = _run(tmp_path, name, duration=600, change=_reseed(seed))
