@@ -557,7 +557,11 @@ def test_the_delivery_plans_p2_then_the_depot_and_a_door_forbidden_mid_run():
     for _ in range(5):
         sim.step()
     plans = [e for e in sim.events if e["event"] == "plan"]
-    assert [(p["goals"], round(p["cost"])) for p in plans[1:]] == [(["P3", "DEPOT"], 169)]
+    assert [p["goals"] for p in plans[1:]] == [["P3", "DEPOT"]]
+    # its cost: from where the robot is (it has moved on since the first plan)
+    here = robot.navigator._here(robot.pose)
+    routes = sim.map.routes
+    assert plans[1]["cost"] == pytest.approx(routes.cost(here, "P3") + routes.cost("P3", "DEPOT"), abs=1e-3)
     assert robot.goal == "P3" and robot.navigator.route.route[-1] == "P3"
     assert len(chooser.timings) == 2
 
