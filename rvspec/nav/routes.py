@@ -198,6 +198,16 @@ class RouteLayer:
             if place == 0 and res.claim(section, self.name, (node, side)):
                 holds = True
                 res.leave(self.name)
+            elif (place > 0 and res.held_going(node, (node, side), self.name)
+                  and self._wait_point(door, side, place) is None
+                  and res.claim(section, self.name, (node, side))):
+                # No place to wait off the lanes: waiting here would stand in the way of the
+                # robots holding the door going this robot's way, which the robots ahead in
+                # the queue (going the other way) wait for anyway; so it follows them. This
+                # adds no wait (it holds nothing it waits for) and passes nobody going its
+                # way; the queue keeps its order for the others.
+                holds = True
+                res.leave(self.name)
         self.waiting = phase == 0 and not holds and near
         if self.waiting:
             self._clear(None)

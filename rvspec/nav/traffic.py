@@ -104,6 +104,10 @@ class Reservations:
         """Whether another robot holds one of `ways`' resources going another way."""
         return any(self.holders.get(d, set()) - {robot} and self.tag[d] != t for d, t in ways.items())
 
+    def held_going(self, resource: str, way: tuple, robot: str) -> bool:
+        """Whether robots other than `robot` hold `resource` going `way`."""
+        return bool(self.holders.get(resource, set()) - {robot}) and self.tag.get(resource) == way
+
     def line_up(self, resource: str, robot: str) -> int:
         """Put `robot` in the queue for `resource` (once); its place in the queue, 0 first."""
         q = self.queue.setdefault(resource, [])

@@ -233,3 +233,27 @@ def test_a_crowded_waypoint_counts_as_passed_near_it_with_a_clear_way_on(warehou
     for name in ("H1", "H2"):
         warehouse.reservations.release_all(name)
         warehouse.reservations.leave(name)
+
+
+def test_a_robot_with_no_place_to_wait_follows_the_holders_going_its_way():
+    # office8: robots queueing for door D2 from the one-way lane under it (no place to wait
+    # off the lanes) stood in the way of the robots holding D2 going their way, which the
+    # robot heading the queue (coming out of R2) waited for: nobody moved for 550 s
+    office = _navmap(load_scenario(SCENARIOS / "office.yaml"))
+    res = office.reservations
+    lane_spot = (74.0, 31.8)  # in the westway, under D2, within the claim distance
+    holder = _layer(office, "H", ["N10", "D2", "B"], 1)
+    assert holder.target(71.0, 31.8)[0].startswith("D2") and not holder.waiting
+    assert res.holds("D2", "H")
+    res.line_up("D2", "Q")  # comes out of R2: first in the queue
+    follower = _layer(office, "J", ["N10", "D2", "B"], 1)
+    follower.target(*lane_spot)
+    assert follower._wait_point(office.doors["D2"], follower.passage[1], 1) is None, "no place off the lanes"
+    assert not follower.waiting and res.holds("D2", "J"), "it follows the holder through"
+    assert res.queue["D2"][0] == "Q", "the queue keeps its order"
+    # the door free, the robot heading the queue goes first: the same robot waits
+    res.release_all("H")
+    res.release_all("J")
+    later = _layer(office, "K", ["N10", "D2", "B"], 1)
+    later.target(*lane_spot)
+    assert later.waiting == "here" and not res.holds("D2", "K")
