@@ -91,7 +91,7 @@ class SimulationSpec:
 
 # the mission layer's goal choice when a scenario names none ("nearest" or "plan"); the one
 # line to change to make the planner the default (README, docs/scenario.md say which it is)
-GOAL_CHOICE_DEFAULT = "nearest"
+GOAL_CHOICE_DEFAULT = "plan"
 
 
 @dataclass(frozen=True)
