@@ -145,8 +145,8 @@ def _reseed(seed, goal_choice="nearest"):
 
 
 # seeds whose run on the final code had a robot go more than 120 s without a new location
-# (README table): 8 (238 s), 9 (151 s), 12 (156 s), 17 (136 s)
-SLOW_SEEDS = {8, 9, 12, 17}
+# (README table): 8 (215 s), 11 (160 s), 18 (137 s), 20 (224 s)
+SLOW_SEEDS = {8, 11, 18, 20}
 
 
 @pytest.mark.deep
