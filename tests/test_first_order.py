@@ -417,6 +417,15 @@ def test_a_value_first_seen_keeps_its_nested_history_as_x(formula, trace):
     check_every_step(text, trace, exhaustive_module(text))
 
 
+def test_a_value_first_seen_keeps_the_nested_states_of_other_values():
+    """Y = b, named by p(b) before X = b was seen, keeps its history in X = b's
+    binding (a first version of ``_rebind`` dropped it: False at step 1)."""
+    text = "property P = forall X. (q(X, c) -> exists Y. once (p(Y) and not q(X, Y)))\n"
+    trace = [{"p": {"b"}, "q": set(), "s": True}, {"q": {("b", "c")}, "p": set(), "s": True}]
+    check_every_step(text, trace)
+    check_every_step(text, trace, exhaustive_module(text))
+
+
 @THIRD
 @given(fo_nested(), fo_traces(repeat=True), st.integers(0, 8), fo_traces(max_size=4), st.integers(0, 8))
 def test_nested_quantifiers_on_repeated_events_match_reference(formula, trace, copy_at, suffix, run_from):

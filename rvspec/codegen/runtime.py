@@ -554,18 +554,19 @@ def _rebind(bits, old, new):
     keyed by their stand-in ``old`` (X's value, whatever it is), and in the
     binding of ``new`` it must be keyed by ``new``. Without this, the copy
     would keep Y = ``old`` as some other value and start Y = ``new`` afresh,
-    as if X == Y had been false until now. If ``old`` has no state (it was
-    forgotten: equal to the unseen Ys'), neither may ``new``. At any depth."""
+    as if X == Y had been false until now. The other values keep their
+    states: a value b that events named at Y's places has the same history
+    under X = b as under the stand-in, since an event naming b at X's places
+    would have made X = b seen before now. At any depth."""
     for q in bits:
         if q.__class__ is not _Quant:
             continue
         states = q.states
         entry = states.pop(old, None)
-        prev = states.pop(new, None)
-        if prev is not None and prev[1] != q.forall:
-            q.nbad -= 1
-        q.active.discard(new)
         if entry is not None:
+            prev = states.get(new)
+            if prev is not None and prev[1] != q.forall:
+                q.nbad -= 1
             states[new] = entry
             if old in q.active:
                 q.active.discard(old)
