@@ -192,6 +192,7 @@ class RouteLayer:
         near = away <= self.map.door_claim_distance or queued or (
             opposed and away <= self.map.door_release_distance)
         place = 0
+        wait = ()  # the wait point, once looked up
         if not holds and near and phase == 0:
             # first come, first served: only the head of the door's queue may claim it
             place = res.line_up(node, self.name)
@@ -199,7 +200,7 @@ class RouteLayer:
                 holds = True
                 res.leave(self.name)
             elif (place > 0 and res.held_going(node, (node, side), self.name)
-                  and self._wait_point(door, side, place) is None
+                  and (wait := self._wait_point(door, side, place)) is None
                   and res.claim(section, self.name, (node, side))):
                 # No place to wait off the lanes: waiting here would stand in the way of the
                 # robots holding the door going this robot's way, which the robots ahead in
@@ -211,7 +212,8 @@ class RouteLayer:
         self.waiting = phase == 0 and not holds and near
         if self.waiting:
             self._clear(None)
-            wait = self._wait_point(door, side, place)
+            if wait == ():
+                wait = self._wait_point(door, side, place)
             if wait is None:
                 self.waiting = "here"
                 return f"{node}{side:+d}@wait", (x, y), 0.0
