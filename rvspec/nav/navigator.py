@@ -93,6 +93,8 @@ class NavMap:
         # corridors between halls): taken one way at a time, as doors are
         self.narrow_edges = narrow_edges(world, scenario.graph.edges, self.doors, radius, self.planner.safety_margin)
         self.reservations = Reservations()
+        # (door, side, node before it) -> whether that node is the door's bay (RouteLayer.waits_back)
+        self.bays: dict[tuple[str, int, str], bool] = {}
         self._fields: dict[str, DistanceField] = {}
 
     def field(self, node: str, point: tuple[float, float] | None = None) -> DistanceField:

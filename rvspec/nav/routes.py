@@ -175,6 +175,8 @@ class RouteLayer:
         if door is None:
             self.waiting = False
             turn = self._edge_turn(x, y)
+            if turn is None:
+                turn = self._bay_turn(x, y)
             if turn is not None:
                 return turn
             return node, self.map.nodes[node], self.map.waypoint_radius
@@ -223,7 +225,7 @@ class RouteLayer:
         return (f"{node}{side:+d}@{self.door_offset:.6g}", door.side_point(side, self.door_offset),
                 self.map.door_point_radius)
 
-    def _wait_point(self, door, side: int, place: int) -> tuple[float, float] | None:
+    def _wait_point(self, door, side: int, place: int, came: str | None = None) -> tuple[float, float] | None:
         """Where the robot `place`-th in the queue of `door` waits: on its own side, off the
         door's axis (so the robot coming out has its way clear), farther out the later it
         came; None if that spot is in a one-way lane or too near a wall (it then stops where
@@ -234,7 +236,9 @@ class RouteLayer:
         tangent = (-door.normal[1], door.normal[0])
         # robots coming out of the door tend to head where this one came from: wait on the
         # side away from that (else on the side with more room)
-        came = m.nodes[self.route[self.index - 1]] if self.index > 0 else None
+        if came is None and self.index > 0:
+            came = self.route[self.index - 1]
+        came = m.nodes[came] if came is not None else None
         best, best_value = None, -math.inf
         for lateral in (m.queue_spacing, -m.queue_spacing):
             p = (base[0] + lateral * tangent[0], base[1] + lateral * tangent[1])
@@ -294,31 +298,98 @@ class RouteLayer:
             return None
         self._clear(None)
         # wait as for a door at the entry whose far side is the passage
-        beyond = self.map.nodes[run[0][1]]
-        length = math.dist(entry, beyond)
-        mouth = Door(run[0][0], entry, ((beyond[0] - entry[0]) / length, (beyond[1] - entry[1]) / length), 0.0)
-        wait = self._wait_point(mouth, -1, place)
+        wait = self._wait_point(self._mouth(run[0][0], run[0][1]), -1, place)
         if wait is None:
             self.waiting = "here"
             return f"{first}@wait", (x, y), 0.0
         self.waiting = "back"
         return _wait_name(wait), wait, 0.0
 
-    def section(self) -> tuple[str, ...]:
-        """The doors to claim together at the current sub-goal (a door): it, and the doors
-        that follow it on the route through narrow passages (`NavMap.narrow`), so that a
-        robot enters a one-lane passage only when it may also leave it at the far end."""
-        doors = [self.route[self.index]]
-        for a, b in zip(self.route[self.index:], self.route[self.index + 1:], strict=False):
+    def _mouth(self, entry: str, beyond: str) -> Door:
+        """Node `entry` seen as a door whose far side (-1 is the near one) is the way on to
+        `beyond`: where to wait before going from one to the other."""
+        a, b = self.map.nodes[entry], self.map.nodes[beyond]
+        length = math.dist(a, b)
+        return Door(entry, a, ((b[0] - a[0]) / length, (b[1] - a[1]) / length), 0.0)
+
+    def waits_back(self, index: int) -> bool:
+        """Whether the door at route `index` is waited for at the route node before it (a
+        *bay*): the door's side the robot comes from has no place to wait (it opens onto a
+        one-way lane, as D2), and that node, not a door, has one on the way in from it. The
+        robot then claims the door's section there and, once it holds it, crosses the lane
+        to the door without stopping; without a claim it waits in the bay, off the lane.
+        Read off the geometry once per door, side and node."""
+        r = self.route
+        if index <= 0 or index >= len(r) or r[index] not in self.map.doors or r[index - 1] in self.map.doors:
+            return False
+        door, before = self.map.doors[r[index]], r[index - 1]
+        side = self._approach_side(*self.map.nodes[before], door, index)
+        key = (r[index], side, before)
+        bay = self.map.bays.get(key)
+        if bay is None:
+            bay = self.map.bays[key] = (self._wait_point(door, side, 0, came=before) is None
+                                        and self._wait_point(self._mouth(before, r[index]), -1, 0) is not None)
+        return bay
+
+    def bay_door(self) -> int | None:
+        """The route index of the door ahead waited for at the current sub-goal (see
+        `waits_back`), or None."""
+        i = self.index
+        if not self.route or self.sub_goal in self.map.doors or not self.waits_back(i + 1):
+            return None
+        return i + 1
+
+    def _bay_turn(self, x: float, y: float) -> tuple[str, tuple[float, float], float] | None:
+        """For a robot heading for a bay (`bay_door`): claim the door's section when near
+        the bay (head of the door's queue, nobody going the other way), else the point in
+        the bay to wait at; None when it may go on."""
+        j = self.bay_door()
+        if j is None:
+            return None
+        res = self.map.reservations
+        name = self.route[j]
+        section = self.section(j)
+        if all(res.holds(d, self.name) for d in section):
+            return None
+        side = self._approach_side(x, y, self.map.doors[name], j)
+        away = math.dist((x, y), self.map.nodes[self.sub_goal])
+        queued = self.name in res.queue.get(name, ())
+        opposed = any(res.holders.get(d) and res.tag[d] != (name, side) for d in section)
+        near = away <= self.map.door_claim_distance or queued or (
+            opposed and away <= self.map.door_release_distance)
+        if not near:
+            return None
+        place = res.line_up(name, self.name)
+        if place == 0 and res.claim(section, self.name, (name, side)):
+            res.leave(self.name)
+            return None
+        self._clear(None)
+        wait = self._wait_point(self._mouth(self.sub_goal, name), -1, place)
+        if wait is None:
+            self.waiting = "here"
+            return f"{name}@bay", (x, y), 0.0
+        self.waiting = "back"
+        return _wait_name(wait), wait, 0.0
+
+    def section(self, index: int | None = None) -> tuple[str, ...]:
+        """The doors to claim together at the current sub-goal (a door), or at the door at
+        route `index`: it, and the doors that follow it on the route through narrow passages
+        (`NavMap.narrow`), so that a robot enters a one-lane passage only when it may also
+        leave it at the far end."""
+        index = self.index if index is None else index
+        doors = [self.route[index]]
+        for a, b in zip(self.route[index:], self.route[index + 1:], strict=False):
             if frozenset((a, b)) not in self.map.narrow:
                 break
             doors.append(b)
         return tuple(doors)
 
-    def _approach_side(self, x: float, y: float, door) -> int:
-        """The side of `door` to enter it from: away from where the route goes next."""
-        if self.index + 1 < len(self.route):
-            after = self.map.field(self.route[self.index + 1])
+    def _approach_side(self, x: float, y: float, door, index: int | None = None) -> int:
+        """The side of `door` (the sub-goal, or the door at route `index`) to enter it from:
+        away from where the route goes next."""
+        index = self.index if index is None else index
+        if index + 1 < len(self.route):
+            after = self.map.field(self.route[index + 1])
             plus = float(after(*door.side_point(1, self.door_offset)))
             minus = float(after(*door.side_point(-1, self.door_offset)))
             return -1 if plus < minus else 1
@@ -399,7 +470,9 @@ class RouteLayer:
         far, keep, ahead = False, None, set()
         if node in doors:
             ahead = set(self.section())
-            in_passage = self.index > 0 and frozenset((self.route[self.index - 1], node)) in self.map.narrow
+            # in a narrow door-to-door passage, or on the way from a bay to its door
+            in_passage = self.index > 0 and (frozenset((self.route[self.index - 1], node)) in self.map.narrow
+                                             or self.waits_back(self.index))
             entering = self.passage is None or self.passage[2] == 0
             far = entering and not in_passage and \
                 math.dist((x, y), doors[node].position) > self.map.door_release_distance
@@ -410,6 +483,12 @@ class RouteLayer:
             if run and not entered:
                 far = math.dist((x, y), self.map.nodes[run[0][0]]) > self.map.door_release_distance
                 keep = edge_key(*run[0])
+            bay = None if run else self.bay_door()
+            if bay is not None:
+                # the section of the door ahead, claimed at this bay
+                ahead = set(self.section(bay))
+                far = math.dist((x, y), self.map.nodes[node]) > self.map.door_release_distance
+                keep = self.route[bay]
         res.leave(self.name, keep=None if far else keep)
         clearing = None
         if self.clearing is not None:
@@ -437,13 +516,16 @@ class RouteLayer:
         node = self.sub_goal
         first = None
         if node in self.map.doors:
-            in_passage = self.index > 0 and frozenset((self.route[self.index - 1], node)) in self.map.narrow
+            in_passage = self.index > 0 and (frozenset((self.route[self.index - 1], node)) in self.map.narrow
+                                             or self.waits_back(self.index))
             if not in_passage and (self.passage is None or self.passage[2] == 0):
                 first = node
         else:
             run, entered = self.narrow_run()
             if run and not entered:
                 first = edge_key(*run[0])
+            elif not run and (bay := self.bay_door()) is not None:
+                first = self.route[bay]
         if first is not None and res.others_waiting(first, self.name):
             gone += res.release_all(self.name)
             res.let_next_go(first, self.name)

@@ -3,9 +3,11 @@ outside the passage, detours around opposed passages, and no circular wait."""
 
 from __future__ import annotations
 
+import math
 import random
 from pathlib import Path
 
+import numpy as np
 import pytest
 import shapely
 import yaml
@@ -257,3 +259,38 @@ def test_a_robot_with_no_place_to_wait_follows_the_holders_going_its_way():
     later = _layer(office, "K", ["N10", "D2", "B"], 1)
     later.target(*lane_spot)
     assert later.waiting == "here" and not res.holds("D2", "K")
+
+
+def test_a_door_onto_a_lane_is_claimed_and_waited_for_in_a_bay_off_the_lane():
+    # D2 opens onto the westway, where no robot may wait: a robot coming along the lane from
+    # N10 claims D2 at N10 and waits there, off the lanes, while robots come out of R2
+    office = _navmap(load_scenario(SCENARIOS / "office.yaml"))
+    res, world = office.reservations, office.world
+    inbound = _layer(office, "I", ["D6B", "N10", "D2", "B"], 1)
+    outbound = _layer(office, "O", ["B", "D2", "N08"], 1)
+    assert inbound.bay_door() == 2 and inbound.waits_back(2)
+    assert not outbound.waits_back(1), "the room side of D2 has a place to wait"
+    for route in (["N12", "D1", "D"], ["N08", "D6A", "A"], ["N11", "D6B", "A"], ["A", "D6B", "N10"]):
+        layer = _layer(office, "X", route, 1)
+        assert not any(layer.waits_back(j) for j in range(len(route))), route
+    assert outbound.target(72.5, 40.0)[0].startswith("D2") and res.holds("D2", "O")
+    bay = (93.0, 29.5)  # near N10, east of the lanes
+    name, point, _ = inbound.target(*bay)
+    assert inbound.waiting == "back" and not res.held_by("I")
+    assert world.lane_code(np.array([point[0]]), np.array([point[1]]))[0] == 0, "off the lanes"
+    assert world.wall_clearance(*point) >= office.wait_clearance
+    assert name.startswith("wait@") and math.dist(point, office.nodes["N10"]) < office.door_release_distance
+    # out of R2 and clear of D2: the inbound robot claims D2 at the bay, not in the lane,
+    # and keeps the claim on its way from N10 to the door (farther than the release distance)
+    res.release_all("O")
+    assert inbound.target(*bay)[0] == "N10" and not inbound.waiting and res.holds("D2", "I")
+    inbound.advance(*office.nodes["N10"], set())
+    assert inbound.sub_goal == "D2"
+    x, y = office.nodes["N10"]
+    assert math.dist((x, y), office.doors["D2"].position) > office.door_release_distance
+    inbound.release_if_away(x, y)
+    assert res.holds("D2", "I")
+    # a robot coming out of R2 now waits in R2
+    again = _layer(office, "P", ["B", "D2", "N08"], 1)
+    again.target(72.5, 40.0)
+    assert again.waiting == "back" and not res.held_by("P")
