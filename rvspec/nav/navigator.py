@@ -115,6 +115,12 @@ class NavMap:
         """Whether the straight way a-b, `width` to each side, is clear of walls."""
         return shapely.LineString([a, b]).distance(self.world.walls_geometry) > width
 
+    def nearest_by_way(self, x: float, y: float, exclude: str | None = None) -> str:
+        """The graph node nearest to (x, y) by the way there (the distance fields: around
+        walls, and the one-way lanes only their way), so a robot backing off in a lane is
+        not sent against it."""
+        return min((n for n in sorted(self.nodes) if n != exclude), key=lambda n: float(self.field(n)(x, y)))
+
     def nearest_node(self, x: float, y: float, exclude: str | None = None) -> str:
         """The nearest graph node in straight sight of (x, y) (geodesically nearest if none)."""
         names = sorted(self.nodes, key=lambda n: math.dist((x, y), self.nodes[n]))
@@ -162,6 +168,7 @@ class Navigator:
         self.yield_node: str | None = None
         self.yield_until = -1.0
         self.last_reached_time = 0.0  # when it last reached a new location (or started)
+        self.target_name: str | None = None  # what the route layer had it steer to last step
 
     # --- the control loop --------------------------------------------------------------
 
@@ -187,6 +194,12 @@ class Navigator:
             # at the goal location while the mission monitor has not yet moved on (or done)
             node = goal if goal is not None else self.map.nearest_node(pose.x, pose.y)
             target = (node, self.map.nodes[node], 0.0)
+        if target[0] != self.target_name:
+            # a new point to steer to (a wait over, a wait begun): progress is measured
+            # towards it from now, not against the distance to the one before (a robot that
+            # has waited next to its wait point is otherwise "stuck" as soon as it may go on)
+            self.target_name = target[0]
+            self._reset_progress(now)
         if self.yield_until > now and self.yield_node is not None:
             goal_field = self.map.field(self.yield_node)
         else:
@@ -275,7 +288,7 @@ class Navigator:
         # other way, back off to the nearest other node for a while and come at it afresh
         # (a robot the trajectory layer cannot get round a corner of a lane stays stuck else)
         if not self.route.replan(now, hold=4 * self.stuck_time):
-            self.yield_node = self.map.nearest_node(pose.x, pose.y, exclude=self.route.sub_goal)
+            self.yield_node = self.map.nearest_by_way(pose.x, pose.y, exclude=self.route.sub_goal)
             self.yield_until = now + self.stuck_time * self.rng.uniform(0.5, 1.5)
             self.emit("back_off", to=self.yield_node, until=round(self.yield_until, 3))
 

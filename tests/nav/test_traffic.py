@@ -294,3 +294,12 @@ def test_a_door_onto_a_lane_is_claimed_and_waited_for_in_a_bay_off_the_lane():
     again = _layer(office, "P", ["B", "D2", "N08"], 1)
     again.target(72.5, 40.0)
     assert again.waiting == "back" and not res.held_by("P")
+
+
+def test_a_robot_backing_off_in_a_lane_is_not_sent_against_it(office):
+    # in the westway between N10 and D2, heading for D2: the nearest node in sight is N10,
+    # behind it against the lane; backing off goes on the lane's way (N08)
+    navmap = _navmap(office)
+    here = (80.0, 31.6)
+    assert navmap.nearest_node(*here, exclude="D2") == "N10"
+    assert navmap.nearest_by_way(*here, exclude="D2") == "N08"
