@@ -185,6 +185,7 @@ class Navigator:
                 route.set_goal(goal, self._here(pose))
         route.detour(pose.x, pose.y, now, hold=4 * self.stuck_time)
         route.release_if_away(pose.x, pose.y)
+        route.rejoin(pose.x, pose.y)
         route.advance(pose.x, pose.y, self.inside)
         if route.changed:
             route.changed = False

@@ -503,6 +503,34 @@ class RouteLayer:
                 if door == node:
                     self.passage = None
 
+    def rejoin(self, x: float, y: float) -> bool:
+        """A robot that went past the door it is passing, or is crossing to from a bay, so far
+        that its way back to the door's approach point (around walls, the lanes only their way)
+        is longer than the release distance beyond where it started from: it lost the door (in
+        a one-way lane it cannot turn back, and it would hold the door, and the robots waiting
+        for it, for a whole loop). It gives its claims up and takes a new route from the
+        nearest node by the way there; whether it did."""
+        node = self.sub_goal
+        if node not in self.map.doors or self.passage is None or self.goal is None:
+            return False
+        _, side, phase = self.passage
+        bay = self.waits_back(self.index)
+        held = all(self.map.reservations.holds(d, self.name) for d in self.section())
+        if phase == 0 and not (bay and held):
+            return False  # still approaching: the release distance applies (release_if_away)
+        door = self.map.doors[node]
+        point = door.side_point(side, self.door_offset)
+        way = self.map.field(f"{node}{side:+d}@{self.door_offset:.6g}", point)
+        limit = self.map.door_release_distance
+        if bay:
+            limit += float(way(*self.map.nodes[self.route[self.index - 1]]))
+        if float(way(x, y)) <= limit:
+            return False
+        source = self.map.nearest_by_way(x, y)
+        self.emit("lost", door=node, x=round(x, 2), y=round(y, 2), rejoin=source)
+        self.set_goal(self.goal, source)
+        return True
+
     def give_way(self) -> list[str]:
         """A stuck robot that others queue for gives way: it gives up the claim it keeps
         while clearing a passage, and, if it holds the section or run ahead but has not

@@ -4,8 +4,8 @@ the independent geometric audit (`rvspec.nav.audit`: shapely and numpy, not the 
 Default suite: the one-lane corridor swap (two robots per side, one-shot missions), the door
 "already beyond" rule, and the office in metres against decimetres over a short run. Under
 `-m deep` (600 s each, every robot completing rounds and none going 120 s without a new
-location): 20 seeds of the office, the 8-robot office, the warehouse and the ring (three seeds
-each), the office with planned goals, the metres office (results tabled in the README).
+location): 20 seeds of the office with both goal choices, the 8-robot office, the warehouse
+and the ring (three seeds each), the metres office (results tabled in the README).
 """
 
 from __future__ import annotations
@@ -144,43 +144,31 @@ def _reseed(seed, goal_choice="nearest"):
     return change
 
 
-# seeds whose run on the final code had a robot go more than 120 s without a new location
-# (README table): 8 (215 s), 11 (160 s), 18 (137 s), 20 (224 s)
-SLOW_SEEDS = {8, 11, 18, 20}
-
-
 @pytest.mark.deep
-@pytest.mark.parametrize("seed", [
-    pytest.param(s, marks=pytest.mark.xfail(strict=True, reason="a stall over 120 s (README)"))
-    if s in SLOW_SEEDS else s for s in range(1, 21)
-])
-def test_office_seeds(tmp_path, seed):
-    _, _, a = _run(tmp_path, "office", change=_reseed(seed))
+@pytest.mark.parametrize("goal_choice", ["plan", "nearest"])
+@pytest.mark.parametrize("seed", range(1, 21))
+def test_office_seeds(tmp_path, seed, goal_choice):
+    # seeds 8, 11, 18 and 20 with `nearest` had stalls of 137-224 s before the bays and the
+    # progress fix (README)
+    _, _, a = _run(tmp_path, "office", change=_reseed(seed, goal_choice))
     _clean(a)
     _live(a, 2)
 
 
 @pytest.mark.deep
-@pytest.mark.parametrize(("name", "seed"), [
-    # robots queueing for door D2 from the one-way lanes, where no robot may wait (README)
-    pytest.param("office8", 7, marks=pytest.mark.xfail(strict=True, reason="door D2 by the lanes: stalls over 120 s")),
+@pytest.mark.parametrize(("name", "seed", "goal_choice"), [
+    # door D2 opens onto the one-way lanes, where no robot may wait: robots queue in R2 or
+    # in the bay at N10 (README); before the bays: stalls of 188-552 s
+    ("office8", 7, "plan"), ("office8", 1, "plan"), ("office8", 2, "plan"), ("office8", 7, "nearest"),
     # no doors: the aisles are narrow edges, taken one way at a time
-    ("warehouse", 3), ("warehouse", 1), ("warehouse", 2),
+    ("warehouse", 3, "nearest"), ("warehouse", 1, "nearest"), ("warehouse", 2, "nearest"),
     # a map nobody tuned for: a ring with one narrow side, seven robots
-    ("ring", 1), ("ring", 2), ("ring", 3),
+    ("ring", 1, "nearest"), ("ring", 2, "nearest"), ("ring", 3, "nearest"),
 ])
-def test_more_robots_and_other_maps(tmp_path, name, seed):
-    _, _, a = _run(tmp_path, name, duration=600, change=_reseed(seed))
+def test_more_robots_and_other_maps(tmp_path, name, seed, goal_choice):
+    _, _, a = _run(tmp_path, name, duration=600, change=_reseed(seed, goal_choice))
     _clean(a)
     _live(a, 1)
-
-
-@pytest.mark.deep
-def test_the_office_with_planned_goals(tmp_path):
-    # the mission layer's planned goal order sends more robots through R4 and R5 at once
-    _, _, a = _run(tmp_path, "office", change=_reseed(7, "plan"))
-    _clean(a)
-    _live(a, 2)
 
 
 @pytest.mark.deep

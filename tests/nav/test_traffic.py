@@ -303,3 +303,22 @@ def test_a_robot_backing_off_in_a_lane_is_not_sent_against_it(office):
     here = (80.0, 31.6)
     assert navmap.nearest_node(*here, exclude="D2") == "N10"
     assert navmap.nearest_by_way(*here, exclude="D2") == "N08"
+
+
+def test_a_robot_past_its_door_in_a_lane_gives_it_up_and_rejoins(office):
+    # from the bay at N10 along the westway to D2, it missed the turn into the door and is now
+    # west of it: it cannot turn back in the lane, so it releases D2 (robots in R2 wait for it)
+    # and takes a new route from the next node on the lane's way
+    navmap = _navmap(office)
+    res = navmap.reservations
+    layer = _layer(navmap, "L", ["D6B", "N10", "D2", "B"], 1)
+    layer.target(92.0, 30.0)
+    assert res.holds("D2", "L")
+    layer.advance(*navmap.nodes["N10"], set())
+    assert layer.sub_goal == "D2"
+    layer.target(80.0, 32.5)  # on its way, still in the lane east of the door
+    assert not layer.rejoin(80.0, 32.5) and res.holds("D2", "L")
+    assert not layer.rejoin(72.5, 33.0)  # at the door
+    assert layer.rejoin(63.0, 30.5), "west of the door, its way back is a whole loop"
+    assert not res.held_by("L")
+    assert layer.route[0] == "N08" and layer.route[-2:] == ["D2", "B"] and "N10" in layer.route
