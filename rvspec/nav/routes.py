@@ -587,11 +587,26 @@ class RouteLayer:
             for path in itertools.islice(nx.shortest_simple_paths(view, last, self.goal, weight="length"), 20):
                 if route_length(g, path) > budget:
                     return False
-                if self.map.route_monitor.accepts(path[1:], self.leg_monitor):
+                if not self.turns_back_at_a_door(path) and self.map.route_monitor.accepts(path[1:], self.leg_monitor):
                     self.set_route(list(path), "traffic", index=1)
                     return True
         except (nx.NetworkXNoPath, nx.NodeNotFound):
             return False
+        return False
+
+    def turns_back_at_a_door(self, path: list[str]) -> bool:
+        """Whether `path` goes to a door and back to the side it came from (a door used as a
+        corner: N12 D1 D4 in the office, which a re-plan around a blocked edge can find; the
+        robot would pass through the door into the room and out again, and wait in its way)."""
+        doors, nodes = self.map.doors, self.map.nodes
+        for a, d, b in zip(path, path[1:], path[2:], strict=False):
+            door = doors.get(d)
+            if door is None:
+                continue
+            sides = [(nodes[p][0] - door.position[0]) * door.normal[0]
+                     + (nodes[p][1] - door.position[1]) * door.normal[1] for p in (a, b)]
+            if sides[0] * sides[1] > 0:
+                return True
         return False
 
     def replan(self, now: float = 0.0, hold: float = 0.0) -> bool:
@@ -609,7 +624,8 @@ class RouteLayer:
             view = nx.restricted_view(g, [], avoided)
             try:
                 for path in itertools.islice(nx.shortest_simple_paths(view, last, self.goal, weight="length"), 50):
-                    if self.map.route_monitor.accepts(path[1:], self.leg_monitor):
+                    if not self.turns_back_at_a_door(path) and \
+                            self.map.route_monitor.accepts(path[1:], self.leg_monitor):
                         if path[1:] != self.route[self.index:]:
                             self.set_route(list(path), "stuck", index=1)
                             return True

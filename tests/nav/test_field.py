@@ -41,12 +41,6 @@ def _run(tmp_path, name, duration=None, change=None, scale=1.0):
     return scenario, sim, audit(scenario, out)
 
 
-def _nearest(data):
-    """The goal choice the deep tests' expectations (stalls, xfails) were measured with,
-    whatever the default is."""
-    data.setdefault("planner", {})["goal_choice"] = "nearest"
-
-
 def _clean(a):
     assert a["contacts"] == 0, a
     assert a["margin_breaches"] == 0, a
@@ -136,11 +130,12 @@ def _live(a, min_rounds):
     assert a["longest_without_new_location"] <= 120, a
 
 
-def _reseed(seed, goal_choice="nearest"):
-    # the goal choice the expectations (stalls, xfails) were measured with, whatever the default
+def _reseed(seed, goal_choice=None):
+    """Another seed, and the goal choice given (None: the scenario's, else the default)."""
     def change(d):
         d["simulation"]["seed"] = seed
-        d.setdefault("planner", {})["goal_choice"] = goal_choice
+        if goal_choice is not None:
+            d.setdefault("planner", {})["goal_choice"] = goal_choice
     return change
 
 
@@ -159,11 +154,13 @@ def test_office_seeds(tmp_path, seed, goal_choice):
 @pytest.mark.parametrize(("name", "seed", "goal_choice"), [
     # door D2 opens onto the one-way lanes, where no robot may wait: robots queue in R2 or
     # in the bay at N10 (README); before the bays: stalls of 188-552 s
-    ("office8", 7, "plan"), ("office8", 1, "plan"), ("office8", 2, "plan"), ("office8", 7, "nearest"),
+    ("office8", 7, None), ("office8", 1, None), ("office8", 2, None), ("office8", 7, "nearest"),
     # no doors: the aisles are narrow edges, taken one way at a time
-    ("warehouse", 3, "nearest"), ("warehouse", 1, "nearest"), ("warehouse", 2, "nearest"),
-    # a map nobody tuned for: a ring with one narrow side, seven robots
-    ("ring", 1, "nearest"), ("ring", 2, "nearest"), ("ring", 3, "nearest"),
+    ("warehouse", 3, None), ("warehouse", 1, None), ("warehouse", 2, None),
+    # maps nobody tuned for: a ring with one narrow side, seven robots; a T-junction of
+    # one-lane corridors, six robots
+    ("ring", 1, None), ("ring", 2, None), ("ring", 3, None),
+    ("tjunction", 1, None), ("tjunction", 2, None),
 ])
 def test_more_robots_and_other_maps(tmp_path, name, seed, goal_choice):
     _, _, a = _run(tmp_path, name, duration=600, change=_reseed(seed, goal_choice))

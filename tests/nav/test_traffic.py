@@ -322,3 +322,16 @@ def test_a_robot_past_its_door_in_a_lane_gives_it_up_and_rejoins(office):
     assert layer.rejoin(63.0, 30.5), "west of the door, its way back is a whole loop"
     assert not res.held_by("L")
     assert layer.route[0] == "N08" and layer.route[-2:] == ["D2", "B"] and "N10" in layer.route
+
+
+def test_a_replan_does_not_use_a_door_as_a_corner(office):
+    # stuck on N12 -> D4, the shortest way round is N12 D1 D4: into R1 through D1 and out
+    # again, waiting in the door for the robots coming out; there is no other way, so the
+    # re-plan fails (the robot backs off and comes again) rather than take that one
+    navmap = _navmap(office)
+    layer = _layer(navmap, "C", ["N14", "N12", "D4", "D5", "C"], 2)
+    assert layer.turns_back_at_a_door(["N12", "D1", "D4"])
+    assert not layer.turns_back_at_a_door(["D", "D1", "D4", "D5", "C"])
+    assert not layer.turns_back_at_a_door(["N10", "D2", "B"])
+    assert not layer.replan(now=0.0, hold=16.0)
+    assert layer.route == ["N14", "N12", "D4", "D5", "C"]
