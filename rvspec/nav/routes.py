@@ -10,6 +10,7 @@ import math
 
 import networkx as nx
 import numpy as np
+import shapely
 
 from .scenario import GraphSpec
 from .traffic import edge_key
@@ -219,9 +220,50 @@ class RouteLayer:
                 return f"{node}{side:+d}@wait", (x, y), 0.0
             self.waiting = "back"
             return _wait_name(wait), wait, 0.0
+        # Steered to one point after another, the trajectory layer slows for each as for a
+        # stop (its goal term scores where a rollout ends), which made every door a crawl
+        # through two points 4.5 dm apart. So a robot holding the door that can go straight
+        # through steers to the point behind it from afar and, once in the door, on to the
+        # next node where the way there is straight, clear and off the one-way lanes (else to
+        # the exit point, so it comes out straight before turning into a lane). The phases
+        # keep their meaning for the traffic rules: the passage starts at the approach
+        # point's distance from the door, as before.
+        exit_point = door.side_point(-side, self.door_offset)
+        if phase == 0 and holds and self._straight_through(x, y, door, side, exit_point):
+            if self._across(x, y, door, side) <= self.door_offset:
+                self.passage = (node, side, 1)
+                self.changed = True
+                phase = 1
+            else:
+                return f"{node}{-side:+d}@{self.door_offset:.6g}", exit_point, self.map.door_point_radius
+        if phase == 1 and self.index + 1 < len(self.route):
+            nxt = self.route[self.index + 1]
+            if self._open_beyond(exit_point, self.map.nodes[nxt]):
+                return nxt, self.map.nodes[nxt], self.map.waypoint_radius
         side = side if phase == 0 else -side
         return (f"{node}{side:+d}@{self.door_offset:.6g}", door.side_point(side, self.door_offset),
                 self.map.door_point_radius)
+
+    @staticmethod
+    def _across(x: float, y: float, door, side: int) -> float:
+        """How far (x, y) is in front of `door` on its `side` (negative: beyond it)."""
+        return ((x - door.position[0]) * door.normal[0] + (y - door.position[1]) * door.normal[1]) * side
+
+    def _straight_through(self, x: float, y: float, door, side: int, exit_point) -> bool:
+        """Whether the robot, in front of `door` on its `side` within the claim distance, has
+        a straight way as wide as its footprint to the door's exit point."""
+        if not 0.0 <= self._across(x, y, door, side) <= self.map.door_claim_distance:
+            return False
+        return self.map.clear_way((x, y), exit_point, self.footprint)
+
+    def _open_beyond(self, exit_point, nxt) -> bool:
+        """Whether the way from a door's exit point to the next node is straight, clear of
+        walls and of the one-way lanes, with the robot's footprint to each side."""
+        world = self.map.world
+        way = shapely.LineString([exit_point, nxt]).buffer(self.footprint)
+        if any(way.intersects(world.regions[name].geometry) for name in world.lane_names):
+            return False
+        return self.map.clear_way(exit_point, nxt, self.footprint)
 
     def _wait_point(self, door, side: int, place: int) -> tuple[float, float] | None:
         """Where the robot `place`-th in the queue of `door` waits: on its own side, off the
