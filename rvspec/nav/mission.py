@@ -9,6 +9,12 @@ of (or the function itself) carries a `cost_version` that changes whenever any c
 changed, or is replaced by another object; the mission layer then asks its chooser again,
 which plans again if a cost its plan read is different. Without that, costs are read only
 when the mission's status changes.
+
+Measured leg costs (`planner.leg_cost: time`, with `goal_choice: plan`): the layer is given a
+`mission_planner.LegTimes`, times each leg it heads for (from the node it chose the goal at
+to entering the goal, `now` in seconds from the navigator) and records it there; the chooser
+is then asked with `LegTimes.cost` (expected travel time) instead of `route_cost`, and
+re-asked when a measurement changes the costs.
 """
 
 from __future__ import annotations
@@ -72,6 +78,17 @@ def make_chooser(kind: str, rng: random.Random) -> GoalChooser:
     return NearestChooser(rng)
 
 
+def make_leg_times(kind: str, goal_choice: str, navmap, speed: float):
+    """The leg costs the scenario's `planner.leg_cost` names for the plan chooser: a
+    `LegTimes` for "time" (measured travel times), None for "length" (the route layer's
+    lengths) and for the nearest choice, which always goes by length."""
+    if kind != "time" or goal_choice != "plan":
+        return None
+    from .mission_planner import LegTimes
+
+    return LegTimes(navmap, speed)
+
+
 def mission_automata(monitor) -> dict:
     """The MISSION_AUTOMATA of the generated module the mission `monitor` comes from."""
     method = getattr(type(monitor), "mission_state", None)
@@ -112,10 +129,13 @@ class _GoalsOnly:
 class MissionLayer:
     """One robot's mission: its monitor, its current goal and whether it is done."""
 
-    def __init__(self, monitor: MissionMonitor, chooser: GoalChooser, emit: Callable[..., None]):
+    def __init__(self, monitor: MissionMonitor, chooser: GoalChooser, emit: Callable[..., None],
+                 leg_times=None):
         self.monitor = monitor
         self.chooser = chooser
         self.emit = emit
+        self.leg_times = leg_times  # a LegTimes: costs are measured travel times (see above)
+        self._leg: tuple[str, str, float] | None = None  # (from, goal, start time) being timed
         self.goal: str | None = None
         self.plan: tuple[str, ...] = ()
         self.done = False
@@ -137,8 +157,15 @@ class MissionLayer:
         """Done or dead: nothing left to do."""
         return self.done or self.dead
 
-    def observe(self, state: dict) -> None:
-        """Step the monitor with the robot's actual observations; reports rounds, done, dead."""
+    def observe(self, state: dict, now: float | None = None) -> None:
+        """Step the monitor with the robot's actual observations; reports rounds, done, dead.
+        With leg times and `now`, a leg ends when the robot is inside its goal."""
+        if self._leg is not None and now is not None and self._leg[1] in state["inside"]:
+            source, goal, start = self._leg
+            self._leg = None
+            if self.leg_times.record(source, goal, now - start) or self.leg_times.legs:
+                self.emit("leg_time", source=source, goal=goal, seconds=round(now - start, 3),
+                          door_time=round(self.leg_times.door_time, 3))
         before = self.rounds
         status = self.monitor.step(state)
         self._matched = bool(status.matched)
@@ -152,19 +179,23 @@ class MissionLayer:
         if self.rounds != before:
             self.emit("round", mission=self.monitor.mission, rounds=self.rounds)
 
-    def next_goal(self, here: Callable[[], str], route_cost: Callable[[str, str], float | None]) -> str | None:
+    def next_goal(self, here: Callable[[], str], route_cost: Callable[[str, str], float | None],
+                  now: float | None = None) -> str | None:
         """The location to head for now. The chooser is asked only when the monitor's goals or
         rounds changed or the route costs' `cost_version` did (see the module docstring), so
         at most once per goal change, never per control step; between those its answer
         stands (also None: no goal reachable). When the mission has matched and the chooser
         has nothing more to do, the mission is done. `here()` gives the robot's current graph
-        node (asked only then)."""
+        node (asked only then). With leg times, costs are theirs and `now` starts the timing
+        of a leg whenever the goal changes."""
+        if self.leg_times is not None:
+            route_cost = self.leg_times.cost
         goals = self.monitor.goals
         key = (goals, self.monitor.rounds)
         if self.finished or not goals:
             if self.goal is not None:
                 self.emit("goal", goal=None, goals=sorted(goals))
-            self.goal, self.plan = None, ()
+            self.goal, self.plan, self._leg = None, (), None
             return None
         costs = cost_version(route_cost)
         if key == self._status_seen and costs == self._costs_seen:
@@ -183,7 +214,7 @@ class MissionLayer:
                 self.emit("no_route", source=source, goals=sorted(goals))
             if self.goal is not None:
                 self.emit("goal", goal=None, goals=sorted(goals))
-            self.goal, self.plan = None, ()
+            self.goal, self.plan, self._leg = None, (), None
             return None
         if choice.plan != self.plan:
             self.emit("plan", goals=list(choice.plan), cost=round(choice.cost, 3))
@@ -191,4 +222,5 @@ class MissionLayer:
         if choice.goal != self.goal:
             self.goal = choice.goal
             self.emit("goal", goal=self.goal, goals=sorted(goals), source=source)
+            self._leg = None if now is None or self.leg_times is None else (source, self.goal, now)
         return self.goal

@@ -32,6 +32,13 @@ goal already headed for when it is among the best (so equal plans never make a r
 back and forth), otherwise the robot's seeded generator draws among them, as the nearest
 choice does among equally near goals; without a generator the first in node order wins.
 
+**Leg costs.** ``route_cost`` may be any cost of a leg between two graph nodes: the route
+layer's lengths, or ``LegTimes``, the expected travel time measured as the robot goes (route
+length over the robot's speed plus the time it has been losing per door passed: lining up,
+waiting for others). A plan found because the costs changed (not the monitor) replaces the
+plan being followed only if it is cheaper by more than ``HYSTERESIS`` (relative) under the
+new costs: small changes of a measured cost never make a robot turn back and forth.
+
 **Re-planning.** A plan is kept with the monitor state and the route costs it assumed. It is
 followed while the monitor moves as planned (the planned goal entered; otherwise no goal but
 the one last entered active, and the next planned goal still enterable) and every cost it read
@@ -44,6 +51,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -53,6 +61,73 @@ from .mission import GoalChoice, mission_automata
 RouteCost = Callable[[str, str], "float | None"]
 _START = -1  # the product node "the robot now"
 _TOLERANCE = 1e-9
+# a plan found only because the leg costs changed must be this much cheaper (relative) than
+# the plan being followed, re-costed, to replace it: measured costs move a little with every
+# leg, and a plan that flips on each such move would turn the robot back and forth
+HYSTERESIS = 0.05
+
+
+class LegTimes:
+    """Expected travel times of legs, measured as the robot goes: the route layer's accepted
+    route from a to b, its length over the robot's `speed`, plus `door_time` per door on it.
+
+    `door_time` is what the robot has lost per door so far: over every leg it drove
+    (`record`), the time beyond length / speed, summed, over the doors those legs passed
+    (legs without a door are left out). It starts at 0 (costs are then the route lengths,
+    scaled) and takes in what route length cannot see: lining up at each door, waiting for
+    the robots passing it, the detours of the traffic layer. So of two ways of about the same
+    length, the one through fewer doors is cheaper, once the robot has measured what a door
+    costs it. `navmap` gives `routes` (`plan(a, b)`, `length(route)`) and `doors` (names),
+    read at each call (a replaced route planner counts: see `cost_version`)."""
+
+    def __init__(self, navmap, speed: float):
+        if not speed > 0:
+            raise ValueError(f"speed must be > 0, got {speed!r}")
+        self.navmap = navmap
+        self.speed = float(speed)
+        self.door_time = 0.0
+        self.legs = 0  # legs recorded with at least one door
+        self._excess = 0.0  # seconds beyond length / speed, summed over those legs
+        self._doors = 0  # doors passed on those legs
+        self._version = 0
+
+    @property
+    def cost_version(self) -> tuple:
+        """Changes whenever a cost may have: a new door_time, or the route planner's own
+        version (or the planner replaced)."""
+        routes = self.navmap.routes
+        return routes, getattr(routes, "cost_version", None), self._version
+
+    def _route(self, a: str, b: str) -> tuple[float, int] | None:
+        route = self.navmap.routes.plan(a, b)
+        if route is None:
+            return None
+        doors = self.navmap.doors
+        return self.navmap.routes.length(route), sum(1 for n in route if n in doors)
+
+    def cost(self, a: str, b: str) -> float | None:
+        """Expected seconds from graph node a to b; None without an accepted route."""
+        found = self._route(a, b)
+        if found is None:
+            return None
+        length, doors = found
+        return length / self.speed + self.door_time * doors
+
+    def record(self, a: str, b: str, seconds: float) -> bool:
+        """A leg a -> b driven in `seconds`; whether door_time (so every cost) changed."""
+        found = self._route(a, b)
+        if found is None or found[1] == 0 or not math.isfinite(seconds):
+            return False
+        length, doors = found
+        self._excess += seconds - length / self.speed
+        self._doors += doors
+        self.legs += 1
+        new = max(0.0, self._excess / self._doors)
+        if _same(new, self.door_time):
+            return False
+        self.door_time = new
+        self._version += 1
+        return True
 
 
 class MissionGraph:
@@ -194,15 +269,23 @@ class PlanChooser:
         elif key in self._done:
             return None
         plan = self._plans.get(key)
-        if plan is not None and _costs_hold(plan, route_cost):
-            choice = self._follow(graph, plan, state, here)
-            if choice is not None:
-                return choice
+        followed = None  # the plan being followed, if the monitor moved as it expects
+        if plan is not None:
+            if _costs_hold(plan, route_cost):
+                choice = self._follow(graph, plan, state, here)
+                if choice is not None:
+                    return choice
+            elif self._follow(graph, plan, state, here) is not None:
+                followed = plan
         heading = (graph.goals[plan.nodes[plan.next]]
                    if plan is not None and plan.next < len(plan.nodes) else None)
         start = time.perf_counter()
         plan = search(graph, state, here, route_cost, rng=self.rng, prefer=heading)
         self.timings.append(time.perf_counter() - start)
+        if followed is not None and plan is not None and _keeps(graph, followed, plan, here, route_cost):
+            # only the costs changed, and not by enough to leave the plan being followed
+            self._plans[key] = followed
+            return _choice(graph, followed)
         if plan is None:
             self._plans.pop(key, None)
             if not graph.repeated and graph.accepts_now(state):
@@ -236,6 +319,45 @@ class PlanChooser:
             return None
         plan.state, plan.here = now, here
         return _choice(graph, plan)
+
+
+def _keeps(graph: MissionGraph, old: Plan, new: Plan, here: str, route_cost: RouteCost) -> bool:
+    """Whether `old`, re-costed with `route_cost`, is within HYSTERESIS of the fresh plan
+    `new`; if so it is kept, its legs, cost and the costs it read brought up to date. Lassos
+    compare their cost per round, one-shot plans their cost to acceptance from `here`."""
+    goals = [graph.goals[p] for p in old.nodes]
+    start = old.cycle_start
+    read: dict[tuple[str, str], float | None] = {}
+
+    def cost(a: str, b: str) -> float | None:
+        c = route_cost(a, b)
+        read[(a, b)] = c = None if c is None else float(c)
+        return c
+
+    def leg(i: int) -> float | None:
+        # into nodes[i] from the node before it; a cycle's first node is entered from its last
+        return cost(goals[-1] if i == start else goals[i - 1], goals[i])
+
+    if start is None:
+        legs = [cost(here, goals[old.next])] + [leg(i) for i in range(old.next + 1, len(goals))]
+        if None in legs:
+            return False
+        value, fresh = sum(legs), sum(new.legs)
+        legs = old.legs[:old.next] + [float(c) for c in legs]
+    else:
+        cycle = [leg(i) for i in range(start, len(goals))]
+        if None in cycle or not old.ratio > 0 or not new.ratio > 0:
+            return False
+        rounds = round(sum(old.legs[start:]) / old.ratio)
+        value, fresh = sum(cycle) / rounds, new.ratio
+        legs = old.legs[:start] + cycle
+    if value > fresh * (1 + HYSTERESIS):
+        return False
+    old.legs = legs
+    if start is not None:
+        old.ratio = value
+    old.costs = {**new.costs, **read}
+    return True
 
 
 def _costs_hold(plan: Plan, route_cost: RouteCost) -> bool:

@@ -21,7 +21,7 @@ import shapely
 
 from .dwa import Decision, TrajectoryPlanner
 from .labelling import MovingObstacles, OtherRobot
-from .mission import MissionLayer, make_chooser
+from .mission import MissionLayer, make_chooser, make_leg_times
 from .monitors import MissionMonitor, RouteMonitor, SafetyMonitor
 from .routes import RouteLayer, RoutePlanner
 from .scenario import RobotSpec, Scenario
@@ -149,7 +149,8 @@ class Navigator:
         self.trajectory = TrajectoryPlanner(navmap.world, spec, scenario.planner, self.dt)
         self.safety = SafetyMonitor(traj_module, scenario.trajectory_spec.names)
         self.mission = MissionLayer(MissionMonitor(mission_module, spec.mission),
-                                    make_chooser(goal_choice, rng), emit)
+                                    make_chooser(goal_choice, rng), emit,
+                                    make_leg_times(scenario.planner.leg_cost, goal_choice, navmap, spec.max_speed))
         self.route = RouteLayer(navmap, spec.name, spec.radius, emit)
         self.stuck_time = scenario.planner.stuck_time
         self.inside: set[str] = set()
@@ -167,7 +168,7 @@ class Navigator:
         """The command for this control step, from the robot's pose and what it is told of
         the other robots (their decided commands, for those that already chose this step)."""
         route = self.route
-        goal = self.mission.next_goal(lambda: self._here(pose), self.map.routes.cost)
+        goal = self.mission.next_goal(lambda: self._here(pose), self.map.routes.cost, now)
         if goal != route.goal:
             if goal is None:
                 route.goal = None
@@ -217,7 +218,7 @@ class Navigator:
             # every candidate would fail from step 0 on. The violation is recorded; the
             # monitor restarts so the planner can tell futures apart again.
             self.safety.monitor.reset()
-        self.mission.observe(state)
+        self.mission.observe(state, now)
         goal = self.mission.goal
         if goal is not None and goal in self.inside and (not self.reached or self.reached[-1] != goal):
             self.reached.append(goal)

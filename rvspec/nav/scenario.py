@@ -92,6 +92,9 @@ class SimulationSpec:
 # the mission layer's goal choice when a scenario names none ("nearest" or "plan"); the one
 # line to change to make the planner the default (README, docs/scenario.md say which it is)
 GOAL_CHOICE_DEFAULT = "plan"
+# what the plan chooser's leg costs are: "time" (travel times measured as the robot goes,
+# rvspec.nav.mission_planner.LegTimes) or "length" (the route layer's lengths)
+LEG_COST_DEFAULT = "time"
 
 
 @dataclass(frozen=True)
@@ -109,6 +112,7 @@ class PlannerSpec:
     stuck_time: float
     grid_resolution: float
     goal_choice: str = GOAL_CHOICE_DEFAULT  # mission layer: "nearest" or "plan" (rvspec.nav.mission_planner)
+    leg_cost: str = LEG_COST_DEFAULT  # the plan's leg costs: "time" (measured) or "length"
 
 
 @dataclass(frozen=True)
@@ -270,6 +274,7 @@ _PLANNER_DEFAULTS: dict[str, Any] = {
     "stuck_time": 4.0,
     "grid_resolution": 0.5,
     "goal_choice": GOAL_CHOICE_DEFAULT,
+    "leg_cost": LEG_COST_DEFAULT,
 }
 
 
@@ -463,6 +468,8 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
     w = r.mapping(p["weights"], "planner.weights", {"speed", "goal_distance", "clearance"}, {"heading"})
     if p["goal_choice"] not in ("nearest", "plan"):
         raise r.fail("planner.goal_choice", f"expected 'nearest' or 'plan', got {_show(p['goal_choice'])}")
+    if p["leg_cost"] not in ("time", "length"):
+        raise r.fail("planner.leg_cost", f"expected 'time' or 'length', got {_show(p['leg_cost'])}")
     return PlannerSpec(
         velocity_grid=(n_w, n_v),
         angular_grid_exponent=r.number(p["angular_grid_exponent"], "planner.angular_grid_exponent", positive=True),
@@ -477,6 +484,7 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
         stuck_time=r.number(p["stuck_time"], "planner.stuck_time", positive=True),
         grid_resolution=r.number(p["grid_resolution"], "planner.grid_resolution", positive=True),
         goal_choice=p["goal_choice"],
+        leg_cost=p["leg_cost"],
     )
 
 

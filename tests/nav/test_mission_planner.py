@@ -8,6 +8,7 @@ import math
 import random
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import yaml
@@ -17,7 +18,7 @@ from regex_cases import regex_trees, spec_text
 
 from rvspec.compile import load_spec_text
 from rvspec.nav.mission import MissionLayer, NearestChooser
-from rvspec.nav.mission_planner import PlanChooser
+from rvspec.nav.mission_planner import HYSTERESIS, LegTimes, PlanChooser
 from rvspec.nav.monitors import MissionMonitor, RouteMonitor
 from rvspec.nav.routes import RoutePlanner
 from rvspec.nav.scenario import GraphSpec, ScenarioError, load_scenario
@@ -380,6 +381,130 @@ def test_a_dead_mission_gets_no_goal():
     assert PlanChooser().choose(walker.monitor, "M", "B", costs_from({("A", "B"): 1.0})) is None
 
 
+# ------------------------------------------------------------ measured leg times
+
+# H to A is 10 long through door X, H to B 12 long through no door: by length the round
+# H A H (20) beats H B H (24); once a door is measured to cost k seconds at speed 1, H A H
+# costs 20 + 2 k, so with k = 5 the round through B (24) is the better one.
+DOORS_GRAPH = GraphSpec(
+    nodes={"H": (0.0, 0.0), "X": (5.0, 0.0), "A": (10.0, 0.0), "Y": (0.0, 6.0), "B": (0.0, 12.0),
+           "Z": (20.0, 20.0)},  # Z: no way there
+    edges=tuple(e for a, b in [("H", "X"), ("X", "A"), ("H", "Y"), ("Y", "B")] for e in [(a, b), (b, a)]))
+DOORS_MISSION = "((reach(A) | reach(B)); reach(H))*"
+
+
+def doors_map():
+    routes = RoutePlanner(DOORS_GRAPH, RouteMonitor(load_spec_text("property ND = true\n", "r.rv"), ("ND",)))
+    return SimpleNamespace(routes=routes, doors={"X"})
+
+
+def test_leg_times_measure_the_time_lost_per_door():
+    navmap = doors_map()
+    times = LegTimes(navmap, speed=2.0)
+    assert times.cost("H", "A") == 5.0 and times.cost("H", "B") == 6.0  # length / speed
+    version = times.cost_version
+    assert not times.record("H", "B", 30.0)  # no door on the way: nothing to learn from
+    assert times.cost_version == version and times.door_time == 0.0
+    assert times.record("H", "A", 5.0 + 3.0)  # 3 s lost at X
+    assert times.door_time == 3.0 and times.cost("H", "A") == 8.0 and times.cost("A", "H") == 8.0
+    assert times.cost_version != version
+    assert times.record("A", "H", 5.0 + 5.0)  # 5 s lost: 8 s over two door passages
+    assert times.door_time == 4.0 and times.cost("H", "B") == 6.0
+    version = times.cost_version
+    assert not times.record("A", "H", 5.0 + 4.0)  # the same mean: no new costs
+    assert times.cost_version == version
+    times.record("H", "A", 0.0)  # faster than the speed allows (a shorter way taken): never below 0
+    times.record("H", "A", 0.0)
+    assert times.door_time == pytest.approx(max(0.0, (3 + 5 + 4 - 5 - 5) / 5))
+    assert times.cost("H", "Z") is None and not times.record("H", "Z", 9.0)
+    navmap.routes = RoutePlanner(DOORS_GRAPH, navmap.routes.checker)  # a replaced route planner
+    assert times.cost_version != version
+    with pytest.raises(ValueError):
+        LegTimes(navmap, speed=0.0)
+
+
+def drive_timed(layer, here, true_time, legs):
+    """Drive a mission layer with a clock: each leg takes `true_time(a, b)` seconds (steps of
+    1 s outside every location, then a step inside the goal); the goals entered, in order."""
+    locations = ("A", "B", "H")
+    now, entered = 0.0, []
+    for _ in range(legs):
+        where = (lambda at: lambda: at)(here)
+        goal = layer.next_goal(where, None, now)
+        if goal is None:
+            break
+        for _ in range(int(true_time(here, goal)) - 1):
+            assert layer.next_goal(where, None, now) == goal  # no goal change mid-leg
+            now += 1.0
+            layer.observe(_observation(locations, None), now)
+        now += 1.0
+        layer.observe(_observation(locations, goal), now)
+        here = goal
+        entered.append(goal)
+    return entered
+
+
+def test_a_door_measured_slow_makes_the_round_without_it_better():
+    """The known optimum by hand (DOORS_GRAPH): planned by length at first (through A), the
+    first leg measures 5 s lost at door X, and from then on the round through B is taken:
+    planned twice in all (at the start, after that measurement), never per step."""
+    navmap = doors_map()
+    events = []
+    chooser = PlanChooser()
+    layer = MissionLayer(MissionMonitor(missions(DOORS_MISSION), "M"), chooser,
+                         lambda kind, **data: events.append((kind, data)), leg_times=LegTimes(navmap, 1.0))
+
+    def true_time(a, b):  # length at speed 1, plus 5 s at the door
+        return navmap.routes.length(navmap.routes.plan(a, b)) + 5 * ("X" in navmap.routes.plan(a, b))
+
+    assert drive_timed(layer, "H", true_time, 6) == ["A", "H", "B", "H", "B", "H"]
+    assert layer.leg_times.door_time == 5.0
+    assert len(chooser.timings) == 2
+    plans = [d for k, d in events if k == "plan"]
+    assert plans[0] == {"goals": ["A", "H", "A"], "cost": 20.0}
+    # re-planned at A once the door was measured: H, then the round through B
+    assert plans[1] == {"goals": ["H", "B", "H", "B"], "cost": 24.0}
+    legs = [d for k, d in events if k == "leg_time"]
+    assert legs[0] == {"source": "H", "goal": "A", "seconds": 15.0, "door_time": 5.0}
+
+
+def test_without_measured_doors_the_length_decides():
+    """The same map with doors that cost nothing: the round through A stays, one search."""
+    navmap = doors_map()
+    chooser = PlanChooser()
+    layer = MissionLayer(MissionMonitor(missions(DOORS_MISSION), "M"), chooser, lambda *a, **k: None,
+                         leg_times=LegTimes(navmap, 1.0))
+    true_time = lambda a, b: navmap.routes.length(navmap.routes.plan(a, b))  # noqa: E731
+    assert drive_timed(layer, "H", true_time, 6) == ["A", "H"] * 3
+    assert len(chooser.timings) == 1
+
+
+@pytest.mark.parametrize("worse, flips", [(0.5 * HYSTERESIS, False), (2 * HYSTERESIS, True)])
+def test_a_cost_change_within_the_hysteresis_keeps_the_plan(worse, flips):
+    """Rounds via B (cost 10) and via D (10.1): the plan goes via B. Then B's round gets
+    dearer than D's, by less than the hysteresis (kept: no turning back for a small change of
+    a measured cost) or by more (the plan changes). Either way one search per change."""
+    table = {("C", "B"): 4.0, ("B", "A"): 3.0, ("C", "D"): 4.1, ("D", "A"): 3.0, ("A", "C"): 3.0}
+    walker = Walker(missions(M1), "ABCD", "A")
+    walker.go("C")
+    chooser = PlanChooser()
+    assert chooser.choose(walker.monitor, "M", "C", costs_from(table)).goal == "B"
+    via_d = 10.1
+    table[("C", "B")] = via_d * (1 + worse) - 6.0  # the round via B now costs this
+    choice = chooser.choose(walker.monitor, "M", "C", costs_from(table))
+    assert len(chooser.timings) == 2
+    if flips:
+        assert (choice.goal, choice.cost) == ("D", pytest.approx(via_d))
+    else:
+        assert (choice.goal, choice.cost) == ("B", pytest.approx(via_d * (1 + worse)))
+    # back and forth by small amounts around the equal point: the plan never turns back
+    for k in range(6):
+        table[("C", "B")] = 4.1 + (0.02 if k % 2 else -0.02)
+        again = chooser.choose(walker.monitor, "M", "C", costs_from(table))
+        assert again.goal == choice.goal
+    assert len(chooser.timings) == 8
+
+
 # ------------------------------------------------------------ against brute force
 
 LOCATIONS = "ABC"
@@ -540,14 +665,16 @@ def _deliver(goal_choice: str, limit: float) -> tuple[list[str], Simulation]:
 def test_the_delivery_plans_p2_then_the_depot_and_a_door_forbidden_mid_run():
     """The plan goes for P2 (not P3, the nearer pick-up point); then door D5, P2's only way
     in, is forbidden mid-run (the map's route planner replaced by one without it): the
-    mission layer plans again from where the robot is and heads for P3."""
+    mission layer plans again from where the robot is and heads for P3. Costs are travel
+    times (leg_cost: time): before any leg is measured, route length over the speed."""
     sc = load_scenario(DELIVERY)
     sim = Simulation(sc)
     for _ in range(5):
         sim.step()
     plans = [e for e in sim.events if e["event"] == "plan"]
-    assert [(p["goals"], round(p["cost"])) for p in plans] == [(["P2", "DEPOT"], 157)]
     (robot,) = sim.robots
+    speed = robot.spec.max_speed
+    assert [(p["goals"], round(p["cost"] * speed)) for p in plans] == [(["P2", "DEPOT"], 157)]
     assert robot.goal == "P2"
     chooser = robot.navigator.mission.chooser
     assert len(chooser.timings) == 1
@@ -561,7 +688,8 @@ def test_the_delivery_plans_p2_then_the_depot_and_a_door_forbidden_mid_run():
     # its cost: from where the robot is (it has moved on since the first plan)
     here = robot.navigator._here(robot.pose)
     routes = sim.map.routes
-    assert plans[1]["cost"] == pytest.approx(routes.cost(here, "P3") + routes.cost("P3", "DEPOT"), abs=1e-3)
+    assert plans[1]["cost"] == pytest.approx((routes.cost(here, "P3") + routes.cost("P3", "DEPOT")) / speed,
+                                             abs=1e-3)
     assert robot.goal == "P3" and robot.navigator.route.route[-1] == "P3"
     assert len(chooser.timings) == 2
 
