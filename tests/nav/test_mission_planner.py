@@ -604,10 +604,54 @@ def test_planner_against_brute_force_deep(tree, table, symmetric, before):
 
 
 def check_against_brute_force(tree, table, symmetric, before):
+    check_plan_against_brute_force(tree, metric(table, symmetric, LOCATIONS + "H"), before)
+
+
+# random small maps: locations A, B, C, the start H and two waypoints W, X, some of them
+# doors, on a grid (jittered so that no two routes tie), two-way edges drawn at random
+MAP_NODES = LOCATIONS + "HWX"
+TIMED_MAPS = dict(
+    tree=INSTANCES["tree"],
+    points=st.lists(st.tuples(st.integers(0, 9), st.integers(0, 9)), min_size=6, max_size=6, unique=True),
+    edges=st.sets(st.sampled_from(list(itertools.combinations(MAP_NODES, 2))), min_size=4),
+    doors=st.sets(st.sampled_from(list(MAP_NODES)), max_size=3),
+    door_time=st.sampled_from([0.0, 2.5, 7.0]),
+    before=INSTANCES["before"])
+
+
+@settings(max_examples=15, deadline=None)
+@given(**TIMED_MAPS)
+def test_planner_with_leg_times_against_brute_force(tree, points, edges, doors, door_time, before):
+    """LegTimes on random small maps: each cost is the shortest route's length over the speed
+    plus door_time per door on it (checked against networkx and a count of its own), and the
+    planner's plan under these costs is the best over all goal orders (brute force)."""
+    import networkx as nx
+
+    nodes = {n: (x + 0.013 * k, y + 0.029 * k * k) for k, (n, (x, y)) in enumerate(zip(MAP_NODES, points, strict=True))}
+    graph = GraphSpec(nodes=nodes, edges=tuple(e for a, b in sorted(edges) for e in [(a, b), (b, a)]))
+    routes = RoutePlanner(graph, RouteMonitor(load_spec_text("property ND = true\n", "r.rv"), ("ND",)))
+    times = LegTimes(SimpleNamespace(routes=routes, doors=doors), speed=2.0)
+    times.door_time = door_time
+    g = nx.Graph()
+    g.add_weighted_edges_from((a, b, math.dist(nodes[a], nodes[b])) for a, b in edges)
+    for a in LOCATIONS + "H":
+        for b in LOCATIONS:
+            c = times.cost(a, b)
+            if a == b:
+                assert c == door_time * (a in doors)
+            elif a not in g or b not in g or not nx.has_path(g, a, b):
+                assert c is None
+            else:
+                route = nx.shortest_path(g, a, b, weight="weight")
+                expected = nx.path_weight(g, route, "weight") / 2.0 + door_time * sum(n in doors for n in route)
+                assert c == pytest.approx(expected)
+    check_plan_against_brute_force(tree, times.cost, before)
+
+
+def check_plan_against_brute_force(tree, cost, before):
     module = missions(spec_text(tree, [f"reach({x})" for x in LOCATIONS]))
     data = module.MISSION_AUTOMATA["M"]
     n_goals = sum(g is not None for g in data["goals"])
-    cost = metric(table, symmetric, LOCATIONS + "H")
     walker = Walker(module, LOCATIONS, "H", travel_steps=data["positions"] + 1)
     for goal in before:
         walker.go(goal)
@@ -737,6 +781,29 @@ def test_goal_choice_is_checked(tmp_path):
     with pytest.raises(ScenarioError, match=r"bad.yaml: planner.goal_choice: expected 'nearest' or 'plan', "
                                             r"got 'nearst'"):
         load_scenario(bad)
+
+
+def test_leg_cost_is_checked_and_its_default_documented(tmp_path):
+    from rvspec.nav.scenario import LEG_COST_DEFAULT, parse_scenario
+
+    text = DELIVERY.read_text().replace("  goal_choice: plan", "  goal_choice: plan\n  leg_cost: seconds")
+    text = text.replace("../specs/", f"{DELIVERY.parent.parent}/specs/")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    with pytest.raises(ScenarioError, match=r"bad.yaml: planner.leg_cost: expected 'time' or 'length', "
+                                            r"got 'seconds'"):
+        load_scenario(bad)
+    data = yaml.safe_load(DELIVERY.read_text())
+    assert parse_scenario(data, file=str(DELIVERY), base_dir=DELIVERY.parent).planner.leg_cost == LEG_COST_DEFAULT
+    assert f"| `leg_cost` | `{LEG_COST_DEFAULT}` |" in (DELIVERY.parents[1] / "docs" / "scenario.md").read_text()
+    # what each setting gives the mission layer: measured times for plan, lengths otherwise
+    sc = load_scenario(DELIVERY)
+    for choice, kind, measured in [("plan", "time", True), ("plan", "length", False), ("nearest", "time", False)]:
+        sim = Simulation(replace(sc, planner=replace(sc.planner, goal_choice=choice, leg_cost=kind)))
+        layer = sim.robots[0].navigator.mission
+        assert (layer.leg_times is not None) == measured
+        if measured:
+            assert layer.leg_times.speed == sim.robots[0].spec.max_speed
 
 
 # ------------------------------------------------------------ the comparison bench
