@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from regex_cases import regex_trees, spec_text
 
 from rvspec.compile import load_spec_text
-from rvspec.nav.mission import MissionLayer, NearestChooser
+from rvspec.nav.mission import MissionLayer, NearestChooser, make_leg_times
 from rvspec.nav.mission_planner import HYSTERESIS, LegTimes, PlanChooser
 from rvspec.nav.monitors import MissionMonitor, RouteMonitor
 from rvspec.nav.routes import RoutePlanner
@@ -773,37 +773,31 @@ def test_the_default_goal_choice_is_the_documented_one():
     assert f"by default (`planner.goal_choice: {GOAL_CHOICE_DEFAULT}`)" in (root / "README.md").read_text()
 
 
-def test_goal_choice_is_checked(tmp_path):
-    text = DELIVERY.read_text().replace("  goal_choice: plan", "  goal_choice: nearst")
+@pytest.mark.parametrize("given, message", [
+    ("goal_choice: nearst", r"planner.goal_choice: expected 'nearest' or 'plan', got 'nearst'"),
+    ("goal_choice: plan\n  leg_cost: seconds", r"planner.leg_cost: expected 'time' or 'length', got 'seconds'")])
+def test_the_mission_keys_are_checked(tmp_path, given, message):
+    text = DELIVERY.read_text().replace("  goal_choice: plan", "  " + given)
     text = text.replace("../specs/", f"{DELIVERY.parent.parent}/specs/")
     bad = tmp_path / "bad.yaml"
     bad.write_text(text)
-    with pytest.raises(ScenarioError, match=r"bad.yaml: planner.goal_choice: expected 'nearest' or 'plan', "
-                                            r"got 'nearst'"):
+    with pytest.raises(ScenarioError, match=r"bad.yaml: " + message):
         load_scenario(bad)
 
 
-def test_leg_cost_is_checked_and_its_default_documented(tmp_path):
+def test_the_default_leg_cost_is_the_documented_one_and_reaches_the_mission_layer():
     from rvspec.nav.scenario import LEG_COST_DEFAULT, parse_scenario
 
-    text = DELIVERY.read_text().replace("  goal_choice: plan", "  goal_choice: plan\n  leg_cost: seconds")
-    text = text.replace("../specs/", f"{DELIVERY.parent.parent}/specs/")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(text)
-    with pytest.raises(ScenarioError, match=r"bad.yaml: planner.leg_cost: expected 'time' or 'length', "
-                                            r"got 'seconds'"):
-        load_scenario(bad)
     data = yaml.safe_load(DELIVERY.read_text())
     assert parse_scenario(data, file=str(DELIVERY), base_dir=DELIVERY.parent).planner.leg_cost == LEG_COST_DEFAULT
     assert f"| `leg_cost` | `{LEG_COST_DEFAULT}` |" in (DELIVERY.parents[1] / "docs" / "scenario.md").read_text()
     # what each setting gives the mission layer: measured times for plan, lengths otherwise
-    sc = load_scenario(DELIVERY)
+    navmap = doors_map()
     for choice, kind, measured in [("plan", "time", True), ("plan", "length", False), ("nearest", "time", False)]:
-        sim = Simulation(replace(sc, planner=replace(sc.planner, goal_choice=choice, leg_cost=kind)))
-        layer = sim.robots[0].navigator.mission
-        assert (layer.leg_times is not None) == measured
-        if measured:
-            assert layer.leg_times.speed == sim.robots[0].spec.max_speed
+        assert isinstance(make_leg_times(kind, choice, navmap, 2.0), LegTimes) == measured
+    sim = Simulation(load_scenario(DELIVERY))  # the navigator hands it on, with the robot's speed
+    layer = sim.robots[0].navigator.mission
+    assert layer.leg_times.speed == sim.robots[0].spec.max_speed and layer.leg_times.navmap is sim.map
 
 
 # ------------------------------------------------------------ the comparison bench
