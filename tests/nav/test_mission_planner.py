@@ -838,6 +838,19 @@ def test_goal_choice_bench_refuses_a_bad_scenario(tmp_path, capsys):
     assert "bad.yaml" in capsys.readouterr().err
 
 
+def test_the_stall_diagnosis_accounts_for_every_second():
+    """bench/plan_stalls.py: per robot, the legs' times add up to the run, each second in
+    one kind (the delivery robot, 6 s)."""
+    from bench.plan_stalls import diagnose
+
+    result = diagnose(str(DELIVERY), 0, "plan", 6.0)
+    (legs,) = result["legs"].values()
+    total = sum(s for leg in legs for s in leg[2].values())
+    assert total == pytest.approx(6.0)
+    assert {kind for leg in legs for kind, _ in leg[2]} <= {"drive", "wait", "still", "yield", "done"}
+    assert legs[0][1] == "start" and legs[-1][0] == "(end)"
+
+
 @pytest.mark.deep
 def test_goal_choice_bench_end_to_end(tmp_path, capsys):
     """Two short delivery runs, one process each; the outputs are written per seed and choice."""
