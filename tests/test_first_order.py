@@ -155,9 +155,7 @@ def test_memory_grows_with_values_not_with_trace_length():
         f = rng.choice(files)
         mon.step({"open": {(f, rng.choice("rw"))}} if rng.random() < 0.5 else {"close": {f}})
         if i % 5000 == 4999:
-            quant = mon._s0
-            inner = sum(bits[0].seen() for bits, _ in quant.states.values())
-            sizes.append(quant.seen() + inner)
+            sizes.append(mon._s0.seen_nested())
     # at most every file and every (file, mode) pair: bounded by the values, not the steps
     assert max(sizes) <= 20 + 20 * 2
     assert sizes[-1] <= sizes[1] + 20 * 3

@@ -148,36 +148,259 @@ class ScopeWriter:
         self._body(scope)
         if lazy_ok(scope):
             self._lazy(scope)
+        if fast_ok(scope):
+            self._fast(scope)
 
-    def _lazy(self, scope: Scope) -> None:
-        """``_qlazy``: whether the nested quantifiers of a binding just stepped
-        were handed the context an idle step would hand them (see ``lazy_ok``)."""
+    def _fast(self, scope: Scope) -> None:
+        """The code of a ``_FastQuant`` for ``scope`` (see ``fast_ok``): per
+        nested scope its constants and step ``_qfin``; the binding step
+        ``_qfbind`` (for the unseen values' binding), the quantifier's step
+        ``_qfstep`` with the binding step inlined, and the class ``_QF``."""
         w = self.w
-        slot_of = {k: j for j, k in enumerate(self.layout(scope))}
-        ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
-        w.line(f"def _qlazy{scope.key}(bits, C):")
+        for j, inner in enumerate(scope.nested.values()):
+            w.line(f"_qsc{inner.key} = ({inner.node.kind == 'forall'!r}, _qbody{inner.key}, "
+                   f"_qtouch{inner.key}, _qidle{inner.key}, _qinit{inner.key})")
+            w.line()
+            self._fast_inner(inner, fast_offset(j))
+        self._body(scope, fast=True)
+        self._fast_step(scope)
+        w.line(f"class _QF{scope.key}(_FastQuant):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}, its step generated."""')
+            w.line("__slots__ = ()")
+            w.line(f"step = _qfstep{scope.key}")
+        w.line()
+        w.line()
+
+    def _fast_inner(self, scope: Scope, o: int) -> None:
+        """``_qfin``: a flat nested quantifier's step on plain values,
+        ``_Quant._step_memo`` and ``_advance`` with ``_qtouch`` and ``_qbody``
+        inlined, on its fields at offset ``o`` of the parent's binding ``b``
+        (``_FQ_FIELDS``)."""
+        w = self.w
+        k = scope.key
+        forall = scope.node.kind == "forall"
+        result = "(ndv and nbad == 0)" if forall else "(ndv or nbad > 0)"
+        w.line(f"def _qfin{k}(b, env, I, C, n):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)} as plain values: one step; '
+                   '(verdict, whether the next could differ)."""')
+            w.line(f"if n - b[{o + 0}] > 1 and (b[{o + 7}] or b[{o + 4}]):")
+            w.line(f"    _fq_catch_up(b, {o}, _qsc{k}, env, I, n - b[{o + 0}] - 1)")
+            w.line(f"b[{o + 0}] = n")
+            self._touch_lines(scope)
+            w.line(f"states = b[{o + 5}]")
+            w.line(f"if C != b[{o + 1}]:")
+            with w.indent():
+                w.line(f"b[{o + 1}] = C")
+                w.line("todo = list(states)")
+                w.line("todo.extend(v for v in out if v not in states)")
+                w.line("fresh = True")
+            w.line("else:")
+            with w.indent():
+                w.line("fresh = False")
+                w.line(f"todo = b[{o + 7}]")
+                w.line("if todo:")
+                w.line("    if out:")
+                w.line("        todo = todo | out")
+                w.line("elif out:")
+                w.line("    todo = out")
+                w.line(f"elif not b[{o + 4}]:")
+                w.line(f"    ndv = b[{o + 3}]")
+                w.line(f"    nbad = b[{o + 6}]")
+                w.line(f"    return {result}, False")
+            w.line(f"idle = _qidle{k}")
+            w.line(f"default = b[{o + 2}]  # the unseen values' bits and verdict before this step")
+            w.line(f"dverdict = b[{o + 3}]")
+            w.line(f"if fresh or b[{o + 4}]:")
+            with w.indent():
+                w.line(f"e = idle.get((default, C)) or _idle_entry(idle, _qbody{k}, _NOWHERE, "
+                       "default, env, I, C)")
+                w.line(f"nd = b[{o + 2}] = e[0]")
+                w.line(f"ndv = b[{o + 3}] = e[1]")
+                w.line(f"b[{o + 4}] = not e[2]")
+            w.line("else:")
+            w.line("    nd, ndv = default, dverdict")
+            w.line(f"nbad = b[{o + 6}]")
+            w.line("active = None")
+            w.line("for x in todo or ():")
+            with w.indent():
+                w.line("known = states.get(x)")
+                w.line("if x in out:")
+                with w.indent():
+                    w.line("if known is None:")
+                    w.line(f"    bits, was = default, {forall!r}  # the new one counts from here")
+                    w.line("else:")
+                    w.line("    bits, was = known")
+                    self._body_lines(scope, inline=True)
+                    w.line(f"e = idle.get((nb, C)) or _idle_entry(idle, _qbody{k}, _NOWHERE, nb, "
+                           "env, I, C)")
+                    w.line("fixed = e[0] == nb and e[1] == verdict")
+                w.line("else:")
+                with w.indent():
+                    w.line("bits, was = known")
+                    w.line("if was == dverdict and bits == default:")
+                    w.line("    del states[x]  # its steps are the unseen values' from here")
+                    w.line(f"    if was == {not forall!r}:")
+                    w.line("        nbad -= 1")
+                    w.line("    continue")
+                    w.line(f"nb, verdict, fixed = idle.get((bits, C)) or _idle_entry(idle, "
+                           f"_qbody{k}, _NOWHERE, bits, env, I, C)")
+                w.line("if verdict == ndv and nb == nd:")
+                with w.indent():
+                    w.line("if known is not None:")
+                    w.line("    del states[x]")
+                    w.line(f"    if was == {not forall!r}:")
+                    w.line("        nbad -= 1")
+                    w.line("continue")
+                w.line("if verdict != was:")
+                w.line(f"    nbad += 1 if verdict == {not forall!r} else -1")
+                w.line("states[x] = (nb, verdict)")
+                w.line("if not fixed:")
+                w.line("    if active is None:")
+                w.line("        active = {x}")
+                w.line("    else:")
+                w.line("        active.add(x)")
+            w.line(f"b[{o + 7}] = active")
+            w.line(f"b[{o + 6}] = nbad")
+            w.line(f"return {result}, bool(out or active) or b[{o + 4}]")
+        w.line()
+
+    def _fast_step(self, scope: Scope) -> None:
+        """``_qfstep``: ``_FastQuant``'s step for ``scope`` (the rule of
+        ``_Quant.step`` with its ``lazy`` shortcut), the binding step and the
+        lazy test inlined."""
+        w = self.w
+        k = scope.key
+        forall = scope.node.kind == "forall"
+        bad = not forall
+        inners = len(scope.nested)
+        w.line(f"def _qfstep{k}(q, env, I, C):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one step of every binding '
+                   'that needs it; (verdict, changed)."""')
+            w.line(f"n = I[{self.clock_index['steps']}]")
+            self._touch_lines(scope)
+            w.line("states = q.states")
+            w.line("if C != q.ctx:")
+            with w.indent():
+                w.line("q.ctx = C")
+                w.line("todo = list(states)")
+                w.line("todo.extend(v for v in out if v not in states)")
+                w.line("fresh = True")
+            w.line("else:")
+            with w.indent():
+                w.line("fresh = False")
+                w.line("todo = q.active")
+                w.line("if todo:")
+                w.line("    if out:")
+                w.line("        todo = todo | out")
+                w.line("elif out:")
+                w.line("    todo = out")
+                w.line("elif not q.dlive:")
+                w.line("    return q.result, False  # every binding is at a fixed point")
+            w.line("default = q.default")
+            w.line("dverdict = q.dverdict")
+            w.line("settled = not (fresh or q.dlive)  # the unseen values' binding stays")
+            w.line("nbad = q.nbad")
+            w.line("active = set()")
+            w.line("changed = False")
+            w.comment("what an idle step hands the nested quantifiers (see lazy_ok)")
+            lazy_test = self._lazy_lines(scope, fast=True, prefix="z")
+            w.line("for x in todo:")
+            with w.indent():
+                w.line("bits = states.get(x)")
+                w.line("if bits is None:  # a copy of the unseen values' binding (_FastQuant)")
+                with w.indent():
+                    w.line("bits = default[:]")
+                    for j in range(inners):
+                        w.line(f"bits[{fast_offset(j) + 5}] = {{}}")
+                    w.line("was = None")
+                w.line("else:")
+                w.line("    was = bits[0]")
+                self._body_lines(scope, fast=True, inline=True)
+                w.line("if was is None:")
+                with w.indent():
+                    w.line("ch = True")
+                    w.line(f"if verdict == {bad!r}:")
+                    w.line("    nbad += 1")
+                    w.line("states[x] = bits")
+                w.line("else:")
+                with w.indent():
+                    w.line("if verdict != was:")
+                    w.line(f"    nbad += 1 if verdict == {bad!r} else -1")
+                    w.line("    ch = True")
+                    # the unseen values' state: no nested value of its own, the same
+                    # unseen nested values' bits and verdict
+                    same = " and ".join(f"not bits[{o + 5}] and bits[{o + 2}] == default[{o + 2}] "
+                                        f"and bits[{o + 3}] == default[{o + 3}]"
+                                        for o in map(fast_offset, range(inners)))
+                    w.line(f"if settled and verdict == dverdict and x not in out and {same}:")
+                    with w.indent():
+                        w.line("del states[x]  # in the unseen values' state, which stays")
+                        w.line(f"if verdict == {bad!r}:")
+                        w.line("    nbad -= 1")
+                        w.line("changed = True")
+                        w.line("continue")
+                w.line("bits[0] = verdict")
+                w.line("if ch or x in out:")
+                with w.indent():
+                    w.line("changed = True")
+                    w.line(f"if verdict == {bad!r} or not ({lazy_test}):")
+                    w.line("    active.add(x)")
+            w.line("q.nbad = nbad")
+            w.line("if fresh or q.dlive:")
+            with w.indent():
+                w.line(f"verdict, ch = _qfbind{k}(default, q.unseen, I, C, n)")
+                w.line("default[0] = verdict")
+                w.line("q.dlive = ch or verdict != dverdict")
+                w.line("q.dverdict = dverdict = verdict")
+                w.line("changed = changed or q.dlive")
+            w.line("q.active = active")
+            w.line("result = " + ("dverdict and nbad == 0" if forall else "dverdict or nbad > 0"))
+            w.line("changed = changed or result != q.result")
+            w.line("q.result = result")
+            w.line("return result, changed")
+        w.line()
+
+    def _lazy(self, scope: Scope, fast: bool = False) -> None:
+        """``_qlazy``: whether the nested quantifiers of a binding just stepped
+        were handed the context an idle step would hand them (see ``lazy_ok``);
+        ``fast``: ``_qflazy``, the same on a ``_FastQuant`` binding."""
+        w = self.w
+        w.line(f"def _q{'f' if fast else ''}lazy{scope.key}(bits, C):")
         with w.indent():
             w.line('"""Whether idle steps would hand the nested quantifiers the contexts they '
                    'have now."""')
-            tests = []
-            for k, node in enumerate(scope.nodes):
-                v = f"v{k}"
-                match node:
-                    case ir.Pred():
-                        w.line(f"{v} = False")
-                    case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
-                        if any(c in scope.ids and c not in ref for c in ir.children(node)):
-                            continue  # reads a nested quantifier: no context needs it
-                        w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
-                    case _:
-                        continue
-                ref[node] = v
-            for k, node in enumerate(scope.nodes):
-                if isinstance(node, ir.Quantifier):
-                    ctx = context_text(scope.nested[node], ref.__getitem__, self.pred_index)
-                    tests.append(f"bits[{slot_of[k]}].ctx == {ctx}")
-            w.line(f"return {' and '.join(tests)}")
+            w.line(f"return {self._lazy_lines(scope, fast)}")
         w.line()
+
+    def _lazy_lines(self, scope: Scope, fast: bool, prefix: str = "v") -> str:
+        """The statements of ``_lazy`` (values named ``prefix`` + index, read
+        from ``C``); returns the test, an expression of ``bits``."""
+        w = self.w
+        slot_of = {k: j for j, k in enumerate(self.layout(scope))}
+        ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
+        tests = []
+        for k, node in enumerate(scope.nodes):
+            v = f"{prefix}{k}"
+            match node:
+                case ir.Pred():
+                    w.line(f"{v} = False")
+                case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                    if any(c in scope.ids and c not in ref for c in ir.children(node)):
+                        continue  # reads a nested quantifier: no context needs it
+                    w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
+                case _:
+                    continue
+            ref[node] = v
+        for k, node in enumerate(scope.nodes):
+            if isinstance(node, ir.Quantifier):
+                ctx = context_text(scope.nested[node], ref.__getitem__, self.pred_index)
+                where = (f"bits[{fast_offset(slot_of[k]) + 1}]" if fast
+                         else f"bits[{slot_of[k]}].ctx")
+                tests.append(f"{where} == {ctx}")
+        return " and ".join(tests)
 
     # -- state layout: one entry per temporal node and nested quantifier
 
@@ -214,40 +437,45 @@ class ScopeWriter:
         with it (``X != Y``) makes the values at its places count too, so the
         set may be larger than needed, never smaller."""
         w = self.w
-        linked = _linked_vars(scope)
         w.line(f"def _qtouch{scope.key}(env, I):")
         with w.indent():
-            w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
-            w.line("out = set()")
-            emitted = set()
-            for node in scope.all_nodes():
-                if isinstance(node, ir.Pred):
-                    for i, a in enumerate(node.args):
-                        if not (isinstance(a, ir.Var) and a.name in linked):
-                            continue
-                        checks = tuple(
-                            (j, ("env", scope.env.index(b.name)) if isinstance(b, ir.Var)
-                             else ("c", b.value))
-                            for j, b in enumerate(node.args)
-                            if j != i and (isinstance(b, ir.Value) or b.name in scope.env))
-                        key = (node.name, len(node.args), i, checks)
-                        if key not in emitted:
-                            emitted.add(key)
-                            self._touch_pred(node.name, len(node.args), i, checks)
-                elif isinstance(node, ir.TermCompare):
-                    for a, b in ((node.left, node.right), (node.right, node.left)):
-                        if isinstance(a, ir.Var) and a.name in linked:
-                            if isinstance(b, ir.Value):
-                                line = f"out.add({b.value!r})"
-                            elif b.name in scope.env:
-                                line = f"out.add(env[{scope.env.index(b.name)}])"
-                            else:
-                                continue
-                            if line not in emitted:
-                                emitted.add(line)
-                                w.line(line)
+            self._touch_lines(scope)
             w.line("return out")
         w.line()
+
+    def _touch_lines(self, scope: Scope) -> None:
+        """The statements of ``_touch``: the set ``out`` from ``env`` and ``I``."""
+        w = self.w
+        linked = _linked_vars(scope)
+        w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
+        w.line("out = set()")
+        emitted = set()
+        for node in scope.all_nodes():
+            if isinstance(node, ir.Pred):
+                for i, a in enumerate(node.args):
+                    if not (isinstance(a, ir.Var) and a.name in linked):
+                        continue
+                    checks = tuple(
+                        (j, ("env", scope.env.index(b.name)) if isinstance(b, ir.Var)
+                         else ("c", b.value))
+                        for j, b in enumerate(node.args)
+                        if j != i and (isinstance(b, ir.Value) or b.name in scope.env))
+                    key = (node.name, len(node.args), i, checks)
+                    if key not in emitted:
+                        emitted.add(key)
+                        self._touch_pred(node.name, len(node.args), i, checks)
+            elif isinstance(node, ir.TermCompare):
+                for a, b in ((node.left, node.right), (node.right, node.left)):
+                    if isinstance(a, ir.Var) and a.name in linked:
+                        if isinstance(b, ir.Value):
+                            line = f"out.add({b.value!r})"
+                        elif b.name in scope.env:
+                            line = f"out.add(env[{scope.env.index(b.name)}])"
+                        else:
+                            continue
+                        if line not in emitted:
+                            emitted.add(line)
+                            w.line(line)
 
     def _touch_pred(self, name: str, arity: int, i: int, checks) -> None:
         w = self.w
@@ -266,82 +494,115 @@ class ScopeWriter:
             else:
                 w.line(f"out.add(t[{i}])")
 
-    def _body(self, scope: Scope) -> None:
+    def _body(self, scope: Scope, fast: bool = False) -> None:
+        """``_qbody``: one binding's step; ``fast``: ``_qfbind``, the same on
+        a ``_FastQuant`` binding (a list [verdict, nested quantifier, ...]
+        updated in place; the scope has no temporal node: see ``fast_ok``)."""
+        w = self.w
+        if fast:
+            w.line(f"def _qfbind{scope.key}(bits, x, I, C, n):")
+        else:
+            w.line(f"def _qbody{scope.key}(bits, x, env, I, C):")
+        with w.indent():
+            if fast:
+                w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step in '
+                       'place; (verdict, changed)."""')
+            else:
+                w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step; '
+                       '(new bits, verdict, changed)."""')
+            self._body_lines(scope, fast)
+        w.line()
+
+    def _body_lines(self, scope: Scope, fast: bool = False, inline: bool = False) -> None:
+        """The statements of ``_body``, reading ``bits``, ``x``, ``env``, ``I``,
+        ``C`` (and ``n`` when ``fast``). ``inline``: for pasting into a
+        generated loop, ending in assignments instead of a return: ``nb`` and
+        ``verdict`` (a flat scope), or ``verdict`` and ``ch`` (``fast``)."""
         w = self.w
         layout = self.layout(scope)
         slot_of = {k: j for j, k in enumerate(layout)}
-        w.line(f"def _qbody{scope.key}(bits, x, env, I, C):")
-        with w.indent():
-            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step; '
-                   '(new bits, verdict, changed)."""')
-            ref = {}
-            for j, h in enumerate(scope.hoisted):
-                ref[h] = f"C[{j}]"
-            news = {}
-            changed = []
-            last_line = None
-            for k, node in enumerate(scope.nodes):
-                if node.span is not None and node.span.line != last_line:
-                    w.comment(f"{node.span} {self.snippet(node)}")
-                    last_line = node.span.line
-                v = f"v{k}"
-                ref[node] = v
+        ref = {}
+        for j, h in enumerate(scope.hoisted):
+            ref[h] = f"C[{j}]"
+        news = {}
+        changed = []
+        last_line = None
+        for k, node in enumerate(scope.nodes):
+            if node.span is not None and node.span.line != last_line:
+                w.comment(f"{node.span} {self.snippet(node)}")
+                last_line = node.span.line
+            v = f"v{k}"
+            ref[node] = v
 
-                def r(n):
-                    return ref[n]
-                match node:
-                    case ir.Pred(name=name, args=args):
-                        terms = [self._term(scope, a) for a in args]
-                        key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
-                        w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
-                    case ir.TermCompare(op=op, left=a, right=b):
-                        w.line(f"{v} = {self._term(scope, a)} {op} {self._term(scope, b)}")
-                    case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
-                        w.line(f"{v} = {stateless_expr(node, r, SCALAR)}")
-                    case ir.Previously(arg=a):
-                        w.line(f"{v} = bits[{slot_of[k]}]")
-                        news[k] = r(a)
-                    case ir.Once(arg=a, interval=None):
-                        w.line(f"{v} = bits[{slot_of[k]}] or {r(a)}")
-                        news[k] = v
-                    case ir.Historically(arg=a, interval=None):
-                        w.line(f"{v} = bits[{slot_of[k]}] and {r(a)}")
-                        news[k] = v
-                    case ir.Since(left=a, right=b, interval=None):
-                        w.line(f"{v} = {r(b)} or ({r(a)} and bits[{slot_of[k]}])")
-                        news[k] = v
-                    case ir.Once(arg=a, interval=i):
-                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
-                               f"True, {r(a)}, {self._bounds(i)})")
-                        news[k] = f"s{k}"
-                    case ir.Historically(arg=a, interval=i):
-                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
-                               f"True, not {r(a)}, {self._bounds(i)})")
-                        w.line(f"{v} = not {v}")
-                        news[k] = f"s{k}"
-                    case ir.Since(left=a, right=b, interval=i):
-                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
-                               f"{r(a)}, {r(b)}, {self._bounds(i)})")
-                        news[k] = f"s{k}"
-                    case ir.Quantifier():
-                        inner = scope.nested[node]
-                        ctx = context_text(inner, ref.__getitem__, self.pred_index)
-                        # a flat inner scope's memo step directly (it checks exhaustive)
-                        step = "_step_memo" if idle_memo_ok(inner) else "step"
-                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].{step}(env + (x,), I, {ctx})")
-                        news[k] = f"bits[{slot_of[k]}]"
-                        changed.append(f"ch{k}")
-                    case _:
-                        raise SpecError.at(node.span, "cannot generate first-order code for "
-                                           f"{type(node).__name__}")
-            new_bits = "".join(news[k] + ", " for k in layout)
-            w.line(f"nb = ({new_bits})")
-            root = ref[scope.node.body]
-            # A binding with a live window reads the clock: it is never at a fixed point.
-            changed += [f"_w_live({news[k]})" for k in layout
-                        if getattr(scope.nodes[k], "interval", None) is not None]
-            w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
-        w.line()
+            def r(n):
+                return ref[n]
+            match node:
+                case ir.Pred(name=name, args=args):
+                    terms = [self._term(scope, a) for a in args]
+                    key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
+                    w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                case ir.TermCompare(op=op, left=a, right=b):
+                    w.line(f"{v} = {self._term(scope, a)} {op} {self._term(scope, b)}")
+                case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                    w.line(f"{v} = {stateless_expr(node, r, SCALAR)}")
+                case ir.Previously(arg=a):
+                    w.line(f"{v} = bits[{slot_of[k]}]")
+                    news[k] = r(a)
+                case ir.Once(arg=a, interval=None):
+                    w.line(f"{v} = bits[{slot_of[k]}] or {r(a)}")
+                    news[k] = v
+                case ir.Historically(arg=a, interval=None):
+                    w.line(f"{v} = bits[{slot_of[k]}] and {r(a)}")
+                    news[k] = v
+                case ir.Since(left=a, right=b, interval=None):
+                    w.line(f"{v} = {r(b)} or ({r(a)} and bits[{slot_of[k]}])")
+                    news[k] = v
+                case ir.Once(arg=a, interval=i):
+                    w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                           f"True, {r(a)}, {self._bounds(i)})")
+                    news[k] = f"s{k}"
+                case ir.Historically(arg=a, interval=i):
+                    w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                           f"True, not {r(a)}, {self._bounds(i)})")
+                    w.line(f"{v} = not {v}")
+                    news[k] = f"s{k}"
+                case ir.Since(left=a, right=b, interval=i):
+                    w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                           f"{r(a)}, {r(b)}, {self._bounds(i)})")
+                    news[k] = f"s{k}"
+                case ir.Quantifier() if fast:
+                    inner = scope.nested[node]
+                    ctx = context_text(inner, ref.__getitem__, self.pred_index)
+                    w.line(f"{v}, ch{k} = _qfin{inner.key}(bits, (x,), I, {ctx}, n)")
+                    changed.append(f"ch{k}")
+                case ir.Quantifier():
+                    inner = scope.nested[node]
+                    ctx = context_text(inner, ref.__getitem__, self.pred_index)
+                    # a flat inner scope's memo step directly (it checks exhaustive)
+                    step = "_step_memo" if idle_memo_ok(inner) else "step"
+                    w.line(f"{v}, ch{k} = bits[{slot_of[k]}].{step}(env + (x,), I, {ctx})")
+                    news[k] = f"bits[{slot_of[k]}]"
+                    changed.append(f"ch{k}")
+                case _:
+                    raise SpecError.at(node.span, "cannot generate first-order code for "
+                                       f"{type(node).__name__}")
+        root = ref[scope.node.body]
+        if fast:
+            if inline:
+                w.line(f"verdict = {root}")
+                w.line(f"ch = {' or '.join(changed)}")
+            else:
+                w.line(f"return {root}, {' or '.join(changed)}")
+            return
+        new_bits = "".join(news[k] + ", " for k in layout)
+        w.line(f"nb = ({new_bits})")
+        if inline:
+            w.line(f"verdict = {root}")
+            return
+        # A binding with a live window reads the clock: it is never at a fixed point.
+        changed += [f"_w_live({news[k]})" for k in layout
+                    if getattr(scope.nodes[k], "interval", None) is not None]
+        w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
 
     def _clock(self, interval: ir.Interval) -> str:
         return f"I[{self.clock_index[interval.unit]}]"
@@ -353,10 +614,44 @@ class ScopeWriter:
 
 def quant_constructor(scope: Scope, steps_index: int) -> str:
     """The expression that makes a fresh ``_Quant`` for ``scope``
-    (``steps_index``: where the step count is in ``I``)."""
+    (``steps_index``: where the step count is in ``I``), or a ``_FastQuant``
+    where ``fast_ok`` (unless ``_Quant.exhaustive`` or ``_FastQuant.enabled``
+    is off, for tests: the generic path)."""
     lazy = f"_qlazy{scope.key}" if lazy_ok(scope) else "None"
-    return (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, _qtouch{scope.key}, "
-            f"_qinit{scope.key}, _qidle{scope.key}, {lazy}, {steps_index})")
+    generic = (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, "
+               f"_qtouch{scope.key}, _qinit{scope.key}, _qidle{scope.key}, {lazy}, "
+               f"{steps_index})")
+    if not fast_ok(scope):
+        return generic
+    scopes = "".join(f"_qsc{s.key}, " for s in scope.nested.values())
+    return (f"(_QF{scope.key}({scope.node.kind == 'forall'!r}, _qfbind{scope.key}, "
+            f"({scopes}), {steps_index}) "
+            f"if _FastQuant.enabled and not _Quant.exhaustive else {generic})")
+
+
+def fast_offset(j: int) -> int:
+    """Where the fields of the ``j``-th nested quantifier start in a
+    ``_FastQuant`` binding (after its verdict; ``_FQ_FIELDS`` each)."""
+    return 1 + 8 * j
+
+
+def fast_ok(scope: Scope) -> bool:
+    """Whether a top-level scope gets a ``_FastQuant``: a binding step
+    generated for the scope (``_qfbind``) on plain values, with the nested
+    quantifiers as lists stepped by ``_fq_inner_step``, instead of one
+    ``_Quant`` object per nested quantifier and binding, and the generic
+    ``step``/``_step_memo``/``_advance`` layers between them.
+
+    The fragment is ``lazy_ok``'s: no temporal node in the scope itself (a
+    binding's state is its nested quantifiers' states), no comparison, nested
+    quantifiers flat with every atom mentioning the scope's variable and a
+    context of atoms and enclosing values. In it ``_rebind`` and ``_mentions``
+    are no-ops (the unseen values' binding has no nested value of its own:
+    see ``_FastQuant``), so a new binding is an empty copy; the steps, the
+    skipping rule and the lazy shortcut are those of ``_Quant`` on the same
+    state, which the tests check against the generic path, the exhaustive
+    one and the reference. Everything else keeps the generic ``_Quant``."""
+    return lazy_ok(scope)
 
 
 def _idle_value(scope: Scope, node: ir.Node):

@@ -266,17 +266,7 @@ class _Quant:
         nothing), memoised in ``idle`` (one table per scope, shared by every
         instance: see ``first_order.idle_memo_ok`` for why the step depends on
         nothing else)."""
-        key = (bits, ctx)
-        out = self.idle.get(key)
-        if out is None:
-            nb, verdict, _ = self.body(bits, self.unseen, env, inputs, ctx)
-            out = self.idle[key] = [nb, verdict, None]  # None while being worked out
-            if nb == bits:
-                out[2] = True  # the same step again
-            else:
-                then = self._idle(nb, env, inputs, ctx)
-                out[2] = then[0] == nb and then[1] == verdict
-        return out
+        return _idle_entry(self.idle, self.body, self.unseen, bits, env, inputs, ctx)
 
     def step(self, env, inputs, ctx):
         """One step of every binding that needs it: (verdict, changed)."""
@@ -480,6 +470,14 @@ class _Quant:
         """How many values have a state of their own."""
         return len(self.states)
 
+    def seen_nested(self):
+        """How many values have a state of their own here and in the nested
+        quantifiers of every binding (the memory the quantifier holds)."""
+        out = len(self.states)
+        for bits in [self.default] + [b for b, _ in self.states.values()]:
+            out += sum(q.seen_nested() for q in bits if q.__class__ is _Quant)
+        return out
+
     def falsifier(self):
         """(value, bits) of a binding that falsifies this forall now: the
         smallest seen value in ``_value_order``, else ``_UNSEEN`` when every
@@ -592,6 +590,193 @@ def _mentions(bits, v):
                              or any(_mentions(b, v) for b, _ in q.states.values())):
                 return True
     return False
+
+
+def _idle_entry(idle, body, unseen, bits, env, inputs, ctx):
+    """The idle step (no event mentions the value) from ``bits`` under ``ctx``
+    in the table ``idle``: [new bits, verdict, whether the idle step from there
+    changes nothing], worked out by ``body`` for ``unseen`` the first time."""
+    key = (bits, ctx)
+    out = idle.get(key)
+    if out is None:
+        nb, verdict, _ = body(bits, unseen, env, inputs, ctx)
+        out = idle[key] = [nb, verdict, None]  # None while being worked out
+        if nb == bits:
+            out[2] = True  # the same step again
+        else:
+            then = _idle_entry(idle, body, unseen, nb, env, inputs, ctx)
+            out[2] = then[0] == nb and then[1] == verdict
+    return out
+
+
+#: The stand-in of the values not seen yet in a flat nested quantifier of a
+#: ``_FastQuant`` (no event holds it).
+_NOWHERE = object()
+
+#: How many fields a flat nested quantifier takes in a ``_FastQuant``
+#: binding, from its offset o: [o] the step it was last stepped at, [o+1] its
+#: context then, [o+2] the unseen values' bits, [o+3] their verdict, [o+4]
+#: whether their idle step changes them, [o+5] {value: (bits, verdict)} of
+#: the seen values, [o+6] how many of them decide it, [o+7] those whose idle
+#: step changes them (None for none).
+_FQ_FIELDS = 8
+
+
+def _fq_new_inner(init, forall):
+    """The fields of a fresh flat nested quantifier (see ``_FQ_FIELDS``)."""
+    return [-1, None, init(), forall, True, {}, 0, None]
+
+
+def _fq_catch_up(b, o, scope, env, inputs, gap):
+    """The ``gap`` idle steps that the flat nested quantifier at offset ``o``
+    of binding ``b`` missed, under the context it had (``_Quant._catch_up``
+    on plain values): its parent skipped them (``lazy``) because no event
+    mentioned the parent's value and this context was handed on unchanged.
+    Idle-table lookups only: no event is read."""
+    forall, body, _, idle, _ = scope
+    bad = not forall
+    ctx = b[o + 1]
+    states = b[o + 5]
+    for _ in range(gap):
+        if not (b[o + 7] or b[o + 4]):
+            break
+        default, dverdict = b[o + 2], b[o + 3]
+        if b[o + 4]:
+            nd, ndv, fixed = (idle.get((default, ctx))
+                              or _idle_entry(idle, body, _NOWHERE, default, env, inputs, ctx))
+            b[o + 2], b[o + 3], b[o + 4] = nd, ndv, not fixed
+        else:
+            nd, ndv = default, dverdict
+        nbad = b[o + 6]
+        active = None
+        for v in b[o + 7] or ():
+            bits, was = states[v]
+            if was == dverdict and bits == default:
+                del states[v]  # its steps are the unseen values' from here
+                if was == bad:
+                    nbad -= 1
+                continue
+            nb, verdict, fixed = (idle.get((bits, ctx))
+                                  or _idle_entry(idle, body, _NOWHERE, bits, env, inputs, ctx))
+            if verdict == ndv and nb == nd:
+                del states[v]
+                if was == bad:
+                    nbad -= 1
+                continue
+            if verdict != was:
+                nbad += 1 if verdict == bad else -1
+            states[v] = (nb, verdict)
+            if not fixed:
+                if active is None:
+                    active = {v}
+                else:
+                    active.add(v)
+        b[o + 7] = active
+        b[o + 6] = nbad
+
+
+def _fq_as_quant(b, o, scope, clock):
+    """The flat nested quantifier at offset ``o`` of a ``_FastQuant`` binding
+    ``b`` as a ``_Quant`` in the same state (for witnesses: ``falsifier``,
+    ``result``)."""
+    forall, body, touch, idle, init = scope
+    q = _Quant(forall, body, touch, init, idle, None, clock)
+    q.at, q.ctx, q.default, q.dverdict, q.dlive = b[o], b[o + 1], b[o + 2], b[o + 3], b[o + 4]
+    q.states, q.nbad, q.active = dict(b[o + 5]), b[o + 6], set(b[o + 7] or ())
+    q.result = (q.dverdict and q.nbad == 0) if forall else (q.dverdict or q.nbad > 0)
+    return q
+
+
+class _FastQuant:
+    """A top-level quantifier over every value whose step is generated for
+    its scope (``first_order.fast_ok``: the scope has no temporal node of its
+    own and no comparison, its nested quantifiers are flat and read only
+    atoms that mention its variable, and an idle step leaves a binding's
+    verdict at the one that does not decide the quantifier). A generated
+    subclass (``_QF<key>``) sets ``step``.
+
+    The same states, steps and skipping as a ``_Quant`` of that scope with
+    its ``lazy`` shortcut, on plain values: a binding is one list, [verdict,
+    then the fields of each nested quantifier (``_FQ_FIELDS``)], instead of a
+    tuple of ``_Quant`` objects, and its step is inlined in ``step``, the
+    nested steps generated per nested scope (``_qfin<key>``). A binding costs
+    two containers (the list and its nested values' dict), which keeps the
+    garbage collector's work down with tens of thousands of live values.
+
+    What ``_rebind`` and ``_mentions`` do for a ``_Quant`` is nothing here:
+    the nested quantifiers read only atoms that mention this variable, so the
+    unseen values' binding (whose value no event holds) never gets a nested
+    value with a state of its own, and a new binding, a copy of it, has none
+    either.
+    """
+
+    enabled = True  # False (for tests): generated modules make the generic ``_Quant``
+
+    __slots__ = ("forall", "bind", "scopes", "clock", "unseen", "default", "dverdict", "dlive",
+                 "states", "nbad", "active", "ctx", "result")
+
+    def __init__(self, forall, bind, scopes, clock):
+        self.forall = forall
+        self.bind = bind  # the binding step (the generated ``_qfbind<key>``)
+        self.scopes = scopes  # per nested quantifier: (forall, body, touch, idle, init)
+        self.clock = clock
+        self.unseen = object()
+        self.default = [forall]
+        for s in scopes:
+            self.default += _fq_new_inner(s[4], s[0])
+        self.dverdict = forall
+        self.dlive = True
+        self.states = {}
+        self.nbad = 0
+        self.active = set()
+        self.ctx = None
+        self.result = forall
+
+    def copy(self):
+        q = self.__class__.__new__(self.__class__)
+        q.forall, q.bind = self.forall, self.bind
+        q.scopes, q.clock, q.unseen = self.scopes, self.clock, self.unseen
+        q.default = self._copy_binding(self.default)
+        q.dverdict, q.dlive = self.dverdict, self.dlive
+        q.states = {v: self._copy_binding(b) for v, b in self.states.items()}
+        q.nbad = self.nbad
+        q.active = set(self.active)
+        q.ctx, q.result = self.ctx, self.result
+        return q
+
+    def _copy_binding(self, b):
+        b = b[:]
+        for o in range(1, len(b), _FQ_FIELDS):
+            b[o + 5] = dict(b[o + 5])
+            if b[o + 7]:
+                b[o + 7] = set(b[o + 7])
+        return b
+
+    def seen(self):
+        """How many values have a state of their own."""
+        return len(self.states)
+
+    def seen_nested(self):
+        """How many values have a state of their own here and in the nested
+        quantifiers of every binding."""
+        return len(self.states) + sum(len(b[o + 5]) for b in self.states.values()
+                                      for o in range(1, len(b), _FQ_FIELDS))
+
+    def falsifier(self):
+        """As ``_Quant.falsifier``; the bits are the binding's nested
+        quantifiers as ``_Quant`` objects."""
+        bad = not self.forall
+        values = [v for v, b in self.states.items() if b[0] == bad]
+        if values:
+            v = min(values, key=_value_order)
+            return v, self._as_bits(self.states[v])
+        if self.dverdict == bad:
+            return _UNSEEN, self._as_bits(self.default)
+        return None
+
+    def _as_bits(self, b):
+        return tuple(_fq_as_quant(b, 1 + j * _FQ_FIELDS, s, self.clock)
+                     for j, s in enumerate(self.scopes))
 
 
 def _batch_by_stepping(monitor, inputs, time, names):
