@@ -132,6 +132,32 @@ class ScopeWriter:
         self.pred_index = pred_index  # predicate name -> index in I
         self.clock_index = clock_index  # "steps"/"seconds" -> index in I
         self.snippet = snippet
+        # Names the generated statements use (``_names``): the scope's value,
+        # the enclosing values (None: ``env[i]``), the context, the touched set
+        # and the prefix of the nodes' values.
+        self.var_name, self.env_names, self.ctx_name, self.out_name, self.prefix = (
+            "x", None, "C", "out", "v")
+
+    def _names(self, var="x", env=None, ctx="C", out="out", prefix="v"):
+        """Statements written inside this ``with`` use these names (for code
+        inlined into a generated loop)."""
+        writer = self
+
+        class Names:
+            def __enter__(self):
+                self.saved = (writer.var_name, writer.env_names, writer.ctx_name,
+                              writer.out_name, writer.prefix)
+                (writer.var_name, writer.env_names, writer.ctx_name, writer.out_name,
+                 writer.prefix) = (var, env, ctx, out, prefix)
+
+            def __exit__(self, *exc):
+                (writer.var_name, writer.env_names, writer.ctx_name, writer.out_name,
+                 writer.prefix) = self.saved
+
+        return Names()
+
+    def _env(self, i: int) -> str:
+        return f"env[{i}]" if self.env_names is None else self.env_names[i]
 
     def write(self, scope: Scope) -> None:
         for inner in scope.nested.values():
@@ -153,13 +179,18 @@ class ScopeWriter:
 
     def _fast(self, scope: Scope) -> None:
         """The code of a ``_FastQuant`` for ``scope`` (see ``fast_ok``): per
-        nested scope its constants and step ``_qfin``; the binding step
-        ``_qfbind`` (for the unseen values' binding), the quantifier's step
-        ``_qfstep`` with the binding step inlined, and the class ``_QF``."""
+        nested scope its constants and step ``_qfin`` (on a list binding: the
+        unseen values'); the binding step ``_qfbind`` (the same), the
+        quantifier's step ``_qfstep`` with the binding step and the nested
+        steps inlined (on tuple bindings), and the class ``_QF``."""
         w = self.w
         for j, inner in enumerate(scope.nested.values()):
+            w.line(f"# (bits, verdict) of {comment_text(inner.var)}, one object each: a dict of "
+                   "them is not tracked by the garbage collector")
+            w.line(f"_qpair{inner.key} = {{}}")
             w.line(f"_qsc{inner.key} = ({inner.node.kind == 'forall'!r}, _qbody{inner.key}, "
-                   f"_qtouch{inner.key}, _qidle{inner.key}, _qinit{inner.key})")
+                   f"_qtouch{inner.key}, _qidle{inner.key}, _qinit{inner.key}, "
+                   f"_qpair{inner.key})")
             w.line()
             self._fast_inner(inner, fast_offset(j))
         self._body(scope, fast=True)
@@ -172,109 +203,135 @@ class ScopeWriter:
         w.line()
         w.line()
 
+    @staticmethod
+    def _fields(scope: Scope) -> str:
+        """The local names of a nested quantifier's fields (``_FQ_FIELDS``)."""
+        k = scope.key
+        return ", ".join(f"{f}{k}" for f in ("at", "cx", "dd", "dv", "dl", "st", "nbad", "ac"))
+
     def _fast_inner(self, scope: Scope, o: int) -> None:
-        """``_qfin``: a flat nested quantifier's step on plain values,
-        ``_Quant._step_memo`` and ``_advance`` with ``_qtouch`` and ``_qbody``
-        inlined, on its fields at offset ``o`` of the parent's binding ``b``
-        (``_FQ_FIELDS``)."""
+        """``_qfin``: a flat nested quantifier's step on its fields at offset
+        ``o`` of a list binding ``b`` (the unseen values' binding)."""
         w = self.w
         k = scope.key
-        forall = scope.node.kind == "forall"
-        result = "(ndv and nbad == 0)" if forall else "(ndv or nbad > 0)"
         w.line(f"def _qfin{k}(b, env, I, C, n):")
         with w.indent():
             w.line(f'"""{scope.node.kind} {comment_text(scope.var)} as plain values: one step; '
                    '(verdict, whether the next could differ)."""')
-            w.line(f"if n - b[{o + 0}] > 1 and (b[{o + 7}] or b[{o + 4}]):")
-            w.line(f"    _fq_catch_up(b, {o}, _qsc{k}, env, I, n - b[{o + 0}] - 1)")
-            w.line(f"b[{o + 0}] = n")
-            self._touch_lines(scope)
-            w.line(f"states = b[{o + 5}]")
-            w.line(f"if C != b[{o + 1}]:")
-            with w.indent():
-                w.line(f"b[{o + 1}] = C")
-                w.line("todo = list(states)")
-                w.line("todo.extend(v for v in out if v not in states)")
-                w.line("fresh = True")
-            w.line("else:")
-            with w.indent():
-                w.line("fresh = False")
-                w.line(f"todo = b[{o + 7}]")
-                w.line("if todo:")
-                w.line("    if out:")
-                w.line("        todo = todo | out")
-                w.line("elif out:")
-                w.line("    todo = out")
-                w.line(f"elif not b[{o + 4}]:")
-                w.line(f"    ndv = b[{o + 3}]")
-                w.line(f"    nbad = b[{o + 6}]")
-                w.line(f"    return {result}, False")
-            w.line(f"idle = _qidle{k}")
-            w.line(f"default = b[{o + 2}]  # the unseen values' bits and verdict before this step")
-            w.line(f"dverdict = b[{o + 3}]")
-            w.line(f"if fresh or b[{o + 4}]:")
-            with w.indent():
-                w.line(f"e = idle.get((default, C)) or _idle_entry(idle, _qbody{k}, _NOWHERE, "
-                       "default, env, I, C)")
-                w.line(f"nd = b[{o + 2}] = e[0]")
-                w.line(f"ndv = b[{o + 3}] = e[1]")
-                w.line(f"b[{o + 4}] = not e[2]")
-            w.line("else:")
-            w.line("    nd, ndv = default, dverdict")
-            w.line(f"nbad = b[{o + 6}]")
-            w.line("active = None")
-            w.line("for x in todo or ():")
-            with w.indent():
-                w.line("known = states.get(x)")
-                w.line("if x in out:")
-                with w.indent():
-                    w.line("if known is None:")
-                    w.line(f"    bits, was = default, {forall!r}  # the new one counts from here")
-                    w.line("else:")
-                    w.line("    bits, was = known")
-                    self._body_lines(scope, inline=True)
-                    w.line(f"e = idle.get((nb, C)) or _idle_entry(idle, _qbody{k}, _NOWHERE, nb, "
-                           "env, I, C)")
-                    w.line("fixed = e[0] == nb and e[1] == verdict")
-                w.line("else:")
-                with w.indent():
-                    w.line("bits, was = known")
-                    w.line("if was == dverdict and bits == default:")
-                    w.line("    del states[x]  # its steps are the unseen values' from here")
-                    w.line(f"    if was == {not forall!r}:")
-                    w.line("        nbad -= 1")
-                    w.line("    continue")
-                    w.line(f"nb, verdict, fixed = idle.get((bits, C)) or _idle_entry(idle, "
-                           f"_qbody{k}, _NOWHERE, bits, env, I, C)")
-                w.line("if verdict == ndv and nb == nd:")
-                with w.indent():
-                    w.line("if known is not None:")
-                    w.line("    del states[x]")
-                    w.line(f"    if was == {not forall!r}:")
-                    w.line("        nbad -= 1")
-                    w.line("continue")
-                w.line("if verdict != was:")
-                w.line(f"    nbad += 1 if verdict == {not forall!r} else -1")
-                w.line("states[x] = (nb, verdict)")
-                w.line("if not fixed:")
-                w.line("    if active is None:")
-                w.line("        active = {x}")
-                w.line("    else:")
-                w.line("        active.add(x)")
-            w.line(f"b[{o + 7}] = active")
-            w.line(f"b[{o + 6}] = nbad")
-            w.line(f"return {result}, bool(out or active) or b[{o + 4}]")
+            w.line("x = env[0]")
+            w.line(f"c{k} = C")
+            w.line(f"{self._fields(scope)} = b[{o}:{o + 8}]")
+            result = self._fast_inner_lines(scope, "x")
+            w.line(f"b[{o}:{o + 8}] = [{self._fields(scope)}]")
+            w.line(f"return {result}, ch{k}")
         w.line()
 
-    def _fast_step(self, scope: Scope) -> None:
-        """``_qfstep``: ``_FastQuant``'s step for ``scope`` (the rule of
-        ``_Quant.step`` with its ``lazy`` shortcut), the binding step and the
-        lazy test inlined."""
+    def _fast_inner_lines(self, scope: Scope, outer: str) -> str:
+        """A flat nested quantifier's step (``_Quant._step_memo`` and
+        ``_advance``, ``_qtouch`` and ``_qbody`` inlined) on its fields in
+        locals (``_fields``), its context in ``c<key>``, the outer value in
+        ``outer``; sets ``ch<key>`` and returns the verdict's expression."""
         w = self.w
         k = scope.key
         forall = scope.node.kind == "forall"
         bad = not forall
-        inners = len(scope.nested)
+        idle = f"_qidle{k}"
+
+        def lookup(bits):
+            return (f"{idle}.get(({bits}, c{k})) or _idle_entry({idle}, _qbody{k}, _NOWHERE, "
+                    f"{bits}, ({outer},), I, c{k})")
+        w.line(f"if n - at{k} > 1 and (ac{k} or dl{k}):  # idle steps missed while left alone")
+        with w.indent():
+            w.line(f"f = [{self._fields(scope)}]")
+            w.line(f"_fq_catch_up(f, 0, _qsc{k}, ({outer},), I, n - at{k} - 1)")
+            w.line(f"dd{k}, dv{k}, dl{k}, nbad{k}, ac{k} = f[2], f[3], f[4], f[6], f[7]")
+        w.line(f"at{k} = n")
+        with self._names(env=[outer], out=f"o{k}"):
+            self._touch_lines(scope)
+        w.line(f"if c{k} != cx{k}:")
+        with w.indent():
+            w.line(f"cx{k} = c{k}")
+            w.line(f"td{k} = list(st{k})")
+            w.line(f"td{k} += [y for y in o{k} if y not in st{k}]")
+            w.line(f"fr{k} = True")
+        w.line("else:")
+        with w.indent():
+            w.line(f"fr{k} = False")
+            w.line(f"td{k} = ac{k}")
+            w.line(f"if td{k}:")
+            w.line(f"    if o{k}:")
+            w.line(f"        td{k} = set(td{k})")
+            w.line(f"        td{k} |= o{k}")
+            w.line(f"elif o{k}:")
+            w.line(f"    td{k} = o{k}")
+            w.line(f"elif dl{k}:")
+            w.line(f"    td{k} = ()")
+            w.line("else:")
+            w.line(f"    td{k} = None  # every binding at a fixed point")
+        w.line(f"if td{k} is None:")
+        w.line(f"    ch{k} = False")
+        w.line("else:")
+        with w.indent():
+            w.line(f"ddo{k}, dvo{k} = dd{k}, dv{k}  # the unseen values' state before the step")
+            w.line(f"if fr{k} or dl{k}:")
+            with w.indent():
+                w.line(f"e = {lookup(f'dd{k}')}")
+                w.line(f"dd{k}, dv{k}, dl{k} = e[0], e[1], not e[2]")
+            w.line(f"na{k} = None")
+            w.line(f"for y{k} in td{k}:")
+            with w.indent():
+                w.line(f"kn{k} = st{k}.get(y{k})")
+                w.line(f"if y{k} in o{k}:")
+                with w.indent():
+                    w.line(f"if kn{k} is None:")
+                    w.line(f"    bits, wa{k} = ddo{k}, {forall!r}  # the new one counts from here")
+                    w.line("else:")
+                    w.line(f"    bits, wa{k} = kn{k}")
+                    with self._names(var=f"y{k}", env=[outer], ctx=f"c{k}", prefix=f"w{k}_"):
+                        self._body_lines(scope, inline=True)
+                    w.line(f"e = {lookup('nb')}")
+                    w.line("fixed = e[0] == nb and e[1] == verdict")
+                w.line("else:")
+                with w.indent():
+                    w.line(f"bits, wa{k} = kn{k}")
+                    w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
+                    w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
+                    w.line(f"    if wa{k} == {bad!r}:")
+                    w.line(f"        nbad{k} -= 1")
+                    w.line("    continue")
+                    w.line(f"nb, verdict, fixed = {lookup('bits')}")
+                w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
+                with w.indent():
+                    w.line(f"if kn{k} is not None:")
+                    w.line(f"    del st{k}[y{k}]")
+                    w.line(f"    if wa{k} == {bad!r}:")
+                    w.line(f"        nbad{k} -= 1")
+                    w.line("continue")
+                w.line(f"if verdict != wa{k}:")
+                w.line(f"    nbad{k} += 1 if verdict == {bad!r} else -1")
+                w.line("pair = (nb, verdict)")
+                w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
+                w.line("if not fixed:")
+                w.line(f"    if na{k} is None:")
+                w.line(f"        na{k} = [y{k}]")
+                w.line("    else:")
+                w.line(f"        na{k}.append(y{k})")
+            w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
+            w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
+        return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
+
+    def _fast_step(self, scope: Scope) -> None:
+        """``_qfstep``: ``_FastQuant``'s step for ``scope`` (the rule of
+        ``_Quant.step`` with its ``lazy`` shortcut), the binding step, the
+        nested steps and the lazy test inlined. A binding is a tuple, built
+        again when stepped: made of atoms and one dict of atoms per nested
+        quantifier, the garbage collector stops tracking it."""
+        w = self.w
+        k = scope.key
+        forall = scope.node.kind == "forall"
+        bad = not forall
+        inners = list(scope.nested.values())
+        offsets = {s.key: fast_offset(j) for j, s in enumerate(inners)}
         w.line(f"def _qfstep{k}(q, env, I, C):")
         with w.indent():
             w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one step of every binding '
@@ -286,7 +343,7 @@ class ScopeWriter:
             with w.indent():
                 w.line("q.ctx = C")
                 w.line("todo = list(states)")
-                w.line("todo.extend(v for v in out if v not in states)")
+                w.line("todo += [v for v in out if v not in states]")
                 w.line("fresh = True")
             w.line("else:")
             with w.indent():
@@ -309,22 +366,25 @@ class ScopeWriter:
             lazy_test = self._lazy_lines(scope, fast=True, prefix="z")
             w.line("for x in todo:")
             with w.indent():
-                w.line("bits = states.get(x)")
-                w.line("if bits is None:  # a copy of the unseen values' binding (_FastQuant)")
-                with w.indent():
-                    w.line("bits = default[:]")
-                    for j in range(inners):
-                        w.line(f"bits[{fast_offset(j) + 5}] = {{}}")
-                    w.line("was = None")
+                w.line("rec = states.get(x)")
+                w.line("if rec is None:  # a copy of the unseen values' binding (_FastQuant)")
+                w.line("    rec = default")
+                w.line("    was = None")
                 w.line("else:")
-                w.line("    was = bits[0]")
-                self._body_lines(scope, fast=True, inline=True)
+                w.line("    was = rec[0]")
+                for s in inners:
+                    o = offsets[s.key]
+                    w.line(f"{self._fields(s)} = rec[{o}:{o + 8}]")
+                w.line("if was is None:")
+                with w.indent():
+                    for s in inners:
+                        w.line(f"st{s.key} = {{}}")
+                self._fast_bind_lines(scope)
                 w.line("if was is None:")
                 with w.indent():
                     w.line("ch = True")
                     w.line(f"if verdict == {bad!r}:")
                     w.line("    nbad += 1")
-                    w.line("states[x] = bits")
                 w.line("else:")
                 with w.indent():
                     w.line("if verdict != was:")
@@ -332,9 +392,9 @@ class ScopeWriter:
                     w.line("    ch = True")
                     # the unseen values' state: no nested value of its own, the same
                     # unseen nested values' bits and verdict
-                    same = " and ".join(f"not bits[{o + 5}] and bits[{o + 2}] == default[{o + 2}] "
-                                        f"and bits[{o + 3}] == default[{o + 3}]"
-                                        for o in map(fast_offset, range(inners)))
+                    same = " and ".join(f"not st{s.key} and dd{s.key} == default[{o + 2}] "
+                                        f"and dv{s.key} == default[{o + 3}]"
+                                        for s in inners for o in [offsets[s.key]])
                     w.line(f"if settled and verdict == dverdict and x not in out and {same}:")
                     with w.indent():
                         w.line("del states[x]  # in the unseen values' state, which stays")
@@ -342,7 +402,8 @@ class ScopeWriter:
                         w.line("    nbad -= 1")
                         w.line("changed = True")
                         w.line("continue")
-                w.line("bits[0] = verdict")
+                fields = ", ".join(self._fields(s) for s in inners)
+                w.line(f"states[x] = (verdict, {fields})")
                 w.line("if ch or x in out:")
                 with w.indent():
                     w.line("changed = True")
@@ -362,6 +423,36 @@ class ScopeWriter:
             w.line("q.result = result")
             w.line("return result, changed")
         w.line()
+
+    def _fast_bind_lines(self, scope: Scope) -> None:
+        """The binding step of a ``fast_ok`` scope inlined: its nodes, each
+        nested quantifier's step on its local fields; sets ``verdict`` and
+        ``ch``."""
+        w = self.w
+        ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
+        changed = []
+        for k, node in enumerate(scope.nodes):
+            v = f"v{k}"
+            match node:
+                case ir.Pred(name=name, args=args):
+                    terms = [self._term(scope, a) for a in args]
+                    key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
+                    w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                    w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
+                case ir.Quantifier():
+                    inner = scope.nested[node]
+                    w.comment(f"{node.span} {self.snippet(node)}")
+                    w.line(f"c{inner.key} = "
+                           f"{context_text(inner, ref.__getitem__, self.pred_index)}")
+                    w.line(f"{v} = {self._fast_inner_lines(inner, 'x')}")
+                    changed.append(f"ch{inner.key}")
+                case _:  # pragma: no cover - refused by fast_ok
+                    raise SpecError.at(node.span, "cannot generate first-order code for "
+                                       f"{type(node).__name__}")
+            ref[node] = v
+        w.line(f"verdict = {ref[scope.node.body]}")
+        w.line(f"ch = {' or '.join(changed)}")
 
     def _lazy(self, scope: Scope, fast: bool = False) -> None:
         """``_qlazy``: whether the nested quantifiers of a binding just stepped
@@ -397,8 +488,12 @@ class ScopeWriter:
         for k, node in enumerate(scope.nodes):
             if isinstance(node, ir.Quantifier):
                 ctx = context_text(scope.nested[node], ref.__getitem__, self.pred_index)
-                where = (f"bits[{fast_offset(slot_of[k]) + 1}]" if fast
-                         else f"bits[{slot_of[k]}].ctx")
+                if fast and prefix == "z":  # inlined in _qfstep: the fields are locals
+                    where = f"cx{scope.nested[node].key}"
+                elif fast:
+                    where = f"bits[{fast_offset(slot_of[k]) + 1}]"
+                else:
+                    where = f"bits[{slot_of[k]}].ctx"
                 tests.append(f"{where} == {ctx}")
         return " and ".join(tests)
 
@@ -427,8 +522,8 @@ class ScopeWriter:
         if isinstance(t, ir.Value):
             return repr(t.value)
         if t.name == scope.var:
-            return "x"
-        return f"env[{scope.env.index(t.name)}]"
+            return self.var_name
+        return self._env(scope.env.index(t.name))
 
     def _touch(self, scope: Scope) -> None:
         """The values of the variable that this step's events single out: those
@@ -448,7 +543,8 @@ class ScopeWriter:
         w = self.w
         linked = _linked_vars(scope)
         w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
-        w.line("out = set()")
+        out = self.out_name
+        w.line(f"{out} = set()")
         emitted = set()
         for node in scope.all_nodes():
             if isinstance(node, ir.Pred):
@@ -468,9 +564,9 @@ class ScopeWriter:
                 for a, b in ((node.left, node.right), (node.right, node.left)):
                     if isinstance(a, ir.Var) and a.name in linked:
                         if isinstance(b, ir.Value):
-                            line = f"out.add({b.value!r})"
+                            line = f"{out}.add({b.value!r})"
                         elif b.name in scope.env:
-                            line = f"out.add(env[{scope.env.index(b.name)}])"
+                            line = f"{out}.add({self._env(scope.env.index(b.name))})"
                         else:
                             continue
                         if line not in emitted:
@@ -480,19 +576,20 @@ class ScopeWriter:
     def _touch_pred(self, name: str, arity: int, i: int, checks) -> None:
         w = self.w
         src = f"I[{self.pred_index[name]}]"
+        out = self.out_name
         if arity == 1:
-            w.line(f"out.update({src})")
+            w.line(f"{out}.update({src})")
             return
-        tests = [f"t[{j}] == env[{c[1]}]" if c[0] == "env" else f"t[{j}] == {c[1]!r}"
+        tests = [f"t[{j}] == {self._env(c[1])}" if c[0] == "env" else f"t[{j}] == {c[1]!r}"
                  for j, c in checks]
         w.line(f"for t in {src}:")
         with w.indent():
             if tests:
                 w.line(f"if {' and '.join(tests)}:")
                 with w.indent():
-                    w.line(f"out.add(t[{i}])")
+                    w.line(f"{out}.add(t[{i}])")
             else:
-                w.line(f"out.add(t[{i}])")
+                w.line(f"{out}.add(t[{i}])")
 
     def _body(self, scope: Scope, fast: bool = False) -> None:
         """``_qbody``: one binding's step; ``fast``: ``_qfbind``, the same on
@@ -523,7 +620,7 @@ class ScopeWriter:
         slot_of = {k: j for j, k in enumerate(layout)}
         ref = {}
         for j, h in enumerate(scope.hoisted):
-            ref[h] = f"C[{j}]"
+            ref[h] = f"{self.ctx_name}[{j}]"
         news = {}
         changed = []
         last_line = None
@@ -531,7 +628,7 @@ class ScopeWriter:
             if node.span is not None and node.span.line != last_line:
                 w.comment(f"{node.span} {self.snippet(node)}")
                 last_line = node.span.line
-            v = f"v{k}"
+            v = f"{self.prefix}{k}"
             ref[node] = v
 
             def r(n):

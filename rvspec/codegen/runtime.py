@@ -618,7 +618,7 @@ _NOWHERE = object()
 #: context then, [o+2] the unseen values' bits, [o+3] their verdict, [o+4]
 #: whether their idle step changes them, [o+5] {value: (bits, verdict)} of
 #: the seen values, [o+6] how many of them decide it, [o+7] those whose idle
-#: step changes them (None for none).
+#: step changes them (a tuple, None for none).
 _FQ_FIELDS = 8
 
 
@@ -633,7 +633,7 @@ def _fq_catch_up(b, o, scope, env, inputs, gap):
     on plain values): its parent skipped them (``lazy``) because no event
     mentioned the parent's value and this context was handed on unchanged.
     Idle-table lookups only: no event is read."""
-    forall, body, _, idle, _ = scope
+    forall, body, _, idle, _, pairs = scope
     bad = not forall
     ctx = b[o + 1]
     states = b[o + 5]
@@ -665,13 +665,14 @@ def _fq_catch_up(b, o, scope, env, inputs, gap):
                 continue
             if verdict != was:
                 nbad += 1 if verdict == bad else -1
-            states[v] = (nb, verdict)
+            pair = (nb, verdict)
+            states[v] = pairs.setdefault(pair, pair)
             if not fixed:
                 if active is None:
-                    active = {v}
+                    active = [v]
                 else:
-                    active.add(v)
-        b[o + 7] = active
+                    active.append(v)
+        b[o + 7] = tuple(active) if active else None
         b[o + 6] = nbad
 
 
@@ -679,7 +680,7 @@ def _fq_as_quant(b, o, scope, clock):
     """The flat nested quantifier at offset ``o`` of a ``_FastQuant`` binding
     ``b`` as a ``_Quant`` in the same state (for witnesses: ``falsifier``,
     ``result``)."""
-    forall, body, touch, idle, init = scope
+    forall, body, touch, idle, init, _ = scope
     q = _Quant(forall, body, touch, init, idle, None, clock)
     q.at, q.ctx, q.default, q.dverdict, q.dlive = b[o], b[o + 1], b[o + 2], b[o + 3], b[o + 4]
     q.states, q.nbad, q.active = dict(b[o + 5]), b[o + 6], set(b[o + 7] or ())
@@ -696,12 +697,15 @@ class _FastQuant:
     subclass (``_QF<key>``) sets ``step``.
 
     The same states, steps and skipping as a ``_Quant`` of that scope with
-    its ``lazy`` shortcut, on plain values: a binding is one list, [verdict,
-    then the fields of each nested quantifier (``_FQ_FIELDS``)], instead of a
-    tuple of ``_Quant`` objects, and its step is inlined in ``step``, the
-    nested steps generated per nested scope (``_qfin<key>``). A binding costs
-    two containers (the list and its nested values' dict), which keeps the
-    garbage collector's work down with tens of thousands of live values.
+    its ``lazy`` shortcut, on plain values: a binding is one tuple, (verdict,
+    then the fields of each nested quantifier: ``_FQ_FIELDS``), instead of a
+    tuple of ``_Quant`` objects, and ``step`` is one generated function with
+    the binding's and the nested quantifiers' steps inlined. A binding holds
+    only atoms, tuples of atoms and one dict of them per nested quantifier,
+    so the garbage collector stops tracking it: with tens of thousands of
+    live values its full collections would otherwise cost a quarter of the
+    time. The unseen values' binding is a list, stepped in place by the
+    generated ``bind`` (``_qfbind<key>``, ``_qfin<key>``).
 
     What ``_rebind`` and ``_mentions`` do for a ``_Quant`` is nothing here:
     the nested quantifiers read only atoms that mention this variable, so the
@@ -718,7 +722,8 @@ class _FastQuant:
     def __init__(self, forall, bind, scopes, clock):
         self.forall = forall
         self.bind = bind  # the binding step (the generated ``_qfbind<key>``)
-        self.scopes = scopes  # per nested quantifier: (forall, body, touch, idle, init)
+        # per nested quantifier: (forall, body, touch, idle, init, pairs)
+        self.scopes = scopes
         self.clock = clock
         self.unseen = object()
         self.default = [forall]
@@ -745,12 +750,12 @@ class _FastQuant:
         return q
 
     def _copy_binding(self, b):
-        b = b[:]
+        """A binding (a list: the unseen values'; else a tuple) with its own
+        dicts."""
+        out = list(b)
         for o in range(1, len(b), _FQ_FIELDS):
-            b[o + 5] = dict(b[o + 5])
-            if b[o + 7]:
-                b[o + 7] = set(b[o + 7])
-        return b
+            out[o + 5] = dict(b[o + 5])
+        return out if b.__class__ is list else tuple(out)
 
     def seen(self):
         """How many values have a state of their own."""
