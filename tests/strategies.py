@@ -508,3 +508,46 @@ def fo_guarded(draw) -> str:
     if top == "forall":
         return f"forall X. ({guard}) implies ({rest})"
     return f"exists X. ({guard}) and ({rest})"
+
+
+@st.composite
+def _fo_unbounded(draw, atoms: list[str], depth: int = 0) -> str:
+    """A formula over ``atoms`` with Boolean and unbounded past operators."""
+    if depth >= 3 or draw(st.integers(0, 2)) == 0:
+        return draw(st.sampled_from(atoms))
+    kind = draw(st.sampled_from(["not", "and", "or", "pre", "once", "hist", "since"]))
+    a = draw(_fo_unbounded(atoms, depth + 1))
+    if kind == "not":
+        return f"not ({a})"
+    if kind == "pre":
+        return f"previously ({a})"
+    if kind == "once":
+        return f"once ({a})"
+    if kind == "hist":
+        return f"historically ({a})"
+    b = draw(_fo_unbounded(atoms, depth + 1))
+    return f"({a}) {kind} ({b})"
+
+
+@st.composite
+def fo_fast(draw) -> str:
+    """Formulas in the generated fast path's fragment (``first_order.fast_ok``):
+    a quantifier guarded by atoms of its variable (``A -> R`` under forall,
+    ``A and R`` under exists) whose ``R`` holds 1-2 nested quantifiers over
+    Boolean and unbounded past formulas of atoms that all mention the outer
+    variable, read next to atoms of the outer variable alone and the signal
+    (the nested quantifiers' context, and the outer one's)."""
+    top = draw(_pick(("forall", "exists")))
+    guard_atoms = ["p(X)", "q(X, c)", "q(c, X)", "q(X, X)", "r(X, a, X)"]
+    guard = " and ".join(draw(st.lists(st.sampled_from(guard_atoms), min_size=1, max_size=2)))
+    parts = []
+    for y in ("Y", "Z")[:draw(st.integers(1, 2))]:
+        q = draw(_pick(("forall", "exists")))
+        atoms = [f"q(X, {y})", f"q({y}, X)", f"r(X, {y}, c)", f"r({y}, X, {y})", "p(X)", "s"]
+        parts.append(f"{q} {y}. ({draw(_fo_unbounded(atoms))})")
+    if draw(st.integers(0, 2)) == 0:
+        parts.append(draw(st.sampled_from(["p(X)", "s", "q(X, b)"])))
+    rest = draw(_pick((" and ", " or "))).join(f"({x})" for x in parts)
+    if top == "forall":
+        return f"forall X. ({guard}) implies ({rest})"
+    return f"exists X. ({guard}) and ({rest})"

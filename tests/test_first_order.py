@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from strategies import fo_guarded, fo_nested, fo_traces
+from strategies import fo_fast, fo_guarded, fo_nested, fo_traces
 
 from rvspec import ir
 from rvspec.check import run_check
@@ -293,6 +293,14 @@ def exhaustive_module(text: str):
     return module
 
 
+def generic_module(text: str):
+    """The same spec compiled without the generated fast path (``fast_ok``):
+    every quantifier a generic ``_Quant``, the skipping rule still on."""
+    module = load_source(compile_source(text, "fo.rv"))
+    module._FastQuant.enabled = False
+    return module
+
+
 def _retimed(suffix, after: float | None):
     """``suffix`` with its times moved to start after ``after``."""
     if after is None or not suffix or "time" not in suffix[0]:
@@ -453,6 +461,79 @@ def test_lazy_binding_catches_up_before_it_is_compared():
     assert want[-1] is False and all(want[:-1])
     for copy_at in (None, 3, 7, 10):
         assert verdicts(load_spec_text(text, "fo.rv"), trace, copy_at)["P"] == want
+
+
+# ---------------------------------------------------------------- the generated fast path
+
+
+def test_fast_path_is_taken_where_it_applies():
+    """``fast_ok`` scopes (``lazy_ok``'s fragment) get a generated ``_QF``
+    class; the generic module and the exhaustive one get ``_Quant``."""
+    def kind(module):
+        return type(module.Monitor()._s0).__name__
+    for formula in ("forall f. close(f) -> exists m. previously (not close(f) since open(f, m))",
+                    "exists x. p(x) and (forall y. once q(x, y)) and (exists z. q(z, x))"):
+        text = f"property P = {formula}\n"
+        assert kind(load_spec_text(text, "fo.rv")) == "_QF0"
+        assert kind(generic_module(text)) == "_Quant"
+        assert kind(exhaustive_module(text)) == "_Quant"
+    for formula in ("forall x. previously p(x) -> exists y. q(x, y)",
+                    "forall x. p(x) -> exists y. once[0:2] q(x, y)",
+                    "forall x. q(x, c) -> exists y. previously (p(y) or q(x, y))",
+                    "forall x. p(x) -> previously q(x)"):
+        assert kind(load_spec_text(f"property P = {formula}\n", "fo.rv")) == "_Quant"
+
+
+def _steps_and_witnesses(module, trace, copy_at=None, suffix=()):
+    """Verdicts and witnesses at every step; with ``copy_at``, a copy taken
+    there and stepped on ``suffix`` (the original goes on), then ``run`` of
+    the rest from a mid-trace monitor."""
+    mon = module.Monitor()
+    out, other = [], None
+    for i, step in enumerate(trace):
+        if i == copy_at:
+            other = mon.copy()
+        out.append((mon.step(step)["P"], mon.witness("P")))
+    if other is not None:
+        out.append([(other.step(s)["P"], other.witness("P")) for s in suffix])
+        out.append(other.run(list(suffix) + list(trace))["P"])
+    return out
+
+
+@HALF
+@given(fo_fast(), fo_traces(max_size=12), st.integers(0, 8), fo_traces(max_size=4),
+       st.integers(0, 8))
+def test_fast_path_matches_reference(formula, trace, copy_at, suffix, run_from):
+    """The generated fast path against the reference at every step (copy
+    mid-trace, ``run`` from reset and mid-trace)."""
+    check_against_reference(formula, trace, copy_at, suffix, run_from)
+
+
+@THIRD
+@given(fo_fast(), st.one_of(fo_traces(max_size=30, time=False),
+                            fo_traces(max_size=30, time=False, repeat=True)),
+       st.integers(0, 30), fo_traces(max_size=6, time=False))
+def test_fast_path_equals_generic_and_exhaustive(formula, trace, copy_at, suffix):
+    """The fast path against the generic ``_Quant`` path (skipping and lazy
+    bindings on) and the exhaustive one (all skipping off) on longer traces:
+    the same verdict and the same witness at every step, for a copy taken
+    mid-trace and stepped on another suffix, and for ``run`` after it."""
+    text = f"property P = {formula}\n"
+    fast = _steps_and_witnesses(load_spec_text(text, "fo.rv"), trace, copy_at, suffix)
+    assert fast == _steps_and_witnesses(generic_module(text), trace, copy_at, suffix), text
+    slow = _steps_and_witnesses(exhaustive_module(text), trace, copy_at, suffix)
+    assert [v for v, _ in fast[:len(trace)]] == [v for v, _ in slow[:len(trace)]], text
+
+
+def test_fast_path_memory_follows_the_live_values():
+    """generator 2's shape, small: the fast path keeps a state for each open
+    file (and its mode) only, as the generic path does."""
+    steps = [{"open": {(str(i), "r")}} for i in range(300)]
+    steps += [{"close": {str(i)}} for i in range(299, 199, -1)] + [{}]
+    fast, generic = load_spec_text(FILE, "file.rv").Monitor(), generic_module(FILE).Monitor()
+    assert fast.run(steps) == generic.run(steps) == {"FILE": -1}
+    assert fast._s0.seen() == generic._s0.seen() == 200
+    assert fast._s0.seen_nested() == generic._s0.seen_nested() == 400
 
 
 # ---------------------------------------------------------------- witnesses
