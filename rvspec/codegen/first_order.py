@@ -13,6 +13,11 @@ Scopes: a node of the body that does not mention the variable is computed
 once, by the enclosing scope, and passed in (``C``); the nodes that do are
 the scope's own, in dependency order. A nested quantifier is a node of its
 parent's scope, with a state per binding of the parent.
+
+A top-level scope in ``fast_ok``'s fragment (FILE's shape: flat nested
+quantifiers whose atoms all mention the outer variable) gets instead its whole
+step generated as one function on plain values (``_FastQuant``): the same
+steps on the same states, without the generic layers in between.
 """
 
 from __future__ import annotations
@@ -240,11 +245,9 @@ class ScopeWriter:
         def lookup(bits):
             return (f"{idle}.get(({bits}, c{k})) or _idle_entry({idle}, _qbody{k}, _NOWHERE, "
                     f"{bits}, ({outer},), I, c{k})")
-        w.line(f"if n - at{k} > 1 and (ac{k} or dl{k}):  # idle steps missed while left alone")
+        w.line(f"if n - at{k} > 1 and (ac{k} or dl{k}):")
         with w.indent():
-            w.line(f"f = [{self._fields(scope)}]")
-            w.line(f"_fq_catch_up(f, 0, _qsc{k}, ({outer},), I, n - at{k} - 1)")
-            w.line(f"dd{k}, dv{k}, dl{k}, nbad{k}, ac{k} = f[2], f[3], f[4], f[6], f[7]")
+            self._fast_catch_up(scope, outer)
         w.line(f"at{k} = n")
         with self._names(env=[outer], out=f"o{k}"):
             self._touch_lines(scope)
@@ -252,7 +255,8 @@ class ScopeWriter:
         with w.indent():
             w.line(f"cx{k} = c{k}")
             w.line(f"td{k} = list(st{k})")
-            w.line(f"td{k} += [y for y in o{k} if y not in st{k}]")
+            w.line(f"if o{k}:")
+            w.line(f"    td{k} += [y for y in o{k} if y not in st{k}]")
             w.line(f"fr{k} = True")
         w.line("else:")
         with w.indent():
@@ -296,7 +300,7 @@ class ScopeWriter:
                     w.line(f"bits, wa{k} = kn{k}")
                     w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
                     w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
-                    w.line(f"    if wa{k} == {bad!r}:")
+                    w.line(f"    if {'' if bad else 'not '}wa{k}:")
                     w.line(f"        nbad{k} -= 1")
                     w.line("    continue")
                     w.line(f"nb, verdict, fixed = {lookup('bits')}")
@@ -304,11 +308,11 @@ class ScopeWriter:
                 with w.indent():
                     w.line(f"if kn{k} is not None:")
                     w.line(f"    del st{k}[y{k}]")
-                    w.line(f"    if wa{k} == {bad!r}:")
+                    w.line(f"    if {'' if bad else 'not '}wa{k}:")
                     w.line(f"        nbad{k} -= 1")
                     w.line("continue")
                 w.line(f"if verdict != wa{k}:")
-                w.line(f"    nbad{k} += 1 if verdict == {bad!r} else -1")
+                w.line(f"    nbad{k} += 1 if {'' if bad else 'not '}verdict else -1")
                 w.line("pair = (nb, verdict)")
                 w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
                 w.line("if not fixed:")
@@ -319,6 +323,56 @@ class ScopeWriter:
             w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
             w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
         return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
+
+    def _fast_catch_up(self, scope: Scope, outer: str) -> None:
+        """The idle steps a nested quantifier missed, under the context it had
+        (``_Quant._catch_up``): its parent left the binding alone (``lazy``)
+        because no event mentioned the parent's value and this context was
+        handed on unchanged. Idle-table lookups only: no event is read."""
+        w = self.w
+        k = scope.key
+        bad = not scope.node.kind == "forall"
+        idle = f"_qidle{k}"
+
+        def lookup(bits):
+            return (f"{idle}.get(({bits}, cx{k})) or _idle_entry({idle}, _qbody{k}, _NOWHERE, "
+                    f"{bits}, ({outer},), I, cx{k})")
+        w.line(f"for _ in range(n - at{k} - 1):  # the idle steps missed while left alone")
+        with w.indent():
+            w.line(f"if dl{k}:")
+            with w.indent():
+                w.line(f"e = {lookup(f'dd{k}')}")
+                w.line(f"ndd{k}, ndv{k}, dl{k} = e[0], e[1], not e[2]")
+            w.line("else:")
+            w.line(f"    ndd{k}, ndv{k} = dd{k}, dv{k}")
+            w.line(f"na{k} = None")
+            w.line(f"for y{k} in ac{k} or ():")
+            with w.indent():
+                w.line(f"bits, wa{k} = st{k}[y{k}]")
+                w.line(f"if wa{k} == dv{k} and bits == dd{k}:")
+                w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
+                w.line(f"    if {'' if bad else 'not '}wa{k}:")
+                w.line(f"        nbad{k} -= 1")
+                w.line("    continue")
+                w.line(f"nb, verdict, fixed = {lookup('bits')}")
+                w.line(f"if verdict == ndv{k} and nb == ndd{k}:")
+                w.line(f"    del st{k}[y{k}]")
+                w.line(f"    if {'' if bad else 'not '}wa{k}:")
+                w.line(f"        nbad{k} -= 1")
+                w.line("    continue")
+                w.line(f"if verdict != wa{k}:")
+                w.line(f"    nbad{k} += 1 if {'' if bad else 'not '}verdict else -1")
+                w.line("pair = (nb, verdict)")
+                w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
+                w.line("if not fixed:")
+                w.line(f"    if na{k} is None:")
+                w.line(f"        na{k} = [y{k}]")
+                w.line("    else:")
+                w.line(f"        na{k}.append(y{k})")
+            w.line(f"dd{k}, dv{k} = ndd{k}, ndv{k}")
+            w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
+            w.line(f"if not (ac{k} or dl{k}):")
+            w.line("    break")
 
     def _fast_step(self, scope: Scope) -> None:
         """``_qfstep``: ``_FastQuant``'s step for ``scope`` (the rule of
@@ -343,7 +397,8 @@ class ScopeWriter:
             with w.indent():
                 w.line("q.ctx = C")
                 w.line("todo = list(states)")
-                w.line("todo += [v for v in out if v not in states]")
+                w.line("if out:")
+                w.line("    todo += [v for v in out if v not in states]")
                 w.line("fresh = True")
             w.line("else:")
             with w.indent():
@@ -363,7 +418,7 @@ class ScopeWriter:
             w.line("active = set()")
             w.line("changed = False")
             w.comment("what an idle step hands the nested quantifiers (see lazy_ok)")
-            lazy_test = self._lazy_lines(scope, fast=True, prefix="z")
+            lazy_test = self._lazy_lines(scope, fast=True)
             w.line("for x in todo:")
             with w.indent():
                 w.line("rec = states.get(x)")
@@ -383,12 +438,12 @@ class ScopeWriter:
                 w.line("if was is None:")
                 with w.indent():
                     w.line("ch = True")
-                    w.line(f"if verdict == {bad!r}:")
+                    w.line(f"if {'' if bad else 'not '}verdict:")
                     w.line("    nbad += 1")
                 w.line("else:")
                 with w.indent():
                     w.line("if verdict != was:")
-                    w.line(f"    nbad += 1 if verdict == {bad!r} else -1")
+                    w.line(f"    nbad += 1 if {'' if bad else 'not '}verdict else -1")
                     w.line("    ch = True")
                     # the unseen values' state: no nested value of its own, the same
                     # unseen nested values' bits and verdict
@@ -398,7 +453,7 @@ class ScopeWriter:
                     w.line(f"if settled and verdict == dverdict and x not in out and {same}:")
                     with w.indent():
                         w.line("del states[x]  # in the unseen values' state, which stays")
-                        w.line(f"if verdict == {bad!r}:")
+                        w.line(f"if {'' if bad else 'not '}verdict:")
                         w.line("    nbad -= 1")
                         w.line("changed = True")
                         w.line("continue")
@@ -407,7 +462,7 @@ class ScopeWriter:
                 w.line("if ch or x in out:")
                 with w.indent():
                     w.line("changed = True")
-                    w.line(f"if verdict == {bad!r} or not ({lazy_test}):")
+                    w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
                     w.line("    active.add(x)")
             w.line("q.nbad = nbad")
             w.line("if fresh or q.dlive:")
@@ -454,22 +509,24 @@ class ScopeWriter:
         w.line(f"verdict = {ref[scope.node.body]}")
         w.line(f"ch = {' or '.join(changed)}")
 
-    def _lazy(self, scope: Scope, fast: bool = False) -> None:
+    def _lazy(self, scope: Scope) -> None:
         """``_qlazy``: whether the nested quantifiers of a binding just stepped
-        were handed the context an idle step would hand them (see ``lazy_ok``);
-        ``fast``: ``_qflazy``, the same on a ``_FastQuant`` binding."""
+        were handed the context an idle step would hand them (see ``lazy_ok``)."""
         w = self.w
-        w.line(f"def _q{'f' if fast else ''}lazy{scope.key}(bits, C):")
+        w.line(f"def _qlazy{scope.key}(bits, C):")
         with w.indent():
             w.line('"""Whether idle steps would hand the nested quantifiers the contexts they '
                    'have now."""')
-            w.line(f"return {self._lazy_lines(scope, fast)}")
+            w.line(f"return {self._lazy_lines(scope)}")
         w.line()
 
-    def _lazy_lines(self, scope: Scope, fast: bool, prefix: str = "v") -> str:
-        """The statements of ``_lazy`` (values named ``prefix`` + index, read
-        from ``C``); returns the test, an expression of ``bits``."""
+    def _lazy_lines(self, scope: Scope, fast: bool = False) -> str:
+        """The statements of ``_lazy`` (values ``v<index>`` read from ``C``);
+        returns the test, an expression of ``bits``. ``fast``: for
+        ``_qfstep`` (values ``z<index>``, the idle contexts ``zcx<key>``),
+        a test of the nested quantifiers' local fields ``cx<key>``."""
         w = self.w
+        prefix = "z" if fast else "v"
         slot_of = {k: j for j, k in enumerate(self.layout(scope))}
         ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
         tests = []
@@ -488,13 +545,12 @@ class ScopeWriter:
         for k, node in enumerate(scope.nodes):
             if isinstance(node, ir.Quantifier):
                 ctx = context_text(scope.nested[node], ref.__getitem__, self.pred_index)
-                if fast and prefix == "z":  # inlined in _qfstep: the fields are locals
-                    where = f"cx{scope.nested[node].key}"
-                elif fast:
-                    where = f"bits[{fast_offset(slot_of[k]) + 1}]"
+                if fast:  # computed once per step
+                    key = scope.nested[node].key
+                    w.line(f"zcx{key} = {ctx}")
+                    tests.append(f"cx{key} == zcx{key}")
                 else:
-                    where = f"bits[{slot_of[k]}].ctx"
-                tests.append(f"{where} == {ctx}")
+                    tests.append(f"bits[{slot_of[k]}].ctx == {ctx}")
         return " and ".join(tests)
 
     # -- state layout: one entry per temporal node and nested quantifier
@@ -733,20 +789,25 @@ def fast_offset(j: int) -> int:
 
 
 def fast_ok(scope: Scope) -> bool:
-    """Whether a top-level scope gets a ``_FastQuant``: a binding step
-    generated for the scope (``_qfbind``) on plain values, with the nested
-    quantifiers as lists stepped by ``_fq_inner_step``, instead of one
-    ``_Quant`` object per nested quantifier and binding, and the generic
-    ``step``/``_step_memo``/``_advance`` layers between them.
+    """Whether a top-level scope gets a ``_FastQuant``: its step generated
+    as one function (``_qfstep``), the binding step and its nested
+    quantifiers' steps inlined on plain values (a binding is one tuple, each
+    nested quantifier eight of its fields), instead of the generic
+    ``_Quant.step`` -> body -> ``_step_memo`` -> touch -> ``_advance`` ->
+    body calls on one ``_Quant`` object per nested quantifier and binding.
 
     The fragment is ``lazy_ok``'s: no temporal node in the scope itself (a
     binding's state is its nested quantifiers' states), no comparison, nested
-    quantifiers flat with every atom mentioning the scope's variable and a
-    context of atoms and enclosing values. In it ``_rebind`` and ``_mentions``
-    are no-ops (the unseen values' binding has no nested value of its own:
-    see ``_FastQuant``), so a new binding is an empty copy; the steps, the
-    skipping rule and the lazy shortcut are those of ``_Quant`` on the same
-    state, which the tests check against the generic path, the exhaustive
+    quantifiers flat (``idle_memo_ok``) with every atom mentioning the
+    scope's variable and a context of atoms and enclosing values, and an idle
+    verdict that does not decide the quantifier. The generated code takes
+    the same steps on the same states as ``_Quant`` with its skipping rule,
+    idle tables and lazy bindings (statement for statement: ``step``,
+    ``_step_memo``, ``_advance``, ``_catch_up``); ``_rebind`` and
+    ``_mentions`` are no-ops in the fragment, since the unseen values'
+    binding never has a nested value of its own (no event holds its value,
+    and every nested atom mentions it), so a new binding is a copy of it with
+    empty dicts. The tests check it against the generic path, the exhaustive
     one and the reference. Everything else keeps the generic ``_Quant``."""
     return lazy_ok(scope)
 

@@ -627,55 +627,6 @@ def _fq_new_inner(init, forall):
     return [-1, None, init(), forall, True, {}, 0, None]
 
 
-def _fq_catch_up(b, o, scope, env, inputs, gap):
-    """The ``gap`` idle steps that the flat nested quantifier at offset ``o``
-    of binding ``b`` missed, under the context it had (``_Quant._catch_up``
-    on plain values): its parent skipped them (``lazy``) because no event
-    mentioned the parent's value and this context was handed on unchanged.
-    Idle-table lookups only: no event is read."""
-    forall, body, _, idle, _, pairs = scope
-    bad = not forall
-    ctx = b[o + 1]
-    states = b[o + 5]
-    for _ in range(gap):
-        if not (b[o + 7] or b[o + 4]):
-            break
-        default, dverdict = b[o + 2], b[o + 3]
-        if b[o + 4]:
-            nd, ndv, fixed = (idle.get((default, ctx))
-                              or _idle_entry(idle, body, _NOWHERE, default, env, inputs, ctx))
-            b[o + 2], b[o + 3], b[o + 4] = nd, ndv, not fixed
-        else:
-            nd, ndv = default, dverdict
-        nbad = b[o + 6]
-        active = None
-        for v in b[o + 7] or ():
-            bits, was = states[v]
-            if was == dverdict and bits == default:
-                del states[v]  # its steps are the unseen values' from here
-                if was == bad:
-                    nbad -= 1
-                continue
-            nb, verdict, fixed = (idle.get((bits, ctx))
-                                  or _idle_entry(idle, body, _NOWHERE, bits, env, inputs, ctx))
-            if verdict == ndv and nb == nd:
-                del states[v]
-                if was == bad:
-                    nbad -= 1
-                continue
-            if verdict != was:
-                nbad += 1 if verdict == bad else -1
-            pair = (nb, verdict)
-            states[v] = pairs.setdefault(pair, pair)
-            if not fixed:
-                if active is None:
-                    active = [v]
-                else:
-                    active.append(v)
-        b[o + 7] = tuple(active) if active else None
-        b[o + 6] = nbad
-
-
 def _fq_as_quant(b, o, scope, clock):
     """The flat nested quantifier at offset ``o`` of a ``_FastQuant`` binding
     ``b`` as a ``_Quant`` in the same state (for witnesses: ``falsifier``,
