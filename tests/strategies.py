@@ -478,6 +478,21 @@ def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True,
     return out
 
 
+def _fo_guard(draw) -> tuple[str, str]:
+    """The outer quantifier of the guarded shapes and its guard: atoms of X."""
+    top = draw(_pick(("forall", "exists")))
+    guard_atoms = ["p(X)", "q(X, c)", "q(c, X)", "q(X, X)", "r(X, a, X)"]
+    guard = " and ".join(draw(st.lists(st.sampled_from(guard_atoms), min_size=1, max_size=2)))
+    return top, guard
+
+
+def _fo_guarded_text(top: str, guard: str, rest: str) -> str:
+    """``A -> R`` under forall, ``A and R`` under exists."""
+    if top == "forall":
+        return f"forall X. ({guard}) implies ({rest})"
+    return f"exists X. ({guard}) and ({rest})"
+
+
 @st.composite
 def fo_guarded(draw) -> str:
     """The shape of DejaVu's FILE property, ``forall X. close(X) -> exists Y.
@@ -487,9 +502,7 @@ def fo_guarded(draw) -> str:
     These reach the monitor's lazy path (``first_order.lazy_ok``) often, and
     its fallbacks (a comparison, a temporal node of the outer scope) now and
     then."""
-    top = draw(_pick(("forall", "exists")))
-    guard_atoms = ["p(X)", "q(X, c)", "q(c, X)", "q(X, X)", "r(X, a, X)"]
-    guard = " and ".join(draw(st.lists(st.sampled_from(guard_atoms), min_size=1, max_size=2)))
+    top, guard = _fo_guard(draw)
     parts = []
     for y in ("Y", "Z")[:draw(st.integers(1, 2))]:
         q = draw(_pick(("forall", "exists")))
@@ -505,9 +518,7 @@ def fo_guarded(draw) -> str:
     if draw(st.integers(0, 2)) == 0:
         parts.append(draw(fo_atom(("X",))))
     rest = draw(_pick((" and ", " or "))).join(f"({x})" for x in parts)
-    if top == "forall":
-        return f"forall X. ({guard}) implies ({rest})"
-    return f"exists X. ({guard}) and ({rest})"
+    return _fo_guarded_text(top, guard, rest)
 
 
 @st.composite
@@ -537,9 +548,7 @@ def fo_fast(draw) -> str:
     Boolean and unbounded past formulas of atoms that all mention the outer
     variable, read next to atoms of the outer variable alone and the signal
     (the nested quantifiers' context, and the outer one's)."""
-    top = draw(_pick(("forall", "exists")))
-    guard_atoms = ["p(X)", "q(X, c)", "q(c, X)", "q(X, X)", "r(X, a, X)"]
-    guard = " and ".join(draw(st.lists(st.sampled_from(guard_atoms), min_size=1, max_size=2)))
+    top, guard = _fo_guard(draw)
     parts = []
     for y in ("Y", "Z")[:draw(st.integers(1, 2))]:
         q = draw(_pick(("forall", "exists")))
@@ -548,6 +557,4 @@ def fo_fast(draw) -> str:
     if draw(st.integers(0, 2)) == 0:
         parts.append(draw(st.sampled_from(["p(X)", "s", "q(X, b)"])))
     rest = draw(_pick((" and ", " or "))).join(f"({x})" for x in parts)
-    if top == "forall":
-        return f"forall X. ({guard}) implies ({rest})"
-    return f"exists X. ({guard}) and ({rest})"
+    return _fo_guarded_text(top, guard, rest)

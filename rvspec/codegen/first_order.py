@@ -307,22 +307,36 @@ class ScopeWriter:
                 w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
                 with w.indent():
                     w.line(f"if kn{k} is not None:")
-                    w.line(f"    del st{k}[y{k}]")
-                    w.line(f"    if {'' if bad else 'not '}wa{k}:")
-                    w.line(f"        nbad{k} -= 1")
+                    with w.indent():
+                        self._fast_keep_lines(scope)
                     w.line("continue")
-                w.line(f"if verdict != wa{k}:")
-                w.line(f"    nbad{k} += 1 if {'' if bad else 'not '}verdict else -1")
-                w.line("pair = (nb, verdict)")
-                w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
-                w.line("if not fixed:")
-                w.line(f"    if na{k} is None:")
-                w.line(f"        na{k} = [y{k}]")
-                w.line("    else:")
-                w.line(f"        na{k}.append(y{k})")
+                self._fast_keep_lines(scope, drop=False)
             w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
             w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
         return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
+
+    def _fast_keep_lines(self, scope: Scope, drop: bool = True) -> None:
+        """After a nested binding ``y<key>``'s step to (``nb``, ``verdict``)
+        from verdict ``wa<key>``: ``drop``, forget it (it is in the unseen
+        values' new state); else keep its new state, interned, and note it
+        active unless its idle step is ``fixed``."""
+        w = self.w
+        k = scope.key
+        bad = not scope.node.kind == "forall"
+        if drop:
+            w.line(f"del st{k}[y{k}]")
+            w.line(f"if {'' if bad else 'not '}wa{k}:")
+            w.line(f"    nbad{k} -= 1")
+            return
+        w.line(f"if verdict != wa{k}:")
+        w.line(f"    nbad{k} += 1 if {'' if bad else 'not '}verdict else -1")
+        w.line("pair = (nb, verdict)")
+        w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
+        w.line("if not fixed:")
+        w.line(f"    if na{k} is None:")
+        w.line(f"        na{k} = [y{k}]")
+        w.line("    else:")
+        w.line(f"        na{k}.append(y{k})")
 
     def _fast_catch_up(self, scope: Scope, outer: str) -> None:
         """The idle steps a nested quantifier missed, under the context it had
@@ -356,19 +370,10 @@ class ScopeWriter:
                 w.line("    continue")
                 w.line(f"nb, verdict, fixed = {lookup('bits')}")
                 w.line(f"if verdict == ndv{k} and nb == ndd{k}:")
-                w.line(f"    del st{k}[y{k}]")
-                w.line(f"    if {'' if bad else 'not '}wa{k}:")
-                w.line(f"        nbad{k} -= 1")
-                w.line("    continue")
-                w.line(f"if verdict != wa{k}:")
-                w.line(f"    nbad{k} += 1 if {'' if bad else 'not '}verdict else -1")
-                w.line("pair = (nb, verdict)")
-                w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
-                w.line("if not fixed:")
-                w.line(f"    if na{k} is None:")
-                w.line(f"        na{k} = [y{k}]")
-                w.line("    else:")
-                w.line(f"        na{k}.append(y{k})")
+                with w.indent():
+                    self._fast_keep_lines(scope)
+                    w.line("continue")
+                self._fast_keep_lines(scope, drop=False)
             w.line(f"dd{k}, dv{k} = ndd{k}, ndv{k}")
             w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
             w.line(f"if not (ac{k} or dl{k}):")
