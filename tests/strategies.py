@@ -478,6 +478,21 @@ def fo_traces(draw, min_size: int = 1, max_size: int = 8, time: bool = True,
     return out
 
 
+def _fo_guard(draw) -> tuple[str, str]:
+    """The outer quantifier of the guarded shapes and its guard: atoms of X."""
+    top = draw(_pick(("forall", "exists")))
+    guard_atoms = ["p(X)", "q(X, c)", "q(c, X)", "q(X, X)", "r(X, a, X)"]
+    guard = " and ".join(draw(st.lists(st.sampled_from(guard_atoms), min_size=1, max_size=2)))
+    return top, guard
+
+
+def _fo_guarded_text(top: str, guard: str, rest: str) -> str:
+    """``A -> R`` under forall, ``A and R`` under exists."""
+    if top == "forall":
+        return f"forall X. ({guard}) implies ({rest})"
+    return f"exists X. ({guard}) and ({rest})"
+
+
 @st.composite
 def fo_guarded(draw) -> str:
     """The shape of DejaVu's FILE property, ``forall X. close(X) -> exists Y.
@@ -487,9 +502,7 @@ def fo_guarded(draw) -> str:
     These reach the monitor's lazy path (``first_order.lazy_ok``) often, and
     its fallbacks (a comparison, a temporal node of the outer scope) now and
     then."""
-    top = draw(_pick(("forall", "exists")))
-    guard_atoms = ["p(X)", "q(X, c)", "q(c, X)", "q(X, X)", "r(X, a, X)"]
-    guard = " and ".join(draw(st.lists(st.sampled_from(guard_atoms), min_size=1, max_size=2)))
+    top, guard = _fo_guard(draw)
     parts = []
     for y in ("Y", "Z")[:draw(st.integers(1, 2))]:
         q = draw(_pick(("forall", "exists")))
@@ -505,6 +518,43 @@ def fo_guarded(draw) -> str:
     if draw(st.integers(0, 2)) == 0:
         parts.append(draw(fo_atom(("X",))))
     rest = draw(_pick((" and ", " or "))).join(f"({x})" for x in parts)
-    if top == "forall":
-        return f"forall X. ({guard}) implies ({rest})"
-    return f"exists X. ({guard}) and ({rest})"
+    return _fo_guarded_text(top, guard, rest)
+
+
+@st.composite
+def _fo_unbounded(draw, atoms: list[str], depth: int = 0) -> str:
+    """A formula over ``atoms`` with Boolean and unbounded past operators."""
+    if depth >= 3 or draw(st.integers(0, 2)) == 0:
+        return draw(st.sampled_from(atoms))
+    kind = draw(st.sampled_from(["not", "and", "or", "pre", "once", "hist", "since"]))
+    a = draw(_fo_unbounded(atoms, depth + 1))
+    if kind == "not":
+        return f"not ({a})"
+    if kind == "pre":
+        return f"previously ({a})"
+    if kind == "once":
+        return f"once ({a})"
+    if kind == "hist":
+        return f"historically ({a})"
+    b = draw(_fo_unbounded(atoms, depth + 1))
+    return f"({a}) {kind} ({b})"
+
+
+@st.composite
+def fo_fast(draw) -> str:
+    """Formulas in the generated fast path's fragment (``first_order.fast_ok``):
+    a quantifier guarded by atoms of its variable (``A -> R`` under forall,
+    ``A and R`` under exists) whose ``R`` holds 1-2 nested quantifiers over
+    Boolean and unbounded past formulas of atoms that all mention the outer
+    variable, read next to atoms of the outer variable alone and the signal
+    (the nested quantifiers' context, and the outer one's)."""
+    top, guard = _fo_guard(draw)
+    parts = []
+    for y in ("Y", "Z")[:draw(st.integers(1, 2))]:
+        q = draw(_pick(("forall", "exists")))
+        atoms = [f"q(X, {y})", f"q({y}, X)", f"r(X, {y}, c)", f"r({y}, X, {y})", "p(X)", "s"]
+        parts.append(f"{q} {y}. ({draw(_fo_unbounded(atoms))})")
+    if draw(st.integers(0, 2)) == 0:
+        parts.append(draw(st.sampled_from(["p(X)", "s", "q(X, b)"])))
+    rest = draw(_pick((" and ", " or "))).join(f"({x})" for x in parts)
+    return _fo_guarded_text(top, guard, rest)

@@ -13,6 +13,11 @@ Scopes: a node of the body that does not mention the variable is computed
 once, by the enclosing scope, and passed in (``C``); the nodes that do are
 the scope's own, in dependency order. A nested quantifier is a node of its
 parent's scope, with a state per binding of the parent.
+
+A top-level scope in ``fast_ok``'s fragment (FILE's shape: flat nested
+quantifiers whose atoms all mention the outer variable) gets instead its whole
+step generated as one function on plain values (``_FastQuant``): the same
+steps on the same states, without the generic layers in between.
 """
 
 from __future__ import annotations
@@ -132,6 +137,32 @@ class ScopeWriter:
         self.pred_index = pred_index  # predicate name -> index in I
         self.clock_index = clock_index  # "steps"/"seconds" -> index in I
         self.snippet = snippet
+        # Names the generated statements use (``_names``): the scope's value,
+        # the enclosing values (None: ``env[i]``), the context, the touched set
+        # and the prefix of the nodes' values.
+        self.var_name, self.env_names, self.ctx_name, self.out_name, self.prefix = (
+            "x", None, "C", "out", "v")
+
+    def _names(self, var="x", env=None, ctx="C", out="out", prefix="v"):
+        """Statements written inside this ``with`` use these names (for code
+        inlined into a generated loop)."""
+        writer = self
+
+        class Names:
+            def __enter__(self):
+                self.saved = (writer.var_name, writer.env_names, writer.ctx_name,
+                              writer.out_name, writer.prefix)
+                (writer.var_name, writer.env_names, writer.ctx_name, writer.out_name,
+                 writer.prefix) = (var, env, ctx, out, prefix)
+
+            def __exit__(self, *exc):
+                (writer.var_name, writer.env_names, writer.ctx_name, writer.out_name,
+                 writer.prefix) = self.saved
+
+        return Names()
+
+    def _env(self, i: int) -> str:
+        return f"env[{i}]" if self.env_names is None else self.env_names[i]
 
     def write(self, scope: Scope) -> None:
         for inner in scope.nested.values():
@@ -148,36 +179,384 @@ class ScopeWriter:
         self._body(scope)
         if lazy_ok(scope):
             self._lazy(scope)
+        if fast_ok(scope):
+            self._fast(scope)
+
+    def _fast(self, scope: Scope) -> None:
+        """The code of a ``_FastQuant`` for ``scope`` (see ``fast_ok``): per
+        nested scope its constants and step ``_qfin`` (on a list binding: the
+        unseen values'); the binding step ``_qfbind`` (the same), the
+        quantifier's step ``_qfstep`` with the binding step and the nested
+        steps inlined (on tuple bindings), and the class ``_QF``."""
+        w = self.w
+        for j, inner in enumerate(scope.nested.values()):
+            w.line(f"# (bits, verdict) of {comment_text(inner.var)}, one object each: a dict of "
+                   "them is not tracked by the garbage collector")
+            w.line(f"_qpair{inner.key} = {{}}")
+            w.line(f"_qsc{inner.key} = ({inner.node.kind == 'forall'!r}, _qbody{inner.key}, "
+                   f"_qtouch{inner.key}, _qidle{inner.key}, _qinit{inner.key}, "
+                   f"_qpair{inner.key})")
+            w.line()
+            self._fast_inner(inner, fast_offset(j))
+        self._body(scope, fast=True)
+        self._fast_step(scope)
+        w.line(f"class _QF{scope.key}(_FastQuant):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}, its step generated."""')
+            w.line("__slots__ = ()")
+            w.line(f"step = _qfstep{scope.key}")
+        w.line()
+        w.line()
+
+    @staticmethod
+    def _fields(scope: Scope) -> str:
+        """The local names of a nested quantifier's fields (``_FQ_FIELDS``)."""
+        k = scope.key
+        return ", ".join(f"{f}{k}" for f in ("at", "cx", "dd", "dv", "dl", "st", "nbad", "ac"))
+
+    def _fast_inner(self, scope: Scope, o: int) -> None:
+        """``_qfin``: a flat nested quantifier's step on its fields at offset
+        ``o`` of a list binding ``b`` (the unseen values' binding)."""
+        w = self.w
+        k = scope.key
+        w.line(f"def _qfin{k}(b, env, I, C, n):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)} as plain values: one step; '
+                   '(verdict, whether the next could differ)."""')
+            w.line("x = env[0]")
+            w.line(f"c{k} = C")
+            w.line(f"{self._fields(scope)} = b[{o}:{o + 8}]")
+            result = self._fast_inner_lines(scope, "x")
+            w.line(f"b[{o}:{o + 8}] = [{self._fields(scope)}]")
+            w.line(f"return {result}, ch{k}")
+        w.line()
+
+    def _fast_inner_lines(self, scope: Scope, outer: str) -> str:
+        """A flat nested quantifier's step (``_Quant._step_memo`` and
+        ``_advance``, ``_qtouch`` and ``_qbody`` inlined) on its fields in
+        locals (``_fields``), its context in ``c<key>``, the outer value in
+        ``outer``; sets ``ch<key>`` and returns the verdict's expression."""
+        w = self.w
+        k = scope.key
+        forall = scope.node.kind == "forall"
+        bad = not forall
+        idle = f"_qidle{k}"
+
+        def lookup(bits):
+            return (f"{idle}.get(({bits}, c{k})) or _idle_entry({idle}, _qbody{k}, _NOWHERE, "
+                    f"{bits}, ({outer},), I, c{k})")
+        w.line(f"if n - at{k} > 1 and (ac{k} or dl{k}):")
+        with w.indent():
+            self._fast_catch_up(scope, outer)
+        w.line(f"at{k} = n")
+        with self._names(env=[outer], out=f"o{k}"):
+            self._touch_lines(scope)
+        w.line(f"if c{k} != cx{k}:")
+        with w.indent():
+            w.line(f"cx{k} = c{k}")
+            w.line(f"td{k} = list(st{k})")
+            w.line(f"if o{k}:")
+            w.line(f"    td{k} += [y for y in o{k} if y not in st{k}]")
+            w.line(f"fr{k} = True")
+        w.line("else:")
+        with w.indent():
+            w.line(f"fr{k} = False")
+            w.line(f"td{k} = ac{k}")
+            w.line(f"if td{k}:")
+            w.line(f"    if o{k}:")
+            w.line(f"        td{k} = set(td{k})")
+            w.line(f"        td{k} |= o{k}")
+            w.line(f"elif o{k}:")
+            w.line(f"    td{k} = o{k}")
+            w.line(f"elif dl{k}:")
+            w.line(f"    td{k} = ()")
+            w.line("else:")
+            w.line(f"    td{k} = None  # every binding at a fixed point")
+        w.line(f"if td{k} is None:")
+        w.line(f"    ch{k} = False")
+        w.line("else:")
+        with w.indent():
+            w.line(f"ddo{k}, dvo{k} = dd{k}, dv{k}  # the unseen values' state before the step")
+            w.line(f"if fr{k} or dl{k}:")
+            with w.indent():
+                w.line(f"e = {lookup(f'dd{k}')}")
+                w.line(f"dd{k}, dv{k}, dl{k} = e[0], e[1], not e[2]")
+            w.line(f"na{k} = None")
+            w.line(f"for y{k} in td{k}:")
+            with w.indent():
+                w.line(f"kn{k} = st{k}.get(y{k})")
+                w.line(f"if y{k} in o{k}:")
+                with w.indent():
+                    w.line(f"if kn{k} is None:")
+                    w.line(f"    bits, wa{k} = ddo{k}, {forall!r}  # the new one counts from here")
+                    w.line("else:")
+                    w.line(f"    bits, wa{k} = kn{k}")
+                    with self._names(var=f"y{k}", env=[outer], ctx=f"c{k}", prefix=f"w{k}_"):
+                        self._body_lines(scope, inline=True)
+                    w.line(f"e = {lookup('nb')}")
+                    w.line("fixed = e[0] == nb and e[1] == verdict")
+                w.line("else:")
+                with w.indent():
+                    w.line(f"bits, wa{k} = kn{k}")
+                    w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
+                    w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
+                    w.line(f"    if {'' if bad else 'not '}wa{k}:")
+                    w.line(f"        nbad{k} -= 1")
+                    w.line("    continue")
+                    w.line(f"nb, verdict, fixed = {lookup('bits')}")
+                w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
+                with w.indent():
+                    w.line(f"if kn{k} is not None:")
+                    with w.indent():
+                        self._fast_keep_lines(scope)
+                    w.line("continue")
+                self._fast_keep_lines(scope, drop=False)
+            w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
+            w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
+        return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
+
+    def _fast_keep_lines(self, scope: Scope, drop: bool = True) -> None:
+        """After a nested binding ``y<key>``'s step to (``nb``, ``verdict``)
+        from verdict ``wa<key>``: ``drop``, forget it (it is in the unseen
+        values' new state); else keep its new state, interned, and note it
+        active unless its idle step is ``fixed``."""
+        w = self.w
+        k = scope.key
+        bad = not scope.node.kind == "forall"
+        if drop:
+            w.line(f"del st{k}[y{k}]")
+            w.line(f"if {'' if bad else 'not '}wa{k}:")
+            w.line(f"    nbad{k} -= 1")
+            return
+        w.line(f"if verdict != wa{k}:")
+        w.line(f"    nbad{k} += 1 if {'' if bad else 'not '}verdict else -1")
+        w.line("pair = (nb, verdict)")
+        w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
+        w.line("if not fixed:")
+        w.line(f"    if na{k} is None:")
+        w.line(f"        na{k} = [y{k}]")
+        w.line("    else:")
+        w.line(f"        na{k}.append(y{k})")
+
+    def _fast_catch_up(self, scope: Scope, outer: str) -> None:
+        """The idle steps a nested quantifier missed, under the context it had
+        (``_Quant._catch_up``): its parent left the binding alone (``lazy``)
+        because no event mentioned the parent's value and this context was
+        handed on unchanged. Idle-table lookups only: no event is read."""
+        w = self.w
+        k = scope.key
+        bad = not scope.node.kind == "forall"
+        idle = f"_qidle{k}"
+
+        def lookup(bits):
+            return (f"{idle}.get(({bits}, cx{k})) or _idle_entry({idle}, _qbody{k}, _NOWHERE, "
+                    f"{bits}, ({outer},), I, cx{k})")
+        w.line(f"for _ in range(n - at{k} - 1):  # the idle steps missed while left alone")
+        with w.indent():
+            w.line(f"if dl{k}:")
+            with w.indent():
+                w.line(f"e = {lookup(f'dd{k}')}")
+                w.line(f"ndd{k}, ndv{k}, dl{k} = e[0], e[1], not e[2]")
+            w.line("else:")
+            w.line(f"    ndd{k}, ndv{k} = dd{k}, dv{k}")
+            w.line(f"na{k} = None")
+            w.line(f"for y{k} in ac{k} or ():")
+            with w.indent():
+                w.line(f"bits, wa{k} = st{k}[y{k}]")
+                w.line(f"if wa{k} == dv{k} and bits == dd{k}:")
+                w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
+                w.line(f"    if {'' if bad else 'not '}wa{k}:")
+                w.line(f"        nbad{k} -= 1")
+                w.line("    continue")
+                w.line(f"nb, verdict, fixed = {lookup('bits')}")
+                w.line(f"if verdict == ndv{k} and nb == ndd{k}:")
+                with w.indent():
+                    self._fast_keep_lines(scope)
+                    w.line("continue")
+                self._fast_keep_lines(scope, drop=False)
+            w.line(f"dd{k}, dv{k} = ndd{k}, ndv{k}")
+            w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
+            w.line(f"if not (ac{k} or dl{k}):")
+            w.line("    break")
+
+    def _fast_step(self, scope: Scope) -> None:
+        """``_qfstep``: ``_FastQuant``'s step for ``scope`` (the rule of
+        ``_Quant.step`` with its ``lazy`` shortcut), the binding step, the
+        nested steps and the lazy test inlined. A binding is a tuple, built
+        again when stepped: made of atoms and one dict of atoms per nested
+        quantifier, the garbage collector stops tracking it."""
+        w = self.w
+        k = scope.key
+        forall = scope.node.kind == "forall"
+        bad = not forall
+        inners = list(scope.nested.values())
+        offsets = {s.key: fast_offset(j) for j, s in enumerate(inners)}
+        w.line(f"def _qfstep{k}(q, env, I, C):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one step of every binding '
+                   'that needs it; (verdict, changed)."""')
+            w.line(f"n = I[{self.clock_index['steps']}]")
+            self._touch_lines(scope)
+            w.line("states = q.states")
+            w.line("if C != q.ctx:")
+            with w.indent():
+                w.line("q.ctx = C")
+                w.line("todo = list(states)")
+                w.line("if out:")
+                w.line("    todo += [v for v in out if v not in states]")
+                w.line("fresh = True")
+            w.line("else:")
+            with w.indent():
+                w.line("fresh = False")
+                w.line("todo = q.active")
+                w.line("if todo:")
+                w.line("    if out:")
+                w.line("        todo = todo | out")
+                w.line("elif out:")
+                w.line("    todo = out")
+                w.line("elif not q.dlive:")
+                w.line("    return q.result, False  # every binding is at a fixed point")
+            w.line("default = q.default")
+            w.line("dverdict = q.dverdict")
+            w.line("settled = not (fresh or q.dlive)  # the unseen values' binding stays")
+            w.line("nbad = q.nbad")
+            w.line("active = set()")
+            w.line("changed = False")
+            w.comment("what an idle step hands the nested quantifiers (see lazy_ok)")
+            lazy_test = self._lazy_lines(scope, fast=True)
+            w.line("for x in todo:")
+            with w.indent():
+                w.line("rec = states.get(x)")
+                w.line("if rec is None:  # a copy of the unseen values' binding (_FastQuant)")
+                w.line("    rec = default")
+                w.line("    was = None")
+                w.line("else:")
+                w.line("    was = rec[0]")
+                for s in inners:
+                    o = offsets[s.key]
+                    w.line(f"{self._fields(s)} = rec[{o}:{o + 8}]")
+                w.line("if was is None:")
+                with w.indent():
+                    for s in inners:
+                        w.line(f"st{s.key} = {{}}")
+                self._fast_bind_lines(scope)
+                w.line("if was is None:")
+                with w.indent():
+                    w.line("ch = True")
+                    w.line(f"if {'' if bad else 'not '}verdict:")
+                    w.line("    nbad += 1")
+                w.line("else:")
+                with w.indent():
+                    w.line("if verdict != was:")
+                    w.line(f"    nbad += 1 if {'' if bad else 'not '}verdict else -1")
+                    w.line("    ch = True")
+                    # the unseen values' state: no nested value of its own, the same
+                    # unseen nested values' bits and verdict
+                    same = " and ".join(f"not st{s.key} and dd{s.key} == default[{o + 2}] "
+                                        f"and dv{s.key} == default[{o + 3}]"
+                                        for s in inners for o in [offsets[s.key]])
+                    w.line(f"if settled and verdict == dverdict and x not in out and {same}:")
+                    with w.indent():
+                        w.line("del states[x]  # in the unseen values' state, which stays")
+                        w.line(f"if {'' if bad else 'not '}verdict:")
+                        w.line("    nbad -= 1")
+                        w.line("changed = True")
+                        w.line("continue")
+                fields = ", ".join(self._fields(s) for s in inners)
+                w.line(f"states[x] = (verdict, {fields})")
+                w.line("if ch or x in out:")
+                with w.indent():
+                    w.line("changed = True")
+                    w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
+                    w.line("    active.add(x)")
+            w.line("q.nbad = nbad")
+            w.line("if fresh or q.dlive:")
+            with w.indent():
+                w.line(f"verdict, ch = _qfbind{k}(default, q.unseen, I, C, n)")
+                w.line("default[0] = verdict")
+                w.line("q.dlive = ch or verdict != dverdict")
+                w.line("q.dverdict = dverdict = verdict")
+                w.line("changed = changed or q.dlive")
+            w.line("q.active = active")
+            w.line("result = " + ("dverdict and nbad == 0" if forall else "dverdict or nbad > 0"))
+            w.line("changed = changed or result != q.result")
+            w.line("q.result = result")
+            w.line("return result, changed")
+        w.line()
+
+    def _fast_bind_lines(self, scope: Scope) -> None:
+        """The binding step of a ``fast_ok`` scope inlined: its nodes, each
+        nested quantifier's step on its local fields; sets ``verdict`` and
+        ``ch``."""
+        w = self.w
+        ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
+        changed = []
+        for k, node in enumerate(scope.nodes):
+            v = f"v{k}"
+            match node:
+                case ir.Pred(name=name, args=args):
+                    terms = [self._term(scope, a) for a in args]
+                    key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
+                    w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                    w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
+                case ir.Quantifier():
+                    inner = scope.nested[node]
+                    w.comment(f"{node.span} {self.snippet(node)}")
+                    w.line(f"c{inner.key} = "
+                           f"{context_text(inner, ref.__getitem__, self.pred_index)}")
+                    w.line(f"{v} = {self._fast_inner_lines(inner, 'x')}")
+                    changed.append(f"ch{inner.key}")
+                case _:  # pragma: no cover - refused by fast_ok
+                    raise SpecError.at(node.span, "cannot generate first-order code for "
+                                       f"{type(node).__name__}")
+            ref[node] = v
+        w.line(f"verdict = {ref[scope.node.body]}")
+        w.line(f"ch = {' or '.join(changed)}")
 
     def _lazy(self, scope: Scope) -> None:
         """``_qlazy``: whether the nested quantifiers of a binding just stepped
         were handed the context an idle step would hand them (see ``lazy_ok``)."""
         w = self.w
-        slot_of = {k: j for j, k in enumerate(self.layout(scope))}
-        ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
         w.line(f"def _qlazy{scope.key}(bits, C):")
         with w.indent():
             w.line('"""Whether idle steps would hand the nested quantifiers the contexts they '
                    'have now."""')
-            tests = []
-            for k, node in enumerate(scope.nodes):
-                v = f"v{k}"
-                match node:
-                    case ir.Pred():
-                        w.line(f"{v} = False")
-                    case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
-                        if any(c in scope.ids and c not in ref for c in ir.children(node)):
-                            continue  # reads a nested quantifier: no context needs it
-                        w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
-                    case _:
-                        continue
-                ref[node] = v
-            for k, node in enumerate(scope.nodes):
-                if isinstance(node, ir.Quantifier):
-                    ctx = context_text(scope.nested[node], ref.__getitem__, self.pred_index)
-                    tests.append(f"bits[{slot_of[k]}].ctx == {ctx}")
-            w.line(f"return {' and '.join(tests)}")
+            w.line(f"return {self._lazy_lines(scope)}")
         w.line()
+
+    def _lazy_lines(self, scope: Scope, fast: bool = False) -> str:
+        """The statements of ``_lazy`` (values ``v<index>`` read from ``C``);
+        returns the test, an expression of ``bits``. ``fast``: for
+        ``_qfstep`` (values ``z<index>``, the idle contexts ``zcx<key>``),
+        a test of the nested quantifiers' local fields ``cx<key>``."""
+        w = self.w
+        prefix = "z" if fast else "v"
+        slot_of = {k: j for j, k in enumerate(self.layout(scope))}
+        ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
+        tests = []
+        for k, node in enumerate(scope.nodes):
+            v = f"{prefix}{k}"
+            match node:
+                case ir.Pred():
+                    w.line(f"{v} = False")
+                case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                    if any(c in scope.ids and c not in ref for c in ir.children(node)):
+                        continue  # reads a nested quantifier: no context needs it
+                    w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
+                case _:
+                    continue
+            ref[node] = v
+        for k, node in enumerate(scope.nodes):
+            if isinstance(node, ir.Quantifier):
+                ctx = context_text(scope.nested[node], ref.__getitem__, self.pred_index)
+                if fast:  # computed once per step
+                    key = scope.nested[node].key
+                    w.line(f"zcx{key} = {ctx}")
+                    tests.append(f"cx{key} == zcx{key}")
+                else:
+                    tests.append(f"bits[{slot_of[k]}].ctx == {ctx}")
+        return " and ".join(tests)
 
     # -- state layout: one entry per temporal node and nested quantifier
 
@@ -204,8 +583,8 @@ class ScopeWriter:
         if isinstance(t, ir.Value):
             return repr(t.value)
         if t.name == scope.var:
-            return "x"
-        return f"env[{scope.env.index(t.name)}]"
+            return self.var_name
+        return self._env(scope.env.index(t.name))
 
     def _touch(self, scope: Scope) -> None:
         """The values of the variable that this step's events single out: those
@@ -214,134 +593,174 @@ class ScopeWriter:
         with it (``X != Y``) makes the values at its places count too, so the
         set may be larger than needed, never smaller."""
         w = self.w
-        linked = _linked_vars(scope)
         w.line(f"def _qtouch{scope.key}(env, I):")
         with w.indent():
-            w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
-            w.line("out = set()")
-            emitted = set()
-            for node in scope.all_nodes():
-                if isinstance(node, ir.Pred):
-                    for i, a in enumerate(node.args):
-                        if not (isinstance(a, ir.Var) and a.name in linked):
-                            continue
-                        checks = tuple(
-                            (j, ("env", scope.env.index(b.name)) if isinstance(b, ir.Var)
-                             else ("c", b.value))
-                            for j, b in enumerate(node.args)
-                            if j != i and (isinstance(b, ir.Value) or b.name in scope.env))
-                        key = (node.name, len(node.args), i, checks)
-                        if key not in emitted:
-                            emitted.add(key)
-                            self._touch_pred(node.name, len(node.args), i, checks)
-                elif isinstance(node, ir.TermCompare):
-                    for a, b in ((node.left, node.right), (node.right, node.left)):
-                        if isinstance(a, ir.Var) and a.name in linked:
-                            if isinstance(b, ir.Value):
-                                line = f"out.add({b.value!r})"
-                            elif b.name in scope.env:
-                                line = f"out.add(env[{scope.env.index(b.name)}])"
-                            else:
-                                continue
-                            if line not in emitted:
-                                emitted.add(line)
-                                w.line(line)
+            self._touch_lines(scope)
             w.line("return out")
         w.line()
+
+    def _touch_lines(self, scope: Scope) -> None:
+        """The statements of ``_touch``: the set ``out`` from ``env`` and ``I``."""
+        w = self.w
+        linked = _linked_vars(scope)
+        w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
+        out = self.out_name
+        w.line(f"{out} = set()")
+        emitted = set()
+        for node in scope.all_nodes():
+            if isinstance(node, ir.Pred):
+                for i, a in enumerate(node.args):
+                    if not (isinstance(a, ir.Var) and a.name in linked):
+                        continue
+                    checks = tuple(
+                        (j, ("env", scope.env.index(b.name)) if isinstance(b, ir.Var)
+                         else ("c", b.value))
+                        for j, b in enumerate(node.args)
+                        if j != i and (isinstance(b, ir.Value) or b.name in scope.env))
+                    key = (node.name, len(node.args), i, checks)
+                    if key not in emitted:
+                        emitted.add(key)
+                        self._touch_pred(node.name, len(node.args), i, checks)
+            elif isinstance(node, ir.TermCompare):
+                for a, b in ((node.left, node.right), (node.right, node.left)):
+                    if isinstance(a, ir.Var) and a.name in linked:
+                        if isinstance(b, ir.Value):
+                            line = f"{out}.add({b.value!r})"
+                        elif b.name in scope.env:
+                            line = f"{out}.add({self._env(scope.env.index(b.name))})"
+                        else:
+                            continue
+                        if line not in emitted:
+                            emitted.add(line)
+                            w.line(line)
 
     def _touch_pred(self, name: str, arity: int, i: int, checks) -> None:
         w = self.w
         src = f"I[{self.pred_index[name]}]"
+        out = self.out_name
         if arity == 1:
-            w.line(f"out.update({src})")
+            w.line(f"{out}.update({src})")
             return
-        tests = [f"t[{j}] == env[{c[1]}]" if c[0] == "env" else f"t[{j}] == {c[1]!r}"
+        tests = [f"t[{j}] == {self._env(c[1])}" if c[0] == "env" else f"t[{j}] == {c[1]!r}"
                  for j, c in checks]
         w.line(f"for t in {src}:")
         with w.indent():
             if tests:
                 w.line(f"if {' and '.join(tests)}:")
                 with w.indent():
-                    w.line(f"out.add(t[{i}])")
+                    w.line(f"{out}.add(t[{i}])")
             else:
-                w.line(f"out.add(t[{i}])")
+                w.line(f"{out}.add(t[{i}])")
 
-    def _body(self, scope: Scope) -> None:
+    def _body(self, scope: Scope, fast: bool = False) -> None:
+        """``_qbody``: one binding's step; ``fast``: ``_qfbind``, the same on
+        a ``_FastQuant`` binding (a list [verdict, nested quantifier, ...]
+        updated in place; the scope has no temporal node: see ``fast_ok``)."""
+        w = self.w
+        if fast:
+            w.line(f"def _qfbind{scope.key}(bits, x, I, C, n):")
+        else:
+            w.line(f"def _qbody{scope.key}(bits, x, env, I, C):")
+        with w.indent():
+            if fast:
+                w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step in '
+                       'place; (verdict, changed)."""')
+            else:
+                w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step; '
+                       '(new bits, verdict, changed)."""')
+            self._body_lines(scope, fast)
+        w.line()
+
+    def _body_lines(self, scope: Scope, fast: bool = False, inline: bool = False) -> None:
+        """The statements of ``_body``, reading ``bits``, ``x``, ``env``, ``I``,
+        ``C`` (and ``n`` when ``fast``). ``inline``: for pasting into a
+        generated loop, ending in assignments instead of a return: ``nb`` and
+        ``verdict`` (a flat scope), or ``verdict`` and ``ch`` (``fast``)."""
         w = self.w
         layout = self.layout(scope)
         slot_of = {k: j for j, k in enumerate(layout)}
-        w.line(f"def _qbody{scope.key}(bits, x, env, I, C):")
-        with w.indent():
-            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step; '
-                   '(new bits, verdict, changed)."""')
-            ref = {}
-            for j, h in enumerate(scope.hoisted):
-                ref[h] = f"C[{j}]"
-            news = {}
-            changed = []
-            last_line = None
-            for k, node in enumerate(scope.nodes):
-                if node.span is not None and node.span.line != last_line:
-                    w.comment(f"{node.span} {self.snippet(node)}")
-                    last_line = node.span.line
-                v = f"v{k}"
-                ref[node] = v
+        ref = {}
+        for j, h in enumerate(scope.hoisted):
+            ref[h] = f"{self.ctx_name}[{j}]"
+        news = {}
+        changed = []
+        last_line = None
+        for k, node in enumerate(scope.nodes):
+            if node.span is not None and node.span.line != last_line:
+                w.comment(f"{node.span} {self.snippet(node)}")
+                last_line = node.span.line
+            v = f"{self.prefix}{k}"
+            ref[node] = v
 
-                def r(n):
-                    return ref[n]
-                match node:
-                    case ir.Pred(name=name, args=args):
-                        terms = [self._term(scope, a) for a in args]
-                        key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
-                        w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
-                    case ir.TermCompare(op=op, left=a, right=b):
-                        w.line(f"{v} = {self._term(scope, a)} {op} {self._term(scope, b)}")
-                    case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
-                        w.line(f"{v} = {stateless_expr(node, r, SCALAR)}")
-                    case ir.Previously(arg=a):
-                        w.line(f"{v} = bits[{slot_of[k]}]")
-                        news[k] = r(a)
-                    case ir.Once(arg=a, interval=None):
-                        w.line(f"{v} = bits[{slot_of[k]}] or {r(a)}")
-                        news[k] = v
-                    case ir.Historically(arg=a, interval=None):
-                        w.line(f"{v} = bits[{slot_of[k]}] and {r(a)}")
-                        news[k] = v
-                    case ir.Since(left=a, right=b, interval=None):
-                        w.line(f"{v} = {r(b)} or ({r(a)} and bits[{slot_of[k]}])")
-                        news[k] = v
-                    case ir.Once(arg=a, interval=i):
-                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
-                               f"True, {r(a)}, {self._bounds(i)})")
-                        news[k] = f"s{k}"
-                    case ir.Historically(arg=a, interval=i):
-                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
-                               f"True, not {r(a)}, {self._bounds(i)})")
-                        w.line(f"{v} = not {v}")
-                        news[k] = f"s{k}"
-                    case ir.Since(left=a, right=b, interval=i):
-                        w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
-                               f"{r(a)}, {r(b)}, {self._bounds(i)})")
-                        news[k] = f"s{k}"
-                    case ir.Quantifier():
-                        inner = scope.nested[node]
-                        ctx = context_text(inner, ref.__getitem__, self.pred_index)
-                        # a flat inner scope's memo step directly (it checks exhaustive)
-                        step = "_step_memo" if idle_memo_ok(inner) else "step"
-                        w.line(f"{v}, ch{k} = bits[{slot_of[k]}].{step}(env + (x,), I, {ctx})")
-                        news[k] = f"bits[{slot_of[k]}]"
-                        changed.append(f"ch{k}")
-                    case _:
-                        raise SpecError.at(node.span, "cannot generate first-order code for "
-                                           f"{type(node).__name__}")
-            new_bits = "".join(news[k] + ", " for k in layout)
-            w.line(f"nb = ({new_bits})")
-            root = ref[scope.node.body]
-            # A binding with a live window reads the clock: it is never at a fixed point.
-            changed += [f"_w_live({news[k]})" for k in layout
-                        if getattr(scope.nodes[k], "interval", None) is not None]
-            w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
-        w.line()
+            def r(n):
+                return ref[n]
+            match node:
+                case ir.Pred(name=name, args=args):
+                    terms = [self._term(scope, a) for a in args]
+                    key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
+                    w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                case ir.TermCompare(op=op, left=a, right=b):
+                    w.line(f"{v} = {self._term(scope, a)} {op} {self._term(scope, b)}")
+                case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                    w.line(f"{v} = {stateless_expr(node, r, SCALAR)}")
+                case ir.Previously(arg=a):
+                    w.line(f"{v} = bits[{slot_of[k]}]")
+                    news[k] = r(a)
+                case ir.Once(arg=a, interval=None):
+                    w.line(f"{v} = bits[{slot_of[k]}] or {r(a)}")
+                    news[k] = v
+                case ir.Historically(arg=a, interval=None):
+                    w.line(f"{v} = bits[{slot_of[k]}] and {r(a)}")
+                    news[k] = v
+                case ir.Since(left=a, right=b, interval=None):
+                    w.line(f"{v} = {r(b)} or ({r(a)} and bits[{slot_of[k]}])")
+                    news[k] = v
+                case ir.Once(arg=a, interval=i):
+                    w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                           f"True, {r(a)}, {self._bounds(i)})")
+                    news[k] = f"s{k}"
+                case ir.Historically(arg=a, interval=i):
+                    w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                           f"True, not {r(a)}, {self._bounds(i)})")
+                    w.line(f"{v} = not {v}")
+                    news[k] = f"s{k}"
+                case ir.Since(left=a, right=b, interval=i):
+                    w.line(f"s{k}, {v} = _w_since(bits[{slot_of[k]}], {self._clock(i)}, "
+                           f"{r(a)}, {r(b)}, {self._bounds(i)})")
+                    news[k] = f"s{k}"
+                case ir.Quantifier() if fast:
+                    inner = scope.nested[node]
+                    ctx = context_text(inner, ref.__getitem__, self.pred_index)
+                    w.line(f"{v}, ch{k} = _qfin{inner.key}(bits, (x,), I, {ctx}, n)")
+                    changed.append(f"ch{k}")
+                case ir.Quantifier():
+                    inner = scope.nested[node]
+                    ctx = context_text(inner, ref.__getitem__, self.pred_index)
+                    # a flat inner scope's memo step directly (it checks exhaustive)
+                    step = "_step_memo" if idle_memo_ok(inner) else "step"
+                    w.line(f"{v}, ch{k} = bits[{slot_of[k]}].{step}(env + (x,), I, {ctx})")
+                    news[k] = f"bits[{slot_of[k]}]"
+                    changed.append(f"ch{k}")
+                case _:
+                    raise SpecError.at(node.span, "cannot generate first-order code for "
+                                       f"{type(node).__name__}")
+        root = ref[scope.node.body]
+        if fast:
+            if inline:
+                w.line(f"verdict = {root}")
+                w.line(f"ch = {' or '.join(changed)}")
+            else:
+                w.line(f"return {root}, {' or '.join(changed)}")
+            return
+        new_bits = "".join(news[k] + ", " for k in layout)
+        w.line(f"nb = ({new_bits})")
+        if inline:
+            w.line(f"verdict = {root}")
+            return
+        # A binding with a live window reads the clock: it is never at a fixed point.
+        changed += [f"_w_live({news[k]})" for k in layout
+                    if getattr(scope.nodes[k], "interval", None) is not None]
+        w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
 
     def _clock(self, interval: ir.Interval) -> str:
         return f"I[{self.clock_index[interval.unit]}]"
@@ -353,10 +772,49 @@ class ScopeWriter:
 
 def quant_constructor(scope: Scope, steps_index: int) -> str:
     """The expression that makes a fresh ``_Quant`` for ``scope``
-    (``steps_index``: where the step count is in ``I``)."""
+    (``steps_index``: where the step count is in ``I``), or a ``_FastQuant``
+    where ``fast_ok`` (unless ``_Quant.exhaustive`` or ``_FastQuant.enabled``
+    is off, for tests: the generic path)."""
     lazy = f"_qlazy{scope.key}" if lazy_ok(scope) else "None"
-    return (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, _qtouch{scope.key}, "
-            f"_qinit{scope.key}, _qidle{scope.key}, {lazy}, {steps_index})")
+    generic = (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, "
+               f"_qtouch{scope.key}, _qinit{scope.key}, _qidle{scope.key}, {lazy}, "
+               f"{steps_index})")
+    if not fast_ok(scope):
+        return generic
+    scopes = "".join(f"_qsc{s.key}, " for s in scope.nested.values())
+    return (f"(_QF{scope.key}({scope.node.kind == 'forall'!r}, _qfbind{scope.key}, "
+            f"({scopes}), {steps_index}) "
+            f"if _FastQuant.enabled and not _Quant.exhaustive else {generic})")
+
+
+def fast_offset(j: int) -> int:
+    """Where the fields of the ``j``-th nested quantifier start in a
+    ``_FastQuant`` binding (after its verdict; ``_FQ_FIELDS`` each)."""
+    return 1 + 8 * j
+
+
+def fast_ok(scope: Scope) -> bool:
+    """Whether a top-level scope gets a ``_FastQuant``: its step generated
+    as one function (``_qfstep``), the binding step and its nested
+    quantifiers' steps inlined on plain values (a binding is one tuple, each
+    nested quantifier eight of its fields), instead of the generic
+    ``_Quant.step`` -> body -> ``_step_memo`` -> touch -> ``_advance`` ->
+    body calls on one ``_Quant`` object per nested quantifier and binding.
+
+    The fragment is ``lazy_ok``'s: no temporal node in the scope itself (a
+    binding's state is its nested quantifiers' states), no comparison, nested
+    quantifiers flat (``idle_memo_ok``) with every atom mentioning the
+    scope's variable and a context of atoms and enclosing values, and an idle
+    verdict that does not decide the quantifier. The generated code takes
+    the same steps on the same states as ``_Quant`` with its skipping rule,
+    idle tables and lazy bindings (statement for statement: ``step``,
+    ``_step_memo``, ``_advance``, ``_catch_up``); ``_rebind`` and
+    ``_mentions`` are no-ops in the fragment, since the unseen values'
+    binding never has a nested value of its own (no event holds its value,
+    and every nested atom mentions it), so a new binding is a copy of it with
+    empty dicts. The tests check it against the generic path, the exhaustive
+    one and the reference. Everything else keeps the generic ``_Quant``."""
+    return lazy_ok(scope)
 
 
 def _idle_value(scope: Scope, node: ir.Node):
