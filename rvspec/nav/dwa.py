@@ -35,12 +35,33 @@ class Decision:
     goal_distance: float  # the field's distance to the sub-goal from where the robot was
 
 
-def _distinct_sorted(values: np.ndarray) -> np.ndarray:
-    """`np.unique` of values already in ascending order."""
-    keep = np.empty(values.size, dtype=bool)
-    keep[0] = True
-    np.not_equal(values[1:], values[:-1], out=keep[1:])
-    return values[keep]
+def _window_values(base: float, steps: list[float], lo: float, hi: float) -> np.ndarray:
+    """The distinct values of np.clip(base + steps, lo, hi), ascending (steps ascending),
+    worked out on Python floats: the same IEEE additions and the same comparisons as numpy's
+    (clip keeps a value unless it is below lo or above hi; -0.0 and 0.0 count as equal when
+    duplicates are dropped, the first one kept), without numpy's per-call cost."""
+    out = []
+    for step in steps:
+        a = base + step
+        a = lo if a < lo else hi if a > hi else a
+        if not out or a != out[-1]:
+            out.append(a)
+    return np.array(out)
+
+
+# a memo of the rollouts' parts is cleared when it holds this many keys (a robot's speeds and
+# turn rates take few distinct values, so this is seldom reached)
+_MEMO_SIZE = 4096
+
+
+def _memo(store: dict, key: tuple, part: tuple) -> tuple:
+    """Keep `part` (arrays made read-only: they are shared by every later call) under `key`."""
+    if len(store) >= _MEMO_SIZE:
+        store.clear()
+    for a in part:
+        a.flags.writeable = False
+    store[key] = part
+    return part
 
 
 class _FutureRows:
@@ -99,6 +120,12 @@ class TrajectoryPlanner:
         self.w_heading = planner.weight_heading
         self.clearance_cap = planner.clearance_cap
         self._rows_by_size: dict[tuple[int, int], _FutureRows] = {}
+        # the rollouts' parts that depend on the speed alone or on the turn rate alone are
+        # pure functions of it (and of the constants above): kept per value, see `rollouts`
+        self._dv_list = self.dv_steps.tolist()
+        self._dw_list = self.dw_steps.tolist()
+        self._speeds_memo: dict[tuple[float, float], tuple] = {}
+        self._turns_memo: dict[tuple[float, float], tuple] = {}
         # per step of a rollout: its time, and how much a full brake has taken off the speed
         # and the turn rate by then (`dynamics.brake_ramp`'s, made once)
         k = np.arange(self.steps)[None, :]
@@ -119,10 +146,59 @@ class TrajectoryPlanner:
     def _window_axes(self, v: float, omega: float) -> tuple[np.ndarray, np.ndarray]:
         """The window's distinct speeds and turn rates, ascending; its commands are all
         their pairs."""
-        return (
-            _distinct_sorted(np.clip(v + self.dv_steps, 0.0, self.v_max)),
-            _distinct_sorted(np.clip(omega + self.dw_steps, -self.w_max, self.w_max)),
-        )
+        return self._speed_part(v)[0], self._turn_part(omega)[0]
+
+    def _speed_part(self, v: float) -> tuple:
+        """What the rollouts take from the speed alone (kept per speed, see `_memo`): the
+        window's speeds, the first-step speeds (plus braking from now), the speed profiles
+        (held, then braking from each speed and from now) times dt, and speeds times t."""
+        key = (v, math.copysign(1.0, v))  # 0.0 and -0.0 are equal as keys, not as inputs
+        part = self._speeds_memo.get(key)
+        if part is None:
+            speeds = _window_values(v, self._dv_list, 0.0, self.v_max)
+            n_v, steps = speeds.size, self.steps
+            t, brake_v, _ = self._ramps
+            v0 = np.empty(n_v + 1)
+            v0[:n_v] = speeds
+            v0[n_v] = max(0.0, v - self.a_max * self.dt)
+            # the same discrete brake as executed (and as other robots are predicted with)
+            speed_profiles = np.empty((2 * n_v + 1, steps))
+            speed_profiles[:n_v] = speeds[:, None]
+            np.maximum(0.0, v0[:, None] - brake_v, out=speed_profiles[n_v:])
+            part = _memo(self._speeds_memo, key, (speeds, v0, speed_profiles * self.dt, speeds[:, None] * t))
+        return part
+
+    def _turn_part(self, omega: float) -> tuple:
+        """What the rollouts take from the turn rate alone (kept per turn rate, see `_memo`):
+        the window's turn rates, the first-step turn rates (plus braking from now), the half
+        turns per step (constant turns, then fading from each turn rate and from now), their
+        sincs, the fading turns' heading before each step relative to now, and twice the half
+        turns (the heading change)."""
+        key = (omega, math.copysign(1.0, omega))
+        part = self._turns_memo.get(key)
+        if part is None:
+            turn_rates = _window_values(omega, self._dw_list, -self.w_max, self.w_max)
+            n_w, steps, dt = turn_rates.size, self.steps, self.dt
+            t, _, brake_w = self._ramps
+            w0 = np.empty(n_w + 1)
+            w0[:n_w] = turn_rates
+            w0[n_w] = math.copysign(max(0.0, abs(omega) - self.alpha_max * dt), omega)
+            w0c = w0[:, None]
+            fading = np.sign(w0c) * np.maximum(0.0, np.abs(w0c) - brake_w)
+            # half turns: rows 0..n_w-1 of the constant turns (closed form), then the n_w + 1
+            # fading profiles (step by step)
+            half = np.empty((2 * n_w + 1, steps))
+            np.multiply(0.5 * turn_rates[:, None], t, out=half[:n_w])
+            np.multiply(0.5 * fading, dt, out=half[n_w:])
+            fade_half = half[n_w:]
+            start = np.empty((n_w + 1, steps))
+            start[:, 0] = 0.0
+            np.cumsum((2.0 * fade_half)[:, :-1], axis=1, out=start[:, 1:])
+            nonzero = half != 0
+            sinc = np.where(nonzero, np.sin(half) / np.where(nonzero, half, 1.0), 1.0)
+            part = _memo(self._turns_memo, key, (turn_rates, w0, half, sinc, start, 2.0 * fade_half,
+                                                   2.0 * half[:n_w]))
+        return part
 
     def _rows(self, n_v: int, n_w: int) -> _FutureRows:
         rows = self._rows_by_size.get((n_v, n_w))
@@ -139,49 +215,28 @@ class TrajectoryPlanner:
 
         The numbers are `dynamics.rollout_grid` for rows 0..N-1 and `dynamics.brake_ramp`
         then `dynamics.rollout_profile` for the rest, operation for operation; fused here so
-        that the turning of both (the sines) is one array and the constants are made once."""
-        speeds, turn_rates = self._window_axes(v, omega)
+        that the turning of both (the sines) is one array and the constants are made once.
+        What depends on the speed alone or on the turn rate alone (`_speed_part`,
+        `_turn_part`: the window's axes, the speed profiles, the half turns and their sincs)
+        is computed once per value and kept: the same operations on the same inputs, so the
+        same numbers; only the pose's part (headings, sines, positions) is made per call."""
+        speeds, v0, profiles_dt, speeds_t = self._speed_part(v)
+        turn_rates, w0, half, sinc, fade_start, fade_turn, held_turn = self._turn_part(omega)
         n_v, n_w = speeds.size, turn_rates.size
         n = n_v * n_w
         rows = self._rows(n_v, n_w)
-        dt, steps = self.dt, self.steps
-        t, brake_v, brake_w = self._ramps
-        v_brake = max(0.0, v - self.a_max * dt)
-        w_brake = math.copysign(max(0.0, abs(omega) - self.alpha_max * dt), omega)
-        # a future's turning depends on its turn rate only, its braking on its speed only:
-        # each is worked out once per distinct value (the last one: braking from now)
-        v0 = np.empty(n_v + 1)
-        v0[:n_v] = speeds
-        v0[n_v] = v_brake
-        w0 = np.empty(n_w + 1)
-        w0[:n_w] = turn_rates
-        w0[n_w] = w_brake
-        # the same discrete brake as executed (and as other robots are predicted with)
-        speed_profiles = np.empty((2 * n_v + 1, steps))
-        speed_profiles[:n_v] = speeds[:, None]
-        np.maximum(0.0, v0[:, None] - brake_v, out=speed_profiles[n_v:])
-        w0c = w0[:, None]
-        fading = np.sign(w0c) * np.maximum(0.0, np.abs(w0c) - brake_w)
-        # half turns: rows 0..n_w-1 of the constant turns (closed form), then the n_w + 1
-        # fading profiles (step by step)
-        half = np.empty((2 * n_w + 1, steps))
-        np.multiply(0.5 * turn_rates[:, None], t, out=half[:n_w])
-        np.multiply(0.5 * fading, dt, out=half[n_w:])
+        steps = self.steps
+        # what follows depends on the pose: the headings, their sines and the positions
         fade_half = half[n_w:]
-        start = np.empty((n_w + 1, steps))
-        start[:, 0] = 0.0
-        np.cumsum((2.0 * fade_half)[:, :-1], axis=1, out=start[:, 1:])
-        start = heading + start
+        start = heading + fade_start
         mid = np.empty_like(half)
         np.add(heading, half[:n_w], out=mid[:n_w])
         np.add(start, fade_half, out=mid[n_w:])
-        nonzero = half != 0
-        sinc = np.where(nonzero, np.sin(half) / np.where(nonzero, half, 1.0), 1.0)
         sin, cos = np.sin(mid), np.cos(mid)
-        end = start + 2.0 * fade_half
+        end = start + fade_turn
         # compass headings, in (constant turns, fading from now, fading from each turn)
         headings = np.empty((2 * n_w + 1, steps))
-        np.add(heading, 2.0 * half[:n_w], out=headings[:n_w])
+        np.add(heading, held_turn, out=headings[:n_w])
         headings[n_w] = end[n_w]
         headings[n_w + 1 :] = end[:n_w]
         degrees = compass_degrees(headings)
@@ -189,13 +244,13 @@ class TrajectoryPlanner:
         ys = np.empty_like(xs)
         hs = np.empty_like(xs)
         # rows 0..N-1, held commands: chord of the arc v t sinc(omega t / 2), along h + omega t / 2
-        chord = (speeds[:, None] * t)[:, None, :] * sinc[:n_w]  # (speeds, turn rates, steps)
+        chord = speeds_t[:, None, :] * sinc[:n_w]  # (speeds, turn rates, steps)
         np.add(x, chord * sin[:n_w], out=xs[:n].reshape(chord.shape))
         np.add(y, chord * cos[:n_w], out=ys[:n].reshape(chord.shape))
         hs[:n].reshape(chord.shape)[...] = headings[:n_w]
         # rows N..3N, per-step profiles: each row's speeds and turning by index
         turn = rows.profile_turn
-        chord = speed_profiles[rows.profile_speed] * dt * sinc[n_w:][turn]
+        chord = profiles_dt[rows.profile_speed] * sinc[n_w:][turn]
         np.cumsum(chord * sin[n_w:][turn], axis=1, out=xs[n:])
         np.cumsum(chord * cos[n_w:][turn], axis=1, out=ys[n:])
         np.add(x, xs[n:], out=xs[n:])

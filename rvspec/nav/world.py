@@ -53,16 +53,17 @@ def points_in_polygon(x: np.ndarray, y: np.ndarray, edges: np.ndarray, bbox=None
         idx = np.flatnonzero((px >= bbox[0]) & (px <= bbox[2]) & (py >= bbox[1]) & (py <= bbox[3]))
         if idx.size == 0:
             return out.reshape(shape)
-        px = px[idx, None]
-        py = py[idx, None]
+        px = px[None, idx]
+        py = py[None, idx]
     else:
         idx = None
-        px = px[:, None]
-        py = py[:, None]
-    x1, y1, y2 = edges[:, 0], edges[:, 1], edges[:, 3]
-    slope = _edge_slopes(edges) if slopes is None else slopes
+        px = px[None, :]
+        py = py[None, :]
+    # (edges, points): the parity runs over the outer axis, one elementwise pass per edge
+    x1, y1, y2 = edges[:, 0:1], edges[:, 1:2], edges[:, 3:4]
+    slope = (_edge_slopes(edges) if slopes is None else slopes)[:, None]
     crossings = ((y1 > py) != (y2 > py)) & (px < x1 + (py - y1) * slope)
-    inside = np.bitwise_xor.reduce(crossings, axis=1)
+    inside = np.bitwise_xor.reduce(crossings, axis=0)
     if idx is None:
         return inside.reshape(shape)
     out[idx] = inside
@@ -99,23 +100,34 @@ class SegmentSet:
         return len(self.segments)
 
     def subset(self, index: np.ndarray) -> SegmentSet:
+        if not hasattr(self, "_packed"):
+            # the per-segment arrays side by side, so that a subset is one gather
+            self._packed = np.hstack([self.segments, np.column_stack([self.ax, self.ay, self.dx, self.dy,
+                                                                      self.inv_length2])])
+        packed = self._packed[index]
         part = SegmentSet.__new__(SegmentSet)
-        for name in ("segments", "ax", "ay", "dx", "dy", "inv_length2"):
-            setattr(part, name, getattr(self, name)[index])
+        part._packed = packed
+        part.segments = packed[:, :4]
+        part.ax, part.ay, part.dx, part.dy, part.inv_length2 = packed[:, 4:].T
         return part
 
     def distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Distance from each point to the nearest segment (inf when there are none)."""
         if len(self) == 0:
             return np.full(np.shape(x), np.inf)
-        px = np.asarray(x, dtype=float)[..., None]
-        py = np.asarray(y, dtype=float)[..., None]
-        rx = px - self.ax
-        ry = py - self.ay
-        t = np.minimum(np.maximum((rx * self.dx + ry * self.dy) * self.inv_length2, 0.0), 1.0)
-        ex = rx - t * self.dx
-        ey = ry - t * self.dy
-        return np.sqrt(np.min(ex * ex + ey * ey, axis=-1))
+        shape = np.shape(x)
+        # (segments, points): the minimum runs over the outer axis, one elementwise pass per
+        # segment (a reduction over a short inner axis costs a call per point); the minimum
+        # is exact, so the order does not change it
+        px = np.ravel(np.asarray(x, dtype=float))[None, :]
+        py = np.ravel(np.asarray(y, dtype=float))[None, :]
+        rx = px - self.ax[:, None]
+        ry = py - self.ay[:, None]
+        dx, dy = self.dx[:, None], self.dy[:, None]
+        t = np.minimum(np.maximum((rx * dx + ry * dy) * self.inv_length2[:, None], 0.0), 1.0)
+        ex = rx - t * dx
+        ey = ry - t * dy
+        return np.sqrt(np.min(ex * ex + ey * ey, axis=0)).reshape(shape)
 
 
 @dataclass(frozen=True)
@@ -289,6 +301,7 @@ class MapIndex:
         self.nx = int(math.ceil((x1 - x0) / resolution))
         self.ny = int(math.ceil((y1 - y0) / resolution))
         self.slack = resolution * math.sqrt(0.5)
+        self._axis_sizes = np.array([self.ny, self.nx], dtype=np.uintp)
         cx = x0 + (np.arange(self.nx) + 0.5) * resolution
         cy = y0 + (np.arange(self.ny) + 0.5) * resolution
         gx, gy = (a.ravel() for a in np.meshgrid(cx, cy))
@@ -312,10 +325,20 @@ class MapIndex:
 
     def cells(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Flat cell index of each point, -1 outside the grid."""
-        i = np.floor((y - self.y0) / self.res).astype(np.intp)
-        j = np.floor((x - self.x0) / self.res).astype(np.intp)
-        ok = (i >= 0) & (i < self.ny) & (j >= 0) & (j < self.nx)
-        return np.where(ok, i * self.nx + j, -1)
+        # y and x side by side, so that each step is one array operation for both (the same
+        # arithmetic per element as two separate passes)
+        x = np.asarray(x, dtype=float)
+        ji = np.empty((2,) + x.shape)
+        np.subtract(y, self.y0, out=ji[0])
+        np.subtract(x, self.x0, out=ji[1])
+        np.divide(ji, self.res, out=ji)
+        np.floor(ji, out=ji)
+        ij = ji.astype(np.intp)
+        # as unsigned, a negative index is larger than any bound: one comparison per axis
+        on_grid = ij.view(np.uintp) < self._axis_sizes.reshape((2,) + (1,) * x.ndim)
+        flat = ij[0] * self.nx
+        flat += ij[1]
+        return np.where(on_grid[0] & on_grid[1], flat, -1)
 
     def cell(self, x: float, y: float) -> int:
         """`cells` of one point."""

@@ -116,13 +116,66 @@ def test_one_way_lane_is_never_driven_the_wrong_way(office, setup):
     assert float(field(poses[-1][0], poses[-1][1])) < float(field(20.0, 25.0)) - 15
 
 
+def _distinct_sorted(values):
+    keep = np.empty(values.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(values[1:], values[:-1], out=keep[1:])
+    return values[keep]
+
+
+def _window_axes_numpy(planner, v, omega):
+    """The window's axes by numpy's clip and a not-equal mask (the planner's former code)."""
+    return (_distinct_sorted(np.clip(v + planner.dv_steps, 0.0, planner.v_max)),
+            _distinct_sorted(np.clip(omega + planner.dw_steps, -planner.w_max, planner.w_max)))
+
+
+def test_window_axes_on_python_floats_are_numpys_bit_for_bit(office, setup):
+    world, module = setup
+    rng = np.random.default_rng(12)
+    for grid in (None, (3, 5), (1, 1), (20, 20)):
+        planner = _planner(office, world, module, grid)
+        eps = np.finfo(float).eps
+        speeds = [0.0, -0.0, planner.v_max, planner.v_max * (1 - eps), 1e-300, -1e-17,
+                  *rng.uniform(0, planner.v_max, 20)]
+        turns = [0.0, -0.0, planner.w_max, -planner.w_max, 1e-17, -2.7755575615628914e-17,
+                 *rng.uniform(-planner.w_max, planner.w_max, 20)]
+        # values one brake step from a limit or from zero, where clipping makes duplicates
+        speeds += [planner.a_max * planner.dt * k for k in (0.5, 1.0, 2.0)]
+        turns += [planner.w_max - planner.alpha_max * planner.dt, -planner.alpha_max * planner.dt]
+        for v, w in zip(speeds, turns, strict=False):
+            for got, want in zip(planner._window_axes(float(v), float(w)), _window_axes_numpy(planner, v, w),
+                                 strict=True):
+                assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), (v, w)
+
+
+def test_rollouts_from_kept_parts_are_the_rollouts_of_a_fresh_planner(office, setup):
+    # the speed and turn-rate parts are kept per value: later calls with the same speed or
+    # turn rate and another pose reuse them and must give what a planner without them gives
+    world, module = setup
+    rng = np.random.default_rng(13)
+    planner = _planner(office, world, module)
+    speeds = [0.0, planner.v_max, 2.5]
+    turns = [0.0, -0.0, 0.3, -planner.w_max]
+    for _ in range(40):
+        v, w = float(rng.choice(speeds)), float(rng.choice(turns))
+        pose = (float(rng.uniform(0, 100)), float(rng.uniform(0, 55)), float(rng.uniform(-20, 20)), v, w)
+        got = planner.rollouts(*pose)
+        fresh = _planner(office, world, module).rollouts(*pose)
+        for a, b in zip(got, fresh, strict=True):
+            assert a.tobytes() == b.tobytes(), pose
+    assert len(planner._speeds_memo) == 3 and len(planner._turns_memo) <= 4
+    # what is kept cannot be changed by a caller
+    with pytest.raises(ValueError):
+        planner._speed_part(0.0)[0][0] = 1.0
+
+
 def _rollouts_from_dynamics(planner, x, y, heading, v, omega):
     """The trajectory layer's futures composed from the public `dynamics` functions, as the
     planner computed them before its rollouts were fused (the reference of the fused ones)."""
     from rvspec.nav.dwa import _FutureRows
     from rvspec.nav.dynamics import brake_ramp, compass_degrees, rollout_grid, rollout_profile
 
-    speeds, turn_rates = planner._window_axes(v, omega)
+    speeds, turn_rates = _window_axes_numpy(planner, v, omega)
     rows = _FutureRows(speeds.size, turn_rates.size)
     xs, ys, hs = rollout_grid(x, y, heading, speeds, turn_rates, planner.dt, planner.steps)
     v_brake = max(0.0, v - planner.a_max * planner.dt)

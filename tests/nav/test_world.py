@@ -229,3 +229,84 @@ def test_field_reading_is_the_per_axis_reading_bit_for_bit(world):
     assert np.array_equal(field(x, y), _interpolate_per_axis(field, field.grid, x, y))
     assert np.array_equal(field.way_and_distance(x, y, lane), _interpolate_per_axis(field, field.way, x, y, lane))
     assert float(field(20.0, 25.15)) == float(_interpolate_per_axis(field, field.grid, 20.0, 25.15))
+
+
+def _distance_points_outer(segs, x, y):
+    """`SegmentSet.distance` with the points as the outer axis and the minimum over an inner
+    axis of segments (its former layout): the reference of the segments-outer one."""
+    px = np.asarray(x, dtype=float)[..., None]
+    py = np.asarray(y, dtype=float)[..., None]
+    rx = px - segs.ax
+    ry = py - segs.ay
+    t = np.minimum(np.maximum((rx * segs.dx + ry * segs.dy) * segs.inv_length2, 0.0), 1.0)
+    ex = rx - t * segs.dx
+    ey = ry - t * segs.dy
+    return np.sqrt(np.min(ex * ex + ey * ey, axis=-1))
+
+
+def test_wall_distance_with_segments_outer_is_the_points_outer_layout_bit_for_bit(world, points):
+    x, y = points
+    rng = np.random.default_rng(4)
+    for segs in (world.walls, world.walls_near(46.0, 28.0, 12.0), world.walls.subset(np.array([3]))):
+        for shape in ((2000,), (40, 10), (1,), (0,)):
+            k = int(np.prod(shape))
+            px, py = x[:k].reshape(shape), y[:k].reshape(shape)
+            got = segs.distance(px, py)
+            assert got.shape == shape and got.tobytes() == _distance_points_outer(segs, px, py).tobytes()
+        # on a wall's end and on a wall itself (distance 0)
+        a = segs.segments[int(rng.integers(len(segs)))]
+        px = np.array([a[0], 0.5 * (a[0] + a[2])])
+        py = np.array([a[1], 0.5 * (a[1] + a[3])])
+        assert segs.distance(px, py).tobytes() == _distance_points_outer(segs, px, py).tobytes()
+
+
+def test_wall_subset_is_the_segments_picked(world):
+    pick = np.array([0, 5, 7, len(world.walls) - 1])
+    part = world.walls.subset(pick)
+    for name in ("segments", "ax", "ay", "dx", "dy", "inv_length2"):
+        assert np.array_equal(getattr(part, name), getattr(world.walls, name)[pick]), name
+    again = part.subset(np.array([1, 3]))
+    assert np.array_equal(again.segments, world.walls.segments[pick[[1, 3]]])
+
+
+def _polygon_points_outer(x, y, edges, bbox):
+    """`points_in_polygon` with the parity over an inner axis of edges (its former layout)."""
+    shape = np.shape(x)
+    px, py = np.ravel(x), np.ravel(y)
+    out = np.zeros(px.size, dtype=bool)
+    idx = np.flatnonzero((px >= bbox[0]) & (px <= bbox[2]) & (py >= bbox[1]) & (py <= bbox[3]))
+    px, py = px[idx, None], py[idx, None]
+    x1, y1, x2, y2 = edges[:, 0], edges[:, 1], edges[:, 2], edges[:, 3]
+    dy = y2 - y1
+    slope = np.where(dy != 0, (x2 - x1) / np.where(dy != 0, dy, 1.0), 0.0)
+    out[idx] = np.bitwise_xor.reduce(((y1 > py) != (y2 > py)) & (px < x1 + (py - y1) * slope), axis=1)
+    return out.reshape(shape)
+
+
+def test_polygon_test_with_edges_outer_is_the_points_outer_layout(world, points):
+    x, y = points
+    for region in world.regions.values():
+        if region.edges is None:
+            continue
+        # the polygon's own vertices are among the points
+        px = np.concatenate([x[:3000], region.edges[:, 0]]).reshape(-1, 1)
+        py = np.concatenate([y[:3000], region.edges[:, 1]]).reshape(-1, 1)
+        assert np.array_equal(region.contains(px, py), _polygon_points_outer(px, py, region.edges, region.bbox))
+
+
+def test_map_cells_are_the_per_axis_computation(world, points):
+    index = world.index
+    x, y = points
+    # on and just off every edge of the grid, and far off it
+    xe = index.x0 + index.res * np.array([-1e-9, 0.0, index.nx - 1e-9, index.nx, -50.0, 1e3, 0.5])
+    ye = index.y0 + index.res * np.array([-1e-9, 0.0, index.ny - 1e-9, index.ny, -50.0, 1e3, 0.5])
+    ex, ey = (a.ravel() for a in np.meshgrid(xe, ye))
+    for px, py in ((x, y), (ex, ey), (x[:300].reshape(30, 10), y[:300].reshape(30, 10))):
+        i = np.floor((py - index.y0) / index.res).astype(np.intp)
+        j = np.floor((px - index.x0) / index.res).astype(np.intp)
+        ok = (i >= 0) & (i < index.ny) & (j >= 0) & (j < index.nx)
+        want = np.where(ok, i * index.nx + j, -1)
+        got = index.cells(px, py)
+        assert got.shape == want.shape and np.array_equal(got, want)
+        assert all(index.cell(float(a), float(b)) == c for a, b, c in zip(px.ravel()[:200], py.ravel()[:200],
+                                                                          got.ravel()[:200], strict=True))
