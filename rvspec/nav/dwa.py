@@ -193,7 +193,7 @@ class TrajectoryPlanner:
             fade_half = half[n_w:]
             start = np.empty((n_w + 1, steps))
             start[:, 0] = 0.0
-            np.cumsum((2.0 * fade_half)[:, :-1], axis=1, out=start[:, 1:])
+            np.add.accumulate((2.0 * fade_half)[:, :-1], axis=1, out=start[:, 1:])
             nonzero = half != 0
             sinc = np.where(nonzero, np.sin(half) / np.where(nonzero, half, 1.0), 1.0)
             part = _memo(self._turns_memo, key, (turn_rates, w0, half, sinc, start, 2.0 * fade_half,
@@ -251,8 +251,8 @@ class TrajectoryPlanner:
         # rows N..3N, per-step profiles: each row's speeds and turning by index
         turn = rows.profile_turn
         chord = profiles_dt[rows.profile_speed] * sinc[n_w:][turn]
-        np.cumsum(chord * sin[n_w:][turn], axis=1, out=xs[n:])
-        np.cumsum(chord * cos[n_w:][turn], axis=1, out=ys[n:])
+        np.add.accumulate(chord * sin[n_w:][turn], axis=1, out=xs[n:])
+        np.add.accumulate(chord * cos[n_w:][turn], axis=1, out=ys[n:])
         np.add(x, xs[n:], out=xs[n:])
         np.add(y, ys[n:], out=ys[n:])
         np.take(end, turn, axis=0, out=hs[n:])
@@ -380,7 +380,7 @@ class TrajectoryPlanner:
         way = way[:, :-1]
         progress = (here - way[2]) / self.horizon_length
         speed = vs / self.v_max
-        clear = np.minimum(clearance.min(axis=1), self.clearance_cap) / self.clearance_cap
+        clear = np.minimum(np.minimum.reduce(clearance, axis=1), self.clearance_cap) / self.clearance_cap
         score = self.w_speed * speed + self.w_goal * progress + self.w_clear * clear
         if self.w_heading:
             score += self.w_heading * (np.sin(h_end) * way[0] + np.cos(h_end) * way[1])

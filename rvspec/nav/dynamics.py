@@ -64,7 +64,7 @@ def rollout_profile(
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
     half = 0.5 * omega * dt
-    start = heading + np.concatenate([np.zeros((omega.shape[0], 1)), np.cumsum(2.0 * half, axis=1)[:, :-1]], axis=1)
+    start = heading + np.concatenate([np.zeros((omega.shape[0], 1)), np.add.accumulate(2.0 * half, axis=1)[:, :-1]], axis=1)
     sinc = _sinc(half)
     mid = start + half
     end = start + 2.0 * half
@@ -72,7 +72,7 @@ def rollout_profile(
     if omega_rows is not None:
         sinc, sin, cos, end = sinc[omega_rows], sin[omega_rows], cos[omega_rows], end[omega_rows]
     chord = v * dt * sinc
-    return x + np.cumsum(chord * sin, axis=1), y + np.cumsum(chord * cos, axis=1), end
+    return x + np.add.accumulate(chord * sin, axis=1), y + np.add.accumulate(chord * cos, axis=1), end
 
 
 def brake_ramp(

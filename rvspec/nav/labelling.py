@@ -199,7 +199,7 @@ class Labeller:
             dx = x - obstacles.x[:, None, :]
             dy = y - obstacles.y[:, None, :]
             reach = (self.radius + obstacles.radius)[:, None, None]
-            robot_gap = (np.sqrt(dx * dx + dy * dy) - reach).min(axis=0)
+            robot_gap = np.minimum.reduce(np.sqrt(dx * dx + dy * dy) - reach, axis=0)
             close = close | (robot_gap <= self.margin)
             clearance = np.minimum(wall_gap, robot_gap)
         else:
@@ -212,7 +212,7 @@ class Labeller:
             shape = (len(regions),) + cells.shape
             unsure = status == 2
             for reg, a, doubt, any_doubt in zip(
-                regions, (status == 1).reshape(shape), unsure.reshape(shape), unsure.any(axis=1), strict=True
+                regions, (status == 1).reshape(shape), unsure.reshape(shape), np.logical_or.reduce(unsure, axis=1), strict=True
             ):
                 if any_doubt:
                     a[doubt] = reg.contains(x[doubt], y[doubt])
@@ -236,7 +236,7 @@ class Labeller:
         world = self.world
         px = np.array([x])
         py = np.array([y])
-        self.last_wall_distance = float(world.walls.distance(px, py)[0])
+        self.last_wall_distance = world.walls.distance_to(float(x), float(y))
         close = self.last_wall_distance - self.radius <= self.margin
         if not close:
             reach = self.radius + self.margin

@@ -111,6 +111,33 @@ class SegmentSet:
         part.ax, part.ay, part.dx, part.dy, part.inv_length2 = packed[:, 4:].T
         return part
 
+    # up to this many segments, one point's distance is a Python loop (a numpy call costs
+    # more than a float operation on a few dozen elements)
+    SCALAR_LIMIT = 256
+
+    def distance_to(self, x: float, y: float) -> float:
+        """`distance` of one point: the same float operations, in the same order (numpy's
+        maximum and minimum keep the first operand on ties, as here), so the same number."""
+        if len(self) > self.SCALAR_LIMIT:
+            return float(self.distance(np.array([float(x)]), np.array([float(y)]))[0])
+        rows = getattr(self, "_rows", None)
+        if rows is None:
+            rows = self._rows = list(zip(*(a.tolist() for a in (self.ax, self.ay, self.dx, self.dy,
+                                                                 self.inv_length2)), strict=True))
+        best = math.inf
+        for ax, ay, dx, dy, inv in rows:
+            rx = x - ax
+            ry = y - ay
+            t = (rx * dx + ry * dy) * inv
+            t = t if t >= 0.0 else 0.0
+            t = t if t <= 1.0 else 1.0
+            ex = rx - t * dx
+            ey = ry - t * dy
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best = d2
+        return math.sqrt(best)
+
     def distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Distance from each point to the nearest segment (inf when there are none)."""
         if len(self) == 0:
@@ -127,7 +154,7 @@ class SegmentSet:
         t = np.minimum(np.maximum((rx * dx + ry * dy) * self.inv_length2[:, None], 0.0), 1.0)
         ex = rx - t * dx
         ey = ry - t * dy
-        return np.sqrt(np.min(ex * ex + ey * ey, axis=0)).reshape(shape)
+        return np.sqrt(np.minimum.reduce(ex * ex + ey * ey, axis=0)).reshape(shape)
 
 
 @dataclass(frozen=True)
@@ -633,11 +660,11 @@ class DistanceField:
             # from grid points on the query point's own side
             same = self._lane_code_flat[corners] == np.ravel(lane)
             masked = w * same
-            total = masked.sum(axis=0)
+            total = np.add.reduce(masked, axis=0)
             ok = total > 0
             w = np.where(ok, masked / np.where(ok, total, 1.0), w)
         flat = grids.reshape(grids.shape[:-2] + (-1,))
-        out = (flat[..., corners] * w).sum(axis=-2)
+        out = np.add.reduce(flat[..., corners] * w, axis=-2)
         return out.reshape(grids.shape[:-2] + shape)
 
     def __call__(self, x: np.ndarray, y: np.ndarray, lane=None) -> np.ndarray:

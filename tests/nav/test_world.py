@@ -310,3 +310,16 @@ def test_map_cells_are_the_per_axis_computation(world, points):
         assert got.shape == want.shape and np.array_equal(got, want)
         assert all(index.cell(float(a), float(b)) == c for a, b, c in zip(px.ravel()[:200], py.ravel()[:200],
                                                                           got.ravel()[:200], strict=True))
+
+
+def test_one_point_wall_distance_is_the_array_distance_bit_for_bit(world, points, monkeypatch):
+    x, y = points
+    segs = world.walls
+    ends = segs.segments[:, :2]
+    px = np.concatenate([x[:1500], ends[:, 0], [-1e6, 1e6]])
+    py = np.concatenate([y[:1500], ends[:, 1], [0.0, 0.0]])
+    want = segs.distance(px, py)
+    assert [segs.distance_to(float(a), float(b)) for a, b in zip(px, py, strict=True)] == want.tolist()
+    assert world.walls.subset(np.array([], dtype=int)).distance_to(1.0, 2.0) == math.inf
+    monkeypatch.setattr(type(segs), "SCALAR_LIMIT", 0)  # the numpy path of large maps
+    assert [segs.distance_to(float(a), float(b)) for a, b in zip(px[:50], py[:50], strict=True)] == want[:50].tolist()
