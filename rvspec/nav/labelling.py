@@ -58,6 +58,9 @@ class OtherRobot:
         return future_after(self.x, self.y, self.heading, v, w, self.max_accel, self.max_turn_accel, dt, steps)
 
 
+_NO_OBSTACLES: dict[int, MovingObstacles] = {}
+
+
 @dataclass
 class MovingObstacles:
     """Other robots' predicted centres over the horizon: x, y of shape (M, T); radius (M,)."""
@@ -79,7 +82,13 @@ class MovingObstacles:
 
     @classmethod
     def none(cls, steps: int) -> MovingObstacles:
-        return cls(np.zeros((0, steps)), np.zeros((0, steps)), np.zeros(0))
+        """No other robot (one read-only instance per horizon, shared)."""
+        empty = _NO_OBSTACLES.get(steps)
+        if empty is None:
+            empty = _NO_OBSTACLES[steps] = cls(np.zeros((0, steps)), np.zeros((0, steps)), np.zeros(0))
+            for a in (empty.x, empty.y, empty.radius):
+                a.flags.writeable = False
+        return empty
 
     @classmethod
     def predicted(cls, others: list[OtherRobot], dt: float, steps: int) -> MovingObstacles:
@@ -163,6 +172,7 @@ class Labeller:
         self.rollout_regions = [
             r for r in world.regions.values() if self.observed is None or r.name in self.observed or r.kind == "oneway"
         ]
+        self._region_rows: dict[tuple[str, ...], np.ndarray] = {}  # index rows per region list
         self.batch_region_names = (
             world.region_names if observed is None else tuple(n for n in world.region_names if n in self.observed)
         )
@@ -191,7 +201,7 @@ class Labeller:
         # the grid's reading (within `slack` of it) serves the clearance heuristic
         near = ~(wall_distance - index.slack > self.radius + self.margin)
         wall_gap = wall_distance - self.radius
-        if near.any():
+        if np.logical_or.reduce(near, axis=None):  # near.any() without its Python layer
             wall_gap[near] = walls.distance(x[near], y[near]) - self.radius
         close = wall_gap <= self.margin
         if obstacles.radius.size:
@@ -207,7 +217,10 @@ class Labeller:
         inside = {}
         if regions:
             # every region's status of every point in one gather: (regions, points)
-            rows = np.array([index.region_row[r.name] for r in regions])
+            rows = self._region_rows.get(tuple(r.name for r in regions))
+            if rows is None:
+                rows = self._region_rows[tuple(r.name for r in regions)] = np.array(
+                    [index.region_row[r.name] for r in regions])
             status = index.region_status[rows[:, None], cells.ravel()]
             shape = (len(regions),) + cells.shape
             unsure = status == 2
@@ -258,15 +271,17 @@ def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None) -> d
     """`Monitor.batch` inputs for labelled rollouts (N, T); `reads`, if given, the signal
     and predicate names the monitor reads (the others are left out)."""
     shape = labels.orientation.shape
-    false = np.zeros(shape, dtype=bool)
-    true = np.ones(shape, dtype=bool)
     inputs = {"orientation": labels.orientation, "dangerously_close": {OBSTACLES: labels.dangerously_close}}
     want_inside = reads is None or "inside" in reads
     want_outside = reads is None or "outside" in reads
     inside = {}
     outside = {}
+    false = true = None  # made when a region out of reach needs them
     for name in region_names:
         a = labels.inside.get(name)
+        if a is None and false is None:
+            false = np.zeros(shape, dtype=bool)
+            true = np.ones(shape, dtype=bool)
         if want_inside:
             inside[name] = false if a is None else a
         if want_outside:
