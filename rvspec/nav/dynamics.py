@@ -99,6 +99,16 @@ def advance(x: float, y: float, heading: float, v: float, omega: float, dt: floa
     return float(xs[0, 0]), float(ys[0, 0]), float(hs[0, 0])
 
 
+def advance_all(
+    x: np.ndarray, y: np.ndarray, heading: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`advance` of several robots in one call, arrays (N,): the same arithmetic element by
+    element (each robot's pose is its own row of `rollout`), so the same numbers."""
+    col = [np.asarray(a, dtype=float)[:, None] for a in (x, y, heading)]
+    xs, ys, hs = rollout(col[0], col[1], col[2], v, omega, dt, 1)
+    return xs[:, 0], ys[:, 0], hs[:, 0]
+
+
 def future_after(
     x: float, y: float, heading: float, v: float, omega: float, accel: float, turn_accel: float,
     dt: float, steps: int, brake: bool = True,

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import click
 import numpy as np
 
-from .dynamics import advance, compass_degrees
+from .dynamics import advance_all, compass_degrees
 from .labelling import OtherRobot
 from .monitors import RouteMonitor, load_spec_module
 from .navigator import Navigator, NavMap, Pose
@@ -153,9 +153,11 @@ class Simulation:
             told[k] = r.as_other((r.decision.v, r.decision.omega), self.time)
         self.time = (self.steps + 1) * self.dt
         self.steps += 1
-        for robot in self.robots:
+        # every robot's step in one call (`advance_all`: the numbers of `advance`, robot by robot)
+        moved = advance_all(*zip(*((r.x, r.y, r.heading, r.decision.v, r.decision.omega) for r in self.robots),
+                                 strict=True), self.dt) if self.robots else ((), (), ())
+        for robot, x, y, heading in zip(self.robots, *(a.tolist() for a in moved), strict=True):
             d = robot.decision
-            x, y, heading = advance(robot.x, robot.y, robot.heading, d.v, d.omega, self.dt)
             robot.distance += math.dist((robot.x, robot.y), (x, y))
             robot.x, robot.y, robot.heading, robot.v, robot.omega = x, y, heading, d.v, d.omega
             if d.braked:

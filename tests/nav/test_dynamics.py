@@ -67,3 +67,19 @@ def test_grid_and_shared_turn_profiles_give_the_same_numbers():
     full = rollout_profile(3.0, 4.0, 1.0, v, profiles[rows], 0.2)
     for p, q in zip(shared, full, strict=True):
         assert np.array_equal(p, q)
+
+
+def test_all_robots_advanced_at_once_is_each_advanced_alone_bit_for_bit():
+    from rvspec.nav.dynamics import advance, advance_all
+
+    rng = np.random.default_rng(21)
+    for n in (1, 2, 7):
+        x, y = rng.uniform(-50, 150, n), rng.uniform(-50, 150, n)
+        h = rng.uniform(-30, 30, n)
+        v = rng.choice([0.0, 5.0, 1e-12, 2.345], n)
+        w = rng.choice([0.0, -0.0, 0.7, -1.3, 1e-17], n)
+        xs, ys, hs = advance_all(x, y, h, v, w, 0.2)
+        for k in range(n):
+            want = advance(float(x[k]), float(y[k]), float(h[k]), float(v[k]), float(w[k]), 0.2)
+            got = (float(xs[k]), float(ys[k]), float(hs[k]))
+            assert np.array(got).tobytes() == np.array(want).tobytes()
