@@ -6,7 +6,7 @@ read this tree's scenario files. `trajectories.csv` and `events.jsonl` must be b
 Prints one line per case with both wall and CPU times (set-up and loop, not the writing),
 exits 1 on any difference.
 
-    PYTHONPATH=. python bench/same_decisions.py [--rev d47f8a5] [--cases office,office8,...]
+    PYTHONPATH=. python bench/same_decisions.py [--rev 4105c20] [--cases office,office8,...]
 
 A speed-up of the stack (issue 9) must not change a single decision: this is its check.
 """
@@ -83,7 +83,7 @@ def first_difference(a: Path, b: Path) -> str | None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--rev", default="d47f8a5", help="the git revision to compare with")
+    ap.add_argument("--rev", default="4105c20", help="the git revision to compare with (default: the code before the last speed-up)")
     ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {', '.join(CASES)}")
     args = ap.parse_args()
     names = [n for n in args.cases.split(",") if n]
