@@ -64,7 +64,7 @@ def rollout_profile(
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
     half = 0.5 * omega * dt
-    start = heading + np.concatenate([np.zeros((omega.shape[0], 1)), np.cumsum(2.0 * half, axis=1)[:, :-1]], axis=1)
+    start = heading + np.concatenate([np.zeros((omega.shape[0], 1)), np.add.accumulate(2.0 * half, axis=1)[:, :-1]], axis=1)
     sinc = _sinc(half)
     mid = start + half
     end = start + 2.0 * half
@@ -72,7 +72,7 @@ def rollout_profile(
     if omega_rows is not None:
         sinc, sin, cos, end = sinc[omega_rows], sin[omega_rows], cos[omega_rows], end[omega_rows]
     chord = v * dt * sinc
-    return x + np.cumsum(chord * sin, axis=1), y + np.cumsum(chord * cos, axis=1), end
+    return x + np.add.accumulate(chord * sin, axis=1), y + np.add.accumulate(chord * cos, axis=1), end
 
 
 def brake_ramp(
@@ -97,6 +97,16 @@ def advance(x: float, y: float, heading: float, v: float, omega: float, dt: floa
     with this; it is the first step of `rollout` (the same arithmetic)."""
     xs, ys, hs = rollout(x, y, heading, np.array([v]), np.array([omega]), dt, 1)
     return float(xs[0, 0]), float(ys[0, 0]), float(hs[0, 0])
+
+
+def advance_all(
+    x: np.ndarray, y: np.ndarray, heading: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`advance` of several robots in one call, arrays (N,): the same arithmetic element by
+    element (each robot's pose is its own row of `rollout`), so the same numbers."""
+    col = [np.asarray(a, dtype=float)[:, None] for a in (x, y, heading)]
+    xs, ys, hs = rollout(col[0], col[1], col[2], v, omega, dt, 1)
+    return xs[:, 0], ys[:, 0], hs[:, 0]
 
 
 def future_after(
