@@ -128,6 +128,14 @@ def is_temporal(node) -> bool:
     return isinstance(node, (ir.Previously, ir.Once, ir.Historically, ir.Since))
 
 
+def _idle_lookup(k: int, bits: str, outer: str, ctx: str) -> str:
+    """Generated expression: scope ``k``'s idle-table entry for ``bits`` under the
+    context in variable ``ctx``, worked out and stored on a miss (``_idle_entry``)."""
+    idle = f"_qidle{k}"
+    return (f"{idle}.get(({bits}, {ctx})) or _idle_entry({idle}, _qbody{k}, _NOWHERE, "
+            f"{bits}, ({outer},), I, {ctx})")
+
+
 class ScopeWriter:
     """Writes the module-level functions of a scope (and of its nested ones)."""
 
@@ -240,11 +248,9 @@ class ScopeWriter:
         k = scope.key
         forall = scope.node.kind == "forall"
         bad = not forall
-        idle = f"_qidle{k}"
 
         def lookup(bits):
-            return (f"{idle}.get(({bits}, c{k})) or _idle_entry({idle}, _qbody{k}, _NOWHERE, "
-                    f"{bits}, ({outer},), I, c{k})")
+            return _idle_lookup(k, bits, outer, f"c{k}")
         w.line(f"if n - at{k} > 1 and (ac{k} or dl{k}):")
         with w.indent():
             self._fast_catch_up(scope, outer)
@@ -346,11 +352,9 @@ class ScopeWriter:
         w = self.w
         k = scope.key
         bad = not scope.node.kind == "forall"
-        idle = f"_qidle{k}"
 
         def lookup(bits):
-            return (f"{idle}.get(({bits}, cx{k})) or _idle_entry({idle}, _qbody{k}, _NOWHERE, "
-                    f"{bits}, ({outer},), I, cx{k})")
+            return _idle_lookup(k, bits, outer, f"cx{k}")
         w.line(f"for _ in range(n - at{k} - 1):  # the idle steps missed while left alone")
         with w.indent():
             w.line(f"if dl{k}:")
