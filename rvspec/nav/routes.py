@@ -232,7 +232,7 @@ class RouteLayer:
         # point's distance from the door, as before.
         exit_point = door.side_point(-side, self.door_offset)
         if phase == 0 and holds and self._straight_through(x, y, door, side, exit_point):
-            if self._across(x, y, door, side) <= self.door_offset:
+            if door.offset(x, y) * side <= self.door_offset:
                 self.passage = (node, side, 1)
                 self.changed = True
                 phase = 1
@@ -246,15 +246,10 @@ class RouteLayer:
         return (f"{node}{side:+d}@{self.door_offset:.6g}", door.side_point(side, self.door_offset),
                 self.map.door_point_radius)
 
-    @staticmethod
-    def _across(x: float, y: float, door, side: int) -> float:
-        """How far (x, y) is in front of `door` on its `side` (negative: beyond it)."""
-        return ((x - door.position[0]) * door.normal[0] + (y - door.position[1]) * door.normal[1]) * side
-
     def _straight_through(self, x: float, y: float, door, side: int, exit_point) -> bool:
         """Whether the robot, in front of `door` on its `side` within the claim distance, has
         a straight way as wide as its footprint to the door's exit point."""
-        if not 0.0 <= self._across(x, y, door, side) <= self.map.door_claim_distance:
+        if not 0.0 <= door.offset(x, y) * side <= self.map.door_claim_distance:
             return False
         return self.map.clear_way((x, y), exit_point, self.footprint)
 
@@ -435,8 +430,7 @@ class RouteLayer:
             plus = float(after(*door.side_point(1, self.door_offset)))
             minus = float(after(*door.side_point(-1, self.door_offset)))
             return -1 if plus < minus else 1
-        dx, dy = x - door.position[0], y - door.position[1]
-        return 1 if dx * door.normal[0] + dy * door.normal[1] >= 0 else -1
+        return 1 if door.offset(x, y) >= 0 else -1
 
     def _reached(self, x: float, y: float, node: str, inside: set[str]) -> bool:
         """Whether the robot has got to sub-goal `node` (through it, for a door)."""
@@ -449,7 +443,7 @@ class RouteLayer:
             if self.passage is not None:
                 door = self.map.doors[node]
                 dx, dy = x - door.position[0], y - door.position[1]
-                across = (dx * door.normal[0] + dy * door.normal[1]) * self.passage[1]
+                across = door.offset(x, y) * self.passage[1]
                 # already through the door (a route that starts at it): on its far side and
                 # no farther from it than its exit point, so a robot merely beyond the door's
                 # line somewhere else still goes through it
@@ -645,8 +639,7 @@ class RouteLayer:
             door = doors.get(d)
             if door is None:
                 continue
-            sides = [(nodes[p][0] - door.position[0]) * door.normal[0]
-                     + (nodes[p][1] - door.position[1]) * door.normal[1] for p in (a, b)]
+            sides = [door.offset(*nodes[p]) for p in (a, b)]
             if sides[0] * sides[1] > 0:
                 return True
         return False

@@ -166,6 +166,11 @@ class Door:
     normal: tuple[float, float]
     width: float
 
+    def offset(self, x: float, y: float) -> float:
+        """How far (x, y) is from the door's line along its normal (negative: on the side
+        the normal points away from)."""
+        return (x - self.position[0]) * self.normal[0] + (y - self.position[1]) * self.normal[1]
+
     def side_point(self, side: float, offset: float) -> tuple[float, float]:
         """The point `offset` from the door along side * normal."""
         return (self.position[0] + side * offset * self.normal[0], self.position[1] + side * offset * self.normal[1])
