@@ -96,6 +96,7 @@ class NavMap:
         # (door, side, node before it) -> whether that node is the door's bay (RouteLayer.waits_back)
         self.bays: dict[tuple[str, int, str], bool] = {}
         self._fields: dict[str, DistanceField] = {}
+        self._open_ways: dict[tuple, bool] = {}
 
     def field(self, node: str, point: tuple[float, float] | None = None) -> DistanceField:
         """The geodesic distance field to a graph node, or to `point` under the name `node`
@@ -110,6 +111,19 @@ class NavMap:
     def in_sight(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         """Whether the straight line a-b crosses no wall."""
         return not shapely.LineString([a, b]).intersects(self.world.walls_geometry)
+
+    def open_way(self, a: tuple[float, float], b: tuple[float, float], width: float) -> bool:
+        """Whether the straight way a-b, `width` to each side, is clear of walls and touches
+        no one-way lane (fixed geometry: worked out once per way)."""
+        key = (a, b, width)
+        known = self._open_ways.get(key)
+        if known is None:
+            way = shapely.LineString([a, b]).buffer(width)
+            world = self.world
+            known = self._open_ways[key] = not any(
+                way.intersects(world.regions[name].geometry) for name in world.lane_names
+            ) and self.clear_way(a, b, width)
+        return known
 
     def clear_way(self, a: tuple[float, float], b: tuple[float, float], width: float) -> bool:
         """Whether the straight way a-b, `width` to each side, is clear of walls."""

@@ -10,7 +10,6 @@ import math
 
 import networkx as nx
 import numpy as np
-import shapely
 
 from .scenario import GraphSpec
 from .traffic import edge_key
@@ -240,7 +239,7 @@ class RouteLayer:
                 return f"{node}{-side:+d}@{self.door_offset:.6g}", exit_point, self.map.door_point_radius
         if phase == 1 and self.index + 1 < len(self.route):
             nxt = self.route[self.index + 1]
-            if self._open_beyond(exit_point, self.map.nodes[nxt]):
+            if self.map.open_way(exit_point, self.map.nodes[nxt], self.footprint):
                 return nxt, self.map.nodes[nxt], self.map.waypoint_radius
         side = side if phase == 0 else -side
         return (f"{node}{side:+d}@{self.door_offset:.6g}", door.side_point(side, self.door_offset),
@@ -252,15 +251,6 @@ class RouteLayer:
         if not 0.0 <= door.offset(x, y) * side <= self.map.door_claim_distance:
             return False
         return self.map.clear_way((x, y), exit_point, self.footprint)
-
-    def _open_beyond(self, exit_point, nxt) -> bool:
-        """Whether the way from a door's exit point to the next node is straight, clear of
-        walls and of the one-way lanes, with the robot's footprint to each side."""
-        world = self.map.world
-        way = shapely.LineString([exit_point, nxt]).buffer(self.footprint)
-        if any(way.intersects(world.regions[name].geometry) for name in world.lane_names):
-            return False
-        return self.map.clear_way(exit_point, nxt, self.footprint)
 
     def _wait_point(self, door, side: int, place: int, came: str | None = None) -> tuple[float, float] | None:
         """Where the robot `place`-th in the queue of `door` waits: on its own side, off the
