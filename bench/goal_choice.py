@@ -1,7 +1,7 @@
 """Goal choice compared: each seed simulated with `planner.goal_choice: plan` and with
 `nearest` (same build, one fresh process per run), audited by `rvspec.nav.audit`.
 
-    python -m bench.goal_choice SCENARIO --seeds 1-10 [--duration S] [--jobs N] [--out DIR]
+    python -m bench.goal_choice SCENARIO --seeds 1-10 [--duration S] [--jobs N] [--out DIR] [--alone]
 
 Prints one line per run as it finishes, then per seed the rounds of each robot with both
 choices, the totals and the ratios (plan / nearest; "inf" when nearest got 0), the longest stall
@@ -10,6 +10,12 @@ without entering a location), and a verdict against issue 10's criteria: total r
 at least 1.25x nearest, the focus robot (`--focus`, default the first robot) at least 1.5x, no
 robot fewer. The last line sums over the seeds. Run outputs go to `--out` (default a temporary
 directory): `seed7-plan/events.jsonl` and so on, for diagnosis.
+
+`--alone` also runs every robot of the first seed alone (the others taken out of the
+scenario), with both choices: what each goal choice gives with nobody in the way. It is the
+ceiling of what goal choice can win: the rounds the robots make alone, and the rates (rounds
+per second after the first round, from the `round` events, so free of where 600 s happens to
+cut a round), summed over the robots.
 """
 
 from __future__ import annotations
@@ -42,8 +48,10 @@ def source_digest() -> str:
     return h.hexdigest()[:12]
 
 
-def run_one(path: str, seed: int, choice: str, duration: float | None, out: str) -> dict:
-    """One simulation (in its own process); its audit, with the wall time and the build."""
+def run_one(path: str, seed: int, choice: str, duration: float | None, out: str,
+            alone: str | None = None) -> dict:
+    """One simulation (in its own process); its audit, with the wall time, the build and the
+    times of the robots' rounds. `alone`: only that robot is simulated."""
     build = source_digest()
     from rvspec.nav.audit import audit
     from rvspec.nav.scenario import load_scenario
@@ -52,6 +60,8 @@ def run_one(path: str, seed: int, choice: str, duration: float | None, out: str)
     sc = load_scenario(path)
     sc = replace(sc, simulation=replace(sc.simulation, seed=seed),
                  planner=replace(sc.planner, goal_choice=choice))
+    if alone is not None:
+        sc = replace(sc, robots=tuple(r for r in sc.robots if r.name == alone))
     start = time.perf_counter()
     sim = Simulation(sc)
     sim.run(sc.simulation.duration if duration is None else duration)
@@ -61,7 +71,10 @@ def run_one(path: str, seed: int, choice: str, duration: float | None, out: str)
     result.update(seed=seed, choice=choice, wall=wall, order=[r.name for r in sc.robots],
                   out=out, build=build, steps=sim.steps,
                   searches=[t for r in sim.robots for t in getattr(r.mission.chooser, "timings", ())],
-                  goal_changes=sum(e["event"] == "goal" for e in sim.events))
+                  goal_changes=sum(e["event"] == "goal" for e in sim.events),
+                  round_times={r.name: [e["time"] for e in sim.events
+                                        if e["event"] == "round" and e["robot"] == r.name]
+                               for r in sc.robots})
     return result
 
 
@@ -147,6 +160,33 @@ def report(results: dict, seeds: list[int], focus: str) -> None:
           f"nearest {tn} ({ratio(tp, tn):.2f}x)")
 
 
+def rate(times: list[float]) -> float:
+    """Rounds per second after the first round (0 with fewer than two rounds)."""
+    if len(times) < 2:
+        return 0.0
+    return (len(times) - 1) / (times[-1] - times[0])
+
+
+def alone_report(alone: dict, results: dict, seed: int, order: list[str]) -> None:
+    """Each robot alone against the full scenario: the ceiling of what goal choice can win."""
+    print()
+    print(f"alone (seed {seed}): robot | rounds plan/nearest | s per round plan/nearest "
+          "| in company plan/nearest")
+    for name in order:
+        p, n = alone[(name, "plan")]["round_times"][name], alone[(name, "nearest")]["round_times"][name]
+        rp, rn = rate(p), rate(n)
+        cp, cn = results[(seed, "plan")]["rounds"][name], results[(seed, "nearest")]["rounds"][name]
+        print(f"{name:>6} | {len(p)}/{len(n)} | "
+              f"{1 / rp if rp else float('nan'):.1f}/{1 / rn if rn else float('nan'):.1f} | {cp}/{cn}")
+    ap = sum(len(alone[(r, "plan")]["round_times"][r]) for r in order)
+    an = sum(len(alone[(r, "nearest")]["round_times"][r]) for r in order)
+    cn = sum(results[(seed, "nearest")]["rounds"].values())
+    rates = [sum(rate(alone[(r, c)]["round_times"][r]) for r in order) for c in CHOICES]
+    print(f"CEILING: alone, plan makes {ap} rounds and nearest {an} ({ratio(ap, an):.2f}x; rates "
+          f"{ratio(*rates) if rates[1] else float('inf'):.2f}x); in company nearest makes {cn}, "
+          f"so {TOTAL_RATIO}x needs {TOTAL_RATIO * cn:g} with plan")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenario")
@@ -155,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="simulations at once (default 1)")
     ap.add_argument("--focus", default=None, help="the robot held to 1.5x (default: the first)")
     ap.add_argument("--out", default=None, help="directory for the runs' outputs")
+    ap.add_argument("--alone", action="store_true",
+                    help="also run each robot of the first seed alone, with both choices")
     args = ap.parse_args(argv)
     seeds = parse_seeds(args.seeds)
     if args.jobs < 1:
@@ -181,6 +223,11 @@ def main(argv: list[str] | None = None) -> int:
         futures = {pool.submit(run_one, args.scenario, seed, choice, args.duration,
                                str(out / f"seed{seed}-{choice}")): (seed, choice)
                    for seed in seeds for choice in CHOICES}
+        if args.alone:
+            futures.update({pool.submit(run_one, args.scenario, seeds[0], choice, args.duration,
+                                        str(out / f"alone-{r.name}-{choice}"), r.name): (r.name, choice)
+                            for r in sc.robots for choice in CHOICES})
+        alone: dict = {}
         for future in cf.as_completed(futures):
             seed, choice = futures[future]
             try:
@@ -192,6 +239,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"seed {seed} {choice}: ran on build {r['build']}, not {build}: the source "
                       "changed during the bench; run it again on a fixed tree", file=sys.stderr)
                 return 1
+            if isinstance(seed, str):  # a robot alone
+                alone[(seed, choice)] = r
+                print(f"{seed} alone {choice:>7}: rounds {r['rounds'][seed]}; {r['wall']:.0f} s wall", flush=True)
+                continue
             results[(seed, choice)] = r
             safety = "" if r["contacts"] == r["margin_breaches"] == r["one_way_violations"] == 0 else (
                 f" SAFETY: contacts {r['contacts']}, breaches {r['margin_breaches']}, "
@@ -200,6 +251,8 @@ def main(argv: list[str] | None = None) -> int:
                   + f"; longest stall {stall_text(r)}; {r['wall']:.0f} s wall{search_text(r)}{safety}",
                   flush=True)
     report(results, seeds, focus)
+    if args.alone:
+        alone_report(alone, results, seeds[0], [r.name for r in sc.robots])
     return 0
 
 
