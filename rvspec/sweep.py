@@ -359,7 +359,8 @@ def rows(results: list[RunResult]) -> tuple[list[str], list[dict]]:
             if k not in set_keys:
                 set_keys.append(k)
         for m in res.metrics.get("robots", {}).values():
-            extra.extend(k for k in m if k not in METRIC_FIELDS and k not in extra)
+            # the simulator's own metrics may name a stall field too (stuck_events): one column
+            extra.extend(k for k in m if k not in METRIC_FIELDS and k not in STALL_FIELDS and k not in extra)
     header = (["run_id", "seed"] + set_keys + ["robot"] + list(METRIC_FIELDS) + extra
               + list(STALL_FIELDS) + list(RUN_FIELDS))
     out = []

@@ -61,6 +61,9 @@ def single_runs(tmp_path_factory):
 
 def assert_equal_to_single_runs(sweep_dir: Path, single_runs: dict) -> None:
     rows = read_rows(sweep_dir / "runs.csv")
+    with open(sweep_dir / "runs.csv", newline="") as f:
+        header = next(csv.reader(f))
+    assert len(header) == len(set(header)), header  # one column per field
     assert [r["run_id"] for r in rows] == [f"seed={s}" for s in single_runs for _ in range(4)]
     for seed, out in single_runs.items():
         metrics = json.loads((out / "metrics.json").read_text())
