@@ -2,6 +2,7 @@
 `nearest` (same build, one fresh process per run), audited by `rvspec.nav.audit`.
 
     python -m bench.goal_choice SCENARIO --seeds 1-10 [--duration S] [--jobs N] [--out DIR] [--alone]
+                                [--start-jitter D,H]
 
 Prints one line per run as it finishes, then per seed the rounds of each robot with both
 choices, the totals and the ratios (plan / nearest; "inf" when nearest got 0), the longest stall
@@ -10,6 +11,10 @@ without entering a location), and a verdict against issue 10's criteria: total r
 at least 1.25x nearest, the focus robot (`--focus`, default the first robot) at least 1.5x, no
 robot fewer. The last line sums over the seeds. Run outputs go to `--out` (default a temporary
 directory): `seed7-plan/events.jsonl` and so on, for diagnosis.
+
+`--start-jitter D,H` sets `simulation.start_jitter` (each start drawn by the seed within D of
+the given one, the heading within H degrees): without it the seed only breaks ties, and in the
+office every seed gives the same run.
 
 `--alone` also runs every robot of the first seed alone (the others taken out of the
 scenario), with both choices: what each goal choice gives with nobody in the way. It is the
@@ -49,7 +54,7 @@ def source_digest() -> str:
 
 
 def run_one(path: str, seed: int, choice: str, duration: float | None, out: str,
-            alone: str | None = None) -> dict:
+            alone: str | None = None, jitter: tuple[float, float] | None = None) -> dict:
     """One simulation (in its own process); its audit, with the wall time, the build and the
     times of the robots' rounds. `alone`: only that robot is simulated."""
     build = source_digest()
@@ -58,7 +63,8 @@ def run_one(path: str, seed: int, choice: str, duration: float | None, out: str,
     from rvspec.nav.simulate import Simulation
 
     sc = load_scenario(path)
-    sc = replace(sc, simulation=replace(sc.simulation, seed=seed),
+    sc = replace(sc, simulation=replace(sc.simulation, seed=seed,
+                                        start_jitter=jitter or sc.simulation.start_jitter),
                  planner=replace(sc.planner, goal_choice=choice))
     if alone is not None:
         sc = replace(sc, robots=tuple(r for r in sc.robots if r.name == alone))
@@ -195,10 +201,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="simulations at once (default 1)")
     ap.add_argument("--focus", default=None, help="the robot held to 1.5x (default: the first)")
     ap.add_argument("--out", default=None, help="directory for the runs' outputs")
+    ap.add_argument("--start-jitter", default=None, metavar="D,H",
+                    help="draw each start within D (map units) and H degrees of the given one")
     ap.add_argument("--alone", action="store_true",
                     help="also run each robot of the first seed alone, with both choices")
     args = ap.parse_args(argv)
     seeds = parse_seeds(args.seeds)
+    jitter = None
+    if args.start_jitter is not None:
+        try:
+            jitter = tuple(float(v) for v in args.start_jitter.split(","))
+        except ValueError:
+            jitter = ()
+        if len(jitter) != 2 or min(jitter) < 0 or jitter[1] > 180:
+            raise SystemExit(f"--start-jitter: expected D,H with D >= 0 and 0 <= H <= 180, got {args.start_jitter!r}")
     if args.jobs < 1:
         raise SystemExit("--jobs: must be at least 1")
     from rvspec.nav.scenario import ScenarioError, load_scenario
@@ -215,17 +231,18 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out or tempfile.mkdtemp(prefix="goal_choice-"))
     build = source_digest()
     print(f"{args.scenario}: seeds {args.seeds}, duration {args.duration or sc.simulation.duration:g} s, "
+          + (f"start jitter {jitter[0]:g}, {jitter[1]:g} deg, " if jitter else "") +
           f"{args.jobs} job(s), build {build}; outputs in {out}", flush=True)
     results: dict = {}
     # one fresh process per run: no state (caches, generated modules) carried between runs
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(args.jobs, mp_context=ctx, max_tasks_per_child=1) as pool:
         futures = {pool.submit(run_one, args.scenario, seed, choice, args.duration,
-                               str(out / f"seed{seed}-{choice}")): (seed, choice)
+                               str(out / f"seed{seed}-{choice}"), None, jitter): (seed, choice)
                    for seed in seeds for choice in CHOICES}
         if args.alone:
             futures.update({pool.submit(run_one, args.scenario, seeds[0], choice, args.duration,
-                                        str(out / f"alone-{r.name}-{choice}"), r.name): (r.name, choice)
+                                        str(out / f"alone-{r.name}-{choice}"), r.name, jitter): (r.name, choice)
                             for r in sc.robots for choice in CHOICES})
         alone: dict = {}
         for future in cf.as_completed(futures):

@@ -87,6 +87,9 @@ class SimulationSpec:
     time_step: float
     duration: float
     seed: int
+    # each robot's start drawn (by the seed) within this distance and these degrees of the
+    # one given; (0, 0): the starts as given (see rvspec.nav.simulate.jittered_starts)
+    start_jitter: tuple[float, float] = (0.0, 0.0)
 
 
 # the mission layer's goal choice when a scenario names none ("nearest" or "plan"); the one
@@ -332,11 +335,19 @@ def parse_scenario(
                 f"robots[{i}].mission",
                 f"{robot.mission!r} is not one of specs.mission.missions {list(mission.names)}",
             )
-    sim = r.mapping(top["simulation"], "simulation", {"time_step", "duration", "seed"})
+    sim = r.mapping(top["simulation"], "simulation", {"time_step", "duration", "seed"}, {"start_jitter"})
+    jitter = (0.0, 0.0)
+    if sim.get("start_jitter") is not None:
+        j = r.mapping(sim["start_jitter"], "simulation.start_jitter", set(), {"position", "heading"})
+        jitter = (r.number(j.get("position", 0.0), "simulation.start_jitter.position", non_negative=True),
+                  r.number(j.get("heading", 0.0), "simulation.start_jitter.heading", non_negative=True))
+        if jitter[1] > 180:
+            raise r.fail("simulation.start_jitter.heading", f"{jitter[1]:g} degrees: at most 180")
     simulation = SimulationSpec(
         time_step=r.number(sim["time_step"], "simulation.time_step", positive=True),
         duration=r.number(sim["duration"], "simulation.duration", positive=True),
         seed=r.integer(sim["seed"], "simulation.seed", minimum=0),
+        start_jitter=jitter,
     )
     if planner.horizon < simulation.time_step:
         raise r.fail("planner.horizon", f"must be at least simulation.time_step ({simulation.time_step})")
@@ -654,7 +665,8 @@ _PLANNER_LENGTHS = ("safety_margin", "clearance_cap", "waypoint_radius", "grid_r
 def scale_lengths(data: dict, factor: float) -> dict:
     """A copy of raw scenario data (the YAML mapping) with every length multiplied by
     `factor`: map coordinates and radii, graph nodes, robot starts, radii, speeds and
-    accelerations, and the planner's length keys. Times and angles stay. E.g. 0.1 turns the
+    accelerations, the start jitter's distance and the planner's length keys. Times and
+    angles stay. E.g. 0.1 turns the
     office from decimetres into metres."""
     import copy
 
@@ -679,6 +691,9 @@ def scale_lengths(data: dict, factor: float) -> dict:
         for k in length_keys:
             if k in r:
                 r[k] *= factor
+    jitter = (d.get("simulation") or {}).get("start_jitter")
+    if isinstance(jitter, dict) and "position" in jitter:
+        jitter["position"] *= factor
     planner = d.setdefault("planner", {})
     for k in _PLANNER_LENGTHS:
         planner[k] = planner.get(k, _PLANNER_DEFAULTS[k]) * factor

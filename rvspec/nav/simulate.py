@@ -100,6 +100,49 @@ class Robot:
         )
 
 
+START_DRAWS = 200  # draws per robot before its start is taken as given
+
+
+def jittered_starts(scenario: Scenario, world: World, clear_way) -> list[tuple[float, float, float, bool]]:
+    """Each robot's start (x, y, compass degrees) and whether it was drawn.
+
+    With `simulation.start_jitter` = (d, h), the seed draws each start uniformly in the disc
+    of radius d round the given one and its heading within h degrees of the given one, so
+    that a sweep over seeds samples starting conditions (without it the seed only breaks
+    ties, and runs of many seeds can be one run). A draw counts only if it is as valid as a
+    start must be: clear of the walls by the radius plus the safety margin, with a straight
+    way that wide from the given start (the same free space), in the same rooms and lanes,
+    and the margin clear of the robots placed before it. A start in a one-way lane keeps its
+    heading (the lane's rule binds from the first step). After `START_DRAWS` failed draws the
+    given start is kept and the start says so (`drawn` False)."""
+    position, heading = scenario.simulation.start_jitter
+    margin = scenario.planner.safety_margin
+    placed: list[tuple[float, float, float]] = []
+    out = []
+    rng = random.Random(f"{scenario.simulation.seed}:start")
+    for r in scenario.robots:
+        x0, y0, h0 = r.start
+        start, drawn = (x0, y0, h0), False
+        if position > 0 or heading > 0:
+            regions = world.regions_at(x0, y0)
+            in_lane = bool(regions & set(world.lane_names))
+            clearance = r.radius + margin
+            for _ in range(START_DRAWS):
+                # uniform in the disc: radius by the square root of a uniform draw
+                rho, phi = position * math.sqrt(rng.random()), rng.uniform(0.0, 2 * math.pi)
+                x, y = x0 + rho * math.cos(phi), y0 + rho * math.sin(phi)
+                h = h0 if in_lane else h0 + rng.uniform(-heading, heading)
+                if (world.wall_clearance(x, y) > clearance and world.regions_at(x, y) == regions
+                        and ((x, y) == (x0, y0) or clear_way((x0, y0), (x, y), clearance))
+                        and all(math.dist((x, y), (px, py)) > r.radius + pr + 2 * margin
+                                for px, py, pr in placed)):
+                    start, drawn = (x, y, h), True
+                    break
+        placed.append((start[0], start[1], r.radius))
+        out.append((*start, drawn))
+    return out
+
+
 class Simulation:
     """A scenario being simulated; `run` drives it, `step` advances one control step."""
 
@@ -123,10 +166,16 @@ class Simulation:
         self.rows: list[tuple] = []
         seed = scenario.simulation.seed
         self.robots = []
-        for k, r in enumerate(scenario.robots):
+        jitter = any(scenario.simulation.start_jitter)
+        starts = jittered_starts(scenario, self.world, self.map.clear_way) if jitter else \
+            [(*r.start, False) for r in scenario.robots]
+        for k, (r, (x, y, heading, drawn)) in enumerate(zip(scenario.robots, starts, strict=True)):
+            emit = self._emitter(r.name)
+            if jitter:
+                emit("start", x=round(x, 6), y=round(y, 6), heading_deg=round(heading, 6), drawn=drawn)
             nav = Navigator(r, self.map, (traj_module, mission_module), random.Random(f"{seed}:{k}"),
-                            self._emitter(r.name), scenario.planner.goal_choice)
-            self.robots.append(Robot(r, nav, r.start[0], r.start[1], math.radians(r.start[2]), r.start_speed))
+                            emit, scenario.planner.goal_choice)
+            self.robots.append(Robot(r, nav, x, y, math.radians(heading), r.start_speed))
         self._observe_all()
 
     def field(self, node: str, point=None):
