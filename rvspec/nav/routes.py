@@ -233,6 +233,7 @@ class RouteLayer:
         if phase == 0 and holds and self._straight_through(x, y, door, side, exit_point):
             if door.offset(x, y) * side <= self.door_offset:
                 self.passage = (node, side, 1)
+                self.map.reservations.enter(node, self.name)
                 self.changed = True
                 phase = 1
             else:
@@ -368,8 +369,9 @@ class RouteLayer:
 
     def _bay_turn(self, x: float, y: float) -> tuple[str, tuple[float, float], float] | None:
         """For a robot heading for a bay (`bay_door`): claim the door's section when near
-        the bay (head of the door's queue, nobody going the other way), else the point in
-        the bay to wait at; None when it may go on."""
+        the bay (head of the door's queue, nobody going the other way, and the robots going
+        its way already in the door), else the point in the bay to wait at; None when it may
+        go on."""
         j = self.bay_door()
         if j is None:
             return None
@@ -387,7 +389,12 @@ class RouteLayer:
         if not near:
             return None
         place = res.line_up(name, self.name)
-        if place == 0 and res.claim(section, self.name, (name, side)):
+        # The way from a bay into its door takes one robot at a time (under D2, a notch of the
+        # westway that a robot must turn into slowly, and in a lane it cannot turn back): a
+        # robot crossing behind another that is not in the door yet pushes it past the door
+        # (its holding copy leaves the one ahead nothing admissible but to drive on), which
+        # then goes round the whole loop. So a robot crosses only behind robots already in it.
+        if place == 0 and not res.before(section, self.name) and res.claim(section, self.name, (name, side)):
             res.leave(self.name)
             return None
         self._clear(None)
@@ -457,6 +464,7 @@ class RouteLayer:
                 self._through(door)
                 return True
             self.passage = (door, side, 1)
+            self.map.reservations.enter(door, self.name)
             self.changed = True
 
     def _past(self, x: float, y: float, node: str) -> bool:

@@ -93,6 +93,16 @@ class Reservations:
         self.holders: dict[str, set[str]] = {}
         self.tag: dict[str, tuple] = {}  # resource -> the way its holders go through
         self.queue: dict[str, list[str]] = {}  # resource -> robots waiting for it, first come first
+        self.entered: dict[str, set[str]] = {}  # resource -> the holders already in its passage
+
+    def enter(self, resource: str, robot: str) -> None:
+        """`robot`, holding `resource`, is in its passage now (until it releases it)."""
+        self.entered.setdefault(resource, set()).add(robot)
+
+    def before(self, resources, robot: str) -> bool:
+        """Whether robots other than `robot` hold one of `resources` and are not in it yet."""
+        return any(r != robot and r not in self.entered.get(d, ())
+                   for d in resources for r in self.holders.get(d, ()))
 
     def holds(self, resource: str, robot: str) -> bool:
         return robot in self.holders.get(resource, ())
@@ -151,6 +161,7 @@ class Reservations:
         rs = self.holders.get(resource)
         if rs and robot in rs:
             rs.discard(robot)
+            self.entered.get(resource, set()).discard(robot)
             if not rs:
                 del self.holders[resource]
                 del self.tag[resource]

@@ -155,8 +155,8 @@ def test_office_seeds(tmp_path, seed, goal_choice):
     # door D2 opens onto the one-way lanes, where no robot may wait: robots queue in R2 or
     # in the bay at N10 (README); before the bays: stalls of 188-552 s
     ("office8", 7, None), ("office8", 1, None), ("office8", 7, "nearest"),
-    # eight robots queue at D4 and D5 for the dead end R4/R5 (C): one waits 124.4 s (README)
-    pytest.param("office8", 2, None, marks=pytest.mark.xfail(strict=True, reason="queues at D4/D5: 124.4 s")),
+    # 124.4 s before robots crossed from a bay only behind those already in the door
+    ("office8", 2, None),
     # no doors: the aisles are narrow edges, taken one way at a time
     ("warehouse", 3, None), ("warehouse", 1, None), ("warehouse", 2, None),
     # maps nobody tuned for: a ring with one narrow side, seven robots; a T-junction of

@@ -296,6 +296,30 @@ def test_a_door_onto_a_lane_is_claimed_and_waited_for_in_a_bay_off_the_lane():
     assert again.waiting == "back" and not res.held_by("P")
 
 
+def test_a_robot_crosses_from_a_bay_only_behind_the_robots_already_in_the_door():
+    # The notch under D2 takes one robot at a time, and a robot in the westway cannot turn
+    # back: a robot crossing from the bay at N10 while another going the same way is still on
+    # its way to the door would push that one past the notch (office8 seed 2: 124.4 s). So
+    # the second waits in the bay until the robots holding D2 its way are in the door.
+    office = _navmap(load_scenario(SCENARIOS / "office.yaml"))
+    res = office.reservations
+    first = _layer(office, "F", ["D6B", "N10", "D2", "B"], 1)
+    second = _layer(office, "S", ["D6B", "N10", "D2", "B"], 1)
+    bay = (93.0, 29.5)  # near N10, east of the lanes
+    assert first.target(*bay)[0] == "N10" and res.holds("D2", "F")
+    second.target(*bay)
+    assert second.waiting == "back" and not res.holds("D2", "S"), "F holds D2 and is not in it"
+    first.advance(*office.nodes["N10"], set())
+    assert first.sub_goal == "D2"
+    # F in the notch, nearer the door than the approach point: in the door's passage
+    first.target(72.5, 35.3 - 0.9 * first.door_offset)
+    assert first.passage[2] == 1 and res.entered["D2"] == {"F"}
+    assert second.target(*bay)[0] == "N10" and not second.waiting and res.holds("D2", "S")
+    # a release forgets that it was in
+    res.release("D2", "F")
+    assert res.entered["D2"] == set() and not res.before(["D2"], "S")
+
+
 def test_a_robot_backing_off_in_a_lane_is_not_sent_against_it(office):
     # in the westway between N10 and D2, heading for D2: the nearest node in sight is N10,
     # behind it against the lane; backing off goes on the lane's way (N08)
