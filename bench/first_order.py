@@ -33,6 +33,7 @@ This is a measurement, not a test.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import random
 import resource
@@ -165,6 +166,11 @@ def child(tool: str, workload: str) -> None:
                         "rvspec-step": (rvspec_prepare, rvspec_step),
                         "reelay": (reelay_prepare, reelay_update)}[tool]
     steps, monitor = prepare(list(WORKLOADS[workload]()))
+    # The events made just now (three tracked objects per step) would otherwise be
+    # promoted during the measurement and trigger full collections of themselves,
+    # charged to whichever tool allocates (reelay allocates nothing the collector
+    # tracks); a process that reads a trace as a stream holds none of them.
+    gc.collect()
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # inputs are in memory
     dt, bad, mon = measure(steps, monitor)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -220,6 +226,7 @@ def best_cpu(repeat: int) -> None:
         for _ in range(repeat):
             for tool, (prepare, measure) in tools.items():
                 steps, monitor = prepare(events)
+                gc.collect()  # see child()
                 t0 = time.process_time()
                 _, bad, _ = measure(steps, monitor)
                 best[tool] = min(best.get(tool, float("inf")), time.process_time() - t0)

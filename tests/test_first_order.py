@@ -536,6 +536,53 @@ def test_fast_path_memory_follows_the_live_values():
     assert fast._s0.seen_nested() == generic._s0.seen_nested() == 400
 
 
+def test_fast_path_bindings_are_not_tracked_by_the_garbage_collector():
+    """A seen value's binding holds atoms and tuples of atoms only (its nested
+    dicts are kept beside it, in ``nests``), so the collector stops tracking it:
+    tens of thousands of tracked bindings made it run full collections. The
+    nested states are those of the generic path all the same."""
+    import gc
+
+    steps = [{"open": {(str(i), "r")}} for i in range(50)]
+    steps += [{"close": {str(i)}} for i in range(49, 39, -1)]
+    fast, generic = load_spec_text(FILE, "file.rv").Monitor(), generic_module(FILE).Monitor()
+    assert fast.run(steps) == generic.run(steps)
+    gc.collect()
+    gc.collect()  # a tuple is untracked once its items are: some need a second pass
+    q = fast._s0
+    assert q.states and not any(gc.is_tracked(b) for b in q.states.values())
+    for v, b in generic._s0.states.items():
+        inner = b[0][0]
+        assert {y: s for y, s in q.nests[0][v].items()} == inner.states
+    copied = fast.copy()
+    copied.step({"open": {("5", "w")}})  # a copy's nested dicts are its own
+    assert "w" not in q.nests[0]["5"] and "w" in copied._s0.nests[0]["5"]
+
+
+@pytest.mark.parametrize("run", [False, True])
+def test_arity_of_events_is_checked_in_step_and_run(run):
+    """The check of a 2-argument predicate's values, inlined in ``step`` and
+    ``run``: a value of the wrong shape is an input error at its step, a tuple
+    subclass of the right length is accepted."""
+    from collections import namedtuple
+
+    module = load_spec_text(FILE, "file.rv")
+    pair = namedtuple("pair", "f m")
+    good = [{"open": {pair("1", "r")}}, {"close": {"1"}}]
+    mon = module.Monitor()
+    assert (mon.run(good) if run else [mon.step(s) for s in good]) in (
+        {"FILE": -1}, [{"FILE": True}, {"FILE": True}])
+    for bad in [("1",), ("1", "r", "x"), "1r"]:
+        mon = module.Monitor()
+        mon.step({"open": {("0", "r")}})
+        with pytest.raises(module.MonitorInputError) as e:
+            if run:
+                mon.run([{"open": {bad}}])
+            else:
+                mon.step({"open": {bad}})
+        assert e.value.step == 1 and "'open' takes 2 arguments" in str(e.value)
+
+
 # ---------------------------------------------------------------- witnesses
 
 

@@ -402,9 +402,14 @@ class ScopeWriter:
             w.line(f"n = I[{self.clock_index['steps']}]")
             self._touch_lines(scope)
             w.line("states = q.states")
+            zctx = ", ".join(f"zcx{s.key}" for s in inners) + ("," if len(inners) == 1 else "")
             w.line("if C != q.ctx:")
             with w.indent():
                 w.line("q.ctx = C")
+                w.comment("what an idle step hands the nested quantifiers (see lazy_ok): "
+                          "a function of C")
+                lazy_test = self._lazy_lines(scope, fast=True)
+                w.line(f"q.zctx = {zctx}")
                 w.line("todo = list(states)")
                 w.line("if out:")
                 w.line("    todo += [v for v in out if v not in states]")
@@ -420,29 +425,31 @@ class ScopeWriter:
                 w.line("    todo = out")
                 w.line("elif not q.dlive:")
                 w.line("    return q.result, False  # every binding is at a fixed point")
+                w.line(f"{zctx} = q.zctx")
             w.line("default = q.default")
             w.line("dverdict = q.dverdict")
             w.line("settled = not (fresh or q.dlive)  # the unseen values' binding stays")
             w.line("nbad = q.nbad")
             w.line("active = set()")
             w.line("changed = False")
-            w.comment("what an idle step hands the nested quantifiers (see lazy_ok)")
-            lazy_test = self._lazy_lines(scope, fast=True)
+            nests = ", ".join(f"nest{s.key}" for s in inners) + ("," if len(inners) == 1 else "")
+            w.line(f"{nests} = q.nests")
+            # a seen value's binding holds None where its nested dicts are (_FQ_FIELDS)
             w.line("for x in todo:")
             with w.indent():
                 w.line("rec = states.get(x)")
                 w.line("if rec is None:  # a copy of the unseen values' binding (_FastQuant)")
-                w.line("    rec = default")
-                w.line("    was = None")
-                w.line("else:")
-                w.line("    was = rec[0]")
-                for s in inners:
-                    o = offsets[s.key]
-                    w.line(f"{self._fields(s)} = rec[{o}:{o + 8}]")
-                w.line("if was is None:")
                 with w.indent():
+                    w.line("was = None")
+                    fields = ", ".join(self._fields(s) for s in inners)
+                    w.line(f"_, {fields} = default")
                     for s in inners:
                         w.line(f"st{s.key} = {{}}")
+                w.line("else:")
+                with w.indent():
+                    w.line(f"was, {fields} = rec")
+                    for s in inners:
+                        w.line(f"st{s.key} = nest{s.key}[x]")
                 self._fast_bind_lines(scope)
                 w.line("if was is None:")
                 with w.indent():
@@ -462,12 +469,18 @@ class ScopeWriter:
                     w.line(f"if settled and verdict == dverdict and x not in out and {same}:")
                     with w.indent():
                         w.line("del states[x]  # in the unseen values' state, which stays")
+                        for s in inners:
+                            w.line(f"del nest{s.key}[x]")
                         w.line(f"if {'' if bad else 'not '}verdict:")
                         w.line("    nbad -= 1")
                         w.line("changed = True")
                         w.line("continue")
-                fields = ", ".join(self._fields(s) for s in inners)
-                w.line(f"states[x] = (verdict, {fields})")
+                kept = ", ".join(self._fields(s).replace(f"st{s.key}", "None") for s in inners)
+                w.line(f"states[x] = (verdict, {kept})")
+                w.line("if was is None:")
+                with w.indent():
+                    for s in inners:
+                        w.line(f"nest{s.key}[x] = st{s.key}")
                 w.line("if ch or x in out:")
                 with w.indent():
                     w.line("changed = True")
@@ -610,6 +623,7 @@ class ScopeWriter:
         w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
         out = self.out_name
         w.line(f"{out} = set()")
+        start = len(w.lines)
         emitted = set()
         for node in scope.all_nodes():
             if isinstance(node, ir.Pred):
@@ -637,6 +651,11 @@ class ScopeWriter:
                         if line not in emitted:
                             emitted.add(line)
                             w.line(line)
+        first = f"{' ' * 4 * w.level}{out}.update("
+        if len(w.lines) > start and w.lines[start].startswith(first):
+            # ``set()`` then ``update(s)``: one ``set(s)``
+            w.lines[start - 1] = w.lines[start - 1][:-1] + w.lines[start][len(first):]
+            del w.lines[start]
 
     def _touch_pred(self, name: str, arity: int, i: int, checks) -> None:
         w = self.w

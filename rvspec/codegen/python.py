@@ -402,6 +402,8 @@ class ModuleGenerator:
             w.line("dict_, float_, int_ = dict, float, int")
             if self.inputs.predicates:
                 w.line("empty_, frozenset_, set_ = _EMPTY, frozenset, set")
+            if any(arity > 1 for arity, _ in self.inputs.predicates.values()):
+                w.line("tuple_, len_ = tuple, len")
             for name in slot_names:
                 w.line(f"{name} = self.{name}")
             firsts = {name: f"f{i}" for i, name in enumerate(self.roots)}
@@ -478,9 +480,16 @@ class ModuleGenerator:
             with w.indent():
                 w.line(f"{var} = _as_collection({var}, {name!r}, {arity}, n)")
             if arity > 1:
+                # the check inlined (a call per step costs more than the test): only an
+                # odd value calls _check_arity, which raises or accepts it
                 w.line(f"elif {var}:")
                 with w.indent():
-                    w.line(f"_check_arity({var}, {name!r}, {arity}, n)")
+                    w.line(f"for tup in {var}:")
+                    with w.indent():
+                        w.line(f"if tup.__class__ is not {self._hot('tuple')} or "
+                               f"{self._hot('len')}(tup) != {arity}:")
+                        with w.indent():
+                            w.line(f"_check_arity({var}, {name!r}, {arity}, n)")
         if self.planner.scopes:
             parts = [self.local[n] if n.startswith("pred:") else
                      ("n" if n == "steps" else self.local["time"])

@@ -618,7 +618,11 @@ _NOWHERE = object()
 #: context then, [o+2] the unseen values' bits, [o+3] their verdict, [o+4]
 #: whether their idle step changes them, [o+5] {value: (bits, verdict)} of
 #: the seen values, [o+6] how many of them decide it, [o+7] those whose idle
-#: step changes them (a tuple, None for none).
+#: step changes them (a tuple, None for none). In a seen value's binding
+#: (a tuple) [o+5] is None and the dict is ``_FastQuant.nests[j][value]``: a
+#: tuple holding a dict is tracked by the garbage collector for as long as it
+#: lives, one of atoms and tuples of atoms only until its first collection,
+#: and tens of thousands of tracked bindings made it run full collections.
 _FQ_FIELDS = 8
 
 
@@ -668,7 +672,7 @@ class _FastQuant:
     enabled = True  # False (for tests): generated modules make the generic ``_Quant``
 
     __slots__ = ("forall", "bind", "scopes", "clock", "unseen", "default", "dverdict", "dlive",
-                 "states", "nbad", "active", "ctx", "result")
+                 "states", "nbad", "active", "ctx", "result", "nests", "zctx")
 
     def __init__(self, forall, bind, scopes, clock):
         self.forall = forall
@@ -682,31 +686,28 @@ class _FastQuant:
             self.default += _fq_new_inner(s[4], s[0])
         self.dverdict = forall
         self.dlive = True
-        self.states = {}
+        self.states = {}  # value -> binding (a tuple)
+        self.nests = tuple({} for _ in scopes)  # per nested quantifier: value -> its dict
         self.nbad = 0
         self.active = set()
         self.ctx = None
+        self.zctx = None  # what an idle step hands the nested quantifiers under ctx
         self.result = forall
 
     def copy(self):
         q = self.__class__.__new__(self.__class__)
         q.forall, q.bind = self.forall, self.bind
         q.scopes, q.clock, q.unseen = self.scopes, self.clock, self.unseen
-        q.default = self._copy_binding(self.default)
+        q.default = list(self.default)
+        for o in range(1, len(q.default), _FQ_FIELDS):
+            q.default[o + 5] = dict(q.default[o + 5])
         q.dverdict, q.dlive = self.dverdict, self.dlive
-        q.states = {v: self._copy_binding(b) for v, b in self.states.items()}
+        q.states = dict(self.states)  # tuples of atoms: shared
+        q.nests = tuple({v: dict(d) for v, d in nest.items()} for nest in self.nests)
         q.nbad = self.nbad
         q.active = set(self.active)
-        q.ctx, q.result = self.ctx, self.result
+        q.ctx, q.zctx, q.result = self.ctx, self.zctx, self.result
         return q
-
-    def _copy_binding(self, b):
-        """A binding (a list: the unseen values'; else a tuple) with its own
-        dicts."""
-        out = list(b)
-        for o in range(1, len(b), _FQ_FIELDS):
-            out[o + 5] = dict(b[o + 5])
-        return out if b.__class__ is list else tuple(out)
 
     def seen(self):
         """How many values have a state of their own."""
@@ -715,8 +716,7 @@ class _FastQuant:
     def seen_nested(self):
         """How many values have a state of their own here and in the nested
         quantifiers of every binding."""
-        return len(self.states) + sum(len(b[o + 5]) for b in self.states.values()
-                                      for o in range(1, len(b), _FQ_FIELDS))
+        return len(self.states) + sum(len(d) for nest in self.nests for d in nest.values())
 
     def falsifier(self):
         """As ``_Quant.falsifier``; the bits are the binding's nested
@@ -725,12 +725,18 @@ class _FastQuant:
         values = [v for v, b in self.states.items() if b[0] == bad]
         if values:
             v = min(values, key=_value_order)
-            return v, self._as_bits(self.states[v])
+            return v, self._as_bits(self.states[v], v)
         if self.dverdict == bad:
             return _UNSEEN, self._as_bits(self.default)
         return None
 
-    def _as_bits(self, b):
+    def _as_bits(self, b, v=_NOWHERE):
+        """The nested quantifiers of the binding ``b`` (of the seen value
+        ``v``; by default the unseen values' list) as ``_Quant`` objects."""
+        if v is not _NOWHERE:
+            b = list(b)
+            for j, nest in enumerate(self.nests):
+                b[1 + j * _FQ_FIELDS + 5] = nest[v]
         return tuple(_fq_as_quant(b, 1 + j * _FQ_FIELDS, s, self.clock)
                      for j, s in enumerate(self.scopes))
 
