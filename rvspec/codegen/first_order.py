@@ -239,11 +239,18 @@ class ScopeWriter:
             w.line(f"return {result}, ch{k}")
         w.line()
 
-    def _fast_inner_lines(self, scope: Scope, outer: str) -> str:
+    def _fast_inner_lines(self, scope: Scope, outer: str, new: bool = False) -> str:
         """A flat nested quantifier's step (``_Quant._step_memo`` and
         ``_advance``, ``_qtouch`` and ``_qbody`` inlined) on its fields in
         locals (``_fields``), its context in ``c<key>``, the outer value in
-        ``outer``; sets ``ch<key>`` and returns the verdict's expression."""
+        ``outer``; sets ``ch<key>`` and returns the verdict's expression.
+
+        ``new``: the same statements with what is known of a copy of the
+        unseen values' binding in a step where that binding stays (``settled``:
+        its last step changed nothing, so its nested quantifiers have no active
+        binding, ``ac`` None, and their unseen state is fixed, ``dl`` False)
+        and no seen nested value (``st`` empty) folded in: no catch-up, every
+        value to step is touched and new. Constant folding, the same steps."""
         w = self.w
         k = scope.key
         forall = scope.node.kind == "forall"
@@ -251,7 +258,43 @@ class ScopeWriter:
 
         def lookup(bits):
             return _idle_lookup(k, bits, outer, f"c{k}")
-        w.line(f"if n - at{k} > 1 and (ac{k} or dl{k}):")
+        if new:
+            w.line(f"at{k} = n")
+            with self._names(env=[outer], out=f"o{k}"):
+                self._touch_lines(scope)
+            w.line(f"if c{k} != cx{k}:")
+            with w.indent():
+                w.line(f"cx{k} = c{k}")
+                w.line(f"td{k} = o{k}")
+                w.line(f"fr{k} = True")
+            w.line("else:")
+            with w.indent():
+                w.line(f"fr{k} = False")
+                w.line(f"td{k} = o{k} or None  # None: every binding at a fixed point")
+            w.line(f"if td{k} is None:")
+            w.line(f"    ch{k} = False")
+            w.line("else:")
+            with w.indent():
+                w.line(f"ddo{k} = dd{k}  # the unseen values' state before the step")
+                w.line(f"if fr{k}:")
+                with w.indent():
+                    w.line(f"e = {lookup(f'dd{k}')}")
+                    w.line(f"dd{k}, dv{k}, dl{k} = e[0], e[1], not e[2]")
+                w.line(f"na{k} = None")
+                w.line(f"for y{k} in td{k}:")
+                with w.indent():
+                    w.line(f"bits, wa{k} = ddo{k}, {forall!r}  # the new one counts from here")
+                    with self._names(var=f"y{k}", env=[outer], ctx=f"c{k}", prefix=f"w{k}_"):
+                        self._body_lines(scope, inline=True)
+                    w.line(f"e = {lookup('nb')}")
+                    w.line("fixed = e[0] == nb and e[1] == verdict")
+                    w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
+                    w.line("    continue")
+                    self._fast_keep_lines(scope, drop=False)
+                w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
+                w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
+            return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
+        w.line(f"if (ac{k} or dl{k}) and n - at{k} > 1:  # the cheaper test first")
         with w.indent():
             self._fast_catch_up(scope, outer)
         w.line(f"at{k} = n")
@@ -413,10 +456,10 @@ class ScopeWriter:
                 w.line("todo = list(states)")
                 w.line("if out:")
                 w.line("    todo += [v for v in out if v not in states]")
-                w.line("fresh = True")
+                w.line("settled = False  # the unseen values' binding is stepped too")
             w.line("else:")
             with w.indent():
-                w.line("fresh = False")
+                w.line("settled = not q.dlive  # whether the unseen values' binding stays")
                 w.line("todo = q.active")
                 w.line("if todo:")
                 w.line("    if out:")
@@ -428,20 +471,35 @@ class ScopeWriter:
                 w.line(f"{zctx} = q.zctx")
             w.line("default = q.default")
             w.line("dverdict = q.dverdict")
-            w.line("settled = not (fresh or q.dlive)  # the unseen values' binding stays")
             w.line("nbad = q.nbad")
             w.line("active = set()")
             w.line("changed = False")
             nests = ", ".join(f"nest{s.key}" for s in inners) + ("," if len(inners) == 1 else "")
             w.line(f"{nests} = q.nests")
             # a seen value's binding holds None where its nested dicts are (_FQ_FIELDS)
+            fields = ", ".join(self._fields(s) for s in inners)
+            kept = ", ".join(self._fields(s).replace(f"st{s.key}", "None") for s in inners)
             w.line("for x in todo:")
             with w.indent():
                 w.line("rec = states.get(x)")
+                w.line("if rec is None and settled:  # new, and what is known of it folded in")
+                with w.indent():
+                    w.line(f"_, {fields} = default")
+                    for s in inners:
+                        w.line(f"st{s.key} = {{}}")
+                    self._fast_bind_lines(scope, new=True)
+                    w.line(f"if {'' if bad else 'not '}verdict:")
+                    w.line("    nbad += 1")
+                    w.line(f"states[x] = (verdict, {kept})")
+                    for s in inners:
+                        w.line(f"nest{s.key}[x] = st{s.key}")
+                    w.line("changed = True")
+                    w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
+                    w.line("    active.add(x)")
+                    w.line("continue")
                 w.line("if rec is None:  # a copy of the unseen values' binding (_FastQuant)")
                 with w.indent():
                     w.line("was = None")
-                    fields = ", ".join(self._fields(s) for s in inners)
                     w.line(f"_, {fields} = default")
                     for s in inners:
                         w.line(f"st{s.key} = {{}}")
@@ -475,7 +533,6 @@ class ScopeWriter:
                         w.line("    nbad -= 1")
                         w.line("changed = True")
                         w.line("continue")
-                kept = ", ".join(self._fields(s).replace(f"st{s.key}", "None") for s in inners)
                 w.line(f"states[x] = (verdict, {kept})")
                 w.line("if was is None:")
                 with w.indent():
@@ -487,7 +544,7 @@ class ScopeWriter:
                     w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
                     w.line("    active.add(x)")
             w.line("q.nbad = nbad")
-            w.line("if fresh or q.dlive:")
+            w.line("if not settled:")
             with w.indent():
                 w.line(f"verdict, ch = _qfbind{k}(default, q.unseen, I, C, n)")
                 w.line("default[0] = verdict")
@@ -501,10 +558,11 @@ class ScopeWriter:
             w.line("return result, changed")
         w.line()
 
-    def _fast_bind_lines(self, scope: Scope) -> None:
+    def _fast_bind_lines(self, scope: Scope, new: bool = False) -> None:
         """The binding step of a ``fast_ok`` scope inlined: its nodes, each
         nested quantifier's step on its local fields; sets ``verdict`` and
-        ``ch``."""
+        ``ch``. ``new``: of a new binding in a settled step (see
+        ``_fast_inner_lines``)."""
         w = self.w
         ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
         changed = []
@@ -522,7 +580,7 @@ class ScopeWriter:
                     w.comment(f"{node.span} {self.snippet(node)}")
                     w.line(f"c{inner.key} = "
                            f"{context_text(inner, ref.__getitem__, self.pred_index)}")
-                    w.line(f"{v} = {self._fast_inner_lines(inner, 'x')}")
+                    w.line(f"{v} = {self._fast_inner_lines(inner, 'x', new)}")
                     changed.append(f"ch{inner.key}")
                 case _:  # pragma: no cover - refused by fast_ok
                     raise SpecError.at(node.span, "cannot generate first-order code for "
