@@ -239,7 +239,8 @@ class ScopeWriter:
             w.line(f"return {result}, ch{k}")
         w.line()
 
-    def _fast_inner_lines(self, scope: Scope, outer: str, new: bool = False) -> str:
+    def _fast_inner_lines(self, scope: Scope, outer: str, new: bool = False,
+                          idle: bool = False) -> str:
         """A flat nested quantifier's step (``_Quant._step_memo`` and
         ``_advance``, ``_qtouch`` and ``_qbody`` inlined) on its fields in
         locals (``_fields``), its context in ``c<key>``, the outer value in
@@ -250,7 +251,11 @@ class ScopeWriter:
         its last step changed nothing, so its nested quantifiers have no active
         binding, ``ac`` None, and their unseen state is fixed, ``dl`` False)
         and no seen nested value (``st`` empty) folded in: no catch-up, every
-        value to step is touched and new. Constant folding, the same steps."""
+        value to step is touched and new. ``idle``: in an idle step of the
+        outer binding (no event mentions the outer value, so none mentions it
+        with a nested value either: every nested atom mentions the outer
+        variable, see ``lazy_ok``): nothing is touched. Constant folding, the
+        same steps."""
         w = self.w
         k = scope.key
         forall = scope.node.kind == "forall"
@@ -278,8 +283,8 @@ class ScopeWriter:
                 w.line(f"ddo{k} = dd{k}  # the unseen values' state before the step")
                 w.line(f"if fr{k}:")
                 with w.indent():
-                    w.line(f"e = {lookup(f'dd{k}')}")
-                    w.line(f"dd{k}, dv{k}, dl{k} = e[0], e[1], not e[2]")
+                    w.line(f"dd{k}, dv{k}, dl{k} = {lookup(f'dd{k}')}")
+                    w.line(f"dl{k} = not dl{k}  # the entry says whether it is a fixed point")
                 w.line(f"na{k} = None")
                 w.line(f"for y{k} in td{k}:")
                 with w.indent():
@@ -298,6 +303,8 @@ class ScopeWriter:
         with w.indent():
             self._fast_catch_up(scope, outer)
         w.line(f"at{k} = n")
+        if idle:
+            return self._fast_idle_inner_lines(scope, outer)
         with self._names(env=[outer], out=f"o{k}"):
             self._touch_lines(scope)
         w.line(f"if c{k} != cx{k}:")
@@ -328,8 +335,8 @@ class ScopeWriter:
             w.line(f"ddo{k}, dvo{k} = dd{k}, dv{k}  # the unseen values' state before the step")
             w.line(f"if fr{k} or dl{k}:")
             with w.indent():
-                w.line(f"e = {lookup(f'dd{k}')}")
-                w.line(f"dd{k}, dv{k}, dl{k} = e[0], e[1], not e[2]")
+                w.line(f"dd{k}, dv{k}, dl{k} = {lookup(f'dd{k}')}")
+                w.line(f"dl{k} = not dl{k}  # the entry says whether it is a fixed point")
             w.line(f"na{k} = None")
             w.line(f"for y{k} in td{k}:")
             with w.indent():
@@ -362,6 +369,55 @@ class ScopeWriter:
                 self._fast_keep_lines(scope, drop=False)
             w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
             w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
+        return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
+
+    def _fast_idle_inner_lines(self, scope: Scope, outer: str) -> str:
+        """The rest of ``_fast_inner_lines`` with ``idle``: its statements with
+        the touched set empty (no touched branch, no new value)."""
+        w = self.w
+        k = scope.key
+        forall = scope.node.kind == "forall"
+        bad = not forall
+
+        def lookup(bits):
+            return _idle_lookup(k, bits, outer, f"c{k}")
+        w.line(f"if c{k} != cx{k}:")
+        with w.indent():
+            w.line(f"cx{k} = c{k}")
+            w.line(f"td{k} = list(st{k})")
+            w.line(f"fr{k} = True")
+        w.line("else:")
+        with w.indent():
+            w.line(f"fr{k} = False")
+            w.line(f"td{k} = ac{k}")
+            w.line(f"if not td{k}:")
+            w.line(f"    td{k} = () if dl{k} else None  # None: every binding at a fixed point")
+        w.line(f"if td{k} is None:")
+        w.line(f"    ch{k} = False")
+        w.line("else:")
+        with w.indent():
+            w.line(f"ddo{k}, dvo{k} = dd{k}, dv{k}  # the unseen values' state before the step")
+            w.line(f"if fr{k} or dl{k}:")
+            with w.indent():
+                w.line(f"dd{k}, dv{k}, dl{k} = {lookup(f'dd{k}')}")
+                w.line(f"dl{k} = not dl{k}  # the entry says whether it is a fixed point")
+            w.line(f"na{k} = None")
+            w.line(f"for y{k} in td{k}:  # seen values: the active ones are seen")
+            with w.indent():
+                w.line(f"bits, wa{k} = st{k}[y{k}]")
+                w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
+                w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
+                w.line(f"    if {'' if bad else 'not '}wa{k}:")
+                w.line(f"        nbad{k} -= 1")
+                w.line("    continue")
+                w.line(f"nb, verdict, fixed = {lookup('bits')}")
+                w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
+                with w.indent():
+                    self._fast_keep_lines(scope)
+                    w.line("continue")
+                self._fast_keep_lines(scope, drop=False)
+            w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
+            w.line(f"ch{k} = bool(ac{k}) or dl{k}")
         return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
 
     def _fast_keep_lines(self, scope: Scope, drop: bool = True) -> None:
@@ -402,8 +458,8 @@ class ScopeWriter:
         with w.indent():
             w.line(f"if dl{k}:")
             with w.indent():
-                w.line(f"e = {lookup(f'dd{k}')}")
-                w.line(f"ndd{k}, ndv{k}, dl{k} = e[0], e[1], not e[2]")
+                w.line(f"ndd{k}, ndv{k}, dl{k} = {lookup(f'dd{k}')}")
+                w.line(f"dl{k} = not dl{k}")
             w.line("else:")
             w.line(f"    ndd{k}, ndv{k} = dd{k}, dv{k}")
             w.line(f"na{k} = None")
@@ -497,6 +553,36 @@ class ScopeWriter:
                     w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
                     w.line("    active.add(x)")
                     w.line("continue")
+                # the unseen values' state: no nested value of its own, the same
+                # unseen nested values' bits and verdict
+                same = " and ".join(f"not st{s.key} and dd{s.key} == default[{o + 2}] "
+                                    f"and dv{s.key} == default[{o + 3}]"
+                                    for s in inners for o in [offsets[s.key]])
+                w.line("if rec is not None and x not in out:  # an idle step of a seen value")
+                with w.indent():
+                    w.line(f"was, {fields} = rec")
+                    for s in inners:
+                        w.line(f"st{s.key} = nest{s.key}[x]")
+                    self._fast_bind_lines(scope, idle=True)
+                    w.line("if verdict != was:")
+                    w.line(f"    nbad += 1 if {'' if bad else 'not '}verdict else -1")
+                    w.line("    ch = True")
+                    w.line(f"if settled and verdict == dverdict and {same}:")
+                    with w.indent():
+                        w.line("del states[x]  # in the unseen values' state, which stays")
+                        for s in inners:
+                            w.line(f"del nest{s.key}[x]")
+                        w.line(f"if {'' if bad else 'not '}verdict:")
+                        w.line("    nbad -= 1")
+                        w.line("changed = True")
+                        w.line("continue")
+                    w.line(f"states[x] = (verdict, {kept})")
+                    w.line("if ch:")
+                    with w.indent():
+                        w.line("changed = True")
+                        w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
+                        w.line("    active.add(x)")
+                    w.line("continue")
                 w.line("if rec is None:  # a copy of the unseen values' binding (_FastQuant)")
                 with w.indent():
                     w.line("was = None")
@@ -519,11 +605,6 @@ class ScopeWriter:
                     w.line("if verdict != was:")
                     w.line(f"    nbad += 1 if {'' if bad else 'not '}verdict else -1")
                     w.line("    ch = True")
-                    # the unseen values' state: no nested value of its own, the same
-                    # unseen nested values' bits and verdict
-                    same = " and ".join(f"not st{s.key} and dd{s.key} == default[{o + 2}] "
-                                        f"and dv{s.key} == default[{o + 3}]"
-                                        for s in inners for o in [offsets[s.key]])
                     w.line(f"if settled and verdict == dverdict and x not in out and {same}:")
                     with w.indent():
                         w.line("del states[x]  # in the unseen values' state, which stays")
@@ -558,10 +639,12 @@ class ScopeWriter:
             w.line("return result, changed")
         w.line()
 
-    def _fast_bind_lines(self, scope: Scope, new: bool = False) -> None:
+    def _fast_bind_lines(self, scope: Scope, new: bool = False, idle: bool = False) -> None:
         """The binding step of a ``fast_ok`` scope inlined: its nodes, each
         nested quantifier's step on its local fields; sets ``verdict`` and
-        ``ch``. ``new``: of a new binding in a settled step (see
+        ``ch``. ``new``: of a new binding in a settled step; ``idle``: in an
+        idle step, its atoms false and its nested quantifiers handed the idle
+        contexts (``zcx``, what ``_lazy_lines`` works out for this C; see
         ``_fast_inner_lines``)."""
         w = self.w
         ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
@@ -569,6 +652,8 @@ class ScopeWriter:
         for k, node in enumerate(scope.nodes):
             v = f"v{k}"
             match node:
+                case ir.Pred() if idle:
+                    w.line(f"{v} = False  # no event mentions x")
                 case ir.Pred(name=name, args=args):
                     terms = [self._term(scope, a) for a in args]
                     key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
@@ -578,9 +663,12 @@ class ScopeWriter:
                 case ir.Quantifier():
                     inner = scope.nested[node]
                     w.comment(f"{node.span} {self.snippet(node)}")
-                    w.line(f"c{inner.key} = "
-                           f"{context_text(inner, ref.__getitem__, self.pred_index)}")
-                    w.line(f"{v} = {self._fast_inner_lines(inner, 'x', new)}")
+                    if idle:  # the same expression with the atoms false
+                        w.line(f"c{inner.key} = zcx{inner.key}")
+                    else:
+                        w.line(f"c{inner.key} = "
+                               f"{context_text(inner, ref.__getitem__, self.pred_index)}")
+                    w.line(f"{v} = {self._fast_inner_lines(inner, 'x', new, idle)}")
                     changed.append(f"ch{inner.key}")
                 case _:  # pragma: no cover - refused by fast_ok
                     raise SpecError.at(node.span, "cannot generate first-order code for "
