@@ -246,179 +246,133 @@ class ScopeWriter:
         locals (``_fields``), its context in ``c<key>``, the outer value in
         ``outer``; sets ``ch<key>`` and returns the verdict's expression.
 
-        ``new``: the same statements with what is known of a copy of the
-        unseen values' binding in a step where that binding stays (``settled``:
-        its last step changed nothing, so its nested quantifiers have no active
-        binding, ``ac`` None, and their unseen state is fixed, ``dl`` False)
-        and no seen nested value (``st`` empty) folded in: no catch-up, every
-        value to step is touched and new. ``idle``: in an idle step of the
-        outer binding (no event mentions the outer value, so none mentions it
-        with a nested value either: every nested atom mentions the outer
-        variable, see ``lazy_ok``): nothing is touched. Constant folding, the
-        same steps."""
+        Two variants fold in what is known of the fields (constant folding,
+        the same steps). ``new``: a copy of the unseen values' binding in a
+        step where that binding stays (``settled``: its last step changed
+        nothing, so its nested quantifiers have no active binding, ``ac``
+        None, and their unseen state is fixed, ``dl`` False) with no seen
+        nested value (``st`` empty): no catch-up, every value to step is
+        touched and new. ``idle``: an idle step of the outer binding (no
+        event mentions the outer value, so none mentions it with a nested
+        value either: every nested atom mentions the outer variable, see
+        ``lazy_ok``): nothing is touched, every value to step is seen."""
         w = self.w
         k = scope.key
         forall = scope.node.kind == "forall"
-        bad = not forall
 
         def lookup(bits):
             return _idle_lookup(k, bits, outer, f"c{k}")
-        if new:
-            w.line(f"at{k} = n")
+        if not new:
+            w.line(f"if (ac{k} or dl{k}) and n - at{k} > 1:  # the cheaper test first")
+            with w.indent():
+                self._fast_catch_up(scope, outer)
+        w.line(f"at{k} = n")
+        if not idle:
             with self._names(env=[outer], out=f"o{k}"):
                 self._touch_lines(scope)
-            w.line(f"if c{k} != cx{k}:")
-            with w.indent():
-                w.line(f"cx{k} = c{k}")
-                w.line(f"td{k} = o{k}")
-                w.line(f"fr{k} = True")
-            w.line("else:")
-            with w.indent():
-                w.line(f"fr{k} = False")
-                w.line(f"td{k} = o{k} or None  # None: every binding at a fixed point")
-            w.line(f"if td{k} is None:")
-            w.line(f"    ch{k} = False")
-            w.line("else:")
-            with w.indent():
-                w.line(f"ddo{k} = dd{k}  # the unseen values' state before the step")
-                w.line(f"if fr{k}:")
-                with w.indent():
-                    w.line(f"dd{k}, dv{k}, dl{k} = {lookup(f'dd{k}')}")
-                    w.line(f"dl{k} = not dl{k}  # the entry says whether it is a fixed point")
-                w.line(f"na{k} = None")
-                w.line(f"for y{k} in td{k}:")
-                with w.indent():
-                    w.line(f"bits, wa{k} = ddo{k}, {forall!r}  # the new one counts from here")
-                    with self._names(var=f"y{k}", env=[outer], ctx=f"c{k}", prefix=f"w{k}_"):
-                        self._body_lines(scope, inline=True)
-                    w.line(f"e = {lookup('nb')}")
-                    w.line("fixed = e[0] == nb and e[1] == verdict")
-                    w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
-                    w.line("    continue")
-                    self._fast_keep_lines(scope, drop=False)
-                w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
-                w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
-            return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
-        w.line(f"if (ac{k} or dl{k}) and n - at{k} > 1:  # the cheaper test first")
-        with w.indent():
-            self._fast_catch_up(scope, outer)
-        w.line(f"at{k} = n")
-        if idle:
-            return self._fast_idle_inner_lines(scope, outer)
-        with self._names(env=[outer], out=f"o{k}"):
-            self._touch_lines(scope)
         w.line(f"if c{k} != cx{k}:")
         with w.indent():
             w.line(f"cx{k} = c{k}")
-            w.line(f"td{k} = list(st{k})")
-            w.line(f"if o{k}:")
-            w.line(f"    td{k} += [y for y in o{k} if y not in st{k}]")
+            if new:
+                w.line(f"td{k} = o{k}")
+            else:
+                w.line(f"td{k} = list(st{k})")
+                if not idle:
+                    w.line(f"if o{k}:")
+                    w.line(f"    td{k} += [y for y in o{k} if y not in st{k}]")
             w.line(f"fr{k} = True")
         w.line("else:")
         with w.indent():
             w.line(f"fr{k} = False")
-            w.line(f"td{k} = ac{k}")
-            w.line(f"if td{k}:")
-            w.line(f"    if o{k}:")
-            w.line(f"        td{k} = set(td{k})")
-            w.line(f"        td{k} |= o{k}")
-            w.line(f"elif o{k}:")
-            w.line(f"    td{k} = o{k}")
-            w.line(f"elif dl{k}:")
-            w.line(f"    td{k} = ()")
-            w.line("else:")
-            w.line(f"    td{k} = None  # every binding at a fixed point")
+            if new:
+                w.line(f"td{k} = o{k} or None  # None: every binding at a fixed point")
+            elif idle:
+                w.line(f"td{k} = ac{k}")
+                w.line(f"if not td{k}:")
+                w.line(f"    td{k} = () if dl{k} else None  # None: every binding at a fixed point")
+            else:
+                w.line(f"td{k} = ac{k}")
+                w.line(f"if td{k}:")
+                w.line(f"    if o{k}:")
+                w.line(f"        td{k} = set(td{k})")
+                w.line(f"        td{k} |= o{k}")
+                w.line(f"elif o{k}:")
+                w.line(f"    td{k} = o{k}")
+                w.line(f"elif dl{k}:")
+                w.line(f"    td{k} = ()")
+                w.line("else:")
+                w.line(f"    td{k} = None  # every binding at a fixed point")
         w.line(f"if td{k} is None:")
         w.line(f"    ch{k} = False")
         w.line("else:")
         with w.indent():
             w.line(f"ddo{k}, dvo{k} = dd{k}, dv{k}  # the unseen values' state before the step")
-            w.line(f"if fr{k} or dl{k}:")
+            w.line(f"if fr{k}{'' if new else f' or dl{k}'}:")
             with w.indent():
                 w.line(f"dd{k}, dv{k}, dl{k} = {lookup(f'dd{k}')}")
                 w.line(f"dl{k} = not dl{k}  # the entry says whether it is a fixed point")
             w.line(f"na{k} = None")
             w.line(f"for y{k} in td{k}:")
             with w.indent():
-                w.line(f"kn{k} = st{k}.get(y{k})")
-                w.line(f"if y{k} in o{k}:")
-                with w.indent():
-                    w.line(f"if kn{k} is None:")
-                    w.line(f"    bits, wa{k} = ddo{k}, {forall!r}  # the new one counts from here")
+                if new:
+                    self._fast_touched_lines(scope, outer, "None")
+                elif idle:  # the active values are seen
+                    self._fast_untouched_lines(scope, outer, f"st{k}[y{k}]")
+                else:
+                    w.line(f"kn{k} = st{k}.get(y{k})")
+                    w.line(f"if y{k} in o{k}:")
+                    with w.indent():
+                        self._fast_touched_lines(scope, outer, f"kn{k}")
                     w.line("else:")
-                    w.line(f"    bits, wa{k} = kn{k}")
-                    with self._names(var=f"y{k}", env=[outer], ctx=f"c{k}", prefix=f"w{k}_"):
-                        self._body_lines(scope, inline=True)
-                    w.line(f"e = {lookup('nb')}")
-                    w.line("fixed = e[0] == nb and e[1] == verdict")
-                w.line("else:")
-                with w.indent():
-                    w.line(f"bits, wa{k} = kn{k}")
-                    w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
-                    w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
-                    w.line(f"    if {'' if bad else 'not '}wa{k}:")
-                    w.line(f"        nbad{k} -= 1")
-                    w.line("    continue")
-                    w.line(f"nb, verdict, fixed = {lookup('bits')}")
+                    with w.indent():
+                        self._fast_untouched_lines(scope, outer, f"kn{k}")
                 w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
                 with w.indent():
-                    w.line(f"if kn{k} is not None:")
-                    with w.indent():
+                    if idle:
                         self._fast_keep_lines(scope)
+                    elif not new:
+                        w.line(f"if kn{k} is not None:")
+                        with w.indent():
+                            self._fast_keep_lines(scope)
                     w.line("continue")
                 self._fast_keep_lines(scope, drop=False)
             w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
-            w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
+            w.line(f"ch{k} = bool({'' if idle else f'o{k} or '}ac{k}) or dl{k}")
         return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
 
-    def _fast_idle_inner_lines(self, scope: Scope, outer: str) -> str:
-        """The rest of ``_fast_inner_lines`` with ``idle``: its statements with
-        the touched set empty (no touched branch, no new value)."""
+    def _fast_touched_lines(self, scope: Scope, outer: str, known: str) -> None:
+        """A touched nested value's step from its state ``known`` (None: new,
+        from the unseen values' state before the step): ``nb``, ``verdict``,
+        ``fixed``."""
         w = self.w
         k = scope.key
-        forall = scope.node.kind == "forall"
-        bad = not forall
+        if known == "None":
+            w.line(f"bits, wa{k} = ddo{k}, {scope.node.kind == 'forall'!r}  "
+                   "# the new one counts from here")
+        else:
+            w.line(f"if {known} is None:")
+            w.line(f"    bits, wa{k} = ddo{k}, {scope.node.kind == 'forall'!r}  "
+                   "# the new one counts from here")
+            w.line("else:")
+            w.line(f"    bits, wa{k} = {known}")
+        with self._names(var=f"y{k}", env=[outer], ctx=f"c{k}", prefix=f"w{k}_"):
+            self._body_lines(scope, inline=True)
+        w.line(f"e = {_idle_lookup(k, 'nb', outer, f'c{k}')}")
+        w.line("fixed = e[0] == nb and e[1] == verdict")
 
-        def lookup(bits):
-            return _idle_lookup(k, bits, outer, f"c{k}")
-        w.line(f"if c{k} != cx{k}:")
-        with w.indent():
-            w.line(f"cx{k} = c{k}")
-            w.line(f"td{k} = list(st{k})")
-            w.line(f"fr{k} = True")
-        w.line("else:")
-        with w.indent():
-            w.line(f"fr{k} = False")
-            w.line(f"td{k} = ac{k}")
-            w.line(f"if not td{k}:")
-            w.line(f"    td{k} = () if dl{k} else None  # None: every binding at a fixed point")
-        w.line(f"if td{k} is None:")
-        w.line(f"    ch{k} = False")
-        w.line("else:")
-        with w.indent():
-            w.line(f"ddo{k}, dvo{k} = dd{k}, dv{k}  # the unseen values' state before the step")
-            w.line(f"if fr{k} or dl{k}:")
-            with w.indent():
-                w.line(f"dd{k}, dv{k}, dl{k} = {lookup(f'dd{k}')}")
-                w.line(f"dl{k} = not dl{k}  # the entry says whether it is a fixed point")
-            w.line(f"na{k} = None")
-            w.line(f"for y{k} in td{k}:  # seen values: the active ones are seen")
-            with w.indent():
-                w.line(f"bits, wa{k} = st{k}[y{k}]")
-                w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
-                w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
-                w.line(f"    if {'' if bad else 'not '}wa{k}:")
-                w.line(f"        nbad{k} -= 1")
-                w.line("    continue")
-                w.line(f"nb, verdict, fixed = {lookup('bits')}")
-                w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
-                with w.indent():
-                    self._fast_keep_lines(scope)
-                    w.line("continue")
-                self._fast_keep_lines(scope, drop=False)
-            w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
-            w.line(f"ch{k} = bool(ac{k}) or dl{k}")
-        return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
+    def _fast_untouched_lines(self, scope: Scope, outer: str, known: str) -> None:
+        """An untouched seen nested value's step from its state ``known``:
+        forgotten if that is the unseen values' state before the step (its
+        steps are theirs), else its idle step, ``nb``, ``verdict``, ``fixed``."""
+        w = self.w
+        k = scope.key
+        w.line(f"bits, wa{k} = {known}")
+        w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
+        w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
+        w.line(f"    if {'not ' if scope.node.kind == 'forall' else ''}wa{k}:")
+        w.line(f"        nbad{k} -= 1")
+        w.line("    continue")
+        w.line(f"nb, verdict, fixed = {_idle_lookup(k, 'bits', outer, f'c{k}')}")
 
     def _fast_keep_lines(self, scope: Scope, drop: bool = True) -> None:
         """After a nested binding ``y<key>``'s step to (``nb``, ``verdict``)
@@ -491,9 +445,7 @@ class ScopeWriter:
         w = self.w
         k = scope.key
         forall = scope.node.kind == "forall"
-        bad = not forall
         inners = list(scope.nested.values())
-        offsets = {s.key: fast_offset(j) for j, s in enumerate(inners)}
         w.line(f"def _qfstep{k}(q, env, I, C):")
         with w.indent():
             w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one step of every binding '
@@ -534,96 +486,34 @@ class ScopeWriter:
             w.line(f"{nests} = q.nests")
             # a seen value's binding holds None where its nested dicts are (_FQ_FIELDS)
             fields = ", ".join(self._fields(s) for s in inners)
-            kept = ", ".join(self._fields(s).replace(f"st{s.key}", "None") for s in inners)
+            def unpack(rec):  # the binding's fields in locals, its nested dicts
+                if rec == "default":  # a copy of the unseen values' binding (_FastQuant)
+                    w.line(f"_, {fields} = default")
+                else:
+                    w.line(f"was, {fields} = rec")
+                for s in inners:
+                    w.line(f"st{s.key} = " + ("{}" if rec == "default" else f"nest{s.key}[x]"))
             w.line("for x in todo:")
             with w.indent():
                 w.line("rec = states.get(x)")
-                w.line("if rec is None and settled:  # new, and what is known of it folded in")
-                with w.indent():
-                    w.line(f"_, {fields} = default")
-                    for s in inners:
-                        w.line(f"st{s.key} = {{}}")
-                    self._fast_bind_lines(scope, new=True)
-                    w.line(f"if {'' if bad else 'not '}verdict:")
-                    w.line("    nbad += 1")
-                    w.line(f"states[x] = (verdict, {kept})")
-                    for s in inners:
-                        w.line(f"nest{s.key}[x] = st{s.key}")
-                    w.line("changed = True")
-                    w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
-                    w.line("    active.add(x)")
-                    w.line("continue")
-                # the unseen values' state: no nested value of its own, the same
-                # unseen nested values' bits and verdict
-                same = " and ".join(f"not st{s.key} and dd{s.key} == default[{o + 2}] "
-                                    f"and dv{s.key} == default[{o + 3}]"
-                                    for s in inners for o in [offsets[s.key]])
-                w.line("if rec is not None and x not in out:  # an idle step of a seen value")
-                with w.indent():
-                    w.line(f"was, {fields} = rec")
-                    for s in inners:
-                        w.line(f"st{s.key} = nest{s.key}[x]")
-                    self._fast_bind_lines(scope, idle=True)
-                    w.line("if verdict != was:")
-                    w.line(f"    nbad += 1 if {'' if bad else 'not '}verdict else -1")
-                    w.line("    ch = True")
-                    w.line(f"if settled and verdict == dverdict and {same}:")
+                for test, rec, variant in (
+                        ("rec is None and settled", "default", "new"),
+                        ("rec is not None and x not in out", "rec", "idle")):
+                    w.line(f"if {test}:  # {variant}: what is known of it folded in")
                     with w.indent():
-                        w.line("del states[x]  # in the unseen values' state, which stays")
-                        for s in inners:
-                            w.line(f"del nest{s.key}[x]")
-                        w.line(f"if {'' if bad else 'not '}verdict:")
-                        w.line("    nbad -= 1")
-                        w.line("changed = True")
+                        unpack(rec)
+                        self._fast_bind_lines(scope, **{variant: True})
+                        self._fast_binding_kept(scope, variant, lazy_test)
                         w.line("continue")
-                    w.line(f"states[x] = (verdict, {kept})")
-                    w.line("if ch:")
-                    with w.indent():
-                        w.line("changed = True")
-                        w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
-                        w.line("    active.add(x)")
-                    w.line("continue")
-                w.line("if rec is None:  # a copy of the unseen values' binding (_FastQuant)")
+                w.line("if rec is None:")
                 with w.indent():
                     w.line("was = None")
-                    w.line(f"_, {fields} = default")
-                    for s in inners:
-                        w.line(f"st{s.key} = {{}}")
+                    unpack("default")
                 w.line("else:")
                 with w.indent():
-                    w.line(f"was, {fields} = rec")
-                    for s in inners:
-                        w.line(f"st{s.key} = nest{s.key}[x]")
+                    unpack("rec")
                 self._fast_bind_lines(scope)
-                w.line("if was is None:")
-                with w.indent():
-                    w.line("ch = True")
-                    w.line(f"if {'' if bad else 'not '}verdict:")
-                    w.line("    nbad += 1")
-                w.line("else:")
-                with w.indent():
-                    w.line("if verdict != was:")
-                    w.line(f"    nbad += 1 if {'' if bad else 'not '}verdict else -1")
-                    w.line("    ch = True")
-                    w.line(f"if settled and verdict == dverdict and x not in out and {same}:")
-                    with w.indent():
-                        w.line("del states[x]  # in the unseen values' state, which stays")
-                        for s in inners:
-                            w.line(f"del nest{s.key}[x]")
-                        w.line(f"if {'' if bad else 'not '}verdict:")
-                        w.line("    nbad -= 1")
-                        w.line("changed = True")
-                        w.line("continue")
-                w.line(f"states[x] = (verdict, {kept})")
-                w.line("if was is None:")
-                with w.indent():
-                    for s in inners:
-                        w.line(f"nest{s.key}[x] = st{s.key}")
-                w.line("if ch or x in out:")
-                with w.indent():
-                    w.line("changed = True")
-                    w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
-                    w.line("    active.add(x)")
+                self._fast_binding_kept(scope, "general", lazy_test)
             w.line("q.nbad = nbad")
             w.line("if not settled:")
             with w.indent():
@@ -638,6 +528,69 @@ class ScopeWriter:
             w.line("q.result = result")
             w.line("return result, changed")
         w.line()
+
+    def _fast_binding_kept(self, scope: Scope, variant: str, lazy_test: str) -> None:
+        """After a binding's step in ``_qfstep`` (``verdict``, ``ch``; ``was``
+        its verdict before, None for a new one): the count of deciding
+        bindings, then forgotten (in the unseen values' state, which stays,
+        and not touched) or stored, and noted active unless it may be left
+        alone (``lazy_test``). ``variant``: "new" (a new binding in a settled
+        step: never forgotten, it is touched), "idle" (a seen value no event
+        mentions) or "general"."""
+        w = self.w
+        inners = list(scope.nested.values())
+        decides = "" if scope.node.kind == "exists" else "not "  # a deciding verdict
+        kept = ", ".join(self._fields(s).replace(f"st{s.key}", "None") for s in inners)
+        # the unseen values' state: no nested value of its own, the same unseen
+        # nested values' bits and verdict
+        same = " and ".join(f"not st{s.key} and dd{s.key} == default[{o + 2}] "
+                            f"and dv{s.key} == default[{o + 3}]"
+                            for j, s in enumerate(inners) for o in [fast_offset(j)])
+        if variant == "new":
+            w.line(f"if {decides}verdict:")
+            w.line("    nbad += 1")
+        else:
+            if variant == "general":
+                w.line("if was is None:")
+                with w.indent():
+                    w.line("ch = True")
+                    w.line(f"if {decides}verdict:")
+                    w.line("    nbad += 1")
+                w.line("else:")
+                w.level += 1
+            w.line("if verdict != was:")
+            w.line(f"    nbad += 1 if {decides}verdict else -1")
+            w.line("    ch = True")
+            untouched = " and x not in out" if variant == "general" else ""
+            w.line(f"if settled and verdict == dverdict{untouched} and {same}:")
+            with w.indent():
+                w.line("del states[x]  # in the unseen values' state, which stays")
+                for s in inners:
+                    w.line(f"del nest{s.key}[x]")
+                w.line(f"if {decides}verdict:")
+                w.line("    nbad -= 1")
+                w.line("changed = True")
+                w.line("continue")
+            if variant == "general":
+                w.level -= 1
+        w.line(f"states[x] = (verdict, {kept})")
+        if variant != "idle":
+            if variant == "general":
+                w.line("if was is None:")
+                w.level += 1
+            for s in inners:
+                w.line(f"nest{s.key}[x] = st{s.key}")
+            if variant == "general":
+                w.level -= 1
+        cond = {"new": None, "idle": "ch", "general": "ch or x in out"}[variant]
+        if cond is not None:
+            w.line(f"if {cond}:")
+            w.level += 1
+        w.line("changed = True")
+        w.line(f"if {decides}verdict or not ({lazy_test}):")
+        w.line("    active.add(x)")
+        if cond is not None:
+            w.level -= 1
 
     def _fast_bind_lines(self, scope: Scope, new: bool = False, idle: bool = False) -> None:
         """The binding step of a ``fast_ok`` scope inlined: its nodes, each
