@@ -27,6 +27,18 @@ process that already holds its events.
 process and each keeps its smallest CPU time (``time.process_time``), which
 other processes' load disturbs less than wall time; no RSS figures.
 
+Where rvspec's time goes (measured for issue 8, FILE as generated): per event
+about 11 Python-level calls (cProfile, C methods included; 15 before) and
+550-620 bytecodes (a count of the lines executed, weighted by their
+instructions; 600-670 before). ``Monitor.step``'s own part (reading and
+checking the event, the result dict, the call) is 0.9-1.6 us of 7-14 us per
+event, ``run``'s loop 0.6-1.0 us: the rest is the quantifier's step. On
+generator 2 the garbage collector's full collections over the 40 000 open
+files' bindings had cost a fifth of the time (see ``_FastQuant``); the events
+this script makes are collected before the clock starts (``child``), so that
+their own promotion does not set off a collection charged to the tool being
+timed.
+
 This is a measurement, not a test.
 """
 
