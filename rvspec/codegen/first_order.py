@@ -201,6 +201,7 @@ class ScopeWriter:
             w.line(f"# (bits, verdict) of {comment_text(inner.var)}, one object each: a dict of "
                    "them is not tracked by the garbage collector")
             w.line(f"_qpair{inner.key} = {{}}")
+            self._touched_table(inner)
             w.line(f"_qsc{inner.key} = ({inner.node.kind == 'forall'!r}, _qbody{inner.key}, "
                    f"_qtouch{inner.key}, _qidle{inner.key}, _qinit{inner.key}, "
                    f"_qpair{inner.key})")
@@ -221,6 +222,33 @@ class ScopeWriter:
         """The local names of a nested quantifier's fields (``_FQ_FIELDS``)."""
         k = scope.key
         return ", ".join(f"{f}{k}" for f in ("at", "cx", "dd", "dv", "dl", "st", "nbad", "ac"))
+
+    def _touched_table(self, scope: Scope) -> None:
+        """``_qtm<key>``, the touched steps of a flat nested scope's binding:
+        (bits, context, its atoms' values) -> (new bits, verdict, whether the
+        idle step from there is itself, the interned (bits, verdict)), and
+        ``_qtb<key>``, the body with the atoms' values given (``A``), which
+        works an entry out. Sound for the reason the idle table is
+        (``idle_memo_ok``): the body of a flat scope reads its bits, the
+        context and its atoms, nothing else (its variable and the outer values
+        only through the atoms); an idle step is the entry with every atom
+        false."""
+        w = self.w
+        k = scope.key
+        w.line(f"# touched steps of {comment_text(scope.var)}: "
+               "(bits, ctx, atoms) -> (bits, verdict, fixed, pair)")
+        w.line(f"_qtm{k} = {{}}")
+        w.line()
+        w.line(f"def _qtb{k}(bits, x, env, I, C, A):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step from '
+                   'its atoms\' values A; (new bits, verdict, changed)."""')
+            self._body_lines(scope, atoms=True)
+        w.line()
+
+    def _atoms(self, scope: Scope) -> list[ir.Node]:
+        """The scope's atoms (predicate nodes), in order: ``A`` of ``_qtb``."""
+        return [n for n in scope.nodes if isinstance(n, ir.Pred)]
 
     def _fast_inner(self, scope: Scope, o: int) -> None:
         """``_qfin``: a flat nested quantifier's step on its fields at offset
@@ -325,7 +353,7 @@ class ScopeWriter:
                         self._fast_touched_lines(scope, outer, f"kn{k}")
                     w.line("else:")
                     with w.indent():
-                        self._fast_untouched_lines(scope, outer, f"kn{k}")
+                        self._fast_untouched_lines(scope, outer, f"kn{k}", general=True)
                 w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
                 with w.indent():
                     if idle:
@@ -335,7 +363,8 @@ class ScopeWriter:
                         with w.indent():
                             self._fast_keep_lines(scope)
                     w.line("continue")
-                self._fast_keep_lines(scope, drop=False)
+                self._fast_keep_lines(scope, drop=False,
+                                      pair="yes" if new else "no" if idle else "maybe")
             w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
             w.line(f"ch{k} = bool({'' if idle else f'o{k} or '}ac{k}) or dl{k}")
         return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
@@ -355,12 +384,17 @@ class ScopeWriter:
                    "# the new one counts from here")
             w.line("else:")
             w.line(f"    bits, wa{k} = {known}")
-        with self._names(var=f"y{k}", env=[outer], ctx=f"c{k}", prefix=f"w{k}_"):
-            self._body_lines(scope, inline=True)
-        w.line(f"e = {_idle_lookup(k, 'nb', outer, f'c{k}')}")
-        w.line("fixed = e[0] == nb and e[1] == verdict")
+        with self._names(var=f"y{k}", env=[outer]):
+            tests = [self._atom_test(scope, a) for a in self._atoms(scope)]
+        for i, t in enumerate(tests):
+            w.line(f"a{k}_{i} = {t}")
+        atoms = "".join(f"a{k}_{i}, " for i in range(len(tests)))
+        w.line(f"nb, verdict, fixed, pair = _qtm{k}.get((bits, c{k}, {atoms})) or "
+               f"_touched_entry(_qtm{k}, _qtb{k}, _qidle{k}, _qbody{k}, _qpair{k}, bits, "
+               f"c{k}, ({atoms}), ({outer},), I)")
 
-    def _fast_untouched_lines(self, scope: Scope, outer: str, known: str) -> None:
+    def _fast_untouched_lines(self, scope: Scope, outer: str, known: str,
+                              general: bool = False) -> None:
         """An untouched seen nested value's step from its state ``known``:
         forgotten if that is the unseen values' state before the step (its
         steps are theirs), else its idle step, ``nb``, ``verdict``, ``fixed``."""
@@ -373,12 +407,16 @@ class ScopeWriter:
         w.line(f"        nbad{k} -= 1")
         w.line("    continue")
         w.line(f"nb, verdict, fixed = {_idle_lookup(k, 'bits', outer, f'c{k}')}")
+        if general:
+            w.line("pair = None  # interned when kept")
 
-    def _fast_keep_lines(self, scope: Scope, drop: bool = True) -> None:
+    def _fast_keep_lines(self, scope: Scope, drop: bool = True, pair: str = "no") -> None:
         """After a nested binding ``y<key>``'s step to (``nb``, ``verdict``)
         from verdict ``wa<key>``: ``drop``, forget it (it is in the unseen
         values' new state); else keep its new state, interned, and note it
-        active unless its idle step is ``fixed``."""
+        active unless its idle step is ``fixed``. ``pair``: whether the
+        interned state is in ``pair`` already ("yes", "no" or "maybe": when
+        not None)."""
         w = self.w
         k = scope.key
         bad = not scope.node.kind == "forall"
@@ -389,8 +427,15 @@ class ScopeWriter:
             return
         w.line(f"if verdict != wa{k}:")
         w.line(f"    nbad{k} += 1 if {'' if bad else 'not '}verdict else -1")
-        w.line("pair = (nb, verdict)")
-        w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
+        if pair == "maybe":
+            w.line("if pair is None:")
+            w.level += 1
+        if pair != "yes":
+            w.line("pair = (nb, verdict)")
+            w.line(f"pair = _qpair{k}.setdefault(pair, pair)")
+        if pair == "maybe":
+            w.level -= 1
+        w.line(f"st{k}[y{k}] = pair")
         w.line("if not fixed:")
         w.line(f"    if na{k} is None:")
         w.line(f"        na{k} = [y{k}]")
@@ -607,10 +652,8 @@ class ScopeWriter:
             match node:
                 case ir.Pred() if idle:
                     w.line(f"{v} = False  # no event mentions x")
-                case ir.Pred(name=name, args=args):
-                    terms = [self._term(scope, a) for a in args]
-                    key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
-                    w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                case ir.Pred():
+                    w.line(f"{v} = {self._atom_test(scope, node)}")
                 case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
                     w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
                 case ir.Quantifier():
@@ -793,12 +836,15 @@ class ScopeWriter:
             self._body_lines(scope, fast)
         w.line()
 
-    def _body_lines(self, scope: Scope, fast: bool = False, inline: bool = False) -> None:
+    def _body_lines(self, scope: Scope, fast: bool = False, inline: bool = False,
+                    atoms: bool = False) -> None:
         """The statements of ``_body``, reading ``bits``, ``x``, ``env``, ``I``,
         ``C`` (and ``n`` when ``fast``). ``inline``: for pasting into a
         generated loop, ending in assignments instead of a return: ``nb`` and
-        ``verdict`` (a flat scope), or ``verdict`` and ``ch`` (``fast``)."""
+        ``verdict`` (a flat scope), or ``verdict`` and ``ch`` (``fast``).
+        ``atoms``: the atoms' values read from ``A`` (``_qtb``)."""
         w = self.w
+        atom_index = {n: i for i, n in enumerate(self._atoms(scope))}
         layout = self.layout(scope)
         slot_of = {k: j for j, k in enumerate(layout)}
         ref = {}
@@ -817,10 +863,10 @@ class ScopeWriter:
             def r(n):
                 return ref[n]
             match node:
-                case ir.Pred(name=name, args=args):
-                    terms = [self._term(scope, a) for a in args]
-                    key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
-                    w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                case ir.Pred() if atoms:
+                    w.line(f"{v} = A[{atom_index[node]}]")
+                case ir.Pred():
+                    w.line(f"{v} = {self._atom_test(scope, node)}")
                 case ir.TermCompare(op=op, left=a, right=b):
                     w.line(f"{v} = {self._term(scope, a)} {op} {self._term(scope, b)}")
                 case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
@@ -883,6 +929,12 @@ class ScopeWriter:
         changed += [f"_w_live({news[k]})" for k in layout
                     if getattr(scope.nodes[k], "interval", None) is not None]
         w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
+
+    def _atom_test(self, scope: Scope, node: ir.Pred) -> str:
+        """The expression of a predicate atom: its tuple in the step's events."""
+        terms = [self._term(scope, a) for a in node.args]
+        key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
+        return f"{key} in I[{self.pred_index[node.name]}]"
 
     def _clock(self, interval: ir.Interval) -> str:
         return f"I[{self.clock_index[interval.unit]}]"

@@ -609,6 +609,20 @@ def _idle_entry(idle, body, unseen, bits, env, inputs, ctx):
     return out
 
 
+def _touched_entry(table, step, idle, body, pairs, bits, ctx, atoms, env, inputs):
+    """The touched step of a flat nested scope's binding from ``bits`` under
+    ``ctx`` with its atoms' values ``atoms``, in ``table`` (``_qtm<key>``):
+    (new bits, verdict, whether the idle step from there is itself, the
+    interned (bits, verdict)), worked out by ``step`` (``_qtb<key>``) the
+    first time; see ``first_order.ScopeWriter._touched_table``."""
+    nb, verdict, _ = step(bits, _NOWHERE, env, inputs, ctx, atoms)
+    e = idle.get((nb, ctx)) or _idle_entry(idle, body, _NOWHERE, nb, env, inputs, ctx)
+    pair = (nb, verdict)
+    out = table[(bits, ctx) + atoms] = (nb, verdict, e[0] == nb and e[1] == verdict,
+                                        pairs.setdefault(pair, pair))
+    return out
+
+
 #: The stand-in of the values not seen yet in a flat nested quantifier of a
 #: ``_FastQuant`` (no event holds it).
 _NOWHERE = object()
