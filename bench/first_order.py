@@ -29,7 +29,7 @@ other processes' load disturbs less than wall time; no RSS figures.
 
 Where rvspec's time goes (measured for issue 8, FILE as generated): per event
 about 11 Python-level calls (cProfile, C methods included; 15 before) and
-550-620 bytecodes (a count of the lines executed, weighted by their
+530-610 bytecodes (a count of the lines executed, weighted by their
 instructions; 600-670 before). ``Monitor.step``'s own part (reading and
 checking the event, the result dict, the call) is 0.9-1.6 us of 7-14 us per
 event, ``run``'s loop 0.6-1.0 us: the rest is the quantifier's step. On
