@@ -27,12 +27,25 @@ process that already holds its events.
 process and each keeps its smallest CPU time (``time.process_time``), which
 other processes' load disturbs less than wall time; no RSS figures.
 
+Where rvspec's time goes (measured for issue 8, FILE as generated): per event
+about 11 Python-level calls (cProfile, C methods included; 15 before) and
+530-610 bytecodes (a count of the lines executed, weighted by their
+instructions; 600-670 before). ``Monitor.step``'s own part (reading and
+checking the event, the result dict, the call) is 0.9-1.6 us of 7-14 us per
+event, ``run``'s loop 0.6-1.0 us: the rest is the quantifier's step. On
+generator 2 the garbage collector's full collections over the 40 000 open
+files' bindings had cost a fifth of the time (see ``_FastQuant``); the events
+this script makes are collected before the clock starts (``child``), so that
+their own promotion does not set off a collection charged to the tool being
+timed.
+
 This is a measurement, not a test.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import random
 import resource
@@ -165,6 +178,11 @@ def child(tool: str, workload: str) -> None:
                         "rvspec-step": (rvspec_prepare, rvspec_step),
                         "reelay": (reelay_prepare, reelay_update)}[tool]
     steps, monitor = prepare(list(WORKLOADS[workload]()))
+    # The events made just now (three tracked objects per step) would otherwise be
+    # promoted during the measurement and trigger full collections of themselves,
+    # charged to whichever tool allocates (reelay allocates nothing the collector
+    # tracks); a process that reads a trace as a stream holds none of them.
+    gc.collect()
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # inputs are in memory
     dt, bad, mon = measure(steps, monitor)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -220,6 +238,7 @@ def best_cpu(repeat: int) -> None:
         for _ in range(repeat):
             for tool, (prepare, measure) in tools.items():
                 steps, monitor = prepare(events)
+                gc.collect()  # see child()
                 t0 = time.process_time()
                 _, bad, _ = measure(steps, monitor)
                 best[tool] = min(best.get(tool, float("inf")), time.process_time() - t0)

@@ -201,6 +201,7 @@ class ScopeWriter:
             w.line(f"# (bits, verdict) of {comment_text(inner.var)}, one object each: a dict of "
                    "them is not tracked by the garbage collector")
             w.line(f"_qpair{inner.key} = {{}}")
+            self._touched_table(inner)
             w.line(f"_qsc{inner.key} = ({inner.node.kind == 'forall'!r}, _qbody{inner.key}, "
                    f"_qtouch{inner.key}, _qidle{inner.key}, _qinit{inner.key}, "
                    f"_qpair{inner.key})")
@@ -222,6 +223,33 @@ class ScopeWriter:
         k = scope.key
         return ", ".join(f"{f}{k}" for f in ("at", "cx", "dd", "dv", "dl", "st", "nbad", "ac"))
 
+    def _touched_table(self, scope: Scope) -> None:
+        """``_qtm<key>``, the touched steps of a flat nested scope's binding:
+        (bits, context, its atoms' values) -> (new bits, verdict, whether the
+        idle step from there is itself, the interned (bits, verdict)), and
+        ``_qtb<key>``, the body with the atoms' values given (``A``), which
+        works an entry out. Sound for the reason the idle table is
+        (``idle_memo_ok``): the body of a flat scope reads its bits, the
+        context and its atoms, nothing else (its variable and the outer values
+        only through the atoms); an idle step is the entry with every atom
+        false."""
+        w = self.w
+        k = scope.key
+        w.line(f"# touched steps of {comment_text(scope.var)}: "
+               "(bits, ctx, atoms) -> (bits, verdict, fixed, pair)")
+        w.line(f"_qtm{k} = {{}}")
+        w.line()
+        w.line(f"def _qtb{k}(bits, x, env, I, C, A):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one binding\'s step from '
+                   'its atoms\' values A; (new bits, verdict, changed)."""')
+            self._body_lines(scope, atoms=True)
+        w.line()
+
+    def _atoms(self, scope: Scope) -> list[ir.Node]:
+        """The scope's atoms (predicate nodes), in order: ``A`` of ``_qtb``."""
+        return [n for n in scope.nodes if isinstance(n, ir.Pred)]
+
     def _fast_inner(self, scope: Scope, o: int) -> None:
         """``_qfin``: a flat nested quantifier's step on its fields at offset
         ``o`` of a list binding ``b`` (the unseen values' binding)."""
@@ -239,93 +267,156 @@ class ScopeWriter:
             w.line(f"return {result}, ch{k}")
         w.line()
 
-    def _fast_inner_lines(self, scope: Scope, outer: str) -> str:
+    def _fast_inner_lines(self, scope: Scope, outer: str, new: bool = False,
+                          idle: bool = False) -> str:
         """A flat nested quantifier's step (``_Quant._step_memo`` and
         ``_advance``, ``_qtouch`` and ``_qbody`` inlined) on its fields in
         locals (``_fields``), its context in ``c<key>``, the outer value in
-        ``outer``; sets ``ch<key>`` and returns the verdict's expression."""
+        ``outer``; sets ``ch<key>`` and returns the verdict's expression.
+
+        Two variants fold in what is known of the fields (constant folding,
+        the same steps). ``new``: a copy of the unseen values' binding in a
+        step where that binding stays (``settled``: its last step changed
+        nothing, so its nested quantifiers have no active binding, ``ac``
+        None, and their unseen state is fixed, ``dl`` False) with no seen
+        nested value (``st`` empty): no catch-up, every value to step is
+        touched and new. ``idle``: an idle step of the outer binding (no
+        event mentions the outer value, so none mentions it with a nested
+        value either: every nested atom mentions the outer variable, see
+        ``lazy_ok``): nothing is touched, every value to step is seen."""
         w = self.w
         k = scope.key
         forall = scope.node.kind == "forall"
-        bad = not forall
 
         def lookup(bits):
             return _idle_lookup(k, bits, outer, f"c{k}")
-        w.line(f"if n - at{k} > 1 and (ac{k} or dl{k}):")
-        with w.indent():
-            self._fast_catch_up(scope, outer)
+        if not new:
+            w.line(f"if (ac{k} or dl{k}) and n - at{k} > 1:  # the cheaper test first")
+            with w.indent():
+                self._fast_catch_up(scope, outer)
         w.line(f"at{k} = n")
-        with self._names(env=[outer], out=f"o{k}"):
-            self._touch_lines(scope)
+        if not idle:
+            with self._names(env=[outer], out=f"o{k}"):
+                self._touch_lines(scope)
         w.line(f"if c{k} != cx{k}:")
         with w.indent():
             w.line(f"cx{k} = c{k}")
-            w.line(f"td{k} = list(st{k})")
-            w.line(f"if o{k}:")
-            w.line(f"    td{k} += [y for y in o{k} if y not in st{k}]")
+            if new:
+                w.line(f"td{k} = o{k}")
+            else:
+                w.line(f"td{k} = list(st{k})")
+                if not idle:
+                    w.line(f"if o{k}:")
+                    w.line(f"    td{k} += [y for y in o{k} if y not in st{k}]")
             w.line(f"fr{k} = True")
         w.line("else:")
         with w.indent():
             w.line(f"fr{k} = False")
-            w.line(f"td{k} = ac{k}")
-            w.line(f"if td{k}:")
-            w.line(f"    if o{k}:")
-            w.line(f"        td{k} = set(td{k})")
-            w.line(f"        td{k} |= o{k}")
-            w.line(f"elif o{k}:")
-            w.line(f"    td{k} = o{k}")
-            w.line(f"elif dl{k}:")
-            w.line(f"    td{k} = ()")
-            w.line("else:")
-            w.line(f"    td{k} = None  # every binding at a fixed point")
+            if new:
+                w.line(f"td{k} = o{k} or None  # None: every binding at a fixed point")
+            elif idle:
+                w.line(f"td{k} = ac{k}")
+                w.line(f"if not td{k}:")
+                w.line(f"    td{k} = () if dl{k} else None  # None: every binding at a fixed point")
+            else:
+                w.line(f"td{k} = ac{k}")
+                w.line(f"if td{k}:")
+                w.line(f"    if o{k}:")
+                w.line(f"        td{k} = set(td{k})")
+                w.line(f"        td{k} |= o{k}")
+                w.line(f"elif o{k}:")
+                w.line(f"    td{k} = o{k}")
+                w.line(f"elif dl{k}:")
+                w.line(f"    td{k} = ()")
+                w.line("else:")
+                w.line(f"    td{k} = None  # every binding at a fixed point")
         w.line(f"if td{k} is None:")
         w.line(f"    ch{k} = False")
         w.line("else:")
         with w.indent():
             w.line(f"ddo{k}, dvo{k} = dd{k}, dv{k}  # the unseen values' state before the step")
-            w.line(f"if fr{k} or dl{k}:")
+            w.line(f"if fr{k}{'' if new else f' or dl{k}'}:")
             with w.indent():
-                w.line(f"e = {lookup(f'dd{k}')}")
-                w.line(f"dd{k}, dv{k}, dl{k} = e[0], e[1], not e[2]")
+                w.line(f"dd{k}, dv{k}, dl{k} = {lookup(f'dd{k}')}")
+                w.line(f"dl{k} = not dl{k}  # the entry says whether it is a fixed point")
             w.line(f"na{k} = None")
             w.line(f"for y{k} in td{k}:")
             with w.indent():
-                w.line(f"kn{k} = st{k}.get(y{k})")
-                w.line(f"if y{k} in o{k}:")
-                with w.indent():
-                    w.line(f"if kn{k} is None:")
-                    w.line(f"    bits, wa{k} = ddo{k}, {forall!r}  # the new one counts from here")
+                if new:
+                    self._fast_touched_lines(scope, outer, "None")
+                elif idle:  # the active values are seen
+                    self._fast_untouched_lines(scope, outer, f"st{k}[y{k}]")
+                else:
+                    w.line(f"kn{k} = st{k}.get(y{k})")
+                    w.line(f"if y{k} in o{k}:")
+                    with w.indent():
+                        self._fast_touched_lines(scope, outer, f"kn{k}")
                     w.line("else:")
-                    w.line(f"    bits, wa{k} = kn{k}")
-                    with self._names(var=f"y{k}", env=[outer], ctx=f"c{k}", prefix=f"w{k}_"):
-                        self._body_lines(scope, inline=True)
-                    w.line(f"e = {lookup('nb')}")
-                    w.line("fixed = e[0] == nb and e[1] == verdict")
-                w.line("else:")
-                with w.indent():
-                    w.line(f"bits, wa{k} = kn{k}")
-                    w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
-                    w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
-                    w.line(f"    if {'' if bad else 'not '}wa{k}:")
-                    w.line(f"        nbad{k} -= 1")
-                    w.line("    continue")
-                    w.line(f"nb, verdict, fixed = {lookup('bits')}")
+                    with w.indent():
+                        self._fast_untouched_lines(scope, outer, f"kn{k}", general=True)
                 w.line(f"if verdict == dv{k} and nb == dd{k}:  # the unseen values' state")
                 with w.indent():
-                    w.line(f"if kn{k} is not None:")
-                    with w.indent():
+                    if idle:
                         self._fast_keep_lines(scope)
+                    elif not new:
+                        w.line(f"if kn{k} is not None:")
+                        with w.indent():
+                            self._fast_keep_lines(scope)
                     w.line("continue")
-                self._fast_keep_lines(scope, drop=False)
+                self._fast_keep_lines(scope, drop=False,
+                                      pair="yes" if new else "no" if idle else "maybe")
             w.line(f"ac{k} = tuple(na{k}) if na{k} else None")
-            w.line(f"ch{k} = bool(o{k} or ac{k}) or dl{k}")
+            w.line(f"ch{k} = bool({'' if idle else f'o{k} or '}ac{k}) or dl{k}")
         return f"(dv{k} and nbad{k} == 0)" if forall else f"(dv{k} or nbad{k} > 0)"
 
-    def _fast_keep_lines(self, scope: Scope, drop: bool = True) -> None:
+    def _fast_touched_lines(self, scope: Scope, outer: str, known: str) -> None:
+        """A touched nested value's step from its state ``known`` (None: new,
+        from the unseen values' state before the step): ``nb``, ``verdict``,
+        ``fixed``."""
+        w = self.w
+        k = scope.key
+        if known == "None":
+            w.line(f"bits, wa{k} = ddo{k}, {scope.node.kind == 'forall'!r}  "
+                   "# the new one counts from here")
+        else:
+            w.line(f"if {known} is None:")
+            w.line(f"    bits, wa{k} = ddo{k}, {scope.node.kind == 'forall'!r}  "
+                   "# the new one counts from here")
+            w.line("else:")
+            w.line(f"    bits, wa{k} = {known}")
+        with self._names(var=f"y{k}", env=[outer]):
+            tests = [self._atom_test(scope, a) for a in self._atoms(scope)]
+        for i, t in enumerate(tests):
+            w.line(f"a{k}_{i} = {t}")
+        atoms = "".join(f"a{k}_{i}, " for i in range(len(tests)))
+        w.line(f"nb, verdict, fixed, pair = _qtm{k}.get((bits, c{k}, {atoms})) or "
+               f"_touched_entry(_qtm{k}, _qtb{k}, _qidle{k}, _qbody{k}, _qpair{k}, bits, "
+               f"c{k}, ({atoms}), ({outer},), I)")
+
+    def _fast_untouched_lines(self, scope: Scope, outer: str, known: str,
+                              general: bool = False) -> None:
+        """An untouched seen nested value's step from its state ``known``:
+        forgotten if that is the unseen values' state before the step (its
+        steps are theirs), else its idle step, ``nb``, ``verdict``, ``fixed``."""
+        w = self.w
+        k = scope.key
+        w.line(f"bits, wa{k} = {known}")
+        w.line(f"if wa{k} == dvo{k} and bits == ddo{k}:")
+        w.line(f"    del st{k}[y{k}]  # its steps are the unseen values' from here")
+        w.line(f"    if {'not ' if scope.node.kind == 'forall' else ''}wa{k}:")
+        w.line(f"        nbad{k} -= 1")
+        w.line("    continue")
+        w.line(f"nb, verdict, fixed = {_idle_lookup(k, 'bits', outer, f'c{k}')}")
+        if general:
+            w.line("pair = None  # interned when kept")
+
+    def _fast_keep_lines(self, scope: Scope, drop: bool = True, pair: str = "no") -> None:
         """After a nested binding ``y<key>``'s step to (``nb``, ``verdict``)
         from verdict ``wa<key>``: ``drop``, forget it (it is in the unseen
         values' new state); else keep its new state, interned, and note it
-        active unless its idle step is ``fixed``."""
+        active unless its idle step is ``fixed``. ``pair``: whether the
+        interned state is in ``pair`` already ("yes", "no" or "maybe": when
+        not None)."""
         w = self.w
         k = scope.key
         bad = not scope.node.kind == "forall"
@@ -336,8 +427,15 @@ class ScopeWriter:
             return
         w.line(f"if verdict != wa{k}:")
         w.line(f"    nbad{k} += 1 if {'' if bad else 'not '}verdict else -1")
-        w.line("pair = (nb, verdict)")
-        w.line(f"st{k}[y{k}] = _qpair{k}.setdefault(pair, pair)")
+        if pair == "maybe":
+            w.line("if pair is None:")
+            w.level += 1
+        if pair != "yes":
+            w.line("pair = (nb, verdict)")
+            w.line(f"pair = _qpair{k}.setdefault(pair, pair)")
+        if pair == "maybe":
+            w.level -= 1
+        w.line(f"st{k}[y{k}] = pair")
         w.line("if not fixed:")
         w.line(f"    if na{k} is None:")
         w.line(f"        na{k} = [y{k}]")
@@ -359,8 +457,8 @@ class ScopeWriter:
         with w.indent():
             w.line(f"if dl{k}:")
             with w.indent():
-                w.line(f"e = {lookup(f'dd{k}')}")
-                w.line(f"ndd{k}, ndv{k}, dl{k} = e[0], e[1], not e[2]")
+                w.line(f"ndd{k}, ndv{k}, dl{k} = {lookup(f'dd{k}')}")
+                w.line(f"dl{k} = not dl{k}")
             w.line("else:")
             w.line(f"    ndd{k}, ndv{k} = dd{k}, dv{k}")
             w.line(f"na{k} = None")
@@ -392,9 +490,7 @@ class ScopeWriter:
         w = self.w
         k = scope.key
         forall = scope.node.kind == "forall"
-        bad = not forall
         inners = list(scope.nested.values())
-        offsets = {s.key: fast_offset(j) for j, s in enumerate(inners)}
         w.line(f"def _qfstep{k}(q, env, I, C):")
         with w.indent():
             w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: one step of every binding '
@@ -402,16 +498,21 @@ class ScopeWriter:
             w.line(f"n = I[{self.clock_index['steps']}]")
             self._touch_lines(scope)
             w.line("states = q.states")
+            zctx = ", ".join(f"zcx{s.key}" for s in inners) + ("," if len(inners) == 1 else "")
             w.line("if C != q.ctx:")
             with w.indent():
                 w.line("q.ctx = C")
+                w.comment("what an idle step hands the nested quantifiers (see lazy_ok): "
+                          "a function of C")
+                lazy_test = self._lazy_lines(scope, fast=True)
+                w.line(f"q.zctx = {zctx}")
                 w.line("todo = list(states)")
                 w.line("if out:")
                 w.line("    todo += [v for v in out if v not in states]")
-                w.line("fresh = True")
+                w.line("settled = False  # the unseen values' binding is stepped too")
             w.line("else:")
             with w.indent():
-                w.line("fresh = False")
+                w.line("settled = not q.dlive  # whether the unseen values' binding stays")
                 w.line("todo = q.active")
                 w.line("if todo:")
                 w.line("    if out:")
@@ -420,61 +521,46 @@ class ScopeWriter:
                 w.line("    todo = out")
                 w.line("elif not q.dlive:")
                 w.line("    return q.result, False  # every binding is at a fixed point")
+                w.line(f"{zctx} = q.zctx")
             w.line("default = q.default")
             w.line("dverdict = q.dverdict")
-            w.line("settled = not (fresh or q.dlive)  # the unseen values' binding stays")
             w.line("nbad = q.nbad")
             w.line("active = set()")
             w.line("changed = False")
-            w.comment("what an idle step hands the nested quantifiers (see lazy_ok)")
-            lazy_test = self._lazy_lines(scope, fast=True)
+            nests = ", ".join(f"nest{s.key}" for s in inners) + ("," if len(inners) == 1 else "")
+            w.line(f"{nests} = q.nests")
+            # a seen value's binding holds None where its nested dicts are (_FQ_FIELDS)
+            fields = ", ".join(self._fields(s) for s in inners)
+            def unpack(rec):  # the binding's fields in locals, its nested dicts
+                if rec == "default":  # a copy of the unseen values' binding (_FastQuant)
+                    w.line(f"_, {fields} = default")
+                else:
+                    w.line(f"was, {fields} = rec")
+                for s in inners:
+                    w.line(f"st{s.key} = " + ("{}" if rec == "default" else f"nest{s.key}[x]"))
             w.line("for x in todo:")
             with w.indent():
                 w.line("rec = states.get(x)")
-                w.line("if rec is None:  # a copy of the unseen values' binding (_FastQuant)")
-                w.line("    rec = default")
-                w.line("    was = None")
-                w.line("else:")
-                w.line("    was = rec[0]")
-                for s in inners:
-                    o = offsets[s.key]
-                    w.line(f"{self._fields(s)} = rec[{o}:{o + 8}]")
-                w.line("if was is None:")
-                with w.indent():
-                    for s in inners:
-                        w.line(f"st{s.key} = {{}}")
-                self._fast_bind_lines(scope)
-                w.line("if was is None:")
-                with w.indent():
-                    w.line("ch = True")
-                    w.line(f"if {'' if bad else 'not '}verdict:")
-                    w.line("    nbad += 1")
-                w.line("else:")
-                with w.indent():
-                    w.line("if verdict != was:")
-                    w.line(f"    nbad += 1 if {'' if bad else 'not '}verdict else -1")
-                    w.line("    ch = True")
-                    # the unseen values' state: no nested value of its own, the same
-                    # unseen nested values' bits and verdict
-                    same = " and ".join(f"not st{s.key} and dd{s.key} == default[{o + 2}] "
-                                        f"and dv{s.key} == default[{o + 3}]"
-                                        for s in inners for o in [offsets[s.key]])
-                    w.line(f"if settled and verdict == dverdict and x not in out and {same}:")
+                for test, rec, variant in (
+                        ("rec is None and settled", "default", "new"),
+                        ("rec is not None and x not in out", "rec", "idle")):
+                    w.line(f"if {test}:  # {variant}: what is known of it folded in")
                     with w.indent():
-                        w.line("del states[x]  # in the unseen values' state, which stays")
-                        w.line(f"if {'' if bad else 'not '}verdict:")
-                        w.line("    nbad -= 1")
-                        w.line("changed = True")
+                        unpack(rec)
+                        self._fast_bind_lines(scope, **{variant: True})
+                        self._fast_binding_kept(scope, variant, lazy_test)
                         w.line("continue")
-                fields = ", ".join(self._fields(s) for s in inners)
-                w.line(f"states[x] = (verdict, {fields})")
-                w.line("if ch or x in out:")
+                w.line("if rec is None:")
                 with w.indent():
-                    w.line("changed = True")
-                    w.line(f"if {'' if bad else 'not '}verdict or not ({lazy_test}):")
-                    w.line("    active.add(x)")
+                    w.line("was = None")
+                    unpack("default")
+                w.line("else:")
+                with w.indent():
+                    unpack("rec")
+                self._fast_bind_lines(scope)
+                self._fast_binding_kept(scope, "general", lazy_test)
             w.line("q.nbad = nbad")
-            w.line("if fresh or q.dlive:")
+            w.line("if not settled:")
             with w.indent():
                 w.line(f"verdict, ch = _qfbind{k}(default, q.unseen, I, C, n)")
                 w.line("default[0] = verdict")
@@ -488,28 +574,97 @@ class ScopeWriter:
             w.line("return result, changed")
         w.line()
 
-    def _fast_bind_lines(self, scope: Scope) -> None:
+    def _fast_binding_kept(self, scope: Scope, variant: str, lazy_test: str) -> None:
+        """After a binding's step in ``_qfstep`` (``verdict``, ``ch``; ``was``
+        its verdict before, None for a new one): the count of deciding
+        bindings, then forgotten (in the unseen values' state, which stays,
+        and not touched) or stored, and noted active unless it may be left
+        alone (``lazy_test``). ``variant``: "new" (a new binding in a settled
+        step: never forgotten, it is touched), "idle" (a seen value no event
+        mentions) or "general"."""
+        w = self.w
+        inners = list(scope.nested.values())
+        decides = "" if scope.node.kind == "exists" else "not "  # a deciding verdict
+        kept = ", ".join(self._fields(s).replace(f"st{s.key}", "None") for s in inners)
+        # the unseen values' state: no nested value of its own, the same unseen
+        # nested values' bits and verdict
+        same = " and ".join(f"not st{s.key} and dd{s.key} == default[{o + 2}] "
+                            f"and dv{s.key} == default[{o + 3}]"
+                            for j, s in enumerate(inners) for o in [fast_offset(j)])
+        if variant == "new":
+            w.line(f"if {decides}verdict:")
+            w.line("    nbad += 1")
+        else:
+            if variant == "general":
+                w.line("if was is None:")
+                with w.indent():
+                    w.line("ch = True")
+                    w.line(f"if {decides}verdict:")
+                    w.line("    nbad += 1")
+                w.line("else:")
+                w.level += 1
+            w.line("if verdict != was:")
+            w.line(f"    nbad += 1 if {decides}verdict else -1")
+            w.line("    ch = True")
+            untouched = " and x not in out" if variant == "general" else ""
+            w.line(f"if settled and verdict == dverdict{untouched} and {same}:")
+            with w.indent():
+                w.line("del states[x]  # in the unseen values' state, which stays")
+                for s in inners:
+                    w.line(f"del nest{s.key}[x]")
+                w.line(f"if {decides}verdict:")
+                w.line("    nbad -= 1")
+                w.line("changed = True")
+                w.line("continue")
+            if variant == "general":
+                w.level -= 1
+        w.line(f"states[x] = (verdict, {kept})")
+        if variant != "idle":
+            if variant == "general":
+                w.line("if was is None:")
+                w.level += 1
+            for s in inners:
+                w.line(f"nest{s.key}[x] = st{s.key}")
+            if variant == "general":
+                w.level -= 1
+        cond = {"new": None, "idle": "ch", "general": "ch or x in out"}[variant]
+        if cond is not None:
+            w.line(f"if {cond}:")
+            w.level += 1
+        w.line("changed = True")
+        w.line(f"if {decides}verdict or not ({lazy_test}):")
+        w.line("    active.add(x)")
+        if cond is not None:
+            w.level -= 1
+
+    def _fast_bind_lines(self, scope: Scope, new: bool = False, idle: bool = False) -> None:
         """The binding step of a ``fast_ok`` scope inlined: its nodes, each
         nested quantifier's step on its local fields; sets ``verdict`` and
-        ``ch``."""
+        ``ch``. ``new``: of a new binding in a settled step; ``idle``: in an
+        idle step, its atoms false and its nested quantifiers handed the idle
+        contexts (``zcx``, what ``_lazy_lines`` works out for this C; see
+        ``_fast_inner_lines``)."""
         w = self.w
         ref = {h: f"C[{j}]" for j, h in enumerate(scope.hoisted)}
         changed = []
         for k, node in enumerate(scope.nodes):
             v = f"v{k}"
             match node:
-                case ir.Pred(name=name, args=args):
-                    terms = [self._term(scope, a) for a in args]
-                    key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
-                    w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                case ir.Pred() if idle:
+                    w.line(f"{v} = False  # no event mentions x")
+                case ir.Pred():
+                    w.line(f"{v} = {self._atom_test(scope, node)}")
                 case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
                     w.line(f"{v} = {stateless_expr(node, ref.__getitem__, SCALAR)}")
                 case ir.Quantifier():
                     inner = scope.nested[node]
                     w.comment(f"{node.span} {self.snippet(node)}")
-                    w.line(f"c{inner.key} = "
-                           f"{context_text(inner, ref.__getitem__, self.pred_index)}")
-                    w.line(f"{v} = {self._fast_inner_lines(inner, 'x')}")
+                    if idle:  # the same expression with the atoms false
+                        w.line(f"c{inner.key} = zcx{inner.key}")
+                    else:
+                        w.line(f"c{inner.key} = "
+                               f"{context_text(inner, ref.__getitem__, self.pred_index)}")
+                    w.line(f"{v} = {self._fast_inner_lines(inner, 'x', new, idle)}")
                     changed.append(f"ch{inner.key}")
                 case _:  # pragma: no cover - refused by fast_ok
                     raise SpecError.at(node.span, "cannot generate first-order code for "
@@ -610,6 +765,7 @@ class ScopeWriter:
         w.line(f"# values of {comment_text(scope.var)} that occur in this step's events")
         out = self.out_name
         w.line(f"{out} = set()")
+        start = len(w.lines)
         emitted = set()
         for node in scope.all_nodes():
             if isinstance(node, ir.Pred):
@@ -637,6 +793,11 @@ class ScopeWriter:
                         if line not in emitted:
                             emitted.add(line)
                             w.line(line)
+        first = f"{' ' * 4 * w.level}{out}.update("
+        if len(w.lines) > start and w.lines[start].startswith(first):
+            # ``set()`` then ``update(s)``: one ``set(s)``
+            w.lines[start - 1] = w.lines[start - 1][:-1] + w.lines[start][len(first):]
+            del w.lines[start]
 
     def _touch_pred(self, name: str, arity: int, i: int, checks) -> None:
         w = self.w
@@ -675,12 +836,15 @@ class ScopeWriter:
             self._body_lines(scope, fast)
         w.line()
 
-    def _body_lines(self, scope: Scope, fast: bool = False, inline: bool = False) -> None:
+    def _body_lines(self, scope: Scope, fast: bool = False, inline: bool = False,
+                    atoms: bool = False) -> None:
         """The statements of ``_body``, reading ``bits``, ``x``, ``env``, ``I``,
         ``C`` (and ``n`` when ``fast``). ``inline``: for pasting into a
         generated loop, ending in assignments instead of a return: ``nb`` and
-        ``verdict`` (a flat scope), or ``verdict`` and ``ch`` (``fast``)."""
+        ``verdict`` (a flat scope), or ``verdict`` and ``ch`` (``fast``).
+        ``atoms``: the atoms' values read from ``A`` (``_qtb``)."""
         w = self.w
+        atom_index = {n: i for i, n in enumerate(self._atoms(scope))}
         layout = self.layout(scope)
         slot_of = {k: j for j, k in enumerate(layout)}
         ref = {}
@@ -699,10 +863,10 @@ class ScopeWriter:
             def r(n):
                 return ref[n]
             match node:
-                case ir.Pred(name=name, args=args):
-                    terms = [self._term(scope, a) for a in args]
-                    key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
-                    w.line(f"{v} = {key} in I[{self.pred_index[name]}]")
+                case ir.Pred() if atoms:
+                    w.line(f"{v} = A[{atom_index[node]}]")
+                case ir.Pred():
+                    w.line(f"{v} = {self._atom_test(scope, node)}")
                 case ir.TermCompare(op=op, left=a, right=b):
                     w.line(f"{v} = {self._term(scope, a)} {op} {self._term(scope, b)}")
                 case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
@@ -765,6 +929,12 @@ class ScopeWriter:
         changed += [f"_w_live({news[k]})" for k in layout
                     if getattr(scope.nodes[k], "interval", None) is not None]
         w.line(f"return nb, {root}, {' or '.join(['nb != bits'] + changed)}")
+
+    def _atom_test(self, scope: Scope, node: ir.Pred) -> str:
+        """The expression of a predicate atom: its tuple in the step's events."""
+        terms = [self._term(scope, a) for a in node.args]
+        key = terms[0] if len(terms) == 1 else "(" + ", ".join(terms) + ",)"
+        return f"{key} in I[{self.pred_index[node.name]}]"
 
     def _clock(self, interval: ir.Interval) -> str:
         return f"I[{self.clock_index[interval.unit]}]"
