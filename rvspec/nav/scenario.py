@@ -666,8 +666,7 @@ def scale_lengths(data: dict, factor: float) -> dict:
     """A copy of raw scenario data (the YAML mapping) with every length multiplied by
     `factor`: map coordinates and radii, graph nodes, robot starts, radii, speeds and
     accelerations, the start jitter's distance and the planner's length keys. Times and
-    angles stay. E.g. 0.1 turns the
-    office from decimetres into metres."""
+    angles stay. E.g. 0.1 turns the office from decimetres into metres."""
     import copy
 
     d = copy.deepcopy(data)
