@@ -150,6 +150,28 @@ def test_office_seeds(tmp_path, seed, goal_choice):
     _live(a, 2)
 
 
+def _jittered(seed, goal_choice):
+    """Another seed, with the starts drawn round the given ones (3 dm, 30 degrees): without
+    jitter every office seed is the same run (README)."""
+    reseed = _reseed(seed, goal_choice)
+
+    def change(d):
+        reseed(d)
+        d["simulation"]["start_jitter"] = {"position": 3.0, "heading": 30.0}
+    return change
+
+
+@pytest.mark.deep
+@pytest.mark.parametrize(("seed", "goal_choice"), [
+    # G1 steered from D5 to D4 round the wall's end, 185.2 s (README, field runs)
+    pytest.param(0, "plan", marks=pytest.mark.xfail(strict=True, reason="corner cut at D5: 185.2 s")),
+    (0, "nearest"), *((seed, choice) for seed in range(1, 21) for choice in ("plan", "nearest"))])
+def test_office_seeds_with_jittered_starts(tmp_path, seed, goal_choice):
+    _, _, a = _run(tmp_path, "office", change=_jittered(seed, goal_choice))
+    _clean(a)
+    _live(a, 2)
+
+
 @pytest.mark.deep
 @pytest.mark.parametrize(("name", "seed", "goal_choice"), [
     # door D2 opens onto the one-way lanes, where no robot may wait: robots queue in R2 or
