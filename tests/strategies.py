@@ -521,6 +521,12 @@ def fo_guarded(draw) -> str:
     return _fo_guarded_text(top, guard, rest)
 
 
+#: The text of the unary Boolean and unbounded past operators, by the names
+#: the formula generators draw.
+UNARY_TEXT = {"not": "not ({})", "pre": "previously ({})", "once": "once ({})",
+              "hist": "historically ({})"}
+
+
 @st.composite
 def _fo_unbounded(draw, atoms: list[str], depth: int = 0) -> str:
     """A formula over ``atoms`` with Boolean and unbounded past operators."""
@@ -528,14 +534,8 @@ def _fo_unbounded(draw, atoms: list[str], depth: int = 0) -> str:
         return draw(st.sampled_from(atoms))
     kind = draw(st.sampled_from(["not", "and", "or", "pre", "once", "hist", "since"]))
     a = draw(_fo_unbounded(atoms, depth + 1))
-    if kind == "not":
-        return f"not ({a})"
-    if kind == "pre":
-        return f"previously ({a})"
-    if kind == "once":
-        return f"once ({a})"
-    if kind == "hist":
-        return f"historically ({a})"
+    if kind in UNARY_TEXT:
+        return UNARY_TEXT[kind].format(a)
     b = draw(_fo_unbounded(atoms, depth + 1))
     return f"({a}) {kind} ({b})"
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from strategies import fo_fast, fo_guarded, fo_nested, fo_traces
+from strategies import UNARY_TEXT, fo_fast, fo_guarded, fo_nested, fo_traces
 
 from rvspec import ir
 from rvspec.check import run_check
@@ -51,16 +51,10 @@ def fo_formula(draw, bound: tuple[str, ...] = (), depth: int = 0):
     kind = draw(st.sampled_from(["not", "and", "or", "implies", "pre", "once", "hist", "since",
                                  "once_b", "quant", "quant", "quant"]))
     sub = fo_formula(bound, depth + 1)
-    if kind == "not":
-        return f"not ({draw(sub)})"
+    if kind in UNARY_TEXT:
+        return UNARY_TEXT[kind].format(draw(sub))
     if kind in ("and", "or", "implies"):
         return f"({draw(sub)}) {kind} ({draw(sub)})"
-    if kind == "pre":
-        return f"previously ({draw(sub)})"
-    if kind == "once":
-        return f"once ({draw(sub)})"
-    if kind == "hist":
-        return f"historically ({draw(sub)})"
     if kind == "since":
         return f"({draw(sub)}) since ({draw(sub)})"
     if kind == "once_b":
