@@ -552,7 +552,8 @@ def fo_fast(draw) -> str:
     parts = []
     for y in ("Y", "Z")[:draw(st.integers(1, 2))]:
         q = draw(_pick(("forall", "exists")))
-        atoms = [f"q(X, {y})", f"q({y}, X)", f"r(X, {y}, c)", f"r({y}, X, {y})", "p(X)", "s"]
+        atoms = [f"q(X, {y})", f"q({y}, X)", f"r(X, {y}, c)", f"r({y}, X, {y})", f"r(X, {y}, X)",
+                 "p(X)", "s"]
         parts.append(f"{q} {y}. ({draw(_fo_unbounded(atoms))})")
     if draw(st.integers(0, 2)) == 0:
         parts.append(draw(st.sampled_from(["p(X)", "s", "q(X, b)"])))

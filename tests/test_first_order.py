@@ -295,6 +295,24 @@ def generic_module(text: str):
     return module
 
 
+def fast_module(text: str):
+    """The same spec with the generated fast path but without the memoised
+    bindings (``_MemoQuant``): each binding's step worked out every time."""
+    module = load_source(compile_source(text, "fo.rv"))
+    module._MemoQuant.enabled = False
+    return module
+
+
+def churned_memo_module(text: str):
+    """The memoised bindings with tiny tables: compacted after nearly every
+    step that makes a new state, and reviewed for a fallback to the fast path
+    after every second miss (``_MemoQuant.room``, ``window``)."""
+    module = load_source(compile_source(text, "fo.rv"))
+    module._MemoQuant.room = 2
+    module._MemoQuant.window = 2
+    return module
+
+
 def _retimed(suffix, after: float | None):
     """``suffix`` with its times moved to start after ``after``."""
     if after is None or not suffix or "time" not in suffix[0]:
@@ -462,13 +480,15 @@ def test_lazy_binding_catches_up_before_it_is_compared():
 
 def test_fast_path_is_taken_where_it_applies():
     """``fast_ok`` scopes (``lazy_ok``'s fragment) get a generated ``_QF``
-    class; the generic module and the exhaustive one get ``_Quant``."""
+    class and its memoised ``_QM``; the generic module and the exhaustive one
+    get ``_Quant``."""
     def kind(module):
         return type(module.Monitor()._s0).__name__
     for formula in ("forall f. close(f) -> exists m. previously (not close(f) since open(f, m))",
                     "exists x. p(x) and (forall y. once q(x, y)) and (exists z. q(z, x))"):
         text = f"property P = {formula}\n"
-        assert kind(load_spec_text(text, "fo.rv")) == "_QF0"
+        assert kind(load_spec_text(text, "fo.rv")) == "_QM0"
+        assert kind(fast_module(text)) == "_QF0"
         assert kind(generic_module(text)) == "_Quant"
         assert kind(exhaustive_module(text)) == "_Quant"
     for formula in ("forall x. previously p(x) -> exists y. q(x, y)",
@@ -513,8 +533,11 @@ def test_fast_path_equals_generic_and_exhaustive(formula, trace, copy_at, suffix
     the same verdict and the same witness at every step, for a copy taken
     mid-trace and stepped on another suffix, and for ``run`` after it."""
     text = f"property P = {formula}\n"
-    fast = _steps_and_witnesses(load_spec_text(text, "fo.rv"), trace, copy_at, suffix)
+    fast = _steps_and_witnesses(fast_module(text), trace, copy_at, suffix)
     assert fast == _steps_and_witnesses(generic_module(text), trace, copy_at, suffix), text
+    memo = _steps_and_witnesses(load_spec_text(text, "fo.rv"), trace, copy_at, suffix)
+    assert memo == fast, text
+    assert _steps_and_witnesses(churned_memo_module(text), trace, copy_at, suffix) == fast, text
     slow = _steps_and_witnesses(exhaustive_module(text), trace, copy_at, suffix)
     assert [v for v, _ in fast[:len(trace)]] == [v for v, _ in slow[:len(trace)]], text
 
@@ -524,10 +547,13 @@ def test_fast_path_memory_follows_the_live_values():
     file (and its mode) only, as the generic path does."""
     steps = [{"open": {(str(i), "r")}} for i in range(300)]
     steps += [{"close": {str(i)}} for i in range(299, 199, -1)] + [{}]
-    fast, generic = load_spec_text(FILE, "file.rv").Monitor(), generic_module(FILE).Monitor()
-    assert fast.run(steps) == generic.run(steps) == {"FILE": -1}
-    assert fast._s0.seen() == generic._s0.seen() == 200
-    assert fast._s0.seen_nested() == generic._s0.seen_nested() == 400
+    generic = generic_module(FILE).Monitor()
+    assert generic.run(steps) == {"FILE": -1}
+    assert generic._s0.seen() == 200 and generic._s0.seen_nested() == 400
+    for module in (fast_module(FILE), load_spec_text(FILE, "file.rv")):
+        fast = module.Monitor()
+        assert fast.run(steps) == {"FILE": -1}
+        assert fast._s0.seen() == 200 and fast._s0.seen_nested() == 400
 
 
 def test_fast_path_bindings_are_not_tracked_by_the_garbage_collector():
@@ -539,7 +565,7 @@ def test_fast_path_bindings_are_not_tracked_by_the_garbage_collector():
 
     steps = [{"open": {(str(i), "r")}} for i in range(50)]
     steps += [{"close": {str(i)}} for i in range(49, 39, -1)]
-    fast, generic = load_spec_text(FILE, "file.rv").Monitor(), generic_module(FILE).Monitor()
+    fast, generic = fast_module(FILE).Monitor(), generic_module(FILE).Monitor()
     assert fast.run(steps) == generic.run(steps)
     gc.collect()
     gc.collect()  # a tuple is untracked once its items are: some need a second pass
@@ -551,6 +577,56 @@ def test_fast_path_bindings_are_not_tracked_by_the_garbage_collector():
     copied = fast.copy()
     copied.step({"open": {("5", "w")}})  # a copy's nested dicts are its own
     assert "w" not in q.nests[0]["5"] and "w" in copied._s0.nests[0]["5"]
+
+
+def _modes_log(n: int, modes: int | None):
+    """``n`` files opened, then closed in reverse, a ghost close; the mode of
+    file ``i`` is ``i % modes``, or its own (``modes`` None)."""
+    steps = [{"open": {(str(i), f"m{i if modes is None else i % modes}")}} for i in range(n)]
+    return steps + [{"close": {str(i)}} for i in range(n - 1, -1, -1)] + [{"close": {"ghost"}}]
+
+
+def test_memoised_bindings_fall_back_where_states_keep_coming():
+    """A mode of its own for every file: every binding's state is new and the
+    lookups miss, so after a window of misses the quantifier becomes its
+    ``_QF`` (same state) and goes on; where modes repeat it stays memoised.
+    Either way every step's verdict and witness are the fast path's."""
+    for modes, last in ((None, "_QF0"), (3, "_QM0")):
+        memo, fast = load_spec_text(FILE, "file.rv").Monitor(), fast_module(FILE).Monitor()
+        kinds = []
+        for step in _modes_log(600, modes):
+            assert memo.step(step) == fast.step(step)
+            assert memo.witness("FILE") == fast.witness("FILE")
+            kinds.append(type(memo._s0).__name__)
+        assert kinds[0] == "_QM0" and kinds[-1] == last, modes
+        assert memo._s0.seen_nested() == fast._s0.seen_nested()
+
+
+def test_memo_tables_are_compacted_to_the_live_states():
+    """With little room (``_MemoQuant.room``) and no fallback, the tables are
+    rebuilt from the live bindings as new states come: their size stays
+    within twice the live states plus the room, copies taken before a
+    compaction go on with the old tables, and the verdicts are the fast
+    path's throughout."""
+    module = load_spec_text(FILE, "file.rv")
+    module._MemoQuant.room, module._MemoQuant.window = 8, 10 ** 9
+    memo, fast = module.Monitor(), fast_module(FILE).Monitor()
+    copies, compactions, most_live, largest = [], 0, 0, 0
+    table = memo._s0.table
+    for i, step in enumerate(_modes_log(300, None)):
+        assert memo.step(step) == fast.step(step)
+        q = memo._s0
+        compactions += q.table is not table
+        table = q.table
+        most_live = max(most_live, len(set(q.states.values()) | {q.dsid}))
+        largest = max(largest, len(q.table), len(q.memo or ()))
+        if i % 97 == 0:
+            copies.append((memo.copy(), fast.copy()))
+    assert type(memo._s0).__name__ == "_QM0" and compactions >= 5
+    assert most_live > 250 and largest <= 2 * most_live + 8 + 2
+    for a, b in copies:
+        for step in _modes_log(40, 2):
+            assert a.step(step) == b.step(step)
 
 
 @pytest.mark.parametrize("run", [False, True])

@@ -216,6 +216,64 @@ class ScopeWriter:
             w.line(f"step = _qfstep{scope.key}")
         w.line()
         w.line()
+        self._memo(scope)
+
+    def _memo(self, scope: Scope) -> None:
+        """``_qsig``: this step's events grouped by the value of the scope's
+        variable, each cut to what the atoms read there (``_MemoQuant``'s key);
+        and the class ``_QM``. An event tuple is kept for each atom shape
+        (predicate and the places of the variable) it fits, as the shape's
+        number, then the tuple's other places. In ``fast_ok``'s fragment every
+        atom mentions the variable (the scope's own nodes are those that do;
+        ``lazy_ok`` asks it of the nested ones), so these are all the events a
+        binding reads."""
+        w = self.w
+        k = scope.key
+        shapes = []
+        for node in scope.all_nodes():
+            if isinstance(node, ir.Pred):
+                places = tuple(i for i, a in enumerate(node.args)
+                               if isinstance(a, ir.Var) and a.name == scope.var)
+                shape = (node.name, len(node.args), places)
+                if shape not in shapes:
+                    shapes.append(shape)
+        w.line(f"def _qsig{k}(I):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}: this step\'s events by '
+                   'its value, cut to what the atoms read; {value: [kept, ...]}."""')
+            w.line("g = {}")
+            for j, (name, arity, places) in enumerate(shapes):
+                src = f"I[{self.pred_index[name]}]"
+                rest = [i for i in range(arity) if i not in places]
+                item = str(j) if not rest else \
+                    "(" + ", ".join([str(j)] + [f"t[{i}]" for i in rest]) + ")"
+                if arity == 1:
+                    w.line(f"for v in {src}:")
+                else:
+                    w.line(f"for t in {src}:")
+                with w.indent():
+                    if arity > 1:
+                        if len(places) > 1:
+                            same = " and ".join(f"t[{i}] == t[{places[0]}]" for i in places[1:])
+                            w.line(f"if not ({same}):")
+                            w.line("    continue")
+                        w.line(f"v = t[{places[0]}]")
+                    w.line("s = g.get(v)")
+                    w.line("if s is None:")
+                    w.line(f"    g[v] = [{item}]")
+                    w.line("else:")
+                    w.line(f"    s.append({item})")
+            w.line("return g")
+        w.line()
+        w.line(f"class _QM{k}(_MemoQuant):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)}, its bindings\' steps '
+                   'memoised."""')
+            w.line("__slots__ = ()")
+            w.line(f"fast = _QF{k}")
+            w.line(f"sig = staticmethod(_qsig{k})")
+        w.line()
+        w.line()
 
     @staticmethod
     def _fields(scope: Scope) -> str:
@@ -956,8 +1014,10 @@ def quant_constructor(scope: Scope, steps_index: int) -> str:
     if not fast_ok(scope):
         return generic
     scopes = "".join(f"_qsc{s.key}, " for s in scope.nested.values())
-    return (f"(_QF{scope.key}({scope.node.kind == 'forall'!r}, _qfbind{scope.key}, "
-            f"({scopes}), {steps_index}) "
+    args = f"({scope.node.kind == 'forall'!r}, _qfbind{scope.key}, ({scopes}), {steps_index})"
+    fast = f"_QF{scope.key}{args}"
+    fast = f"(_QM{scope.key}{args} if _MemoQuant.enabled else {fast})"
+    return (f"({fast} "
             f"if _FastQuant.enabled and not _Quant.exhaustive else {generic})")
 
 

@@ -686,7 +686,10 @@ class _FastQuant:
     enabled = True  # False (for tests): generated modules make the generic ``_Quant``
 
     __slots__ = ("forall", "bind", "scopes", "clock", "unseen", "default", "dverdict", "dlive",
-                 "states", "nbad", "active", "ctx", "result", "nests", "zctx")
+                 "states", "nbad", "active", "ctx", "result", "nests", "zctx",
+                 # _MemoQuant's (one layout for both, so that it can turn into this class)
+                 "ids", "table", "verdicts", "memos", "memo", "dsid", "looked", "misses",
+                 "review", "limit")
 
     def __init__(self, forall, bind, scopes, clock):
         self.forall = forall
@@ -753,6 +756,264 @@ class _FastQuant:
                 b[1 + j * _FQ_FIELDS + 5] = nest[v]
         return tuple(_fq_as_quant(b, 1 + j * _FQ_FIELDS, s, self.clock)
                      for j, s in enumerate(self.scopes))
+
+
+def _mq_freeze(b):
+    """A ``_FastQuant`` list binding as one hashable value: (verdict, then
+    per nested quantifier its context, unseen values' bits, verdict and
+    liveness, its seen values' (bits, verdict) as a frozenset of items, its
+    count of deciding values, its values left to step as a frozenset). The
+    step count is left out: see ``_MemoQuant``."""
+    out = [b[0]]
+    for o in range(1, len(b), _FQ_FIELDS):
+        ac = b[o + 7]
+        out += (b[o + 1], b[o + 2], b[o + 3], b[o + 4], frozenset(b[o + 5].items()), b[o + 6],
+                frozenset(ac) if ac else None)
+    return tuple(out)
+
+
+def _mq_thaw(s, at):
+    """The list binding of a frozen one (``_mq_freeze``), last stepped at ``at``."""
+    b = [s[0]]
+    for o in range(1, len(s), _FQ_FIELDS - 1):
+        cx, dd, dv, dl, st, nbad, ac = s[o:o + 7]
+        b += (at, cx, dd, dv, dl, dict(st), nbad, tuple(ac) if ac else None)
+    return b
+
+
+class _MemoQuant(_FastQuant):
+    """A ``_FastQuant`` whose bindings' steps are memoised whole: a binding is
+    a number (``sid``) standing for its frozen state (``_mq_freeze``), and a
+    step of it is a lookup (sid, what this step's events say of its value)
+    -> (new sid, verdict, whether its idle step is itself), made on a miss by
+    the generated binding step (``bind``) on the thawed state.
+
+    Why a binding's step is a function of that key alone (the context ``C``
+    aside, which selects the table): in ``fast_ok``'s fragment a binding reads
+    its own state, ``C``, and the events its atoms can match; every atom
+    mentions the variable, so these are the event tuples with the value at the
+    atom's places, and the generated ``sig`` gives each such tuple with those
+    places cut out, per atom shape; the variable is compared with nothing
+    else (no comparison in the fragment), and nothing reads the clock (no
+    bounded operator, no temporal node in the scope itself). The other values
+    in a state (the nested quantifiers' seen values) and in ``sig`` are kept
+    as they are, so the key is the whole of what the step reads.
+
+    The step count drops out because bindings are stepped eagerly: one whose
+    idle step is not itself stays in ``active`` and is stepped every step, so
+    a binding is thawed as stepped at the step before; one left alone is at a
+    fixed point, where the missed idle steps (``_FastQuant``'s lazy catch-up)
+    change nothing. Values equal to the unseen values' state, while that one
+    stays, are forgotten as in ``_FastQuant``.
+
+    The tables are caches keyed by contents, shared by copies; a table that
+    outgrows the live bindings (``limit``) is rebuilt from them. Where a log
+    keeps making states never seen before (say, a new nested value in every
+    event), lookups miss and cost more than ``_FastQuant``'s step: when more
+    than a quarter of a window's lookups miss, the quantifier turns into its
+    ``_FastQuant`` (``fast``) for good, same state. ``enabled`` (for tests)
+    off: generated modules make the ``_FastQuant``."""
+
+    enabled = True
+    window = 256  # misses between reviews of the miss rate
+    room = 4096  # states the table may hold beyond the live ones before it is compacted
+    fast = None  # the _FastQuant class of the scope (generated subclass)
+    sig = None  # inputs -> {value: its events, per atom shape} (generated)
+
+    __slots__ = ()
+
+    def __init__(self, forall, bind, scopes, clock):
+        _FastQuant.__init__(self, forall, bind, scopes, clock)
+        self.ids, self.table, self.verdicts = {}, [], []
+        self.limit = self.room  # table size at which it is compacted (after a step)
+        self.looked = self.misses = 0
+        self.review = self.window
+        self.dsid = self._intern(_mq_freeze(self.default))
+        self.memos, self.memo = {}, None
+
+    def _intern(self, s):
+        sid = self.ids.get(s)
+        if sid is None:
+            if len(self.table) >= self.limit:
+                self.review = 0  # compacted after this step (not in it: sids are in use)
+            sid = self.ids[s] = len(self.table)
+            self.table.append(s)
+            self.verdicts.append(s[0])
+        return sid
+
+    def _compact(self):
+        """New tables holding only the live bindings' states (a copy may hold
+        the old ones), the memos emptied; the limit follows the live count."""
+        live = {self.dsid, *self.states.values()}
+        old = self.table
+        self.ids, self.table, self.verdicts = {}, [], []
+        renum = {}
+        for sid in live:
+            s = old[sid]
+            renum[sid] = self.ids[s] = len(self.table)
+            self.table.append(s)
+            self.verdicts.append(s[0])
+        self.dsid = renum[self.dsid]
+        self.states = {v: renum[sid] for v, sid in self.states.items()}
+        self.memos, self.memo, self.ctx = {}, None, None  # ctx None: the next step sets memo
+        self.limit = 2 * len(self.table) + self.room
+
+    def _miss(self, key, x, inputs, C):
+        """Work out the memo entry ``key`` (see the class) by stepping the
+        thawed binding of ``x`` in this step."""
+        self.misses += 1
+        steps = self.clock
+        n = inputs[steps]
+        b = _mq_thaw(self.table[key[0]], n - 1)
+        b[0] = self.bind(b, x, inputs, C, n)[0]
+        s = _mq_freeze(b)
+        nsid = self._intern(s)
+        # its idle step: no event holds x
+        idle = (_EMPTY,) * steps + (n + 1,) + inputs[steps + 1:]
+        b = _mq_thaw(s, n)
+        b[0] = self.bind(b, x, idle, C, n + 1)[0]
+        entry = (nsid, s[0], _mq_freeze(b) == s)
+        memo = self.memo
+        if len(memo) >= self.limit:
+            memo.clear()
+        memo[key] = entry
+        return entry
+
+    def step(self, env, inputs, C):
+        sig = self.sig(inputs)
+        states = self.states
+        if C != self.ctx:
+            # every binding is stepped: its context changed
+            self.ctx = C
+            memo = self.memo = self.memos.setdefault(C, {})
+            todo = list(states)
+            if sig:
+                todo += [v for v in sig if v not in states]
+            settled = False
+        else:
+            memo = self.memo
+            settled = not self.dlive
+            todo = self.active
+            if todo:
+                if sig:
+                    todo = todo | sig.keys()
+            elif sig:
+                todo = sig
+            elif settled:
+                return self.result, False  # every binding is at a fixed point
+        self.looked += len(todo)
+        dsid = self.dsid
+        verdicts = self.verdicts
+        bad = not self.forall
+        nbad = self.nbad
+        active = set()
+        for x in todo:
+            sid = states.get(x)
+            g = sig.get(x)
+            if sid is None:
+                key = (dsid, frozenset(g) if g else None)
+                nsid, verdict, fixed = memo.get(key) or self._miss(key, x, inputs, C)
+                if nsid == dsid and settled:
+                    continue  # still in the unseen values' state, which stays
+                states[x] = nsid
+                if verdict == bad:
+                    nbad += 1
+            else:
+                key = (sid, frozenset(g) if g else None)
+                nsid, verdict, fixed = memo.get(key) or self._miss(key, x, inputs, C)
+                if nsid == sid and fixed:
+                    continue
+                was = verdicts[sid]
+                if nsid == dsid and settled:
+                    del states[x]  # back in the unseen values' state, which stays
+                    if was == bad:
+                        nbad -= 1
+                    continue
+                states[x] = nsid
+                if verdict != was:
+                    nbad += 1 if verdict == bad else -1
+            if not fixed:
+                active.add(x)
+        changed = bool(active)
+        if not settled:
+            key = (dsid, None)
+            nsid, verdict, fixed = memo.get(key) or self._miss(key, self.unseen, inputs, C)
+            self.dsid = nsid
+            self.dverdict = verdict
+            self.dlive = not fixed
+            changed = True
+        self.nbad = nbad
+        self.active = active
+        dverdict = self.dverdict
+        result = (dverdict and nbad == 0) if self.forall else (dverdict or nbad > 0)
+        self.result = result
+        if self.misses >= self.review:
+            self._review(inputs[self.clock])
+        return result, changed
+
+    def _review(self, n):
+        """After step ``n``, when ``window`` more lookups missed or the table
+        is full: become the ``_FastQuant`` if more than a quarter of the
+        lookups since the last review missed; compact a full table."""
+        if self.misses >= self.window:
+            if self.misses * 4 > self.looked:
+                self._to_fast(n)
+                return
+            self.looked = self.misses = 0
+        if len(self.table) >= self.limit:
+            self._compact()
+        self.review = self.window
+
+    def _to_fast(self, n):
+        """This quantifier as its ``_FastQuant``, in the same state."""
+        table = self.table
+        nests = tuple({} for _ in self.scopes)
+        states = {}
+        for v, sid in self.states.items():
+            b = _mq_thaw(table[sid], n)
+            for j, nest in enumerate(nests):
+                o = 1 + j * _FQ_FIELDS + 5
+                nest[v] = b[o]
+                b[o] = None
+            states[v] = tuple(b)
+        self.states, self.nests = states, nests
+        self.default = _mq_thaw(table[self.dsid], n)
+        self.ctx = None  # the next step works out the idle contexts and steps every binding
+        self.ids = self.table = self.verdicts = self.memos = self.memo = None
+        self.__class__ = self.fast
+
+    def copy(self):
+        q = self.__class__.__new__(self.__class__)
+        q.forall, q.bind = self.forall, self.bind
+        q.scopes, q.clock, q.unseen = self.scopes, self.clock, self.unseen
+        q.default, q.nests, q.zctx = self.default, self.nests, self.zctx  # unused here
+        q.dverdict, q.dlive = self.dverdict, self.dlive
+        q.states = dict(self.states)
+        q.nbad = self.nbad
+        q.active = set(self.active)
+        q.ctx, q.result = self.ctx, self.result
+        # shared caches: entries are never changed, only added (see _compact)
+        q.ids, q.table, q.verdicts = self.ids, self.table, self.verdicts
+        q.memos, q.memo, q.dsid = self.memos, self.memo, self.dsid
+        q.looked, q.misses, q.review, q.limit = self.looked, self.misses, self.review, self.limit
+        return q
+
+    def seen_nested(self):
+        table = self.table
+        return len(self.states) + sum(
+            len(table[sid][o]) for sid in self.states.values()
+            for o in range(5, len(table[sid]), _FQ_FIELDS - 1))
+
+    def falsifier(self):
+        bad = not self.forall
+        verdicts = self.verdicts
+        values = [v for v, sid in self.states.items() if verdicts[sid] == bad]
+        if values:
+            v = min(values, key=_value_order)
+            return v, self._as_bits(_mq_thaw(self.table[self.states[v]], -1))
+        if self.dverdict == bad:
+            return _UNSEEN, self._as_bits(_mq_thaw(self.table[self.dsid], -1))
+        return None
 
 
 def _batch_by_stepping(monitor, inputs, time, names):
