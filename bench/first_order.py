@@ -2,7 +2,7 @@
 
     forall f. close(f) -> exists m. previously (not close(f) since open(f, m))
 
-Two workloads, one event per step:
+Three workloads, one event per step:
 
 - "generator 2", the shape of DejaVu's FMSD'18 benchmark: files 1..40000
   opened (mode read), closed in reverse down to 30000, reopened 30000..40000
@@ -11,14 +11,17 @@ Two workloads, one event per step:
 - "churn": files opened and closed at random, about 1% of a pool of 15000
   open at a time, 20 modes, 150k events, now and then (1 in 1000) a close of
   a file never opened.
+- "fresh modes": churn's opens and closes, each open in a mode never used
+  before.
 
 For each workload, each tool runs in its own process: rvspec's generated
 ``Monitor.run`` (the stream loop), rvspec's ``Monitor.step`` (one call per
-event) and reelay's discrete-timed data monitor (``update`` per event). They
-must find the same violating steps. "RSS growth" is what monitoring adds to a
+event), the same without the memoised bindings (``step-no-memo``) and
+reelay's discrete-timed data monitor (``update`` per event). They must find
+the same violating steps. "RSS growth" is what monitoring adds to a
 process that already holds its events.
 
-    python bench/first_order.py            # both workloads
+    python bench/first_order.py            # every workload
     python bench/first_order.py --repeat 3 # several runs in one go
     python bench/first_order.py --batch    # batch against copying and stepping
     python bench/first_order.py --cpu 3    # all tools in this process, best CPU time of 3
@@ -27,17 +30,17 @@ process that already holds its events.
 process and each keeps its smallest CPU time (``time.process_time``), which
 other processes' load disturbs less than wall time; no RSS figures.
 
-Where rvspec's time goes (measured for issue 8, FILE as generated): per event
-about 11 Python-level calls (cProfile, C methods included; 15 before) and
-530-610 bytecodes (a count of the lines executed, weighted by their
-instructions; 600-670 before). ``Monitor.step``'s own part (reading and
-checking the event, the result dict, the call) is 0.9-1.6 us of 7-14 us per
-event, ``run``'s loop 0.6-1.0 us: the rest is the quantifier's step. On
-generator 2 the garbage collector's full collections over the 40 000 open
-files' bindings had cost a fifth of the time (see ``_FastQuant``); the events
-this script makes are collected before the clock starts (``child``), so that
-their own promotion does not set off a collection charged to the tool being
-timed.
+Where rvspec's time goes (FILE as generated, lines executed per event, counted
+with a tracer): with the memoised bindings (``_MemoQuant``) an ``open`` of a
+new file and a ``close`` on generator 2 are 70-72 lines (the generated step
+alone, ``step-no-memo``: 85 and 157), ``Monitor.step``'s own part about 1 us
+of 4-7 us; the rest is the quantifier's step, a table lookup per binding
+stepped. On generator 2 the garbage collector's full collections over the
+40 000 open files' bindings had cost a fifth of the time (see ``_FastQuant``);
+the events this script makes are collected before the clock starts
+(``child``), so that their own promotion does not set off a collection charged
+to the tool being timed. "fresh modes" is the memo's worst case: no state
+repeats, so it falls back to the generated step after its first window.
 
 This is a measurement, not a test.
 """
@@ -46,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import itertools
 import json
 import random
 import resource
@@ -58,7 +62,7 @@ ROOT = Path(__file__).resolve().parent.parent
 FILE = "property FILE = forall f. close(f) -> exists m. previously (not close(f) since open(f, m))"
 REELAY = ("forall[f]. ({event: close, file: *f} -> (exists[m]. pre(!{event: close, file: *f} "
           "since {event: open, file: *f, mode: *m})))")
-TOOLS = ("rvspec-run", "rvspec-step", "reelay")
+TOOLS = ("rvspec-run", "rvspec-step", "step-no-memo", "reelay")
 
 
 def generator_2(n: int = 40000, low: int = 30000):
@@ -74,12 +78,14 @@ def generator_2(n: int = 40000, low: int = 30000):
     yield ("close", str(n), None)
 
 
-def churn(n_events: int = 150_000, n_files: int = 15_000, seed: int = 0):
-    """Random opens and closes, about 1% of the files open at a time."""
+def churn(n_events: int = 150_000, n_files: int = 15_000, seed: int = 0, fresh: bool = False):
+    """Random opens and closes, about 1% of the files open at a time; with
+    ``fresh``, every open in a mode never used before."""
     rng = random.Random(seed)
     live: list[str] = []
     where: dict[str, int] = {}
     target = n_files // 100
+    fresh_count = itertools.count()
     for _ in range(n_events):
         if rng.random() < 0.001:
             yield ("close", f"ghost{rng.randrange(n_files)}", None)
@@ -97,7 +103,14 @@ def churn(n_events: int = 150_000, n_files: int = 15_000, seed: int = 0):
                 continue
             where[f] = len(live)
             live.append(f)
-            yield ("open", f, f"mode{rng.randrange(20)}")
+            mode = rng.randrange(20)  # drawn either way: the same opens and closes
+            yield ("open", f, f"fresh{next(fresh_count)}" if fresh else f"mode{mode}")
+
+
+def fresh_modes():
+    """churn, each open in a mode of its own: every binding's state is new,
+    the worst case for rvspec's memoised bindings (which then fall back)."""
+    return churn(fresh=True)
 
 
 def file_log(n_events: int, seed: int = 0):
@@ -128,14 +141,15 @@ def file_log(n_events: int, seed: int = 0):
             yield ("open", f, m)
 
 
-WORKLOADS = {"generator 2": generator_2, "churn": churn}
+WORKLOADS = {"generator 2": generator_2, "churn": churn, "fresh modes": fresh_modes}
 
 
-def rvspec_prepare(events):
+def rvspec_prepare(events, memo: bool = True):
     sys.path.insert(0, str(ROOT))
     from rvspec.compile import load_spec_text
 
     module = load_spec_text(FILE, "file.rv")  # compiled outside the measurement
+    module._MemoQuant.enabled = memo  # off: each binding's step worked out every time
     steps = [{"open": {(f, m)}} if k == "open" else {"close": {f}} for k, f, m in events]
     return steps, module.Monitor()
 
@@ -173,10 +187,18 @@ def reelay_update(steps, mon):
     return time.perf_counter() - t0, bad, None
 
 
+def rvspec_prepare_no_memo(events):
+    return rvspec_prepare(events, memo=False)
+
+
+TOOL_STEPS = {"rvspec-run": (rvspec_prepare, rvspec_run),
+              "rvspec-step": (rvspec_prepare, rvspec_step),
+              "step-no-memo": (rvspec_prepare_no_memo, rvspec_step),
+              "reelay": (reelay_prepare, reelay_update)}
+
+
 def child(tool: str, workload: str) -> None:
-    prepare, measure = {"rvspec-run": (rvspec_prepare, rvspec_run),
-                        "rvspec-step": (rvspec_prepare, rvspec_step),
-                        "reelay": (reelay_prepare, reelay_update)}[tool]
+    prepare, measure = TOOL_STEPS[tool]
     steps, monitor = prepare(list(WORKLOADS[workload]()))
     # The events made just now (three tracked objects per step) would otherwise be
     # promoted during the measurement and trigger full collections of themselves,
@@ -189,7 +211,7 @@ def child(tool: str, workload: str) -> None:
     extra = {}
     if mon is not None:
         quant = mon._s0
-        extra = {"files with a state": quant.seen()}
+        extra = {"files with a state": quant.seen(), "quantifier": type(quant).__name__}
     print(json.dumps({"tool": tool, "events": len(steps), "seconds": dt, "violations": bad,
                       "rss_growth_mb": (peak - before) / 1024, **extra}))
 
@@ -228,9 +250,7 @@ def batch_cost(live_counts=(100, 10_000), n: int = 45, t: int = 20) -> None:
 def best_cpu(repeat: int) -> None:
     """Each tool in turn, ``repeat`` times, in this process: the smallest CPU
     time of each, and the ratios to reelay's."""
-    tools = {"rvspec-run": (rvspec_prepare, rvspec_run),
-             "rvspec-step": (rvspec_prepare, rvspec_step),
-             "reelay": (reelay_prepare, reelay_update)}
+    tools = TOOL_STEPS
     for workload, make in WORKLOADS.items():
         events = list(make())
         best: dict[str, float] = {}
@@ -243,7 +263,8 @@ def best_cpu(repeat: int) -> None:
                 _, bad, _ = measure(steps, monitor)
                 best[tool] = min(best.get(tool, float("inf")), time.process_time() - t0)
                 found[tool] = bad
-        same = found["rvspec-step"] == found["reelay"] and found["rvspec-run"] == found["reelay"][:1]
+        same = (found["rvspec-step"] == found["step-no-memo"] == found["reelay"]
+                and found["rvspec-run"] == found["reelay"][:1])
         print(f"{workload:>12}: " + ", ".join(
             f"{tool} {len(events) / best[tool]:.0f}/s ({best['reelay'] / best[tool]:.2f}x)"
             for tool in tools) + f"; verdicts {'agree' if same else 'DISAGREE'}")
@@ -283,10 +304,12 @@ def main() -> None:
                       f"{r['rss_growth_mb']:>13.1f}")
             want = results["reelay"]["violations"]
             same = (results["rvspec-step"]["violations"] == want
+                    and results["step-no-memo"]["violations"] == want
                     and results["rvspec-run"]["violations"] == want[:1])
             print(f"{'':>12} verdicts {'agree' if same else 'DISAGREE'} (violating steps "
                   f"{results['reelay']['violations'][:3]}...); rvspec state at the end: "
-                  f"{results['rvspec-step'].get('files with a state')} files")
+                  f"{results['rvspec-step'].get('files with a state')} files, "
+                  f"as {results['rvspec-step'].get('quantifier')}")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,11 @@ parent's scope, with a state per binding of the parent.
 A top-level scope in ``fast_ok``'s fragment (FILE's shape: flat nested
 quantifiers whose atoms all mention the outer variable) gets instead its whole
 step generated as one function on plain values (``_FastQuant``): the same
-steps on the same states, without the generic layers in between.
+steps on the same states, without the generic layers in between. On top of
+it, each binding's step is memoised whole (``_MemoQuant``: a binding is an
+interned frozen state, its step a lookup keyed by that state and by the
+step's events that mention its value, grouped by ``_qsig``); a miss runs the
+generated binding step.
 """
 
 from __future__ import annotations
