@@ -25,6 +25,7 @@ process that already holds its events.
     python bench/first_order.py --repeat 3 # several runs in one go
     python bench/first_order.py --batch    # batch against copying and stepping
     python bench/first_order.py --cpu 3    # all tools in this process, best CPU time of 3
+    python bench/first_order.py --workload "fresh modes" --fresh-share 0.1  # some fresh
 
 ``--cpu K`` is for a loaded machine: the tools take turns K times in one
 process and each keeps its smallest CPU time (``time.process_time``), which
@@ -78,14 +79,16 @@ def generator_2(n: int = 40000, low: int = 30000):
     yield ("close", str(n), None)
 
 
-def churn(n_events: int = 150_000, n_files: int = 15_000, seed: int = 0, fresh: bool = False):
-    """Random opens and closes, about 1% of the files open at a time; with
-    ``fresh``, every open in a mode never used before."""
+def churn(n_events: int = 150_000, n_files: int = 15_000, seed: int = 0, fresh: float = 0.0):
+    """Random opens and closes, about 1% of the files open at a time; a share
+    ``fresh`` of the opens (drawn apart: the same opens and closes) in a mode
+    never used before."""
     rng = random.Random(seed)
     live: list[str] = []
     where: dict[str, int] = {}
     target = n_files // 100
     fresh_count = itertools.count()
+    fresh_rng = random.Random(seed + 1)
     for _ in range(n_events):
         if rng.random() < 0.001:
             yield ("close", f"ghost{rng.randrange(n_files)}", None)
@@ -104,13 +107,20 @@ def churn(n_events: int = 150_000, n_files: int = 15_000, seed: int = 0, fresh: 
             where[f] = len(live)
             live.append(f)
             mode = rng.randrange(20)  # drawn either way: the same opens and closes
-            yield ("open", f, f"fresh{next(fresh_count)}" if fresh else f"mode{mode}")
+            if fresh and fresh_rng.random() < fresh:
+                yield ("open", f, f"fresh{next(fresh_count)}")
+            else:
+                yield ("open", f, f"mode{mode}")
+
+
+FRESH_SHARE = 1.0  # --fresh-share
 
 
 def fresh_modes():
-    """churn, each open in a mode of its own: every binding's state is new,
-    the worst case for rvspec's memoised bindings (which then fall back)."""
-    return churn(fresh=True)
+    """churn, each open (or a share ``FRESH_SHARE`` of them) in a mode of its
+    own: every binding's state is new, the worst case for rvspec's memoised
+    bindings (which then fall back)."""
+    return churn(fresh=FRESH_SHARE)
 
 
 def file_log(n_events: int, seed: int = 0):
@@ -247,12 +257,12 @@ def batch_cost(live_counts=(100, 10_000), n: int = 45, t: int = 20) -> None:
               f"one copy {(t3 - t2) * 1e3:.1f} ms")
 
 
-def best_cpu(repeat: int) -> None:
+def best_cpu(repeat: int, workloads) -> None:
     """Each tool in turn, ``repeat`` times, in this process: the smallest CPU
     time of each, and the ratios to reelay's."""
     tools = TOOL_STEPS
-    for workload, make in WORKLOADS.items():
-        events = list(make())
+    for workload in workloads:
+        events = list(WORKLOADS[workload]())
         best: dict[str, float] = {}
         found: dict[str, list] = {}
         for _ in range(repeat):
@@ -277,10 +287,14 @@ def main() -> None:
     ap.add_argument("--batch", action="store_true", help="the cost of batch instead")
     ap.add_argument("--cpu", type=int, metavar="K",
                     help="all tools in this process, the best CPU time of K turns")
+    ap.add_argument("--fresh-share", type=float, default=1.0, metavar="P",
+                    help='the share of "fresh modes" opens in a mode of their own')
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    global FRESH_SHARE
+    FRESH_SHARE = args.fresh_share
     if args.cpu:
-        best_cpu(args.cpu)
+        best_cpu(args.cpu, args.workload or list(WORKLOADS))
         return
     if args.batch:
         batch_cost()
@@ -294,7 +308,8 @@ def main() -> None:
         for workload in args.workload or list(WORKLOADS):
             results = {}
             for tool in TOOLS:
-                out = subprocess.run([sys.executable, __file__, "--child", tool, workload],
+                out = subprocess.run([sys.executable, __file__, "--child", tool, workload,
+                                      "--fresh-share", str(args.fresh_share)],
                                      capture_output=True, text=True, check=True)
                 results[tool] = json.loads(out.stdout.strip().splitlines()[-1])
             base = results["reelay"]["seconds"]

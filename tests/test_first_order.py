@@ -305,11 +305,13 @@ def fast_module(text: str):
 
 def churned_memo_module(text: str):
     """The memoised bindings with tiny tables: compacted after nearly every
-    step that makes a new state, and reviewed for a fallback to the fast path
-    after every second miss (``_MemoQuant.room``, ``window``)."""
+    step that makes a new state, and reviewed after every second miss, falling
+    back to the fast path when more than half the lookups since the last
+    review missed (``_MemoQuant.room``, ``window``, ``most_missed``)."""
     module = load_source(compile_source(text, "fo.rv"))
     module._MemoQuant.room = 2
     module._MemoQuant.window = 2
+    module._MemoQuant.most_missed = 2
     return module
 
 

@@ -809,13 +809,18 @@ class _MemoQuant(_FastQuant):
     The tables are caches keyed by contents, shared by copies; a table that
     outgrows the live bindings (``limit``) is rebuilt from them. Where a log
     keeps making states never seen before (say, a new nested value in every
-    event), lookups miss and cost more than ``_FastQuant``'s step: when more
-    than a quarter of a window's lookups miss, the quantifier turns into its
-    ``_FastQuant`` (``fast``) for good, same state. ``enabled`` (for tests)
-    off: generated modules make the ``_FastQuant``."""
+    event), lookups miss, and a miss costs about six of ``_FastQuant``'s
+    binding steps (two binding steps, thawing, freezing), a hit about 0.6 of
+    one: the memo pays while at most about one lookup in 16 misses (measured
+    on churn with a share of the opens in modes of their own:
+    ``bench/first_order.py --fresh-share``). When more miss over a window,
+    the quantifier turns into its ``_FastQuant`` (``fast``) for good, same
+    state. ``enabled`` (for tests) off: generated modules make the
+    ``_FastQuant``."""
 
     enabled = True
     window = 256  # misses between reviews of the miss rate
+    most_missed = 16  # fall back when more than 1 lookup in this many misses
     room = 4096  # states the table may hold beyond the live ones before it is compacted
     fast = None  # the _FastQuant class of the scope (generated subclass)
     sig = None  # inputs -> {value: its events, per atom shape} (generated)
@@ -953,10 +958,10 @@ class _MemoQuant(_FastQuant):
 
     def _review(self, n):
         """After step ``n``, when ``window`` more lookups missed or the table
-        is full: become the ``_FastQuant`` if more than a quarter of the
-        lookups since the last review missed; compact a full table."""
+        is full: become the ``_FastQuant`` if more than one in ``most_missed``
+        of the lookups since the last review missed; compact a full table."""
         if self.misses >= self.window:
-            if self.misses * 4 > self.looked:
+            if self.misses * self.most_missed > self.looked:
                 self._to_fast(n)
                 return
             self.looked = self.misses = 0
