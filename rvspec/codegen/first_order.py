@@ -238,6 +238,7 @@ class ScopeWriter:
             if isinstance(node, ir.Pred):
                 places = tuple(i for i, a in enumerate(node.args)
                                if isinstance(a, ir.Var) and a.name == scope.var)
+                assert places, "fast_ok: every atom mentions the variable"
                 shape = (node.name, len(node.args), places)
                 if shape not in shapes:
                     shapes.append(shape)
@@ -1008,9 +1009,10 @@ class ScopeWriter:
 
 def quant_constructor(scope: Scope, steps_index: int) -> str:
     """The expression that makes a fresh ``_Quant`` for ``scope``
-    (``steps_index``: where the step count is in ``I``), or a ``_FastQuant``
-    where ``fast_ok`` (unless ``_Quant.exhaustive`` or ``_FastQuant.enabled``
-    is off, for tests: the generic path)."""
+    (``steps_index``: where the step count is in ``I``), or where ``fast_ok``
+    a ``_MemoQuant`` (a ``_FastQuant`` with ``_MemoQuant.enabled`` off; the
+    generic path with ``_Quant.exhaustive`` on or ``_FastQuant.enabled`` off:
+    switches for tests)."""
     lazy = f"_qlazy{scope.key}" if lazy_ok(scope) else "None"
     generic = (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, "
                f"_qtouch{scope.key}, _qinit{scope.key}, _qidle{scope.key}, {lazy}, "
@@ -1019,9 +1021,7 @@ def quant_constructor(scope: Scope, steps_index: int) -> str:
         return generic
     scopes = "".join(f"_qsc{s.key}, " for s in scope.nested.values())
     args = f"({scope.node.kind == 'forall'!r}, _qfbind{scope.key}, ({scopes}), {steps_index})"
-    fast = f"_QF{scope.key}{args}"
-    fast = f"(_QM{scope.key}{args} if _MemoQuant.enabled else {fast})"
-    return (f"({fast} "
+    return (f"((_QM{scope.key}{args} if _MemoQuant.enabled else _QF{scope.key}{args}) "
             f"if _FastQuant.enabled and not _Quant.exhaustive else {generic})")
 
 
