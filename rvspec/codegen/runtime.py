@@ -688,7 +688,7 @@ class _FastQuant:
     __slots__ = ("forall", "bind", "scopes", "clock", "unseen", "default", "dverdict", "dlive",
                  "states", "nbad", "active", "ctx", "result", "nests", "zctx",
                  # _MemoQuant's (one layout for both, so that it can turn into this class)
-                 "ids", "table", "verdicts", "memos", "memo", "dsid", "looked", "misses",
+                 "ids", "table", "memos", "memo", "dsid", "looked", "misses",
                  "review", "limit")
 
     def __init__(self, forall, bind, scopes, clock):
@@ -829,7 +829,7 @@ class _MemoQuant(_FastQuant):
 
     def __init__(self, forall, bind, scopes, clock):
         _FastQuant.__init__(self, forall, bind, scopes, clock)
-        self.ids, self.table, self.verdicts = {}, [], []
+        self.ids, self.table = {}, []
         self.limit = self.room  # table size at which it is compacted (after a step)
         self.looked = self.misses = 0
         self.review = self.window
@@ -843,7 +843,6 @@ class _MemoQuant(_FastQuant):
                 self.review = 0  # compacted after this step (not in it: sids are in use)
             sid = self.ids[s] = len(self.table)
             self.table.append(s)
-            self.verdicts.append(s[0])
         return sid
 
     def _compact(self):
@@ -851,13 +850,12 @@ class _MemoQuant(_FastQuant):
         the old ones), the memos emptied; the limit follows the live count."""
         live = {self.dsid, *self.states.values()}
         old = self.table
-        self.ids, self.table, self.verdicts = {}, [], []
+        self.ids, self.table = {}, []
         renum = {}
         for sid in live:
             s = old[sid]
             renum[sid] = self.ids[s] = len(self.table)
             self.table.append(s)
-            self.verdicts.append(s[0])
         self.dsid = renum[self.dsid]
         self.states = {v: renum[sid] for v, sid in self.states.items()}
         self.memos, self.memo, self.ctx = {}, None, None  # ctx None: the next step sets memo
@@ -908,27 +906,25 @@ class _MemoQuant(_FastQuant):
                 return self.result, False  # every binding is at a fixed point
         self.looked += len(todo)
         dsid = self.dsid
-        verdicts = self.verdicts
+        table = self.table
         bad = not self.forall
         nbad = self.nbad
         active = set()
         for x in todo:
             sid = states.get(x)
             g = sig.get(x)
+            key = (dsid if sid is None else sid, frozenset(g) if g else None)
+            nsid, verdict, fixed = memo.get(key) or self._miss(key, x, inputs, C)
             if sid is None:
-                key = (dsid, frozenset(g) if g else None)
-                nsid, verdict, fixed = memo.get(key) or self._miss(key, x, inputs, C)
                 if nsid == dsid and settled:
                     continue  # still in the unseen values' state, which stays
                 states[x] = nsid
                 if verdict == bad:
                     nbad += 1
             else:
-                key = (sid, frozenset(g) if g else None)
-                nsid, verdict, fixed = memo.get(key) or self._miss(key, x, inputs, C)
                 if nsid == sid and fixed:
                     continue
-                was = verdicts[sid]
+                was = table[sid][0]
                 if nsid == dsid and settled:
                     del states[x]  # back in the unseen values' state, which stays
                     if was == bad:
@@ -984,7 +980,7 @@ class _MemoQuant(_FastQuant):
         self.states, self.nests = states, nests
         self.default = _mq_thaw(table[self.dsid], n)
         self.ctx = None  # the next step works out the idle contexts and steps every binding
-        self.ids = self.table = self.verdicts = self.memos = self.memo = None
+        self.ids = self.table = self.memos = self.memo = None
         self.__class__ = self.fast
 
     def copy(self):
@@ -998,7 +994,7 @@ class _MemoQuant(_FastQuant):
         q.active = set(self.active)
         q.ctx, q.result = self.ctx, self.result
         # shared caches: entries are never changed, only added (see _compact)
-        q.ids, q.table, q.verdicts = self.ids, self.table, self.verdicts
+        q.ids, q.table = self.ids, self.table
         q.memos, q.memo, q.dsid = self.memos, self.memo, self.dsid
         q.looked, q.misses, q.review, q.limit = self.looked, self.misses, self.review, self.limit
         return q
@@ -1011,8 +1007,8 @@ class _MemoQuant(_FastQuant):
 
     def falsifier(self):
         bad = not self.forall
-        verdicts = self.verdicts
-        values = [v for v, sid in self.states.items() if verdicts[sid] == bad]
+        table = self.table
+        values = [v for v, sid in self.states.items() if table[sid][0] == bad]
         if values:
             v = min(values, key=_value_order)
             return v, self._as_bits(_mq_thaw(self.table[self.states[v]], -1))
