@@ -10,7 +10,7 @@ second of:
   (CA, OWE, OWW, OW from specs/safety.rv and ``SPEED = historically[0:20]
   (speed < 12.5)``), and its peak RSS (``getrusage(RUSAGE_CHILDREN)`` in a
   small runner process that starts it, so that this process's memory is not
-  counted). The compiled-monitor cache (rvspec/monitor_cache.py) is warmed by
+  counted). The compiled-monitor cache (rvspec/check/cache.py) is warmed by
   one run first, in a cache directory of the bench's own; ``--cold`` empties
   it before every run;
 - the same with ``--exact`` (the line-by-line reader);
@@ -21,7 +21,7 @@ second of:
 ``--big`` also checks ten copies of the trace (10x the steps) and prints the
 peak RSS next to that of the ``--steps`` run, to show it flat. ``--bags``
 times ``rvspec check`` on a trace of ``--bag-steps`` steps written as a ROS 2
-MCAP bag and as a ROS 2 sqlite3 (.db3) bag (rvspec/bags.py; CA, OWE, OWW, OW,
+MCAP bag and as a ROS 2 sqlite3 (.db3) bag (rvspec/check/bags.py; CA, OWE, OWW, OW,
 SPEED read from Odometry and Bool topics, three messages a step); their
 baseline is a plain loop reading and deserialising the same messages with
 rosbags, without any monitor. Prints the ranges over the rounds.
@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.peers import to_reelay
-from rvspec.compile import analyse
+from rvspec.codegen.compile import analyse
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEED = "input speed: number\nproperty SPEED = historically[0:20] (speed < 12.5)"

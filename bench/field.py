@@ -1,5 +1,5 @@
 """Field runs: scenarios and seeds simulated, each audited by the independent geometric check
-(`rvspec.nav.audit`), one Markdown table row per run.
+(`rvspec.nav.sim.audit`), one Markdown table row per run.
 
     python -m bench.field scenarios/office.yaml --seeds 1-20 [--duration S] [--scale F] [--out DIR]
                           [--goal-choice plan]
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import yaml
 
-from rvspec.nav.audit import audit
-from rvspec.nav.scenario import parse_scenario, scale_lengths
-from rvspec.nav.simulate import Simulation
+from rvspec.nav.model.scenario import parse_scenario, scale_lengths
+from rvspec.nav.sim.audit import audit
+from rvspec.nav.sim.simulate import Simulation
 
 
 def run(path: str, seed: int | None, duration: float | None, scale: float, out: Path,

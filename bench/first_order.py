@@ -156,7 +156,7 @@ WORKLOADS = {"generator 2": generator_2, "churn": churn, "fresh modes": fresh_mo
 
 def rvspec_prepare(events, memo: bool = True):
     sys.path.insert(0, str(ROOT))
-    from rvspec.compile import load_spec_text
+    from rvspec.codegen.compile import load_spec_text
 
     module = load_spec_text(FILE, "file.rv")  # compiled outside the measurement
     module._MemoQuant.enabled = memo  # off: each binding's step worked out every time
@@ -232,7 +232,7 @@ def batch_cost(live_counts=(100, 10_000), n: int = 45, t: int = 20) -> None:
     import numpy as np
 
     sys.path.insert(0, str(ROOT))
-    from rvspec.compile import load_spec_text
+    from rvspec.codegen.compile import load_spec_text
 
     module = load_spec_text(FILE, "file.rv")
     rng = np.random.default_rng(0)

@@ -1,5 +1,5 @@
 """Goal choice compared: each seed simulated with `planner.goal_choice: plan` and with
-`nearest` (same build, one fresh process per run), audited by `rvspec.nav.audit`.
+`nearest` (same build, one fresh process per run), audited by `rvspec.nav.sim.audit`.
 
     python -m bench.goal_choice SCENARIO --seeds 1-10 [--duration S] [--jobs N] [--out DIR] [--alone]
                                 [--start-jitter D,H]
@@ -58,9 +58,9 @@ def run_one(path: str, seed: int, choice: str, duration: float | None, out: str,
     """One simulation (in its own process); its audit, with the wall time, the build and the
     times of the robots' rounds. `alone`: only that robot is simulated."""
     build = source_digest()
-    from rvspec.nav.audit import audit
-    from rvspec.nav.scenario import load_scenario
-    from rvspec.nav.simulate import Simulation
+    from rvspec.nav.model.scenario import load_scenario
+    from rvspec.nav.sim.audit import audit
+    from rvspec.nav.sim.simulate import Simulation
 
     sc = load_scenario(path)
     sc = replace(sc, simulation=replace(sc.simulation, seed=seed,
@@ -217,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"--start-jitter: expected D,H with D >= 0 and 0 <= H <= 180, got {args.start_jitter!r}")
     if args.jobs < 1:
         raise SystemExit("--jobs: must be at least 1")
-    from rvspec.nav.scenario import ScenarioError, load_scenario
+    from rvspec.nav.model.scenario import ScenarioError, load_scenario
 
     try:
         sc = load_scenario(args.scenario)  # fail here, once, with the scenario's own message

@@ -19,9 +19,9 @@ import random
 import statistics
 import time
 
-from rvspec.nav.mission_planner import LegTimes, PlanChooser
-from rvspec.nav.scenario import load_scenario
-from rvspec.nav.simulate import Simulation
+from rvspec.nav.mission.planner import LegTimes, PlanChooser
+from rvspec.nav.model.scenario import load_scenario
+from rvspec.nav.sim.simulate import Simulation
 
 
 def _states(sim, robot, goals):

@@ -1,5 +1,5 @@
 """Translators from rvspec IR to two peer monitoring tools, for differential
-tests (tests/test_peers.py) and the throughput benchmark (bench/throughput.py).
+tests (tests/check/test_peers.py) and the throughput benchmark (bench/throughput.py).
 
 - reelay (PyPI ``reelay``): its Rye syntax for the discrete-timed monitor,
   ``reelay.discrete_timed_monitor(pattern=...)``; a step is a dict with a
@@ -12,12 +12,12 @@ The common fragment (what the translators accept; anything else raises
 ``Unsupported``): Boolean signals, comparisons of one numeric signal with a
 constant, not/and/or/implies/iff, and the past operators with intervals that
 count steps. Predicates and time units are rvspec's own. The semantic
-differences found (and why each restriction exists) are in tests/test_peers.py.
+differences found (and why each restriction exists) are in tests/check/test_peers.py.
 """
 
 from __future__ import annotations
 
-from rvspec import ir
+from rvspec.lang import ir
 
 
 class Unsupported(ValueError):
@@ -120,7 +120,7 @@ class ReelayMonitor:
 def to_rtamt(f: ir.Formula, allow_prev: bool = False) -> str:
     """rtamt discrete-time past STL for a formula of the common fragment.
     Boolean signals are floats 0/1 compared with 0.5; ``previously`` and
-    unbounded-above intervals are outside the fragment (see tests/test_peers.py).
+    unbounded-above intervals are outside the fragment (see tests/check/test_peers.py).
     ``allow_prev`` translates ``previously`` anyway (rtamt's ``prev`` is true at
     the first step, rvspec's false: fine for timing, off by one verdict)."""
     def iv(i):

@@ -52,8 +52,8 @@ def _state(sim, robot) -> tuple[str, str | None, tuple[str, ...]]:
 def diagnose(path: str, seed: int, choice: str, duration: float | None) -> dict:
     """Per robot: totals and legs, each a Counter of seconds by (kind, resource) plus the
     holders waited for."""
-    from rvspec.nav.scenario import load_scenario
-    from rvspec.nav.simulate import Simulation
+    from rvspec.nav.model.scenario import load_scenario
+    from rvspec.nav.sim.simulate import Simulation
 
     sc = load_scenario(path)
     sc = replace(sc, simulation=replace(sc.simulation, seed=seed),

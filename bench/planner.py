@@ -21,12 +21,12 @@ from pathlib import Path
 
 import yaml
 
-from rvspec.nav.dwa import TrajectoryPlanner
-from rvspec.nav.labelling import MovingObstacles
+from rvspec.nav.model.scenario import ScenarioError, load_scenario, parse_scenario
+from rvspec.nav.model.world import DistanceField, World
 from rvspec.nav.monitors import SafetyMonitor, load_spec_module, observed_regions
-from rvspec.nav.scenario import ScenarioError, load_scenario, parse_scenario
-from rvspec.nav.simulate import Simulation
-from rvspec.nav.world import DistanceField, World
+from rvspec.nav.sim.simulate import Simulation
+from rvspec.nav.trajectory.dwa import TrajectoryPlanner
+from rvspec.nav.trajectory.labelling import MovingObstacles
 
 # poses (x, y, heading_deg, v) that exercise the hot path: in a one-way lane, at a door,
 # in a chamfered corner, in open space; with another robot ahead of some of them

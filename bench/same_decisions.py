@@ -38,8 +38,8 @@ _RUN = """
 import json, sys, time
 from pathlib import Path
 import yaml
-from rvspec.nav.scenario import parse_scenario, scale_lengths
-from rvspec.nav.simulate import Simulation
+from rvspec.nav.model.scenario import parse_scenario, scale_lengths
+from rvspec.nav.sim.simulate import Simulation
 path, duration, scale, out = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4]
 data = yaml.safe_load(Path(path).read_text())
 if scale != 1.0:

@@ -16,7 +16,7 @@ predicates, so ``dangerously_close(obstacles)`` and ``inside(eastway)`` are
 given to them as the Boolean signals ``dc_obstacles`` and ``inside_eastway``
 (the propositional encoding; the rvspec monitor reads the predicate sets).
 rtamt's ``prev`` is true at the first step, rvspec's false (see
-tests/test_peers.py); it changes one verdict at most and no timing.
+tests/check/test_peers.py); it changes one verdict at most and no timing.
 
 Prints a table with the ratios to reelay measured in the same run, and
 checks that the monitors agree on the number of violating steps.
@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from bench.peers import to_reelay, to_rtamt
-from rvspec.compile import analyse, load_spec_text
+from rvspec.codegen.compile import analyse, load_spec_text
 
 SAFETY_DEFS = """
 def going_east = 75 < orientation < 105

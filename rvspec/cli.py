@@ -17,8 +17,8 @@ from pathlib import Path
 
 import click
 
-from . import __version__
-from .errors import RvspecError
+from rvspec import __version__
+from rvspec.errors import RvspecError
 
 EXIT_VIOLATION, EXIT_BAD_INPUT, EXIT_INTERNAL = 1, 2, 3
 EXIT_BROKEN_PIPE = 128 + 13  # as a command killed by SIGPIPE
@@ -43,9 +43,9 @@ def _fail(e: Exception) -> None:
 
 
 def _input_errors() -> tuple[type[Exception], ...]:
-    # A ScenarioError exists only once rvspec.nav.scenario has been imported: importing it
+    # A ScenarioError exists only once rvspec.nav.model.scenario has been imported: importing it
     # here otherwise would load the navigation stack (scipy, shapely, ...) for nothing.
-    scenario = sys.modules.get(f"{__package__}.nav.scenario")
+    scenario = sys.modules.get("rvspec.nav.model.scenario")
     if scenario is None:
         return (RvspecError,)
     return (RvspecError, scenario.ScenarioError)
@@ -104,7 +104,7 @@ def module_name(spec_path: str) -> str:
               type=click.Path(file_okay=False), help="Directory for the generated modules.")
 def compile(specs, out_dir):
     """Compile each SPEC file into a standalone monitor module SPEC_monitor.py."""
-    from .compile import compile_file
+    from rvspec.codegen.compile import compile_file
 
     out = Path(out_dir)
     sources = [(spec, compile_file(spec)) for spec in specs]  # all errors before any write
@@ -160,10 +160,10 @@ def _refuse_shared_targets(specs, out: Path) -> None:
 def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
           map_path, scenario_path, jobs, executor, scheduler):
     """Check a trace or a route against the properties and missions of SPEC."""
-    from .check import run_check
-    from .errors import TraceError
-    from .monitor_cache import load_spec_cached as load_spec
-    from .traces import Schema, read_trace, route_trace
+    from rvspec.check.cache import load_spec_cached as load_spec
+    from rvspec.check.run import run_check
+    from rvspec.check.traces import Schema, read_trace, route_trace
+    from rvspec.errors import TraceError
 
     if (trace_path is None) == (route is None):
         raise TraceError("give exactly one of --trace FILE and --route N1,N2,...")
@@ -171,8 +171,8 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
         raise TraceError("--jobs slices a trace file: not with --route, --goals, --map "
                          "or --scenario")
     if jobs > 1:
-        from .parallel import ExecutorError
-        from .slicing import check_sliced
+        from rvspec.check.slicing import check_sliced
+        from rvspec.sweep.parallel import ExecutorError
 
         def fallback(reason):
             click.echo(f"note: checking without slices: {reason}", err=True)
@@ -207,7 +207,7 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
 
 
 def _print_report(report, goals: bool, out_format: str) -> None:
-    from .check import format_report
+    from rvspec.check.run import format_report
 
     if out_format == "json":
         click.echo(json.dumps({
@@ -220,9 +220,9 @@ def _print_report(report, goals: bool, out_format: str) -> None:
 
 
 def _bag_steps(trace_path, map_path, scenario_path):
-    """The steps of a ROS bag or MCAP trace (rvspec/bags.py), or None for other traces."""
-    from .bags import bag_steps, is_bag, load_map
-    from .errors import TraceError
+    """The steps of a ROS bag or MCAP trace (rvspec/check/bags.py), or None for other traces."""
+    from rvspec.check.bags import bag_steps, is_bag, load_map
+    from rvspec.errors import TraceError
 
     if trace_path is None or trace_path == "-" or not is_bag(trace_path):
         if map_path or scenario_path:
@@ -236,9 +236,9 @@ def _bag_steps(trace_path, map_path, scenario_path):
 
 
 def _fast_check(module, trace_path, input_format, name, properties, goals, warn):
-    """The columnar fast path (rvspec/columnar.py), or None where it does not apply."""
-    from .columnar import check_file
-    from .traces import guess_format
+    """The columnar fast path (rvspec/check/columnar.py), or None where it does not apply."""
+    from rvspec.check.columnar import check_file
+    from rvspec.check.traces import guess_format
 
     fmt = input_format or ("jsonl" if trace_path == "-" else guess_format(trace_path))
     return check_file(module, trace_path, fmt, name, properties, goals, warn=warn)
@@ -250,8 +250,8 @@ def lint(specs):
     """Warn about SPEC files that compile but are probably wrong: names near other names,
     properties that can never hold, hold on every trace, or fail whenever their antecedent
     holds. Exit status 0 when clean, 1 with findings, 2 when a spec does not compile."""
-    from .compile import read_spec_text
-    from .lint import lint_text
+    from rvspec.codegen.compile import read_spec_text
+    from rvspec.lang.lint import lint_text
 
     results = [lint_text(read_spec_text(spec), spec) for spec in specs]  # errors first: exit 2
     count = 0
@@ -275,7 +275,7 @@ def lint(specs):
               "verdicts; needs rvspec[ros]).")
 def simulate(scenario, duration, out_dir, quiet, mcap_path):
     """Run a multi-robot SCENARIO (YAML); write trajectories, events, metrics, picture."""
-    from .nav.simulate import run_scenario
+    from rvspec.nav.sim.simulate import run_scenario
 
     if duration is not None and not (duration > 0 and math.isfinite(duration)):
         raise click.BadParameter(f"must be a positive finite number of seconds, got {duration}",
@@ -286,7 +286,7 @@ def simulate(scenario, duration, out_dir, quiet, mcap_path):
         raise RvspecError(f"cannot create the output directory: {e.strerror}", out_dir) from None
     recorders = []
     if mcap_path is not None:
-        from .nav.mcap_log import McapRecorder
+        from rvspec.nav.sim.mcap_log import McapRecorder
 
         try:
             recorders.append(McapRecorder(mcap_path))
@@ -330,7 +330,7 @@ def sweep(scenario, seeds, sets, duration, workers, executor, scheduler, timeout
     Runs already complete in --out (same scenario, overrides and duration) are skipped. Exit
     status 1 when some run failed or timed out.
     """
-    from . import sweep as sw
+    from rvspec.sweep import runner as sw
 
     for name, value in (("--duration", duration), ("--timeout", timeout)):
         if value is not None and not value > 0:

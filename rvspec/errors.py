@@ -11,7 +11,7 @@ import reprlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # only a type here; importing the IR costs `rvspec check` start-up time
-    from .ir import Span
+    from rvspec.lang.ir import Span
 
 _SHOWN = 160  # characters of a long line shown around the error's column
 

@@ -54,7 +54,7 @@ def golden():
 
 @pytest.fixture(scope="session", autouse=True)
 def _monitor_cache_dir(tmp_path_factory):
-    """``rvspec check`` caches compiled monitors (rvspec/monitor_cache.py): in the tests, in a
+    """``rvspec check`` caches compiled monitors (rvspec/check/cache.py): in the tests, in a
     directory of their own rather than the user's ~/.cache (subprocesses inherit it)."""
     before = os.environ.get("RVSPEC_CACHE_DIR")
     os.environ["RVSPEC_CACHE_DIR"] = str(tmp_path_factory.mktemp("monitor-cache"))

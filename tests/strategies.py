@@ -559,3 +559,44 @@ def fo_fast(draw) -> str:
         parts.append(draw(st.sampled_from(["p(X)", "s", "q(X, b)"])))
     rest = draw(_pick((" and ", " or "))).join(f"({x})" for x in parts)
     return _fo_guarded_text(top, guard, rest)
+
+
+@st.composite
+def fo_formula(draw, bound: tuple[str, ...] = (), depth: int = 0):
+    """Formula text over p/1, q/1, r/2, signal s, the variables in ``bound``
+    and the constant c."""
+    terms = list(bound) + ["c"]
+    names = ["X", "Y", "Z"]
+    leaf_choices = ["s"]
+    leaf = st.one_of(
+        st.sampled_from(["p", "q"]).flatmap(
+            lambda n: st.sampled_from(terms).map(lambda t: f"{n}({t})")),
+        st.tuples(st.sampled_from(terms), st.sampled_from(terms)).map(
+            lambda t: f"r({t[0]}, {t[1]})"),
+        st.sampled_from(leaf_choices),
+    )
+    if bound:
+        leaf = st.one_of(leaf, st.tuples(st.sampled_from(bound), st.sampled_from(["==", "!="]),
+                                         st.sampled_from(terms)).map(
+            lambda t: f"{t[0]} {t[1]} {t[2]}"))
+    if depth >= 4 or draw(st.integers(0, 3)) == 0:
+        return draw(leaf)
+    kind = draw(st.sampled_from(["not", "and", "or", "implies", "pre", "once", "hist", "since",
+                                 "once_b", "quant", "quant", "quant"]))
+    sub = fo_formula(bound, depth + 1)
+    if kind in UNARY_TEXT:
+        return UNARY_TEXT[kind].format(draw(sub))
+    if kind in ("and", "or", "implies"):
+        return f"({draw(sub)}) {kind} ({draw(sub)})"
+    if kind == "since":
+        return f"({draw(sub)}) since ({draw(sub)})"
+    if kind == "once_b":
+        lo = draw(st.integers(0, 2))
+        return f"once[{lo}:{lo + draw(st.integers(0, 2))}] ({draw(sub)})"
+    free = [n for n in names if n not in bound]
+    if not free:
+        return draw(leaf)
+    var = draw(st.sampled_from(free))
+    q = draw(st.sampled_from(["forall", "exists"]))
+    domain = draw(st.sampled_from(["", "", "", " in {a, c}"]))
+    return f"{q} {var}{domain}. ({draw(fo_formula(bound + (var,), depth + 1))})"

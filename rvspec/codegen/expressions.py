@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .. import ir
+from rvspec.lang import ir
 
 STATELESS = (ir.Compare, ir.Arith, ir.Neg, ir.Abs, ir.Not, ir.And, ir.Or, ir.Implies, ir.Iff)
 

@@ -28,11 +28,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .. import ir
-from ..errors import SpecError
-from .expressions import SCALAR, stateless_expr
-from .writer import CodeWriter, comment_text
-from .writer import float_literal as _float_literal
+from rvspec.codegen.expressions import SCALAR, stateless_expr
+from rvspec.codegen.writer import CodeWriter, comment_text
+from rvspec.codegen.writer import float_literal as _float_literal
+from rvspec.errors import SpecError
+from rvspec.lang import ir
 
 
 def free_vars(node: ir.Node) -> frozenset[str]:

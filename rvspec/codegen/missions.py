@@ -31,8 +31,9 @@ through ``repr``.
 
 from __future__ import annotations
 
-from .. import glushkov, ir
-from .writer import CodeWriter
+from rvspec.codegen.writer import CodeWriter
+from rvspec.lang import ir
+from rvspec.semantics import glushkov
 
 
 def goal_of(formula: ir.Formula, goal_predicates) -> str | int | None:

@@ -13,11 +13,9 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 
-from .. import __version__, ir
-from ..errors import SpecError
-from ..passes.share import Dag
-from .expressions import BATCH, SCALAR, STATELESS, stateless_expr
-from .first_order import (
+from rvspec import __version__
+from rvspec.codegen.expressions import BATCH, SCALAR, STATELESS, stateless_expr
+from rvspec.codegen.first_order import (
     ScopePlanner,
     ScopeWriter,
     context_text,
@@ -26,9 +24,12 @@ from .first_order import (
     slot_in_bits,
     witness_tree,
 )
-from .runtime import runtime_source
-from .writer import CodeWriter, comment_text
-from .writer import float_literal as _float_literal
+from rvspec.codegen.runtime import runtime_source
+from rvspec.codegen.writer import CodeWriter, comment_text
+from rvspec.codegen.writer import float_literal as _float_literal
+from rvspec.errors import SpecError
+from rvspec.lang import ir
+from rvspec.lang.passes.share import Dag
 
 _CMP_OPS = {"<", "<=", ">", ">=", "==", "!="}
 # How deep inlined subexpressions may nest in one generated expression.

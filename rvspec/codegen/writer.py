@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 
-from ..ir import Span
+from rvspec.lang.ir import Span
 
 
 def comment_text(text: str) -> str:

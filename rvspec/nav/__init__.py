@@ -8,13 +8,13 @@ compiled monitors), `simulate` (moves the world, calls the navigators, records),
 independent geometric check of a run), `plot` (the figure).
 """
 
-from .scenario import ScenarioError, load_scenario
+from rvspec.nav.model.scenario import ScenarioError, load_scenario
 
 __all__ = ["ScenarioError", "load_scenario", "run_scenario"]
 
 
 def run_scenario(*args, **kwargs):
-    """See `rvspec.nav.simulate.run_scenario`."""
-    from .simulate import run_scenario as run
+    """See `rvspec.nav.sim.simulate.run_scenario`."""
+    from rvspec.nav.sim.simulate import run_scenario as run
 
     return run(*args, **kwargs)

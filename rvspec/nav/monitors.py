@@ -1,6 +1,6 @@
 """The one interface between the navigation stack and the compiled monitors.
 
-Each layer loads its spec file with `rvspec.compile.load_spec` and talks to the generated
+Each layer loads its spec file with `rvspec.codegen.compile.load_spec` and talks to the generated
 module's `Monitor` only through the small classes here.
 """
 
@@ -10,7 +10,7 @@ from types import ModuleType
 
 import numpy as np
 
-from .scenario import ScenarioError, SpecRef
+from rvspec.nav.model.scenario import ScenarioError, SpecRef
 
 
 def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) -> ModuleType:
@@ -20,7 +20,7 @@ def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) ->
     the scenario key `where` (e.g. "specs.trajectory").
     """
     try:
-        from rvspec.compile import load_spec
+        from rvspec.codegen.compile import load_spec
     except ImportError as exc:  # the compiler is a separate part of rvspec
         raise ScenarioError(f"{scenario_file}: {where}.file: the spec compiler is unavailable ({exc})") from None
     try:

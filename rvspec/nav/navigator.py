@@ -19,14 +19,14 @@ from dataclasses import dataclass
 
 import shapely
 
-from .dwa import Decision, TrajectoryPlanner
-from .labelling import MovingObstacles, OtherRobot
-from .mission import MissionLayer, make_chooser, make_leg_times
-from .monitors import MissionMonitor, RouteMonitor, SafetyMonitor
-from .routes import RouteLayer, RoutePlanner
-from .scenario import RobotSpec, Scenario
-from .traffic import Reservations, narrow_edges
-from .world import DistanceField, World
+from rvspec.nav.mission.layer import MissionLayer, make_chooser, make_leg_times
+from rvspec.nav.model.scenario import RobotSpec, Scenario
+from rvspec.nav.model.world import DistanceField, World
+from rvspec.nav.monitors import MissionMonitor, RouteMonitor, SafetyMonitor
+from rvspec.nav.route.routes import RouteLayer, RoutePlanner
+from rvspec.nav.route.traffic import Reservations, narrow_edges
+from rvspec.nav.trajectory.dwa import Decision, TrajectoryPlanner
+from rvspec.nav.trajectory.labelling import MovingObstacles, OtherRobot
 
 # cells closer than this to a wall are not free space for the distance fields; with 8-connected
 # grid steps it must exceed half a cell diagonal so paths cannot slip through thin walls

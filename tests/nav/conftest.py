@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from rvspec.nav.scenario import load_scenario
-from rvspec.nav.simulate import run_scenario
+from rvspec.nav.model.scenario import load_scenario
+from rvspec.nav.sim.simulate import run_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 OFFICE = ROOT / "scenarios" / "office.yaml"

@@ -1,0 +1,339 @@
+"""ROS bags and MCAP files as traces, through ``rosbags`` (``rvspec[ros]``).
+
+A mapping file (``--map signals.yaml``) says which topic and field gives which
+signal the spec reads::
+
+    namespace: /G1                   # optional: relative topics are resolved in it
+    orientation: {topic: odom, field: pose.pose.orientation, as: compass_deg}
+    speed: {topic: odom, field: twist.twist.linear, as: norm}
+    dangerously_close(obstacles): {topic: close, field: data}   # a std_msgs/Bool
+    # with --scenario: label this robot's poses as the simulator does
+    robot: G1
+    pose: {topic: odom, field: pose.pose}
+
+Each key other than ``namespace``, ``robot`` and ``pose`` is a Boolean or
+numeric signal, or ``p(value)``: the predicate ``p`` holds for ``value`` while
+the field is true. ``as`` converts the field: ``bool``, ``number`` (the
+default follows the field's type), ``deg`` (radians to degrees), ``norm`` (the
+length of a vector), ``yaw_deg`` (a quaternion's yaw, counter-clockwise from
++x, [0, 360)) and ``compass_deg`` (the same heading as a compass: 0 along +y,
+90 along +x, clockwise, as the simulator's ``orientation``).
+
+Topics are merged by time: each distinct log time of a message on a mapped
+topic is one step, at ``time`` = the log time in seconds, and every signal
+holds the last value received. Steps start once every mapped Boolean and
+numeric signal (and the pose) has had a message; a predicate holds for no
+value before its first message. With a scenario (``--scenario``), the pose of
+``robot`` and the poses of the scenario's other robots, read from the same
+pose topic in their namespaces ``/<name>/``, are labelled by the simulator's
+``Labeller`` into ``inside``, ``outside``, ``orientation`` and
+``dangerously_close``; entries of the mapping replace those labels.
+
+Errors name the mapping file and key path, or the bag, topic and message.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from rvspec.check.traces import split_pred_key
+from rvspec.errors import TraceError
+
+BAG_SUFFIXES = (".mcap", ".db3", ".bag")
+CONVERSIONS = ("bool", "number", "deg", "norm", "yaw_deg", "compass_deg")
+_RESERVED = ("namespace", "robot", "pose")
+
+
+def is_bag(path: str) -> bool:
+    p = Path(path)
+    return p.suffix.lower() in BAG_SUFFIXES or (p.is_dir() and (p / "metadata.yaml").exists())
+
+
+@dataclass(frozen=True)
+class Source:
+    """One mapped signal: ``name`` (and ``value`` for ``p(value)``) from a field."""
+
+    key: str  # the mapping's key, for messages
+    name: str
+    value: object  # the predicate's value; None for a signal
+    topic: str
+    field: tuple[str, ...]
+    convert: str | None
+
+
+@dataclass(frozen=True)
+class BagMap:
+    path: str
+    sources: tuple[Source, ...]
+    pose: Source | None
+    robot: str | None
+    namespace: str
+
+    def topics(self) -> set[str]:
+        return {s.topic for s in self.sources} | ({self.pose.topic} if self.pose else set())
+
+
+def load_map(path: str) -> BagMap:
+    """Read and validate a mapping file; errors carry the key path."""
+    import yaml
+
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as e:
+        raise TraceError(f"cannot read the mapping file: {e.strerror}", path) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        raise TraceError(f"invalid YAML: {getattr(e, 'problem', e)}", path,
+                         mark.line + 1 if mark else None,
+                         mark.column + 1 if mark else None) from None
+    if not isinstance(data, dict) or not data:
+        raise TraceError("the mapping file must be a mapping from signal names to "
+                         "{topic: ..., field: ...}", path)
+
+    def fail(where, message):
+        return TraceError(f"{where}: {message}", path)
+
+    namespace = data.get("namespace", "")
+    if not isinstance(namespace, str):
+        raise fail("namespace", f"must be a topic namespace such as /G1, got {namespace!r}")
+    namespace = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    robot = data.get("robot")
+    if robot is not None and not isinstance(robot, str):
+        raise fail("robot", f"must be a robot's name, got {robot!r}")
+
+    def source(key, entry, name, value):
+        if not isinstance(entry, dict):
+            raise fail(key, "must be a mapping {topic: ..., field: ..., as: ...}")
+        unknown = set(entry) - {"topic", "field", "as"}
+        if unknown:
+            raise fail(f"{key}.{sorted(unknown)[0]}", "unknown key (expected topic, field, as)")
+        for k in ("topic", "field"):
+            if k not in entry:
+                raise fail(key, f"missing '{k}'")
+            if not isinstance(entry[k], str) or not entry[k].strip():
+                raise fail(f"{key}.{k}", f"must be a non-empty string, got {entry[k]!r}")
+        convert = entry.get("as")
+        if convert is not None and convert not in CONVERSIONS:
+            raise fail(f"{key}.as", f"must be one of {', '.join(CONVERSIONS)}, got {convert!r}")
+        topic = entry["topic"].strip()
+        if not topic.startswith("/"):
+            topic = f"{namespace}/{topic}"
+        parts = tuple(entry["field"].strip().split("."))
+        if any(not p.isidentifier() and not p.isdigit() for p in parts):
+            raise fail(f"{key}.field", f"must be dotted field names such as pose.pose.position, "
+                       f"got {entry['field']!r}")
+        return Source(key, name, value, topic, parts, convert)
+
+    sources = []
+    for key, entry in data.items():
+        if key in _RESERVED:
+            continue
+        if not isinstance(key, str):
+            raise fail(repr(key), "a signal name must be a string")
+        pred = split_pred_key(key) if "(" in key else None
+        if pred is None and not key.isidentifier():
+            raise fail(key, "must be a signal name or p(value)")
+        name, value = pred if pred else (key, None)
+        sources.append(source(key, entry, name, value))
+    pose = source("pose", data["pose"], "pose", None) if "pose" in data else None
+    return BagMap(path, tuple(sources), pose, robot, namespace)
+
+
+# ---------------------------------------------------------------- values
+
+
+def _field(msg, path: tuple[str, ...]):
+    x = msg
+    for p in path:
+        if p.isdigit():
+            x = x[int(p)]
+        else:
+            x = getattr(x, p)
+    return x
+
+
+def _yaw(q) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _convert(x, convert: str | None):
+    """A field's value as the monitor reads it; ValueError with the reason."""
+    if convert in ("yaw_deg", "compass_deg"):
+        if not all(hasattr(x, k) for k in "xyzw"):
+            raise ValueError("is not a quaternion (x, y, z, w)")
+        yaw = math.degrees(_yaw(x))
+        return (yaw if convert == "yaw_deg" else 90.0 - yaw) % 360.0
+    if convert == "norm":
+        if not all(hasattr(x, k) for k in "xyz"):
+            raise ValueError("is not a vector (x, y, z)")
+        return math.sqrt(x.x * x.x + x.y * x.y + x.z * x.z)
+    if convert == "bool" or (convert is None and isinstance(x, bool)):
+        if isinstance(x, bool):
+            return x
+        if isinstance(x, int) and x in (0, 1):
+            return bool(x)
+        raise ValueError(f"is not a Boolean: {x!r}")
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        try:
+            x = x.item()  # numpy scalars
+        except AttributeError:
+            kind = getattr(x, "__msgtype__", type(x).__name__)
+            raise ValueError(f"is not a number but a {kind}") from None
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise ValueError(f"is not a number: {x!r}")
+    x = float(x)
+    if x != x:
+        raise ValueError("is NaN")
+    return math.degrees(x) if convert == "deg" else x
+
+
+def _pose(msg):
+    """(x, y, compass heading in radians) of a geometry_msgs Pose (or a message
+    with one under ``pose``)."""
+    if not hasattr(msg, "position") and hasattr(msg, "pose"):
+        msg = msg.pose
+    p, q = msg.position, msg.orientation
+    x, y = float(p.x), float(p.y)
+    heading = math.pi / 2 - _yaw(q)
+    if not all(math.isfinite(v) for v in (x, y, heading)):
+        raise ValueError("has a coordinate that is not finite")
+    return x, y, heading
+
+
+# ---------------------------------------------------------------- reading
+
+
+def bag_steps(path: str, bag_map: BagMap, scenario: str | None = None
+              ) -> Iterator[tuple[None, dict]]:
+    """(None, state) steps of a bag, merged by time as the module docstring says."""
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise TraceError("reading ROS bags and MCAP needs rosbags: pip install 'rvspec[ros]'",
+                         path) from None
+    labeller = others_topics = None
+    if scenario is not None:
+        labeller, others_topics = _labelling(bag_map, scenario)
+    elif bag_map.pose is not None:
+        raise TraceError("pose: a pose is labelled through a scenario: give --scenario",
+                         bag_map.path)
+    wanted = bag_map.topics() | set(others_topics or {})
+    by_topic: dict[str, list[Source]] = {}
+    for s in bag_map.sources:
+        by_topic.setdefault(s.topic, []).append(s)
+    p = Path(path)
+    if not p.exists():
+        raise TraceError("cannot read trace: No such file or directory", path)
+    try:
+        reader = AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        reader.open()
+    except Exception as e:  # noqa: BLE001 - rosbags raises many kinds for a bad file
+        raise TraceError(f"cannot read the bag: {e}", path) from None
+    try:
+        present = {c.topic for c in reader.connections}
+        for topic in sorted(bag_map.topics() - present):
+            known = ", ".join(sorted(present)) or "none"
+            raise TraceError(f"the bag has no topic {topic} (it has: {known})", path)
+        connections = [c for c in reader.connections if c.topic in wanted]
+        yield from _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path)
+    finally:
+        reader.close()
+
+
+def _labelling(bag_map: BagMap, scenario_path: str):
+    from rvspec.nav.model.scenario import load_scenario
+    from rvspec.nav.model.world import World
+    from rvspec.nav.trajectory.labelling import Labeller
+
+    if bag_map.pose is None or bag_map.robot is None:
+        raise TraceError("with --scenario the mapping needs 'robot' (its name in the "
+                         "scenario) and 'pose' ({topic: ..., field: ...})", bag_map.path)
+    scenario = load_scenario(scenario_path)
+    robots = {r.name: r for r in scenario.robots}
+    if bag_map.robot not in robots:
+        raise TraceError(f"robot: the scenario has no robot {bag_map.robot!r} (it has: "
+                         f"{', '.join(robots)})", bag_map.path)
+    me = robots[bag_map.robot]
+    labeller = Labeller(World.from_scenario(scenario), me.radius, scenario.planner.safety_margin)
+    # the other robots' poses: the same topic name in their own namespaces
+    relative = bag_map.pose.topic[len(bag_map.namespace):] if bag_map.namespace and \
+        bag_map.pose.topic.startswith(bag_map.namespace + "/") else bag_map.pose.topic
+    others = {f"/{r.name}{relative}": r.radius for r in scenario.robots if r is not me}
+    return labeller, others
+
+
+def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path):
+    values: dict[str, object] = {}  # signal -> last value
+    preds: dict[str, dict] = {}  # predicate -> {value: holds}
+    needed = {s.name for s in bag_map.sources if s.value is None}
+    pose = None
+    other_poses: dict[str, tuple] = {}
+    counts: dict[str, int] = {}
+    pending_time = None
+
+    def state_at(t_ns):
+        state = {}
+        if labeller is not None:
+            others = [(x, y, others_topics[topic]) for topic, (x, y, _) in other_poses.items()]
+            state.update(labeller.observe(pose[0], pose[1], pose[2], others))
+        state.update(values)
+        for name, table in preds.items():
+            state[name] = frozenset(v for v, holds in table.items() if holds)
+        state["time"] = t_ns / 1e9
+        return state
+
+    def ready():
+        return needed <= values.keys() and (labeller is None or pose is not None)
+
+    for conn, t_ns, raw in reader.messages(connections=connections):
+        topic = conn.topic
+        index = counts[topic] = counts.get(topic, 0) + 1
+        if pending_time is not None and t_ns != pending_time and ready():
+            yield None, state_at(pending_time)
+        pending_time = t_ns
+
+        def bad(message, topic=topic, index=index, t_ns=t_ns):
+            return TraceError(f"topic {topic}, message {index} (log time {t_ns / 1e9:g} s): "
+                              f"{message}", path)
+
+        try:
+            msg = reader.deserialize(raw, conn.msgtype)
+        except Exception as e:  # noqa: BLE001 - a corrupt message
+            raise bad(f"cannot decode the {conn.msgtype} message: {e}") from None
+        for s in by_topic.get(topic, ()):
+            try:
+                x = _field(msg, s.field)
+            except (AttributeError, IndexError, TypeError):
+                raise bad(f"a {conn.msgtype} has no field {'.'.join(s.field)!r} "
+                          f"(mapping {s.key}.field)") from None
+            try:
+                x = _convert(x, s.convert)
+            except ValueError as e:
+                raise bad(f"field {'.'.join(s.field)!r} {e} (mapping {s.key})") from None
+            if s.value is None:
+                values[s.name] = x
+            else:
+                if not isinstance(x, bool):
+                    raise bad(f"field {'.'.join(s.field)!r} must be a Boolean to give "
+                              f"{s.key} (mapping {s.key})")
+                preds.setdefault(s.name, {})[s.value] = x
+        if labeller is not None and (topic == bag_map.pose.topic or topic in others_topics):
+            try:
+                p = _pose(_field(msg, bag_map.pose.field))
+            except (AttributeError, IndexError, TypeError):
+                raise bad(f"field {'.'.join(bag_map.pose.field)!r} is not a pose "
+                          "(position, orientation) (mapping pose.field)") from None
+            except ValueError as e:
+                raise bad(f"the pose {e}") from None
+            if topic == bag_map.pose.topic:
+                pose = p
+            else:
+                other_poses[topic] = p
+    if pending_time is not None and ready():
+        yield None, state_at(pending_time)

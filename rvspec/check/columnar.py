@@ -1,0 +1,818 @@
+"""The fast path of ``rvspec check`` for CSV and JSON Lines files.
+
+The file is read a block of lines at a time (``BLOCK_BYTES``, cut after a
+newline); pyarrow parses each block into columns, which go to the generated
+module's ``Monitor.run_columns``: the monitor's batch code over the block as
+one row, starting from the monitor's state and leaving the state after the
+block's last step, exactly as stepping would. Memory is one block, whatever
+the length of the file.
+
+The columns must mean exactly what the line-by-line readers of
+``rvspec/check/traces.py`` would read. Wherever they might not (a parse or type
+error, a blank line, a null, a missing or duplicated column, NaN, quotes in
+CSV, integers arithmetic could treat differently, non-increasing time, a
+predicate's arity, ...), the block is re-read by the exact reader instead and
+stepped through the monitor's own stream loop from the same state: the
+verdicts are the same, and so is the ``file:line:col`` of any error. Every
+check below is a condition under which the two readers are known to agree;
+none decides a verdict.
+
+Used when pyarrow is installed (``pip install 'rvspec[fast]'``), the trace is
+a file (not stdin) and the spec has no missions and no quantifiers over every
+value (their monitors have no ``run_columns``); otherwise ``check_file``
+returns None and the caller reads the trace line by line.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import re
+
+import numpy as np
+
+from rvspec.check import traces
+from rvspec.check.run import (
+    Report,
+    _require_steps,
+    _run_properties,
+    new_report,
+    validate_declared,
+    validated,
+)
+from rvspec.errors import TraceError
+
+BLOCK_BYTES = 4 << 20
+
+# JSON integers are Python ints in the exact path (exact arithmetic), floats
+# here: integral values up to this size give the same results through
+# +, -, * of up to three factors (products stay below 2**53). Times are only
+# subtracted, so 2**53 suffices for them.
+INT_LIMIT = 2.0**17
+TIME_INT_LIMIT = 2.0**53
+
+_TRUE = ["true", "True", "TRUE", "1", "t", "T", "yes", "Yes", "YES"]
+_FALSE = ["false", "False", "FALSE", "0", "f", "F", "no", "No", "NO"]
+_BLANK_LINE = re.compile(rb"\n[ \t\r]*\n")
+_JSON_NULL = re.compile(rb":\s*null")
+
+
+def available() -> bool:
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def supports(module) -> bool:
+    return hasattr(module.Monitor, "run_columns") and available()
+
+
+class _Exact(Exception):
+    """This block must be read by the exact reader."""
+
+
+def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
+               goals: bool = False, block_bytes: int = BLOCK_BYTES,
+               warn=None) -> Report | None:
+    """Check a CSV or JSON Lines file through ``run_columns``; None when the
+    fast path does not apply (the caller then reads the file line by line).
+    ``warn`` receives the exact reader's typo warnings (``traces.read_trace``)."""
+    if fmt not in ("csv", "jsonl") or path == "-" or not supports(module):
+        return None
+    report = new_report(module, trace_name, properties)  # names checked
+    schema = traces.Schema.of_module(module)
+    try:
+        f = open(path, "rb")
+    except OSError as e:
+        raise TraceError(f"cannot read trace: {e.strerror}", path) from None
+    with f, _system_memory_pool():
+        report = _Checker(module, schema, f, fmt, trace_name, report, block_bytes,
+                          traces.UnreadKeys(schema, trace_name, warn)).run()
+    _require_steps(report.steps, trace_name)
+    return report
+
+
+@contextlib.contextmanager
+def _system_memory_pool():
+    """pyarrow's allocations from the C library's malloc while checking: its default
+    pool (mimalloc) keeps the blocks' freed memory, which made the peak RSS grow by
+    15-24 MB from 1 M to 10 M steps; malloc returns it (and measured no slower)."""
+    import pyarrow as pa
+
+    before = pa.default_memory_pool()
+    pa.set_memory_pool(pa.system_memory_pool())
+    try:
+        yield
+    finally:
+        pa.set_memory_pool(before)
+
+
+class _Checker:
+    def __init__(self, module, schema, f, fmt, name, report, block_bytes, unread):
+        self.module, self.schema, self.f, self.fmt, self.name = module, schema, f, fmt, name
+        self.report, self.block_bytes, self.unread = report, block_bytes, unread
+        # Keys no property reads are left to the exact reader, which decides whether each
+        # is an error (declared inputs, malformed keys), a typo warning, or passed through.
+        self.read_names = schema.read_names()
+        self.declared = getattr(module, "DECLARED_INPUTS", None) is not None
+        self.mon = module.Monitor()
+        self.header_line: str | None = None  # CSV: the header, as the exact reader reads it
+        self.csv_columns: dict[str, tuple] = {}
+
+    # ------------------------------------------------------------ driver
+
+    def run(self) -> Report:
+        head = self.f.read(3)
+        if head != b"\xef\xbb\xbf":  # utf-8-sig: a byte-order mark is not part of the text
+            self.f.seek(0)
+        line = 1  # the line number of the block's first line
+        if self.fmt == "csv":
+            header = self.f.readline()
+            if not header.strip():
+                return self._exact_rest(line, header)
+            self.header_line = header.decode("utf-8", errors="strict") if header.isascii() \
+                else None
+            if self.header_line is None or not self._plan_csv(header):
+                return self._exact_rest(line, header)
+            line += _count_lines(header)
+        tail = b""
+        while True:
+            data = self.f.read(self.block_bytes)
+            if not data:
+                block, tail = tail, b""
+            else:
+                data = tail + data
+                cut = data.rfind(b"\n") + 1
+                if cut == 0:
+                    tail = data
+                    continue
+                block, tail = data[:cut], data[cut:]
+            if not block:
+                break
+            if self.fmt == "csv" and b'"' in block:
+                # a quoted cell may run over lines (and over blocks): from here on,
+                # the exact reader reads the rest of the file as one stream
+                return self._exact_rest(line, block + tail)
+            lines = _count_lines(block)
+            try:
+                columns, times, report_times = self._columns(block, lines)
+                self._fast(columns, times, report_times, line, lines)
+            except _Exact:
+                self._exact(line, [block])
+            except self.module.MonitorInputError:  # the state is left as it was
+                self._exact(line, [block])
+            line += lines
+        self.report.steps = self.mon.steps
+        return self.report
+
+    def _fast(self, columns, times, report_times, line, lines):
+        with np.errstate(all="ignore"):  # inf and nan as in Python floats, silently
+            first = self.mon.run_columns(columns, time=times, length=lines)
+        n0 = self.mon.steps - lines
+        for p in self.report.properties:
+            step = first.get(p.name, -1)
+            if p.holds and step >= 0:
+                t = None if report_times is None else report_times[step - n0]
+                t = t.item() if isinstance(t, np.generic) else t
+                p.violated_at(step, line + step - n0, {"time": t})
+
+    def _exact(self, line, chunks, text=()):
+        """Step the exact reader's states for the text of ``chunks`` (whole
+        lines, bytes) or ``text`` (lines), which starts at ``line`` of the
+        file, from the monitor's state. The reader numbers the lines it is
+        given (after the CSV header, line 1); they are moved to the file's."""
+        header = self.header_line is not None
+        offset = line - 1 - header
+
+        def text_lines():
+            if header:
+                yield self.header_line
+            for chunk in chunks:
+                yield from io.TextIOWrapper(io.BytesIO(chunk), encoding="utf-8", newline="")
+            for t in text:  # noqa: UP028 - yield from would close ``text`` with this
+                yield t
+
+        lines = text_lines()
+
+        def steps():
+            try:
+                for lineno, state in validated(self.module, traces.read_lines(
+                        lines, self.name, self.schema, self.fmt, self.unread), self.name):
+                    yield lineno + offset, state
+            except UnicodeDecodeError as e:
+                raise TraceError(f"the trace is not UTF-8 text ({e.reason})",
+                                 self.name) from None
+            except TraceError as e:  # the reader's own errors, at its line numbers
+                if e.line is not None and not (header and e.line == 1):
+                    e.line += offset
+                raise
+
+        pending = [p for p in self.report.properties if p.holds]
+        stream = steps()
+        try:
+            _run_properties(self.module, self.mon, stream, self.name, pending)
+        finally:
+            # an error's traceback keeps the readers alive: end the line source now,
+            # before the caller lets go of the file it reads
+            stream.close()
+            lines.close()
+
+    def _exact_rest(self, line, first: bytes) -> Report:
+        """The exact reader from ``first`` (the bytes just read, starting at
+        ``line``) to the end of the file, as one stream."""
+        if line == 1:
+            self.header_line = None
+        self.f.seek(self.f.tell() - len(first))
+        text = io.TextIOWrapper(self.f, encoding="utf-8", newline="")
+        try:
+            self._exact(line, [], text)
+        finally:
+            text.detach()
+        self.report.steps = self.mon.steps
+        return self.report
+
+    # ------------------------------------------------------------ blocks
+
+    def _columns(self, block: bytes, lines: int):
+        """The block's columns for ``run_columns``, the clock, and the time to
+        report at each step (None without a time column); _Exact when the
+        exact reader might read the block differently."""
+        if b"\r" in block and b"\r" in block.replace(b"\r\n", b""):
+            raise _Exact  # a lone CR ends a line there
+        if block.startswith(b"\xef\xbb\xbf"):
+            raise _Exact  # a byte-order mark inside the file (pyarrow would skip it)
+        if not block.isascii():
+            try:
+                block.decode("utf-8")
+            except UnicodeDecodeError:
+                raise _Exact from None
+        resolved = None
+        if self.fmt == "csv":
+            table = self._read_csv(block)
+        else:
+            # (a blank line is a row of one cell there: not of the template)
+            read = self._read_template(block, lines)
+            if read is None:
+                self._refuse_blank_lines(block)
+                table, time_text = self._read_json(block), None
+            else:
+                table, resolved, time_text = read
+        if table.num_rows != lines:
+            raise _Exact
+        if self.fmt == "csv":
+            return self._csv_columns(table)
+        return self._json_columns(table, block, resolved, time_text)
+
+    @staticmethod
+    def _refuse_blank_lines(block: bytes) -> None:
+        """Blank lines are skipped by both readers, which changes the numbering. In
+        CSV a line gives at most one row, so rows == lines excludes them; in JSON
+        two objects on one line could make up for one: _Exact."""
+        if block[:1] in (b"\n", b"\r", b" ", b"\t") or (
+                _maybe_blank(block) and _BLANK_LINE.search(block)):
+            raise _Exact
+
+    # ------------------------------------------------------------ CSV
+
+    def _plan_csv(self, header: bytes) -> bool:
+        """Classify the header's columns as the exact CSV reader does; False
+        when the exact reader should read the whole file."""
+        if b'"' in header or b"\r" in header.replace(b"\r\n", b""):
+            return False
+        names = [h.strip() for h in self.header_line.rstrip("\r\n").split(",")]
+        if len(set(names)) != len(names):
+            return False
+        s = self.schema
+        needed = s.booleans | s.numbers | ({"time"} if s.uses_time else set())
+        if not needed <= set(names):
+            return False  # the exact reader reports the missing column
+        if not names or names == [""]:
+            return False
+        self.csv_names = names
+        for h in names:
+            pred = traces.split_pred_key(h) if "(" in h else None
+            if (pred[0] if pred is not None else h) not in self.read_names:
+                return False  # a column no property reads: the exact reader decides
+            if pred is not None:
+                self.csv_columns[h] = ("pred_bool",) + pred
+            elif h in s.predicates:
+                self.csv_columns[h] = ("pred_list", h, None)
+            elif h in s.booleans:
+                self.csv_columns[h] = ("bool", h, None)
+            elif h in s.numbers or h == "time":
+                self.csv_columns[h] = ("num", h, None)
+        # A row of blank cells is skipped by the exact reader; one typed cell
+        # (Boolean or number) cannot be blank here, so it would be noticed.
+        self.csv_typed = any(k != "pred_list" for k, _, _ in self.csv_columns.values())
+        return bool(self.csv_columns)
+
+    def _read_csv(self, block: bytes):
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+
+        types = {}
+        for h, (kind, _, _) in self.csv_columns.items():
+            types[h] = {"pred_bool": pa.bool_(), "bool": pa.bool_(), "num": pa.float64(),
+                        "pred_list": pa.string()}[kind]
+        try:
+            return pcsv.read_csv(
+                io.BytesIO(block),
+                read_options=pcsv.ReadOptions(column_names=self.csv_names),
+                parse_options=pcsv.ParseOptions(quote_char=False),
+                convert_options=pcsv.ConvertOptions(
+                    column_types=types, include_columns=list(types), true_values=_TRUE,
+                    false_values=_FALSE, strings_can_be_null=False))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
+            raise _Exact from None
+
+    def _csv_columns(self, table):
+        s = self.schema
+        columns: dict = {}
+        report_times = None
+        for h, (kind, key, arg) in self.csv_columns.items():
+            col = table.column(h)
+            if col.null_count:
+                raise _Exact
+            if kind == "pred_bool":
+                x = col.to_numpy()
+                if key in s.predicates:
+                    if _arity(arg) != s.predicates[key] and x.any():
+                        raise _Exact  # the exact reader reports the arity
+                    if x.any():
+                        self._require_domain(key, {arg})
+                    self._add_pred(columns, key, arg, x)
+            elif kind == "pred_list":
+                self._csv_list(columns, key, col)
+            elif kind == "bool":
+                columns[key] = col.to_numpy()
+            else:
+                x = col.to_numpy()
+                if np.isnan(x).any():
+                    raise _Exact
+                if key == "time":
+                    report_times = x
+                if key in s.numbers:
+                    columns[key] = x
+        times = report_times if s.uses_time else None
+        return columns, times, report_times
+
+    def _csv_list(self, columns, key, col):
+        """A column of ``;``-separated values: each distinct cell's values as
+        the exact reader parses them (``traces.event_value``)."""
+        arity = self.schema.predicates[key]
+        encoded = _arrow("dictionary_encode", col.combine_chunks())
+        cells = encoded.dictionary.to_pylist()
+        indices = encoded.indices.to_numpy()
+        if not self.csv_typed and any(not cell.strip() for cell in cells):
+            raise _Exact  # perhaps a blank row
+        values = [{traces.event_value(v) for v in cell.split(";") if v.strip()}
+                  for cell in cells]
+        if arity != 1 and any(values):
+            raise _Exact
+        self._require_domain(key, set().union(*values))
+        for c in self.module.PREDICATE_VALUES.get(key) or ():
+            hit = np.array([c in vs for vs in values], dtype=bool)
+            self._add_pred(columns, key, c, hit[indices])
+
+    # ------------------------------------------------------------ JSON Lines
+
+    def _read_template(self, block: bytes, lines: int):
+        """(table, predicate lists as {value: bool array}) of a block whose lines
+        all follow its first line's template (``json_template``); None when they
+        do not, or when a cell is not what the schema reads there (the other
+        readers decide).
+
+        pyarrow's CSV parser cuts the block at every colon. In a line of the
+        template, the colons are those after the keys (a key has none, and a
+        value with one gives the line a cell too many: an error, so None), so
+        cell 0 is the ``{`` and first key, cell j the rest of separator j-1,
+        value j-1 and the start of separator j (``}`` after the last value).
+        Each cell is checked to start and end so, and what lies between them to
+        be a JSON value (a number, true or false, or what json decodes for a
+        predicate's list), the same JSON value in every line. The line is then
+        the template's object with these keys once each and these values,
+        which is what the exact reader reads."""
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+
+        if b"\\" in block:
+            return None
+        first = block[:block.find(b"\n") + 1] or block
+        template = json_template(first.decode("utf-8"))
+        if template is None:
+            return None
+        keys, seps = template
+        cuts = [sep.decode("utf-8").split(":") for sep in seps]
+        names = [f"\x00{j}" for j in range(len(keys) + 1)]
+        try:
+            table = pcsv.read_csv(
+                io.BytesIO(block),
+                read_options=pcsv.ReadOptions(column_names=names),
+                parse_options=pcsv.ParseOptions(delimiter=":", quote_char=False,
+                                                ignore_empty_lines=False),
+                convert_options=pcsv.ConvertOptions(
+                    column_types=dict.fromkeys(names, pa.string()),
+                    strings_can_be_null=False, quoted_strings_can_be_null=False))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
+            return None
+        if table.num_rows != lines:
+            return None
+        if not _all(_arrow("equal", table.column(0), cuts[0][0])):
+            return None
+        s = self.schema
+        columns, resolved, time_text = [], {}, None
+        for j, h in enumerate(keys):
+            start, end = cuts[j][1], cuts[j + 1][0] if j + 1 < len(keys) else "}"
+            cells = table.column(j + 1)
+            pred = traces.split_pred_key(h) if "(" in h else None
+            col = cells  # a key no property reads: _json_columns leaves it to the exact reader
+            if h in s.numbers or h == "time":
+                numbers = _template_numbers(cells, start, end)
+                if numbers is None:
+                    return None
+                col, texts = numbers
+                if h == "time":
+                    time_text = texts
+            elif h in s.booleans or pred is not None:
+                col = _arrow("equal", cells, f"{start}true{end}")
+                if not _all(_arrow("or", col, _arrow("equal", cells, f"{start}false{end}"))):
+                    return None
+            elif h in s.predicates:
+                values = self._template_list(h, cells, start, end)
+                if values is None:
+                    return None
+                resolved[h] = values
+            columns.append(col)
+        return pa.table(columns, names=keys), resolved, time_text
+
+    def _template_list(self, key, cells, start: str, end: str):
+        """A predicate's cells (``start + JSON text + end``): {value: bool array}
+        for the values the spec reads, each distinct cell decoded as the exact
+        reader decodes it; None for a cell the exact reader would refuse (it says
+        where)."""
+        encoded = _arrow("dictionary_encode", cells.combine_chunks())
+        indices = encoded.indices.to_numpy()
+        arity = self.schema.predicates[key]
+        values = []
+        for cell in encoded.dictionary.to_pylist():
+            if len(cell) <= len(start) + len(end) or not (
+                    cell.startswith(start) and cell.endswith(end)):
+                return None
+            try:
+                v = traces.JSON_DECODER.decode(cell[len(start):len(cell) - len(end)])
+                if not isinstance(v, list):
+                    return None
+                values.append(traces.pred_values(v, key, arity))
+            except Exception:  # noqa: BLE001 - whatever it is, the exact reader says it
+                return None
+        self._require_domain(key, set().union(*values))
+        out = {}
+        for c in self.module.PREDICATE_VALUES.get(key) or ():
+            hit = np.array([c in vs for vs in values], dtype=bool)
+            out[c] = hit[indices]
+        return out
+
+    def _read_json(self, block: bytes):
+        import pyarrow as pa
+        import pyarrow.json as pjson
+
+        try:
+            return pjson.read_json(io.BytesIO(block))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
+            raise _Exact from None
+
+    def _json_columns(self, table, block: bytes, resolved=None, time_text=None):
+        """The columns of a JSON table (pyarrow's, or the template reader's with
+        ``resolved``: its predicate lists already as {value: bool array}, and
+        the text of its times)."""
+        import pyarrow as pa
+
+        s = self.schema
+        columns: dict = {}
+        names = table.column_names
+        plain = set(names)
+        nulls_are_missing = None  # decided once per block when needed
+
+        def missing_ok(col):
+            nonlocal nulls_are_missing
+            if not col.null_count:
+                return True
+            if nulls_are_missing is None:  # a null literal would be an error
+                nulls_are_missing = _JSON_NULL.search(block) is None
+            return nulls_are_missing
+
+        for h in names:
+            col = table.column(h)
+            pred = traces.split_pred_key(h) if "(" in h else None
+            if (pred[0] if pred is not None else h) not in self.read_names:
+                raise _Exact  # a key no property reads: the exact reader decides
+            if pred is not None:
+                pname, arg = pred
+                if not pa.types.is_boolean(col.type) and not pa.types.is_null(col.type):
+                    raise _Exact
+                if pname in plain and pname not in s.predicates:
+                    raise _Exact  # "given twice", or overwritten: as the exact reader decides
+                if not missing_ok(col):
+                    raise _Exact
+                if pname in s.predicates:
+                    x = _bools(col)
+                    if _arity(arg) != s.predicates[pname] and x.any():
+                        raise _Exact
+                    if x.any():
+                        self._require_domain(pname, {arg})
+                    self._add_pred(columns, pname, arg, x)
+            elif h in s.predicates and resolved is not None:
+                for value, x in resolved[h].items():
+                    self._add_pred(columns, h, value, x)
+            elif h in s.predicates:
+                if not missing_ok(col):
+                    raise _Exact
+                self._json_list(columns, h, col)
+            elif h in s.booleans:
+                if not pa.types.is_boolean(col.type) or col.null_count:
+                    raise _Exact
+                columns[h] = col.to_numpy()
+            elif h in s.numbers:
+                columns[h] = _json_numbers(col, INT_LIMIT)
+        for needed in s.booleans | s.numbers:
+            if needed not in columns:
+                raise _Exact  # the exact reader reports the missing signal
+        report_times = None
+        if "time" in plain:
+            col = table.column("time")
+            times = _json_numbers(col, TIME_INT_LIMIT)
+            if time_text is not None:  # the time as json reads it: 3 stays an int, 3.0 a float
+                report_times = _JsonTexts(time_text)
+            else:
+                report_times = col.to_pylist() if pa.types.is_integer(col.type) \
+                    else times.tolist()
+        elif s.uses_time:
+            raise _Exact
+        return columns, times if s.uses_time else None, report_times
+
+    def _json_list(self, columns, key, col):
+        import pyarrow as pa
+
+        t = col.type
+        if not pa.types.is_list(t):
+            if pa.types.is_null(t):
+                return  # the key is missing from every line: no values
+            raise _Exact
+        item = t.value_type
+        if pa.types.is_null(item):
+            return  # only empty lists
+        if self.schema.predicates[key] != 1 or not (
+                pa.types.is_string(item) or pa.types.is_integer(item)):
+            # tuples, Booleans (True == 1 in a Python set), nesting; and floats, which
+            # the exact reader refuses (pyarrow also makes integers beyond int64 floats)
+            raise _Exact
+        col = col.combine_chunks()
+        offsets = col.offsets.to_numpy()
+        flat = col.values.slice(offsets[0], offsets[-1] - offsets[0])
+        if flat.null_count:
+            raise _Exact  # a null value: the exact reader refuses it
+        if self.declared:
+            self._require_domain(key, set(_arrow("unique", flat).to_pylist()))
+        parents = np.repeat(np.arange(len(col)), np.diff(offsets))
+        n = len(col)
+        for c in self.module.PREDICATE_VALUES.get(key) or ():
+            if isinstance(c, str) != pa.types.is_string(item):
+                continue  # a JSON string never equals a number
+            if not isinstance(c, str) and abs(c) >= 2**63:
+                continue  # never an int64
+            hit = _arrow("equal", flat, c).to_numpy(zero_copy_only=False)
+            x = np.zeros(n, dtype=bool)
+            x[parents[hit]] = True
+            self._add_pred(columns, key, c, x)
+
+    # ------------------------------------------------------------ shared
+
+    def _require_domain(self, name, values) -> None:
+        """_Exact when a value lies outside the declared domain of predicate
+        ``name``: the exact reader reports it at its line."""
+        if self.declared and values:
+            try:
+                validate_declared(self.module, {name: values}, self.name, None)
+            except TraceError:
+                raise _Exact from None
+
+    @staticmethod
+    def _add_pred(columns, name, value, x):
+        """Predicate ``name`` holds for ``value`` where x (OR with earlier
+        columns for the same value: the exact readers take the union)."""
+        table = columns.setdefault(name, {})
+        table[value] = table[value] | x if value in table else x
+
+
+def _maybe_blank(block: bytes) -> bool:
+    """False when no line of ``block`` can be blank (the exact test is a regular
+    expression, ten times slower than these searches)."""
+    return any(x in block for x in (b"\n\n", b"\n ", b"\n\t", b"\n\r"))
+
+
+# ---------------------------------------------------------------- JSON templates
+
+_MAX_TEMPLATE_KEYS = 200
+_WS = " \t"
+
+
+def json_template(line: str) -> tuple[list[str], list[bytes]] | None:
+    """A flat JSON object line cut around its values: (keys, separators) with
+    ``line == sep[0] + v0 + sep[1] + v1 + ... + "}\n"``, ``sep[0]`` the ``{``
+    and the first key, ``sep[i]`` the comma and key before value i, exactly as
+    written; None when the line is not of that form (or has a key twice, a
+    key with a colon, or a backslash: a quote is then never inside a string)."""
+    if "\\" in line or not line.startswith("{"):
+        return None
+    decoder = json.JSONDecoder()
+    keys: list[str] = []
+    seps: list[bytes] = []
+    start, i = 0, 1
+    try:
+        while True:
+            while line[i] in _WS:
+                i += 1
+            if line[i] != '"':
+                return None
+            end = line.index('"', i + 1)
+            keys.append(line[i + 1:end])
+            i = end + 1
+            while line[i] in _WS:
+                i += 1
+            if line[i] != ":":
+                return None
+            i += 1
+            while line[i] in _WS:
+                i += 1
+            seps.append(line[start:i].encode())
+            _, i = decoder.raw_decode(line, i)
+            start = i
+            while line[i] in _WS:
+                i += 1
+            if line[i] == ",":
+                i += 1
+                continue
+            if line[start:] not in ("}\n", "}"):
+                return None
+            break
+    except (IndexError, ValueError):
+        return None
+    if len(set(keys)) != len(keys) or len(keys) > _MAX_TEMPLATE_KEYS or any(
+            sep.count(b":") != 1 for sep in seps):
+        return None
+    try:  # the keys as the exact reader decodes them (a raw control character is an error)
+        obj = traces.JSON_DECODER.decode(line)
+    except Exception:  # noqa: BLE001 - any refusal: the other readers say what it is
+        return None
+    return (keys, seps) if isinstance(obj, dict) and list(obj) == keys else None
+
+
+def _compute():
+    # pyarrow.compute builds a Python wrapper for each of its hundreds of functions
+    # when imported (0.1-0.3 s of a check's start-up here); its kernels are called
+    # by name instead
+    import pyarrow._compute
+
+    return pyarrow._compute
+
+
+def _arrow(name: str, *args, options=None):
+    """Arrow's compute function ``name`` on ``args``."""
+    return _compute().call_function(name, list(args), options)
+
+
+def _all(mask) -> bool:
+    return _arrow("all", mask).as_py()
+
+
+def _substring(pattern: str):
+    return _compute().MatchSubstringOptions(pattern)
+
+
+def _cast(x, target):
+    return _arrow("cast", x, options=_compute().CastOptions.safe(target))
+
+
+def _count_lines(block: bytes) -> int:
+    """Lines as Python's text streams count them (LF, CRLF or a lone CR ends
+    a line; a last line without an end counts)."""
+    ends = block.count(b"\n")
+    if b"\r" in block:
+        ends += block.count(b"\r") - block.count(b"\r\n")
+    return ends + (1 if block and block[-1:] not in (b"\n", b"\r") else 0)
+
+
+def _arity(arg) -> int:
+    return len(arg) if isinstance(arg, tuple) else 1
+
+
+def _bools(col) -> np.ndarray:
+    import pyarrow as pa
+
+    if pa.types.is_null(col.type):
+        return np.zeros(len(col), dtype=bool)
+    x = col.to_numpy(zero_copy_only=False)  # nulls (missing keys) become None
+    return x.astype(bool) if x.dtype == object else x
+
+
+class _JsonTexts:
+    """A column of JSON texts, each decoded when it is looked at."""
+
+    def __init__(self, texts):
+        self.texts = texts
+
+    def __getitem__(self, i: int):
+        return json.loads(self.texts[i].as_py())
+
+
+# byte classes of JSON numbers (0: no byte of a number)
+_DIGIT, _MINUS, _PLUS, _DOT, _EXP = 1, 2, 3, 4, 5
+_NUMBER_BYTES = np.zeros(256, dtype=np.uint8)
+_NUMBER_BYTES[ord("0"):ord("9") + 1] = _DIGIT
+_NUMBER_BYTES[[ord("-"), ord("+"), ord("."), ord("e"), ord("E")]] = [_MINUS, _PLUS, _DOT,
+                                                                    _EXP, _EXP]
+
+
+def floats_are_json(data: np.ndarray, offsets: np.ndarray) -> bool:
+    """Whether every text ``data[offsets[i]:offsets[i + 1]]``, each one that
+    Arrow's text-to-float cast accepts, is a JSON number
+    ``-?(0|[1-9][0-9]*)(\\.[0-9]+)?([eE][+-]?[0-9]+)?`` (ten times faster than
+    pyarrow's regular expressions). Arrow's parser takes ``[+-]?``, digits with
+    a dot anywhere among them and an optional exponent (``[eE][+-]?digits``),
+    ``inf``, ``nan``, ``infinity``; JSON wants no letters but e and E, no plus
+    sign in front, a digit on each side of the dot, and no leading zero, which
+    is what is checked (tests/check/test_columnar.py compares the two grammars)."""
+    if len(offsets) < 2:
+        return True
+    base = offsets[0]
+    cls = _NUMBER_BYTES[data[base:offsets[-1]]]
+    if not cls.all():
+        return False  # a byte no number has: inf, nan
+    starts, ends = offsets[:-1] - base, offsets[1:] - base - 1
+    if (ends < starts).any():
+        return False
+    digit0 = starts + (cls[starts] == _MINUS)  # where the integer part starts
+    if (digit0 > ends).any() or (cls[digit0] != _DIGIT).any() or (cls[ends] != _DIGIT).any():
+        return False  # "+1", ".5", "-.5", "1."
+    zero = (data[digit0 + base] == ord("0")) & (digit0 < ends)
+    if (cls[digit0[zero] + 1] == _DIGIT).any():
+        return False  # a leading zero: "01"
+    # a dot is neither first nor last (above), so its neighbours are in its text
+    dots = np.flatnonzero(cls == _DOT)
+    return not ((cls[dots - 1] != _DIGIT) | (cls[dots + 1] != _DIGIT)).any()  # "1.e5"
+
+
+def _offsets(arr) -> np.ndarray:
+    """The value offsets of a string or binary Array (int32)."""
+    return np.frombuffer(arr.buffers()[1], dtype=np.int32)[arr.offset:arr.offset + len(arr) + 1]
+
+
+def _template_numbers(cells, start: str, end: str):
+    """The numbers of a column of cells ``start + number + end`` as float64 (and
+    the numbers' texts, binary), None when a cell is not of that form with a JSON
+    number. Arrow's text-to-float conversion is correctly rounded, as Python's
+    float() is."""
+    import pyarrow as pa
+
+    if not _all(_arrow("and", _arrow("starts_with", cells, options=_substring(start)),
+                       _arrow("ends_with", cells, options=_substring(end)))):
+        return None
+    a, b = len(start.encode()), len(end.encode())
+    cells = _cast(cells, pa.binary()).combine_chunks()
+    texts = _arrow("binary_slice", cells, options=_compute().SliceOptions(a, -b))
+    offsets = _offsets(texts)
+    # a cell shorter than start + end slices to an overlap, which is never a number:
+    # lengths are checked against the cells'
+    if (np.diff(offsets) != np.diff(_offsets(cells)) - a - b).any():
+        return None
+    buffer = texts.buffers()[2]
+    data = np.zeros(0, dtype=np.uint8) if buffer is None else np.frombuffer(buffer, np.uint8)
+    # Integers become floats too, as pyarrow's JSON reader's columns do in
+    # _json_numbers, which refuses the integral values too big to mean the same
+    # as a float; reports take the time from the text (_JsonTexts).
+    try:
+        numbers = _cast(texts, pa.float64())
+    except pa.ArrowInvalid:
+        return None
+    return (numbers, texts) if floats_are_json(data, offsets) else None
+
+
+def _json_numbers(col, int_limit: float) -> np.ndarray:
+    """A JSON column of numbers as floats; _Exact for anything else, and for
+    integral values too big to mean the same as a float (a JSON integer is a
+    Python int in the exact path; pyarrow turns integers beyond int64 into
+    floats silently)."""
+    import pyarrow as pa
+
+    if col.null_count or not (pa.types.is_integer(col.type) or pa.types.is_floating(col.type)):
+        raise _Exact
+    x = col.to_numpy().astype(float, copy=False)
+    if np.isnan(x).any():
+        raise _Exact
+    big = np.abs(x) > int_limit
+    if big.any() and (np.floor(x[big]) == x[big]).any():
+        raise _Exact
+    return x

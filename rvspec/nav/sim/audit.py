@@ -1,0 +1,98 @@
+"""An independent check of a finished run, from its written trajectories and the scenario's
+geometry alone (shapely and numpy; not the monitors that drove the robots).
+
+`audit(scenario, out_dir)` reads `trajectories.csv` and `metrics.json` and returns, per run:
+contacts (a footprint touching a wall or another footprint), margin breaches (closer than the
+safety margin at a control step), one-way violations (a step inside a lane, the previous one
+too, heading more than 15 degrees off the lane's way; the entering step may have any heading,
+as the paper's rule), and the longest time a robot with an unfinished mission went without
+entering a location it had not just left.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from rvspec.nav.model.scenario import Scenario
+
+
+def read_tracks(path: Path) -> dict[str, np.ndarray]:
+    """Rows (time, x, y, heading_deg) per robot from a trajectories.csv."""
+    rows = defaultdict(list)
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            rows[r["robot"]].append((float(r["time"]), float(r["x"]), float(r["y"]), float(r["heading_deg"])))
+    return {k: np.array(v) for k, v in rows.items()}
+
+
+def longest_stalls(scenario: Scenario, tracks: dict[str, np.ndarray], metrics: dict) -> dict[str, tuple[float, float]]:
+    """Per robot with an unfinished mission: (start, length) of the longest time it went
+    without entering a location (from time 0 or an entry to the next entry or the end)."""
+    discs = {n: shapely.Point(loc.center).buffer(loc.radius, quad_segs=64)
+             for n, loc in scenario.map.locations.items()}
+    out = {}
+    for name, t in tracks.items():
+        if metrics["robots"][name].get("done"):
+            continue
+        entries = [0.0]
+        for disc in discs.values():
+            inside = shapely.contains_xy(disc, t[:, 1], t[:, 2])
+            entries += list(t[1:, 0][inside[1:] & ~inside[:-1]])
+        entries = sorted(entries) + [float(t[-1, 0])]
+        gaps = np.diff(entries)
+        k = int(gaps.argmax())
+        out[name] = (float(entries[k]), float(gaps[k]))
+    return out
+
+
+def audit(scenario: Scenario, out_dir: str | Path) -> dict:
+    out = Path(out_dir)
+    tracks = read_tracks(out / "trajectories.csv")
+    metrics = json.loads((out / "metrics.json").read_text())
+    margin = scenario.planner.safety_margin
+    radius = {r.name: r.radius for r in scenario.robots}
+    walls = shapely.MultiLineString([list(w) for w in scenario.map.walls])
+    contacts = breaches = 0
+    min_wall = min_robot = np.inf
+    for name, t in tracks.items():
+        path = shapely.LineString(t[:, 1:3])
+        if walls.distance(path) <= radius[name]:
+            contacts += 1  # the path between control steps (straight chords) touches a wall
+        gap = shapely.distance(walls, shapely.points(t[:, 1:3])) - radius[name]
+        min_wall = min(min_wall, float(gap.min()))
+        breaches += int((gap <= margin).sum())
+    names = sorted(tracks)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            gap = np.hypot(*(tracks[a][:, 1:3] - tracks[b][:, 1:3]).T) - radius[a] - radius[b]
+            min_robot = min(min_robot, float(gap.min()))
+            contacts += int((gap <= 0).sum())
+            breaches += int((gap <= margin).sum())
+    oneway = 0
+    for ow in scenario.map.oneway.values():
+        lane = shapely.union_all([shapely.Polygon(p) for p in ow.polygons])
+        for t in tracks.values():
+            inside = shapely.contains_xy(lane, t[:, 1], t[:, 2])
+            staying = inside[1:] & inside[:-1]
+            off = np.abs((t[1:, 3] - ow.heading_deg + 180.0) % 360.0 - 180.0)
+            oneway += int((off[staying] >= 15.0).sum())
+    stalls = longest_stalls(scenario, tracks, metrics)
+    longest = max((length for _, length in stalls.values()), default=0.0)
+    return {
+        "robots": len(tracks),
+        "rounds": {n: m["rounds"] for n, m in metrics["robots"].items()},
+        "contacts": contacts,
+        "margin_breaches": breaches,
+        "one_way_violations": oneway,
+        "min_wall_clearance": round(min_wall, 4),
+        "min_robot_gap": round(min_robot, 4),
+        "longest_without_new_location": round(longest, 1),
+        "stalls": {n: (round(start, 1), round(length, 1)) for n, (start, length) in stalls.items()},
+        "monitor_violations": sum(m["violations"] for m in metrics["robots"].values()),
+    }

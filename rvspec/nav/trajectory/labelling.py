@@ -1,0 +1,293 @@
+"""Observations for the specs, computed for arrays of poses at once.
+
+The same code labels the robot's real state (one pose) and the planners' candidate rollouts
+(N x T poses), so a chosen rollout's first step and the real step are labelled identically.
+
+Signals produced (the names the specs use):
+  inside      set of region names containing the robot's centre (rooms, locations, one-ways)
+  outside     every region name the robot is not inside
+  orientation compass heading in degrees, [0, 360): 0 north (+y), 90 east (+x)
+  dangerously_close  {"obstacles"} when the footprint grown by the safety margin touches a
+              wall or another robot's footprint, else the empty set
+  visit       {node} (route checks only; see routes.py)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rvspec.nav.model.dynamics import brake_ramp, compass_degrees, future_after, rollout_profile
+from rvspec.nav.model.world import Region, SegmentSet, World
+
+OBSTACLES = "obstacles"
+
+
+@dataclass(frozen=True)
+class OtherRobot:
+    """What a robot's navigator is told of another robot at a control step."""
+
+    name: str
+    x: float
+    y: float
+    heading: float  # radians, compass
+    v: float
+    omega: float  # rad/s
+    radius: float
+    max_accel: float
+    max_turn_accel: float  # rad/s^2
+    max_speed: float
+    decided: tuple[float, float] | None = None  # its command (v, omega) for this step, if chosen
+    yielding: bool = False  # it is backing off to let others pass
+
+    def first_commands(self, dt: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Its first command when stopping (the decided one, or, undecided, the first step of
+        a full brake from now) and when holding (decided, or its current command)."""
+        if self.decided is not None:
+            return self.decided, self.decided
+        v = max(0.0, self.v - self.max_accel * dt)
+        w = math.copysign(max(0.0, abs(self.omega) - self.max_turn_accel * dt), self.omega)
+        return (v, w), (self.v, self.omega)
+
+    def stopping_future(self, dt: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Its centres over steps 1..steps if it brakes fully after its decided command (or, not
+        decided yet, brakes fully from now): exactly what it executes when braking."""
+        (v, w), _ = self.first_commands(dt)
+        return future_after(self.x, self.y, self.heading, v, w, self.max_accel, self.max_turn_accel, dt, steps)
+
+
+_NO_OBSTACLES: dict[int, MovingObstacles] = {}
+
+
+@dataclass
+class MovingObstacles:
+    """Other robots' predicted centres over the horizon: x, y of shape (M, T); radius (M,)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    radius: np.ndarray
+    # rows that are courtesy copies (holding futures), not part of the safety guarantee;
+    # None: every row is binding
+    courtesy: np.ndarray | None = None
+
+    def binding_only(self) -> MovingObstacles | None:
+        """The rows the guarantee rests on (the stopping futures), or None when every row
+        already is one."""
+        if self.courtesy is None or not self.courtesy.any():
+            return None
+        keep = ~self.courtesy
+        return MovingObstacles(self.x[keep], self.y[keep], self.radius[keep])
+
+    @classmethod
+    def none(cls, steps: int) -> MovingObstacles:
+        """No other robot (one read-only instance per horizon, shared)."""
+        empty = _NO_OBSTACLES.get(steps)
+        if empty is None:
+            empty = _NO_OBSTACLES[steps] = cls(np.zeros((0, steps)), np.zeros((0, steps)), np.zeros(0))
+            for a in (empty.x, empty.y, empty.radius):
+                a.flags.writeable = False
+        return empty
+
+    @classmethod
+    def predicted(cls, others: list[OtherRobot], dt: float, steps: int) -> MovingObstacles:
+        """Two copies of each other robot. Its stopping future (`OtherRobot.stopping_future`):
+        the discrete brake exactly as executed, which is what keeps the guarantee (see
+        `TrajectoryPlanner.plan`). And its holding future, so that a robot does not plan to
+        cross another's way; an undecided robot's holding copy is grown by what its own
+        window lets it deviate in one step (half its accelerations times dt squared), or its
+        choice could leave no gap it can take."""
+        if not others:
+            return cls.none(steps)
+        # row 2k: robot k stopping, row 2k + 1: holding; all rolled out in one call
+        pose = np.array([(o.x, o.y, o.heading) for o in others for _ in (0, 1)])
+        firsts = [o.first_commands(dt) for o in others]
+        stop = np.array([c[0] for c in firsts])
+        hold = np.array([c[1] for c in firsts])
+        accel = np.array([o.max_accel for o in others])[:, None]
+        turn_accel = np.array([o.max_turn_accel for o in others])[:, None]
+        vs = np.empty((2 * len(others), steps))
+        ws = np.empty_like(vs)
+        vs[0::2], ws[0::2] = brake_ramp(stop[:, 0], stop[:, 1], accel, turn_accel, dt, steps)
+        vs[1::2] = hold[:, 0:1]
+        ws[1::2] = hold[:, 1:2]
+        xs, ys, _ = rollout_profile(pose[:, 0:1], pose[:, 1:2], pose[:, 2:3], vs, ws, dt)
+        radius = np.array([
+            r for o in others
+            for r in (o.radius, o.radius + (0.0 if o.decided is not None else
+                                            0.5 * (o.max_accel + o.v * o.max_turn_accel) * dt * dt))
+        ])
+        courtesy = np.zeros(2 * len(others), dtype=bool)
+        courtesy[1::2] = True
+        return cls(xs, ys, radius, courtesy)
+
+    @classmethod
+    def constant_velocity(cls, states, dt: float, steps: int, decel: float | None = None) -> MovingObstacles:
+        """Predict robots straight ahead at constant velocity over steps 1..steps of dt.
+
+        Each state is (x, y, heading_rad, v, radius, t0): the robot is at (x, y) at time t0
+        (0: now; dt: a robot whose next pose is already decided). With `decel`, each robot is
+        also predicted braking at that rate from t0 (a second, stopping copy of it).
+        """
+        if not states:
+            return cls.none(steps)
+        a = np.asarray(states, dtype=float)
+        t = np.maximum(dt * np.arange(1, steps + 1)[None, :] - a[:, 5:6], 0.0)
+        travel = a[:, 3:4] * t
+        if decel is not None and decel > 0:
+            stop = np.minimum(t, a[:, 3:4] / decel)
+            travel = np.vstack([travel, a[:, 3:4] * stop - 0.5 * decel * stop * stop])
+            a = np.vstack([a, a])
+        x = a[:, 0:1] + np.sin(a[:, 2:3]) * travel
+        y = a[:, 1:2] + np.cos(a[:, 2:3]) * travel
+        return cls(x, y, a[:, 4])
+
+
+@dataclass
+class Labels:
+    """Labels of poses of shape S (e.g. (N, T)), plus the clearances the DWA scores."""
+
+    orientation: np.ndarray  # degrees
+    inside: dict[str, np.ndarray]  # only regions that can be reached; the rest are all-False
+    dangerously_close: np.ndarray
+    clearance: np.ndarray  # free distance from the footprint to the nearest wall or robot
+
+
+class Labeller:
+    """Labels poses of one robot in one world."""
+
+    def __init__(
+        self, world: World, radius: float, margin: float, observed: set[str] | None = None,
+        clearance_cap: float = 0.0,
+    ):
+        """`observed`: the region names the rollouts' monitor reads (None: all of them)."""
+        self.world = world
+        self.radius = radius
+        self.margin = margin
+        self.clearance_cap = max(clearance_cap, margin)
+        self.observed = None if observed is None else set(observed) & set(world.regions)
+        # the regions rollouts are labelled for, in the map's order: the lanes are labelled
+        # whatever the monitor reads, the planner itself needs them
+        self.rollout_regions = [
+            r for r in world.regions.values() if self.observed is None or r.name in self.observed or r.kind == "oneway"
+        ]
+        self._region_rows: dict[tuple[str, ...], np.ndarray] = {}  # index rows per region list
+        self.batch_region_names = (
+            world.region_names if observed is None else tuple(n for n in world.region_names if n in self.observed)
+        )
+
+    def label(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        heading: np.ndarray,
+        walls: SegmentSet,
+        regions: list[Region],
+        obstacles: MovingObstacles,
+        orientation: np.ndarray | None = None,
+    ) -> Labels:
+        """Label poses x, y, heading (radians) of shape (N, T) against the given walls/regions;
+        `orientation`, if given, is `compass_degrees(heading)` already worked out.
+
+        Obstacle positions are per time step: obstacles.x[:, t] is compared with x[:, t].
+        The map index answers points far from walls and region boundaries; the rest get the
+        exact segment-distance and point-in-polygon tests.
+        """
+        index = self.world.index
+        cells = index.cells(x, y)
+        wall_distance = index.wall_distance[cells]
+        # only where the footprint may touch the margin is the exact distance needed; elsewhere
+        # the grid's reading (within `slack` of it) serves the clearance heuristic
+        near = ~(wall_distance - index.slack > self.radius + self.margin)
+        wall_gap = wall_distance - self.radius
+        if np.logical_or.reduce(near, axis=None):  # near.any() without its Python layer
+            wall_gap[near] = walls.distance(x[near], y[near]) - self.radius
+        close = wall_gap <= self.margin
+        if obstacles.radius.size:
+            # obstacles as the outermost axis: (M, N, T), the few obstacles make a poor innermost one
+            dx = x - obstacles.x[:, None, :]
+            dy = y - obstacles.y[:, None, :]
+            reach = (self.radius + obstacles.radius)[:, None, None]
+            robot_gap = np.minimum.reduce(np.sqrt(dx * dx + dy * dy) - reach, axis=0)
+            close = close | (robot_gap <= self.margin)
+            clearance = np.minimum(wall_gap, robot_gap)
+        else:
+            clearance = wall_gap
+        inside = {}
+        if regions:
+            # every region's status of every point in one gather: (regions, points)
+            rows = self._region_rows.get(tuple(r.name for r in regions))
+            if rows is None:
+                rows = self._region_rows[tuple(r.name for r in regions)] = np.array(
+                    [index.region_row[r.name] for r in regions])
+            status = index.region_status[rows[:, None], cells.ravel()]
+            shape = (len(regions),) + cells.shape
+            unsure = status == 2
+            for reg, a, doubt, any_doubt in zip(
+                regions, (status == 1).reshape(shape), unsure.reshape(shape), np.logical_or.reduce(unsure, axis=1), strict=True
+            ):
+                if any_doubt:
+                    a[doubt] = reg.contains(x[doubt], y[doubt])
+                inside[reg.name] = a
+        if orientation is None:
+            orientation = compass_degrees(heading)
+        return Labels(orientation, inside, close, clearance)
+
+    def label_rollouts(self, x, y, heading, obstacles: MovingObstacles, reach: float, orientation=None) -> Labels:
+        """Label rollouts starting near (x[0, 0], y[0, 0]), using only map parts within reach."""
+        x0, y0 = float(x[0, 0]), float(y[0, 0])
+        walls = self.world.walls_near(x0, y0, reach)
+        regions = self.world.regions_near(x0, y0, reach, self.rollout_regions)
+        return self.label(x, y, heading, walls, regions, obstacles, orientation)
+
+    def observe(self, x: float, y: float, heading: float, others) -> dict:
+        """The monitor state of one real pose; `others` are (x, y, radius) of other robots.
+
+        Same tests as `label`, written for a single point (this runs once per robot and step).
+        """
+        world = self.world
+        px = np.array([x])
+        py = np.array([y])
+        self.last_wall_distance = world.walls.distance_to(float(x), float(y))
+        close = self.last_wall_distance - self.radius <= self.margin
+        if not close:
+            reach = self.radius + self.margin
+            close = any(math.hypot(x - ox, y - oy) - (reach + orad) <= 0.0 for ox, oy, orad in others)
+        status = world.index.region_status[:, world.index.cell(x, y)]  # rows in world.regions order
+        inside = {
+            name for (name, reg), known in zip(world.regions.items(), status, strict=True)
+            if known == 1 or known == 2 and reg.contains(px, py)[0]
+        }
+        return {
+            "orientation": float(compass_degrees(heading)),
+            "inside": inside,
+            "outside": set(world.region_names) - inside,
+            "dangerously_close": {OBSTACLES} if close else set(),
+        }
+
+
+def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None) -> dict:
+    """`Monitor.batch` inputs for labelled rollouts (N, T); `reads`, if given, the signal
+    and predicate names the monitor reads (the others are left out)."""
+    shape = labels.orientation.shape
+    inputs = {"orientation": labels.orientation, "dangerously_close": {OBSTACLES: labels.dangerously_close}}
+    want_inside = reads is None or "inside" in reads
+    want_outside = reads is None or "outside" in reads
+    inside = {}
+    outside = {}
+    false = true = None  # made when a region out of reach needs them
+    for name in region_names:
+        a = labels.inside.get(name)
+        if a is None and false is None:
+            false = np.zeros(shape, dtype=bool)
+            true = np.ones(shape, dtype=bool)
+        if want_inside:
+            inside[name] = false if a is None else a
+        if want_outside:
+            outside[name] = true if a is None else ~a
+    if want_inside:
+        inputs["inside"] = inside
+    if want_outside:
+        inputs["outside"] = outside
+    return inputs

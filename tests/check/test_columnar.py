@@ -1,0 +1,460 @@
+"""The columnar fast path of ``rvspec check`` (rvspec/check/columnar.py) against the
+exact line-by-line readers: the same report, or the same error, on CSV and
+JSON Lines files written in several spellings, with anomalies injected (bad
+values, NaN, blank lines, missing keys, nulls, quotes, CRLF, non-increasing
+time, wrong arity, big integers, a byte-order mark), cut into blocks of a few
+bytes up to the whole file so that every kind of block boundary happens.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+
+import pytest
+from hypothesis import given, note, settings
+from hypothesis import strategies as st
+from strategies import Signature, traces
+
+from rvspec.check import columnar
+from rvspec.check.run import run_check
+from rvspec.check.traces import Schema, read_trace
+from rvspec.codegen.compile import load_spec_text
+from rvspec.errors import TraceError
+
+pytest.importorskip("pyarrow")
+
+SIG = Signature(booleans=("p",), numbers=("x",), predicates={"at": (1, ("a", 3, "b"))})
+
+SPEC = """
+property A = historically[0:2] (p or x < 1)
+property B = at(a) since[0.5s:1.5s] (x >= 0)
+property C = once[1:3] at(3)
+property D = not at(b) or previously p
+property E = x + x * x < 6
+"""
+
+
+def jsonl_line(s, style):
+    d = {"time": s["time"], "p": s["p"], "x": s["x"]}
+    if style == "lists":
+        d["at"] = sorted(s["at"], key=repr)
+    elif style == "keys":
+        for v in ("a", 3, "b"):
+            d[f"at({v})"] = v in s["at"]
+    else:  # ints where they are integral, absent keys for empty lists
+        d["x"] = int(s["x"]) if s["x"] == int(s["x"]) else s["x"]
+        if s["at"]:
+            d["at"] = sorted(s["at"], key=repr)
+    return json.dumps(d)
+
+
+def csv_lines(trace, style):
+    if style == "lists":
+        yield "time,p,x,at"
+        for s in trace:
+            yield (f"{s['time']},{str(s['p']).lower()},{s['x']},"
+                   + ";".join(str(v) for v in sorted(s["at"], key=repr)))
+    else:
+        yield "time,p,x,at(a),at(3),at(b)"
+        for s in trace:
+            yield (f"{s['time']},{int(s['p'])},{s['x']},"
+                   + ",".join(str(v in s["at"]).lower() for v in ("a", 3, "b")))
+
+
+ANOMALIES = [None, "blank", "nan", "bad_bool", "bad_number", "missing", "null", "quote",
+             "crlf", "time_back", "arity", "big_int", "bom", "extra_object", "no_newline"]
+
+
+def inject(lines, fmt, kind, at):
+    i = 1 + at % (len(lines) - 1) if len(lines) > 1 else 0
+    line = lines[i]
+    if kind == "blank":
+        lines.insert(i, "")
+    elif kind == "nan":
+        lines[i] = line.replace('"x": ', '"x": NaN, "_x": ') if fmt == "jsonl" else \
+            _cell(line, 2, "nan")
+    elif kind == "bad_bool":
+        lines[i] = line.replace('"p": ', '"p": 2, "_p": ') if fmt == "jsonl" else \
+            _cell(line, 1, "maybe")
+    elif kind == "bad_number":
+        lines[i] = line.replace('"x": ', '"x": "7", "_x": ') if fmt == "jsonl" else \
+            _cell(line, 2, "seven")
+    elif kind == "missing":
+        lines[i] = line.replace('"p": ', '"_p": ') if fmt == "jsonl" else _cell(line, 1, "")
+    elif kind == "null":
+        lines[i] = line.replace('"x": ', '"x": null, "_x": ') if fmt == "jsonl" else \
+            _cell(line, 2, "NULL")
+    elif kind == "quote":
+        lines[i] = line.replace('"x"', '"\\"x\\""') if fmt == "jsonl" else \
+            _cell(line, 2, '"' + line.split(",")[2] + '"')
+    elif kind == "time_back" and i > 1:
+        lines[i] = line.replace('"time": ', '"time": -1, "_t": ') if fmt == "jsonl" else \
+            _cell(line, 0, "-1")
+    elif kind == "arity":
+        lines[i] = line.replace('"p": ', '"at(a, b)": true, "p": ') if fmt == "jsonl" else \
+            line
+    elif kind == "big_int":
+        lines[i] = line.replace('"x": ', '"x": 12345678901234567890, "_x": ') \
+            if fmt == "jsonl" else line
+    elif kind == "extra_object" and fmt == "jsonl":
+        lines[i] = line + " " + line
+    return lines
+
+
+def _cell(line, k, text):
+    cells = line.split(",")
+    if k < len(cells):
+        cells[k] = text
+    return ",".join(cells)
+
+
+def outcome(fn):
+    try:
+        r = fn()
+    except TraceError as e:
+        return ("error", e.format())
+    return ("report", r.steps, [p.as_json() for p in r.properties])
+
+
+@pytest.fixture(scope="module")
+def module():
+    return load_spec_text(SPEC, "cols.rv")
+
+
+@given(traces(SIG, min_size=1, max_size=25), st.sampled_from(["jsonl", "csv"]),
+       st.sampled_from(["lists", "keys", "sparse"]), st.sampled_from(ANOMALIES),
+       st.integers(0, 1000), st.integers(1, 400))
+def test_fast_path_equals_exact_reader(tmp_path_factory, module, trace, fmt, style, anomaly,
+                                       at, block):
+    lines = ([jsonl_line(s, style) for s in trace] if fmt == "jsonl"
+             else list(csv_lines(trace, style)))
+    lines = inject(lines, fmt, anomaly, at)
+    eol = "\r\n" if anomaly == "crlf" else "\n"
+    text = eol.join(lines) + ("" if anomaly == "no_newline" else eol)
+    if anomaly == "bom":
+        text = "\ufeff" + text
+    path = tmp_path_factory.mktemp("t") / f"trace.{fmt}"
+    path.write_text(text, encoding="utf-8", newline="")
+    note(text)
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    fast = outcome(lambda: columnar.check_file(module, str(path), fmt, str(path),
+                                               block_bytes=block))
+    assert fast == exact
+
+
+def test_blocks_really_are_fast(tmp_path, module, monkeypatch):
+    """A clean file is checked without the exact reader (so the tests above
+    compare two different paths)."""
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join(json.dumps({"time": i / 4, "p": True, "x": 0.5, "at": ["a"]}) + "\n"
+                            for i in range(100)))
+    calls = []
+    monkeypatch.setattr(columnar._Checker, "_exact", lambda self, *a: calls.append(a))
+    r = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=300)
+    assert r.steps == 100 and not calls
+
+
+def test_not_applicable(module, tmp_path):
+    quant = load_spec_text("property F = forall f. open(f) -> once open(f)", "f.rv")
+    assert columnar.check_file(quant, "x.jsonl", "jsonl", "x") is None
+    assert columnar.check_file(module, "-", "jsonl", "-") is None
+    assert columnar.check_file(module, "x.log", "monpoly", "x") is None
+
+
+def test_without_pyarrow_the_exact_reader_is_used(module, tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    from rvspec.cli import main
+
+    (tmp_path / "s.rv").write_text(SPEC)
+    path = tmp_path / "t.csv"
+    path.write_text("time,p,x,at\n0,true,0.5,a\n0.5,false,2,3\n1,true,2,b\n")
+    outputs = []
+    for fast in (True, False):
+        monkeypatch.setattr(columnar, "available", lambda fast=fast: fast)
+        assert (columnar.check_file(module, str(path), "csv", "t") is None) is not fast
+        r = CliRunner().invoke(main, ["check", str(tmp_path / "s.rv"), "--trace", str(path)])
+        outputs.append((r.exit_code, r.output))
+    r = CliRunner().invoke(main, ["check", str(tmp_path / "s.rv"), "--trace", str(path), "--exact"])
+    assert outputs[0] == outputs[1] == (r.exit_code, r.output)
+    assert outputs[0][0] == 1 and "VIOLATED" in outputs[0][1]
+
+
+# ---------------------------------------------------------------- JSON templates
+
+
+def examples(fraction: float) -> int:
+    """This fraction of the current hypothesis profile's examples (60 in CI, 2000 deep)."""
+    return max(10, int(settings().max_examples * fraction))
+
+
+# Mutations of one line of a regular JSON Lines file (every line json.dumps of the same
+# keys in the same order, which the template reader reads), each something the template
+# must not misread: a different order or spacing, values of another JSON type, numbers
+# JSON does not allow (Python's float() does), keys and separators inside values, ...
+TEMPLATE_MUTATIONS = [
+    None,
+    ("swap", None),  # the same keys in another order
+    ("sub", ('"x": ', '"x":')), ("sub", ('"p": ', '"p" : ')), ("sub", ("}", " }")),
+    ("sub", ('{"time"', ' {"time"')), ("sub", ('"x": ', '"x":  ')),
+    ("value", ("x", "")), ("value", ("time", "")), ("value", ("p", "")), ("value", ("at", "")),
+    ("value", ("x", "null")), ("value", ("x", "NaN")), ("value", ("x", "+1")),
+    ("value", ("x", "01")), ("value", ("x", "1.")), ("value", ("x", ".5")),
+    ("value", ("x", "1e2")), ("value", ("x", "-0")), ("value", ("x", "2E-1")),
+    ("value", ("x", "12345678901234567890")), ("value", ("x", "1e400")),
+    ("value", ("x", "true")), ("value", ("x", '"1"')), ("value", ("x", "[1]")),
+    ("value", ("x", '{"p": 1, "x": 2}')), ("value", ("p", "1")), ("value", ("p", "True")),
+    ("value", ("p", "null")), ("value", ("time", "-1")), ("value", ("time", '"soon"')),
+    ("value", ("at", '["a", 3]')), ("value", ("at", '["a:b"]')), ("value", ("at", "[[\"a\"]]")),
+    ("value", ("at", '["a", {"x": 1}]')), ("value", ("at", '[true]')), ("value", ("at", "[3.0]")),
+    ("value", ("at", '"a"')), ("value", ("at", '["\\u0061"]')), ("value", ("at", '["c"]')),
+    ("value", ("at", '[{"a": 1, "a": 2}]')), ("value", ("at", '["b", "b"]')),
+    ("value", ("at", '[ "a" ,3 ]')), ("value", ("at", '["a"], "x": 5')),
+    ("sub", ('"at": ', '"at(\tb)": true, "at": ')), ("value", ("at", '["a\tb"]')),
+    ("dup", "x"), ("drop", "p"), ("extra", '"q": 1'), ("extra", '"at(b)": true'),
+    ("extra", '"at(z, 2)": true'), ("truncate", None), ("two", None),
+]
+
+
+def mutate(line, kind):
+    if kind is None:
+        return line
+    what, arg = kind
+    d = json.loads(line)
+    if what == "swap":
+        keys = list(d)
+        keys[1], keys[2] = keys[2], keys[1]
+        return json.dumps({k: d[k] for k in keys})
+    if what == "sub":
+        return line.replace(arg[0], arg[1], 1)
+    if what == "value":
+        key, text = arg
+        return line.replace(f'"{key}": {json.dumps(d[key])}', f'"{key}": {text}', 1)
+    if what == "dup":
+        return line[:-1] + f', "{arg}": {json.dumps(d[arg])}}}'
+    if what == "drop":
+        return json.dumps({k: v for k, v in d.items() if k != arg})
+    if what == "extra":
+        return line[:-1] + f", {arg}}}"
+    if what == "truncate":
+        return line[:-1]
+    return line + " " + line  # two objects on one line
+
+
+@settings(max_examples=examples(1 / 3))
+@given(traces(SIG, min_size=2, max_size=25), st.sampled_from(TEMPLATE_MUTATIONS),
+       st.integers(0, 1000), st.integers(40, 2000), st.booleans())
+def test_template_reader_equals_exact_reader(tmp_path_factory, module, trace, mutation, at,
+                                             block, ints):
+    lines = []
+    for s in trace:
+        d = {"time": s["time"], "p": s["p"], "x": s["x"], "at": sorted(s["at"], key=repr)}
+        if ints and d["x"] == int(d["x"]):
+            d["x"] = int(d["x"])
+        lines.append(json.dumps(d))
+    i = at % len(lines)
+    lines[i] = mutate(lines[i], mutation)
+    path = tmp_path_factory.mktemp("t") / "trace.jsonl"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    note(path.read_text())
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    fast = outcome(lambda: columnar.check_file(module, str(path), "jsonl", str(path),
+                                               block_bytes=block))
+    assert fast == exact
+
+
+def test_json_template():
+    keys, seps = columnar.json_template('{"time": 1.5, "at": ["a", "b"], "p(x)": true}\n')
+    assert keys == ["time", "at", "p(x)"]
+    assert seps == [b'{"time": ', b', "at": ', b', "p(x)": ']
+    assert columnar.json_template('{"a":1,"b" : [2]}')[1] == [b'{"a":', b',"b" : ']
+    for bad in ['{"a": 1, "a": 2}\n', '{"a\tb": 1}\n', '{"a": [1, "\x01"]}\n', '{"a:b": 1}\n', '{"a": "\\u0061"}\n', '[1]\n',
+                '{"a": 1} \n', '{"a": 1', ' {"a": 1}\n', '{"a": 1,}\n', "{}\n"]:
+        assert columnar.json_template(bad) is None, bad
+
+
+def _without_pyarrow_json(monkeypatch):
+    """Fail the test if a block reaches pyarrow's JSON reader or the exact reader."""
+    def fail(self, *a):
+        raise AssertionError("left the template reader")
+    monkeypatch.setattr(columnar._Checker, "_read_json", fail)
+    monkeypatch.setattr(columnar._Checker, "_exact", fail)
+
+
+def test_template_blocks_are_read_by_the_template(tmp_path, module, monkeypatch):
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join(json.dumps({"time": i / 4, "p": i % 3 > 0, "x": i % 5 - 1.5,
+                                        "at": ["a", 3][: i % 3]}) + "\n" for i in range(300)))
+    want = run_check(module, read_trace(str(path), Schema.of_module(module)), "t")
+    _without_pyarrow_json(monkeypatch)
+    got = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=1000)
+    assert got.steps == 300
+    assert [p.as_json() for p in got.properties] == [p.as_json() for p in want.properties]
+    assert any(not p.holds for p in got.properties)
+
+
+MULTI = """
+property OPEN = not opened(f1, r) or once opened(f1, w)
+property TWO = historically (not link(a, 2) or previously link(b, 3))
+"""
+
+
+@functools.cache
+def multi_module():
+    return load_spec_text(MULTI, "multi.rv")
+
+
+@settings(max_examples=examples(1 / 4))
+@given(st.lists(st.tuples(st.sets(st.sampled_from([("f1", "r"), ("f1", "w"), ("f2", "r")])),
+                          st.sets(st.sampled_from([("a", 2), ("b", 3), ("a", "2")]))),
+                min_size=1, max_size=20),
+       st.sampled_from([None, '[["f1"]]', '[["f1", "r", 1]]', '["f1"]', '[["f1", 2.5]]',
+                        '[["f1", true]]', '[["f1", null]]', '[["f1", "r"], []]']),
+       st.integers(0, 100), st.integers(30, 600), st.sampled_from(["jsonl", "csv"]))
+def test_multi_argument_predicates(tmp_path_factory, data, bad, at, block, fmt):
+    """Predicates of two arguments: JSON lists of lists (the template reader decodes
+    each distinct cell as the exact reader does), CSV columns ``p(a, b)``."""
+    module = multi_module()
+    if fmt == "jsonl":
+        lines = [json.dumps({"opened": sorted(map(list, o)), "link": sorted(map(list, k),
+                                                                            key=repr)})
+                 for o, k in data]
+        if bad is not None:
+            i = at % len(lines)
+            lines[i] = lines[i].replace('"opened": [', f'"opened": {bad[:-1]}, ', 1) \
+                if bad != '[["f1", "r"], []]' else lines[i].replace(
+                    '"opened": [', '"opened": [["f1", "r"], [], ', 1)
+    else:
+        cols = [("opened", ("f1", "r")), ("opened", ("f1", "w")), ("link", ("a", 2)),
+                ("link", ("b", 3))]
+        lines = ["opened(f1, r),opened(f1, w),link(a, 2),link(b, 3)"]
+        lines += [",".join(str(v in (o if n == "opened" else k)).lower() for n, v in cols)
+                  for o, k in data]
+    path = tmp_path_factory.mktemp("m") / f"trace.{fmt}"
+    path.write_text("\n".join(lines) + "\n")
+    note(path.read_text())
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    fast = outcome(lambda: columnar.check_file(module, str(path), fmt, str(path),
+                                               block_bytes=block))
+    assert fast == exact
+
+
+def test_multi_argument_lists_take_the_fast_path(tmp_path, monkeypatch):
+    module = multi_module()
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join(json.dumps({"opened": [["f1", "r"]] if i == 7 else [["f2", "r"]],
+                                        "link": [["a", 2], ["b", 3]]}) + "\n"
+                            for i in range(50)))
+    _without_pyarrow_json(monkeypatch)
+    r = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=400)
+    assert [(p.name, p.step) for p in r.properties] == [("OPEN", 7), ("TWO", 0)]
+
+
+def test_every_template_mutation(tmp_path, module):
+    """Each mutation above, at the first line of a block and inside one."""
+    base = [json.dumps({"time": i / 4, "p": i % 4 != 1, "x": [0.5, 2, -1.25][i % 3],
+                        "at": [["a"], [3, "b"], []][i % 3]}) for i in range(12)]
+    for mutation in TEMPLATE_MUTATIONS:
+        for i in (0, 5):
+            lines = list(base)
+            lines[i] = mutate(lines[i], mutation)
+            path = tmp_path / "trace.jsonl"
+            path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+            exact = outcome(lambda path=path: run_check(
+                module, read_trace(str(path), Schema.of_module(module)), str(path)))
+            for block in (150, 1 << 20):
+                fast = outcome(lambda path=path, block=block: columnar.check_file(
+                    module, str(path), "jsonl", str(path), block_bytes=block))
+                assert fast == exact, (mutation, i, block)
+
+
+JSON_NUMBER = re.compile(r"-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?")
+
+
+def _floats_are_json(texts):
+    """columnar.floats_are_json over ``texts``, given only what Arrow's cast accepts
+    (as in the reader), or None when the cast refuses one of them."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    arr = pa.array(texts, pa.string())
+    try:
+        floats = pc.cast(arr, pa.float64()).to_pylist()
+    except pa.ArrowInvalid:
+        return None
+    data = b"".join(t.encode() for t in texts)
+    offsets = np.cumsum([0] + [len(t.encode()) for t in texts])
+    return columnar.floats_are_json(np.frombuffer(data, dtype=np.uint8), offsets), floats
+
+
+@settings(max_examples=examples(1))
+@given(st.lists(st.text("0123456789-+.eEinfaxd ", max_size=7), min_size=1, max_size=4))
+def test_floats_are_json_is_the_json_number_grammar(texts):
+    """The fast check of the template reader (numbers Arrow accepts, narrowed to
+    JSON's) accepts exactly JSON's numbers, and their floats are Python's."""
+    json_ok = all(JSON_NUMBER.fullmatch(t) for t in texts)
+    got = _floats_are_json(texts)
+    if got is None:
+        assert not json_ok  # every JSON number is one Arrow reads
+        return
+    ok, floats = got
+    assert ok == json_ok
+    if ok:
+        assert floats == [float(json.loads(t)) for t in texts]
+
+
+def test_floats_are_json_cases():
+    for good in ["0", "-0", "10", "1.5", "-0.25e-3", "1E+05", "0e5", "123456789012345678901"]:
+        assert _floats_are_json([good, "7"])[0], good
+    for bad in ["01", "-01", "+1", ".5", "1.", "-.5", "1.e5", "inf", "nan", "Infinity", "00"]:
+        got = _floats_are_json(["7", bad, "8"])
+        assert got is None or not got[0], bad
+
+
+@pytest.mark.parametrize("cell", ["[3.0]", "[2.5]", "[1e20]", "[12345678901234567890]", "[null]",
+                                  '["3"]', "[3, 1]", "[true]", "[-9223372036854775809]"])
+def test_number_lists(tmp_path, cell):
+    """Predicate lists of numbers only (pyarrow types them numbers): floats, nulls
+    and integers beyond int64 are errors of the exact reader, not values."""
+    module = load_spec_text("property A = not at(3)\nproperty B = once at(1)", "n.rv")
+    path = tmp_path / "t.jsonl"
+    for first in ('{"at": [1]}', '{"at":[1]}'):  # with and without the template
+        path.write_text(f'{first}\n{{"at": {cell}}}\n{{"at": []}}\n')
+        exact = outcome(lambda: run_check(module, read_trace(str(path),
+                                                             Schema.of_module(module)),
+                                          str(path)))
+        fast = outcome(lambda: columnar.check_file(module, str(path), "jsonl", str(path)))
+        assert fast == exact, cell
+
+
+@pytest.mark.parametrize("fmt,text", [("jsonl", '{"x": 1}\n\ufeff{"x": 2}\n{"x": 3}\n'),
+                                      ("csv", "x\n1\n\ufeff2\n3\n")])
+def test_a_byte_order_mark_inside_the_file(tmp_path, fmt, text):
+    """pyarrow skips a byte-order mark at the start of what it parses: one that starts
+    a block in the middle of the file is the exact reader's error, not skipped."""
+    module = load_spec_text("property A = x < 5", "b.rv")
+    path = tmp_path / f"t.{fmt}"
+    path.write_text(text, encoding="utf-8")
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    assert exact[0] == "error"
+    for block in range(1, len(text.encode()) + 1):
+        assert outcome(lambda block=block: columnar.check_file(
+            module, str(path), fmt, str(path), block_bytes=block)) == exact
+
+
+def test_template_keys_are_decoded_as_the_exact_reader_does(tmp_path, module):
+    """A raw tab in a key is invalid JSON: on every line of a block, not one template."""
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join('{"time": ' + str(i) + ', "p": true, "x": 0, "at(\tb)": true}\n'
+                            for i in range(5)))
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    assert exact[0] == "error"
+    assert outcome(lambda: columnar.check_file(module, str(path), "jsonl", str(path))) == exact
