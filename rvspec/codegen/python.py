@@ -166,7 +166,7 @@ class ModuleGenerator:
     def generate(self) -> str:
         w = self.w
         self._header()
-        w.raw(runtime_source())
+        at = len(w.lines)
         w.line()
         self._constants()
         self._scopes()
@@ -174,6 +174,10 @@ class ModuleGenerator:
             c.emit_module(w)
         w.line()
         self._monitor_class()
+        # the runtime goes above the generated code, only the part of it that code names
+        runtime = runtime_source("\n".join(w.lines[at:])).rstrip("\n").split("\n")
+        w.lines[at:at] = runtime
+        w.line_map[:] = [(line + len(runtime) if line > at else line, spec) for line, spec in w.line_map]
         w.line()
         w.line("# (line of this module, line of the spec) for the code generated from spec text")
         w.line(f"LINE_MAP = {tuple(w.line_map)!r}")

@@ -1,9 +1,15 @@
-"""The runtime every generated monitor module carries, copied in verbatim.
+"""The runtime generated monitor modules carry, copied in verbatim: each module
+the part of it that its generated code uses.
 
 This file is real, importable Python so that it is linted and tested like the
 rest of rvspec, but it must stay self-contained: the standard library and
-numpy only, never rvspec. Code generation pastes it between the generated
-header and the generated ``Monitor`` class.
+numpy only, never rvspec. Code generation pastes the definitions a module needs
+between the generated header and the generated ``Monitor`` class
+(``runtime_source(generated)``, as lark's standalone generator carries only the
+parts of lark a parser uses). A definition is needed when the generated code
+names it, or a needed definition does: so a module without quantifiers carries
+none of ``_Quant``/``_FastQuant``/``_MemoQuant``, one without bounded operators
+no ``_Window``, one without a batch of windows none of their batch kernels.
 """
 
 # --- rvspec runtime begins ---
@@ -1398,15 +1404,73 @@ def _c_since_window(a, b, clock, lo, hi, history):
 # --- rvspec runtime ends ---
 
 
-def runtime_source() -> str:
-    """The text pasted into generated modules."""
+MARK_BEGIN = "# --- rvspec runtime begins ---"
+MARK_END = "# --- rvspec runtime ends ---"
+
+
+_UNITS = []  # filled once by _units()
+
+
+def _units():
+    """The runtime as top-level definitions, in file order: (names it defines, runtime names
+    it reads, its text with the comments above it), and a pattern finding runtime names."""
+    if _UNITS:
+        return _UNITS[0]
+    import ast
     import inspect
+    import re
     import sys
 
     text = inspect.getsource(sys.modules[__name__])
-    begin = text.index("# --- rvspec runtime begins ---")
-    end = text.index("# --- rvspec runtime ends ---") + len("# --- rvspec runtime ends ---")
-    return text[begin:end] + "\n"
+    begin = text.index(MARK_BEGIN) + len(MARK_BEGIN)
+    end = text.index(MARK_END)
+    body = text[begin:end]
+    tree = ast.parse(body)
+    lines = body.split("\n")
+    defined = []
+    for node in tree.body:
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            names = {a.asname or a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.FunctionDef | ast.ClassDef):
+            names = {node.name}
+        elif isinstance(node, ast.Assign | ast.AnnAssign):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names = {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
+        else:  # pragma: no cover - the runtime holds definitions only
+            raise TypeError(f"runtime line {node.lineno}: not a definition")
+        defined.append((node, frozenset(names)))
+    every = frozenset().union(*(names for _, names in defined))
+    units = []
+    start = 0  # each unit takes the blank and comment lines above it
+    for node, names in defined:
+        reads = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} & every
+        stop = node.end_lineno
+        units.append((names, frozenset(reads - names), "\n".join(lines[start:stop])))
+        start = stop
+    pattern = re.compile(r"\b(?:" + "|".join(sorted(map(re.escape, every), key=len, reverse=True)) + r")\b")
+    _UNITS.append((units, pattern))
+    return _UNITS[0]
+
+
+def runtime_source(generated: str | None = None) -> str:
+    """The runtime text for a module whose generated code is `generated`: the definitions it
+    names and those they need, in file order (the whole runtime when `generated` is None).
+    `MonitorInputError` is always there: it is the module's error type, caught by callers."""
+    units, pattern = _units()
+    if generated is None:
+        needed = None
+    else:
+        needed = set(pattern.findall(generated)) | {"MonitorInputError"}
+        by_name = {n: reads for names, reads, _ in units for n in names}
+        todo = list(needed)
+        while todo:
+            for n in by_name[todo.pop()]:
+                if n not in needed:
+                    needed.add(n)
+                    todo.append(n)
+    parts = [MARK_BEGIN]
+    parts += [text for names, _, text in units if needed is None or names & needed]
+    return "\n".join(parts).rstrip("\n") + "\n\n" + MARK_END + "\n"
 
 
 _ = _math  # kept for generated code (abs, inf)

@@ -238,11 +238,23 @@ def test_issue_8_cases(formula, trace):
     check_every_step(f"property P = {formula}\n", trace)
 
 
+def _set(module, cls: str, **values) -> None:
+    """Set class attributes of a runtime class the module carries. A module carries only
+    the runtime its code names: one whose quantifiers were simplified away has no
+    ``_Quant``, and then no path for the setting to change (a module whose code reads
+    ``_Quant.exhaustive`` carries ``_Quant``: tests/codegen/test_runtime_split.py)."""
+    target = getattr(module, cls, None)
+    if target is None:
+        return
+    for name, value in values.items():
+        setattr(target, name, value)
+
+
 def exhaustive_module(text: str):
     """The same spec compiled with the skipping turned off: every seen value
     and the unseen values' state evaluated every step, nothing forgotten."""
     module = load_source(compile_source(text, "fo.rv"))
-    module._Quant.exhaustive = True
+    _set(module, "_Quant", exhaustive=True)
     return module
 
 
@@ -250,7 +262,7 @@ def generic_module(text: str):
     """The same spec compiled without the generated fast path (``fast_ok``):
     every quantifier a generic ``_Quant``, the skipping rule still on."""
     module = load_source(compile_source(text, "fo.rv"))
-    module._FastQuant.enabled = False
+    _set(module, "_FastQuant", enabled=False)
     return module
 
 
@@ -258,7 +270,7 @@ def fast_module(text: str):
     """The same spec with the generated fast path but without the memoised
     bindings (``_MemoQuant``): each binding's step worked out every time."""
     module = load_source(compile_source(text, "fo.rv"))
-    module._MemoQuant.enabled = False
+    _set(module, "_MemoQuant", enabled=False)
     return module
 
 
@@ -268,9 +280,7 @@ def churned_memo_module(text: str):
     back to the fast path when more than half the lookups since the last
     review missed (``_MemoQuant.room``, ``window``, ``most_missed``)."""
     module = load_source(compile_source(text, "fo.rv"))
-    module._MemoQuant.room = 2
-    module._MemoQuant.window = 2
-    module._MemoQuant.most_missed = 2
+    _set(module, "_MemoQuant", room=2, window=2, most_missed=2)
     return module
 
 
