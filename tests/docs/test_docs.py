@@ -7,7 +7,8 @@ writers):
   one on the next line), run in order with bash in one scratch directory per document, which
   holds links to the checkout's ``specs/``, ``scenarios/``, ``tests/``, ``bench/``, ``docs/``
   and ``grammar/``. Every other line is expected output: each must appear, in order, in the
-  command's output (stdout and stderr), ``...`` inside a line matching anything. A command
+  command's stdout or in its stderr (each stream in order on its own), ``...`` inside a line
+  matching anything. A command
   must exit with status 0, or with N when its output lines include ``[exit status N]``.
 * ```` ```rv ````: a spec; it must compile. ```` ```json ```` (one JSON value, or JSON Lines)
   and ```` ```yaml ```` must parse; ```` ```python ```` must be valid Python.
@@ -180,18 +181,23 @@ def shorten(command: str) -> str:
     return command
 
 
-def matches(expected: list[str], output: str) -> str | None:
-    """None when every expected line appears in order in `output`, else the first missing."""
-    out_lines = [ln.rstrip() for ln in output.splitlines()]
-    k = 0
+def matches(expected: list[str], *outputs: str) -> str | None:
+    """None when every expected line appears in order in the outputs, else the first missing.
+
+    Each output (stdout, stderr) is searched in order on its own, since how the two interleave
+    in a terminal depends on buffering: an expected line is looked for after the last line
+    matched in stdout, else after the last one matched in stderr."""
+    streams = [[ln.rstrip() for ln in out.splitlines()] for out in outputs]
+    cursors = [0] * len(streams)
     for want in expected:
-        parts = [p for p in want.strip().split("...")]
-        pattern = re.compile(".*".join(re.escape(p) for p in parts))
-        while k < len(out_lines) and not pattern.search(out_lines[k]):
-            k += 1
-        if k == len(out_lines):
+        pattern = re.compile(".*".join(re.escape(p) for p in want.strip().split("...")))
+        for n, lines in enumerate(streams):
+            k = next((k for k in range(cursors[n], len(lines)) if pattern.search(lines[k])), None)
+            if k is not None:
+                cursors[n] = k + 1
+                break
+        else:
             return want
-        k += 1
     return None
 
 
@@ -233,7 +239,7 @@ def run_document(doc: Path, workdir: Path, path_env: str, deep: bool) -> int:
             where = f"{doc.relative_to(ROOT)}:{cmd.line}: $ {text}"
             assert proc.returncode == cmd.status, (
                 f"{where}\nexit status {proc.returncode}, the doc says {cmd.status}\n{output}")
-            missing = matches(cmd.expected, output)
+            missing = matches(cmd.expected, proc.stdout, proc.stderr)
             assert missing is None, f"{where}\nexpected output line not found: {missing!r}\n{output}"
             ran += 1
     return ran
@@ -283,6 +289,9 @@ def test_convention_parsing():
     assert shorten("rvspec check a.rv --trace t") == "rvspec check a.rv --trace t"
     assert matches(["a ... c", "d"], "x a b c\nd\n") is None
     assert matches(["d", "a"], "a\nd\n") == "a"
+    assert matches(["out", "warning"], "out\n", "warning\n") is None
+    assert matches(["warning", "out"], "out\n", "warning\n") is None
+    assert matches(["b", "a"], "a\nb\n", "") == "a"
 
 
 # --------------------------------------------------------------------------- blocks
