@@ -759,7 +759,7 @@ def test_the_nearest_goal_delivery_visits_both_branches():
 
 def test_the_default_goal_choice_is_the_documented_one():
     """The default is one constant (the one line to change); a scenario without the key gets
-    it, and docs/scenario.md and the README name the same one."""
+    it, and docs/scenario.md and docs/navigation.md name the same one."""
     from rvspec.nav.model.scenario import GOAL_CHOICE_DEFAULT, PlannerSpec, parse_scenario
 
     data = yaml.safe_load(DELIVERY.read_text())
@@ -770,7 +770,8 @@ def test_the_default_goal_choice_is_the_documented_one():
     root = DELIVERY.parents[1]
     docs = (root / "docs" / "scenario.md").read_text()
     assert f"| `goal_choice` | `{GOAL_CHOICE_DEFAULT}` |" in docs
-    assert f"by default (`planner.goal_choice: {GOAL_CHOICE_DEFAULT}`)" in (root / "README.md").read_text()
+    navigation = (root / "docs" / "navigation.md").read_text()
+    assert f"by default (`planner.goal_choice: {GOAL_CHOICE_DEFAULT}`)" in navigation
 
 
 @pytest.mark.parametrize("given, message", [
