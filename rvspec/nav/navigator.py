@@ -8,7 +8,8 @@
 The mission layer (`mission.MissionLayer`) names the next location, the route layer
 (`routes.RouteLayer`) the sub-goal and the point to steer to, the trajectory layer
 (`dwa.TrajectoryPlanner`) the velocity command. `NavMap` is what every robot shares: the map,
-the graph, the route planner, the distance fields and the traffic reservations.
+the graph, the route planner, the distance fields, the traffic reservations and the traffic
+schedule (`schedule.Schedule`: every robot's itinerary and one priority order over the robots).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from rvspec.nav.model.scenario import RobotSpec, Scenario
 from rvspec.nav.model.world import DistanceField, World
 from rvspec.nav.monitors import MissionMonitor, RouteMonitor, SafetyMonitor
 from rvspec.nav.route.routes import RouteLayer, RoutePlanner
+from rvspec.nav.route.schedule import Schedule, check_assumptions
 from rvspec.nav.route.traffic import Reservations, narrow_edges
 from rvspec.nav.trajectory.dwa import Decision, TrajectoryPlanner
 from rvspec.nav.trajectory.labelling import MovingObstacles, OtherRobot
@@ -93,10 +95,14 @@ class NavMap:
         # corridors between halls): taken one way at a time, as doors are
         self.narrow_edges = narrow_edges(world, scenario.graph.edges, self.doors, radius, self.planner.safety_margin)
         self.reservations = Reservations()
+        # the order in which robots take their turns (docs/traffic.md)
+        self.schedule = Schedule(tuple(r.name for r in scenario.robots), self.queue_spacing)
         # (door, side, node before it) -> whether that node is the door's bay (RouteLayer.waits_back)
         self.bays: dict[tuple[str, int, str], bool] = {}
         self._fields: dict[str, DistanceField] = {}
         self._open_ways: dict[tuple, bool] = {}
+        # the scenario must meet what the schedule's liveness argument assumes
+        check_assumptions(scenario, self)
 
     def field(self, node: str, point: tuple[float, float] | None = None) -> DistanceField:
         """The geodesic distance field to a graph node, or to `point` under the name `node`
@@ -173,7 +179,7 @@ class Navigator:
         self.mission = MissionLayer(MissionMonitor(mission_module, spec.mission),
                                     make_chooser(goal_choice, rng), emit,
                                     make_leg_times(scenario.planner.leg_cost, goal_choice, navmap, spec.max_speed))
-        self.route = RouteLayer(navmap, spec.name, spec.radius, emit)
+        self.route = RouteLayer(navmap, spec.name, spec.radius, emit, spec.max_speed)
         self.stuck_time = scenario.planner.stuck_time
         self.inside: set[str] = set()
         self.reached: list[str] = []
@@ -191,6 +197,7 @@ class Navigator:
         """The command for this control step, from the robot's pose and what it is told of
         the other robots (their decided commands, for those that already chose this step)."""
         route = self.route
+        route.now = now
         goal = self.mission.next_goal(lambda: self._here(pose), self.map.routes.cost, now)
         if goal != route.goal:
             if goal is None:
@@ -206,6 +213,7 @@ class Navigator:
             route.changed = False
             self._reset_progress(now)
         target = route.target(pose.x, pose.y)
+        route.publish(pose.x, pose.y)
         if target is None:
             # at the goal location while the mission monitor has not yet moved on (or done)
             node = goal if goal is not None else self.map.nearest_node(pose.x, pose.y)
@@ -253,6 +261,7 @@ class Navigator:
         if goal is not None and goal in self.inside and (not self.reached or self.reached[-1] != goal):
             self.reached.append(goal)
             self.last_reached_time = now
+            self.map.schedule.reached(self.name, now)
             self.emit("reached", location=goal)
         return state
 

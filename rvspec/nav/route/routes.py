@@ -1,7 +1,7 @@
 """The route layer: simple paths over the connectivity graph, shortest first, checked by the
 route monitor; the first route the monitor accepts gives the robot its sub-goals
 (`RoutePlanner`), followed and passed door by door and narrow edge by narrow edge, taking turns
-through `traffic.Reservations` (`RouteLayer`)."""
+through `traffic.Reservations` in the order of the shared `schedule.Schedule` (`RouteLayer`)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import numpy as np
 
 from rvspec.nav.model.scenario import GraphSpec
 from rvspec.nav.model.world import Door
+from rvspec.nav.route.schedule import DOOR, EDGE, NODE, WAIT, Conflict, Itinerary, Slot
 from rvspec.nav.route.traffic import edge_key
 
 
@@ -94,10 +95,19 @@ class RouteLayer:
     steers to now, or None at the end of the route.
     """
 
-    def __init__(self, navmap, name: str, radius: float, emit):
+    def __init__(self, navmap, name: str, radius: float, emit, max_speed: float = 1.0):
         self.map = navmap
         self.name = name
         self.emit = emit
+        self.now = 0.0  # the time of the control step (set by the navigator)
+        # the speed the itinerary's windows are worked out with: measured over the routes
+        # driven (length over time, waits and detours included), from half the top speed
+        self.max_speed = max_speed
+        self.speed = 0.5 * max_speed
+        self._leg: tuple[float, float] | None = None  # (start time, route length) of the route
+        self.wait_at: tuple[float, float] | None = None  # the waiting place while waiting
+        self.wait_until = 0.0  # when the wait is expected to end (the blockers' windows)
+        self._conflicts: set[tuple[str, str]] = set()  # (robot yielded to, resource) reported
         spec = navmap.planner
         self.door_offset = radius + spec.safety_margin + navmap.door_clearance
         self.footprint = radius + spec.safety_margin  # the robot with its margin
@@ -129,6 +139,7 @@ class RouteLayer:
             return False
         self.leg_monitor = self.map.route_monitor.fresh()
         self.set_route(route, "goal")
+        self._leg = (self.now, self.map.routes.length(route))
         return True
 
     def set_route(self, route: list[str], reason: str, index: int = 0) -> None:
@@ -162,6 +173,7 @@ class RouteLayer:
                 self.emit("violation", layer="route", properties=bad, node=node)
             if self.index + 1 >= len(self.route):
                 self.route = []  # the goal location itself; the mission layer moves on
+                self._measure_speed()
                 break
             self.index += 1
             self.changed = True
@@ -179,6 +191,7 @@ class RouteLayer:
                 turn = self._bay_turn(x, y)
             if turn is not None:
                 return turn
+            self.wait_at = None
             return node, self.map.nodes[node], self.map.waypoint_radius
         if self.passage is None or self.passage[0] != node:
             self.passage = (node, self._approach_side(x, y, door), 0)
@@ -196,12 +209,15 @@ class RouteLayer:
         place = 0
         wait = ()  # the wait point, once looked up
         if not holds and near and phase == 0:
-            # first come, first served: only the head of the door's queue may claim it
+            # in the schedule's order: the robot may claim when no robot queued for the door
+            # outranks it and no itinerary of a robot that does conflicts with the claim
             place = res.line_up(node, self.name)
-            if place == 0 and res.claim(section, self.name, (node, side)):
+            turn = self._turn(node, {d: (node, side) for d in section})
+            if turn and res.claim(section, self.name, (node, side)):
                 holds = True
                 res.leave(self.name)
-            elif (place > 0 and res.held_going(node, (node, side), self.name)
+                self._conflicts.clear()
+            elif (not turn and res.held_going(node, (node, side), self.name)
                   and (wait := self._wait_point(door, side, place)) is None
                   and res.claim(section, self.name, (node, side))):
                 # No place to wait off the lanes: waiting here would stand in the way of the
@@ -214,13 +230,16 @@ class RouteLayer:
         self.waiting = phase == 0 and not holds and near
         if self.waiting:
             self._clear(None)
-            if wait == ():
-                wait = self._wait_point(door, side, place)
+            if wait == () or wait is not None:
+                wait = self._free_wait_point(door, side, place)
             if wait is None:
                 self.waiting = "here"
+                self.wait_at = (x, y)
                 return f"{node}{side:+d}@wait", (x, y), 0.0
             self.waiting = "back"
+            self.wait_at = wait
             return _wait_name(wait), wait, 0.0
+        self.wait_at = None
         # Steered to one point after another, the trajectory layer slows for each as for a
         # stop (its goal term scores where a rollout ends), which made every door a crawl
         # through two points 4.5 dm apart. So a robot holding the door that can go straight
@@ -245,6 +264,114 @@ class RouteLayer:
         side = side if phase == 0 else -side
         return (f"{node}{side:+d}@{self.door_offset:.6g}", door.side_point(side, self.door_offset),
                 self.map.door_point_radius)
+
+    # --- the schedule ----------------------------------------------------------------
+
+    def _turn(self, first: str, ways: dict[str, tuple]) -> bool:
+        """Whether it is this robot's turn to claim `ways` (resource -> way through), queued
+        for at `first`: no robot queued there outranks it, and no robot that outranks it has
+        an itinerary through one of the resources another way within the claim's window
+        (the conflicts are reported; the robot waits, its itinerary re-planned around them)."""
+        sch, res = self.map.schedule, self.map.reservations
+        if any(sch.outranks(r, self.name) for r in res.queue.get(first, ())):
+            return False
+        found = sch.blockers(self.name, ways, self.now, self.now + self._pass_time(ways))
+        if found:
+            self._report(found)
+            return False
+        return True
+
+    def _pass_time(self, ways) -> float:
+        """How long this robot expects to hold `ways` from now: to the end of its last
+        window on them, at least the way into a door and out again at its speed."""
+        least = 2 * self.map.door_claim_distance / self.speed
+        it = self.map.schedule.itineraries.get(self.name)
+        ends = [s.end for s in it.slots if s.resource in ways] if it is not None else []
+        return max([least] + [e - self.now for e in ends])
+
+    def _report(self, found: list[Conflict]) -> None:
+        """`conflict` and `negotiation` events for conflicts not reported since the robot's
+        last claim; the expected end of the wait."""
+        self.wait_until = max(c.theirs[1] for c in found)
+        for c in found:
+            key = (c.over, c.resource)
+            if key in self._conflicts:
+                continue
+            self._conflicts.add(key)
+            self.emit("conflict", resource=c.resource, over=c.over,
+                      window=[round(t, 2) for t in c.window], theirs=[round(t, 2) for t in c.theirs])
+            self.emit("negotiation", outcome="wait", yields_to=c.over, resource=c.resource,
+                      until=round(c.theirs[1], 2), ranking=self.map.schedule.ranking())
+
+    def _free_wait_point(self, door, side: int, place: int) -> tuple[float, float] | None:
+        """The wait point for `place` in `door`'s queue, or the next ones out (up to two
+        more) if another robot already waits there: waiting places are resources too (two
+        queues can share a spot, as at a hub between passages)."""
+        first = self._wait_point(door, side, place)
+        point = first
+        for k in range(place + 1, place + 3):
+            if point is None or self.map.schedule.waiting_place_taken(self.name, point, self.now) is None:
+                break
+            point = self._wait_point(door, side, k)
+        if point is None or self.map.schedule.waiting_place_taken(self.name, point, self.now) is not None:
+            return first
+        return point
+
+    def _measure_speed(self) -> None:
+        """At the end of a route: the speed it was driven at (length over time) averaged in."""
+        if self._leg is None:
+            return
+        start, length = self._leg
+        self._leg = None
+        if self.now > start and length > 0:
+            driven = min(self.max_speed, max(0.1 * self.max_speed, length / (self.now - start)))
+            self.speed = 0.5 * (self.speed + driven)
+
+    def itinerary(self, x: float, y: float) -> Itinerary:
+        """What this robot expects to hold from now on: its waiting place while it waits,
+        then every node, door (tagged as its section is claimed) and narrow edge of the rest
+        of its route, each with a window from the straight distances at its measured speed;
+        a door's or edge's window opens the claim distance before it and closes once the
+        robot is that far past (the clearing)."""
+        m, now, speed = self.map, self.now, self.speed
+        lead = m.door_claim_distance / speed
+        slots = []
+        t = now
+        if self.waiting and self.wait_at is not None:
+            t = max(now + lead, self.wait_until)
+            slots.append(Slot(_wait_name(self.wait_at), WAIT, None, now, t, self.wait_at))
+        pos = (x, y)
+        tag = None  # the way of the door section the route is in
+        for i in range(self.index, len(self.route)):
+            node = self.route[i]
+            at = m.nodes[node]
+            arrive = t + math.dist(pos, at) / speed
+            prev = self.route[i - 1] if i > 0 else None
+            if prev is not None and frozenset((prev, node)) in m.narrow_edges:
+                slots.append(Slot(edge_key(prev, node), EDGE, (prev, node), t - lead, arrive + lead))
+            door = m.doors.get(node)
+            if door is not None:
+                if tag is None or prev not in m.doors or frozenset((prev, node)) not in m.narrow:
+                    if i == self.index and self.passage is not None and self.passage[0] == node:
+                        side = self.passage[1]
+                    else:
+                        side = self._approach_side(*pos, door, i)
+                    tag = (node, side)
+                slots.append(Slot(node, DOOR, tag, arrive - lead, arrive + lead))
+            else:
+                tag = None
+                slots.append(Slot(node, NODE, None, arrive, arrive))
+            t, pos = arrive, at
+        return Itinerary(self.name, tuple(slots), now, self.goal if self.route else None)
+
+    def publish(self, x: float, y: float) -> None:
+        """Put this robot's itinerary in the shared schedule; a `schedule` event when its
+        resources changed (a new route, a sub-goal passed, a wait begun or over)."""
+        it = self.itinerary(x, y)
+        if self.map.schedule.publish(it):
+            self.emit("schedule", goal=it.ends_at, speed=round(self.speed, 3),
+                      itinerary=[[s.resource, s.kind, round(s.start, 1), round(s.end, 1)] for s in it.slots],
+                      waiting=None if not self.waiting else [round(c, 2) for c in self.wait_at or ()])
 
     def _straight_through(self, x: float, y: float, door, side: int, exit_point) -> bool:
         """Whether the robot, in front of `door` on its `side` within the claim distance, has
@@ -321,16 +448,19 @@ class RouteLayer:
         if not near:
             return None
         place = res.line_up(first, self.name)
-        if place == 0 and res.claim_ways(ways, self.name):
+        if self._turn(first, ways) and res.claim_ways(ways, self.name):
             res.leave(self.name)
+            self._conflicts.clear()
             return None
         self._clear(None)
         # wait as for a door at the entry whose far side is the passage
-        wait = self._wait_point(self._mouth(run[0][0], run[0][1]), -1, place)
+        wait = self._free_wait_point(self._mouth(run[0][0], run[0][1]), -1, place)
         if wait is None:
             self.waiting = "here"
+            self.wait_at = (x, y)
             return f"{first}@wait", (x, y), 0.0
         self.waiting = "back"
+        self.wait_at = wait
         return _wait_name(wait), wait, 0.0
 
     def _mouth(self, entry: str, beyond: str) -> Door:
@@ -394,15 +524,19 @@ class RouteLayer:
         # robot crossing behind another that is not in the door yet pushes it past the door
         # (its holding copy leaves the one ahead nothing admissible but to drive on), which
         # then goes round the whole loop. So a robot crosses only behind robots already in it.
-        if place == 0 and not res.before(section, self.name) and res.claim(section, self.name, (name, side)):
+        if self._turn(name, {d: (name, side) for d in section}) and not res.before(section, self.name) \
+                and res.claim(section, self.name, (name, side)):
             res.leave(self.name)
+            self._conflicts.clear()
             return None
         self._clear(None)
-        wait = self._wait_point(self._mouth(self.sub_goal, name), -1, place)
+        wait = self._free_wait_point(self._mouth(self.sub_goal, name), -1, place)
         if wait is None:
             self.waiting = "here"
+            self.wait_at = (x, y)
             return f"{name}@bay", (x, y), 0.0
         self.waiting = "back"
+        self.wait_at = wait
         return _wait_name(wait), wait, 0.0
 
     def section(self, index: int | None = None) -> tuple[str, ...]:
@@ -591,6 +725,10 @@ class RouteLayer:
         if first is not None and res.others_waiting(first, self.name):
             gone += res.release_all(self.name)
             res.let_next_go(first, self.name)
+            # ... and in the schedule's order too: right after the robot it lets go first
+            head = res.queue[first][0]
+            if head != self.name:
+                self.map.schedule.defer(self.name, head)
         if gone:
             self.emit("give_way", released=gone)
         return gone
@@ -606,9 +744,11 @@ class RouteLayer:
             return False
         res = self.map.reservations
         ways = {edge_key(a, b): (a, b) for a, b in run}
-        if not res.opposed(ways, self.name):
-            return False
         if math.dist((x, y), self.map.nodes[run[0][0]]) > self.map.door_release_distance:
+            return False
+        blockers = [] if res.opposed(ways, self.name) else \
+            self.map.schedule.blockers(self.name, ways, now, now + self._pass_time(ways))
+        if not res.opposed(ways, self.name) and not blockers:
             return False
         self.avoid = {e: t for e, t in self.avoid.items() if t > now}
         for a, b in run:
@@ -623,6 +763,9 @@ class RouteLayer:
                     return False
                 if not self.turns_back_at_a_door(path) and self.map.route_monitor.accepts(path[1:], self.leg_monitor):
                     self.set_route(list(path), "traffic", index=1)
+                    if blockers:
+                        self.emit("negotiation", outcome="detour", yields_to=sorted({c.over for c in blockers}),
+                                  resources=sorted({c.resource for c in blockers}))
                     return True
         except (nx.NetworkXNoPath, nx.NodeNotFound):
             return False
