@@ -273,7 +273,10 @@ def lint(specs):
 @click.option("--mcap", "mcap_path", metavar="FILE", type=click.Path(dir_okay=False),
               help="Also write the run as MCAP (ROS 2 messages: poses, velocities, goals, "
               "verdicts; needs rvspec[ros]).")
-def simulate(scenario, duration, out_dir, quiet, mcap_path):
+@click.option("--animate", "animate_path", metavar="FILE.gif", type=click.Path(dir_okay=False),
+              help="Also write an animation of the run: the robots moving, and who waits where "
+              "for which door or passage.")
+def simulate(scenario, duration, out_dir, quiet, mcap_path, animate_path):
     """Run a multi-robot SCENARIO (YAML); write trajectories, events, metrics, picture."""
     from rvspec.nav.sim.simulate import run_scenario
 
@@ -284,6 +287,8 @@ def simulate(scenario, duration, out_dir, quiet, mcap_path):
         Path(out_dir).mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise RvspecError(f"cannot create the output directory: {e.strerror}", out_dir) from None
+    if animate_path is not None and Path(animate_path).suffix.lower() != ".gif":
+        raise click.BadParameter(f"write the animation as .gif, got {animate_path}", param_hint="--animate")
     recorders = []
     if mcap_path is not None:
         from rvspec.nav.sim.mcap_log import McapRecorder
@@ -296,7 +301,7 @@ def simulate(scenario, duration, out_dir, quiet, mcap_path):
             raise RvspecError(f"cannot write the MCAP file: {e.strerror}", mcap_path) from None
     try:
         metrics = run_scenario(scenario, duration=duration, out_dir=out_dir,
-                               progress=not quiet, recorders=recorders)
+                               progress=not quiet, recorders=recorders, animate=animate_path)
     except BrokenPipeError:  # stderr (the progress) closed: not a problem with the results
         raise
     except OSError as e:  # the scenario's own files are reported as ScenarioErrors

@@ -190,6 +190,8 @@ class Navigator:
         self.yield_until = -1.0
         self.last_reached_time = 0.0  # when it last reached a new location (or started)
         self.target_name: str | None = None  # what the route layer had it steer to last step
+        self.wait_since: float | None = None  # when its current wait for a turn began
+        self.longest_wait = 0.0  # the longest it waited for a turn (at a waiting place or stopped)
 
     # --- the control loop --------------------------------------------------------------
 
@@ -214,6 +216,12 @@ class Navigator:
             self._reset_progress(now)
         target = route.target(pose.x, pose.y)
         route.publish(pose.x, pose.y)
+        if route.waiting:
+            if self.wait_since is None:
+                self.wait_since = now
+            self.longest_wait = max(self.longest_wait, now - self.wait_since)
+        else:
+            self.wait_since = None
         if target is None:
             # at the goal location while the mission monitor has not yet moved on (or done)
             node = goal if goal is not None else self.map.nearest_node(pose.x, pose.y)

@@ -106,6 +106,7 @@ class RouteLayer:
         self.speed = 0.5 * max_speed
         self._leg: tuple[float, float] | None = None  # (start time, route length) of the route
         self.wait_at: tuple[float, float] | None = None  # the waiting place while waiting
+        self._here = False  # whether wait_at is where it stopped (no place off the lanes)
         self.wait_until = 0.0  # when the wait is expected to end (the blockers' windows)
         self._conflicts: set[tuple[str, str]] = set()  # (robot yielded to, resource) reported
         spec = navmap.planner
@@ -149,6 +150,7 @@ class RouteLayer:
         self.changed = True
         self.map.reservations.release_all(self.name)
         self.clearing = None
+        self.wait_at, self._here = None, False
         if route:
             self.emit("route", reason=reason, goal=self.goal, route=route,
                       length=round(self.map.routes.length(route), 3))
@@ -191,7 +193,7 @@ class RouteLayer:
                 turn = self._bay_turn(x, y)
             if turn is not None:
                 return turn
-            self.wait_at = None
+            self.wait_at, self._here = None, False
             return node, self.map.nodes[node], self.map.waypoint_radius
         if self.passage is None or self.passage[0] != node:
             self.passage = (node, self._approach_side(x, y, door), 0)
@@ -233,13 +235,11 @@ class RouteLayer:
             if wait == () or wait is not None:
                 wait = self._free_wait_point(door, side, place)
             if wait is None:
-                self.waiting = "here"
-                self.wait_at = (x, y)
-                return f"{node}{side:+d}@wait", (x, y), 0.0
+                return self._wait_here(x, y, f"{node}{side:+d}@wait")
             self.waiting = "back"
-            self.wait_at = wait
+            self.wait_at, self._here = wait, False
             return _wait_name(wait), wait, 0.0
-        self.wait_at = None
+        self.wait_at, self._here = None, False
         # Steered to one point after another, the trajectory layer slows for each as for a
         # stop (its goal term scores where a rollout ends), which made every door a crawl
         # through two points 4.5 dm apart. So a robot holding the door that can go straight
@@ -302,6 +302,14 @@ class RouteLayer:
                       window=[round(t, 2) for t in c.window], theirs=[round(t, 2) for t in c.theirs])
             self.emit("negotiation", outcome="wait", yields_to=c.over, resource=c.resource,
                       until=round(c.theirs[1], 2), ranking=self.map.schedule.ranking())
+
+    def _wait_here(self, x: float, y: float, name: str) -> tuple[str, tuple[float, float], float]:
+        """Stop where it is (no place to wait off the lanes); its waiting place is where it
+        began to wait (it comes to rest a little farther on)."""
+        if not self._here:
+            self.wait_at, self._here = (x, y), True
+        self.waiting = "here"
+        return name, (x, y), 0.0
 
     def _free_wait_point(self, door, side: int, place: int) -> tuple[float, float] | None:
         """The wait point for `place` in `door`'s queue, or the next ones out (up to two
@@ -456,11 +464,9 @@ class RouteLayer:
         # wait as for a door at the entry whose far side is the passage
         wait = self._free_wait_point(self._mouth(run[0][0], run[0][1]), -1, place)
         if wait is None:
-            self.waiting = "here"
-            self.wait_at = (x, y)
-            return f"{first}@wait", (x, y), 0.0
+            return self._wait_here(x, y, f"{first}@wait")
         self.waiting = "back"
-        self.wait_at = wait
+        self.wait_at, self._here = wait, False
         return _wait_name(wait), wait, 0.0
 
     def _mouth(self, entry: str, beyond: str) -> Door:
@@ -532,11 +538,9 @@ class RouteLayer:
         self._clear(None)
         wait = self._free_wait_point(self._mouth(self.sub_goal, name), -1, place)
         if wait is None:
-            self.waiting = "here"
-            self.wait_at = (x, y)
-            return f"{name}@bay", (x, y), 0.0
+            return self._wait_here(x, y, f"{name}@bay")
         self.waiting = "back"
-        self.wait_at = wait
+        self.wait_at, self._here = wait, False
         return _wait_name(wait), wait, 0.0
 
     def section(self, index: int | None = None) -> tuple[str, ...]:

@@ -273,6 +273,7 @@ class Simulation:
                     "brake_steps": r.brake_steps,
                     "done": r.mission.done,
                     "longest_without_new_location": round(r.longest_without_progress, 3),
+                    "longest_wait": round(r.navigator.longest_wait, 3),
                     "stuck_events": sum(1 for e in self.events if e["robot"] == r.name and e["event"] == "stuck"),
                 }
                 for r in self.robots
@@ -307,14 +308,20 @@ class Simulation:
 
 
 def run_scenario(path, duration: float | None = None, out_dir="out", progress: bool = True,
-                 recorders=()) -> dict:
+                 recorders=(), animate: str | Path | None = None) -> dict:
     """Simulate a scenario file and write trajectories.csv, events.jsonl, metrics.json and
     trajectories.png to `out_dir`; returns the metrics. Deterministic for the scenario's seed.
-    `recorders`: extra objects with `record(StepRecord)` and `close()`."""
+    `recorders`: extra objects with `record(StepRecord)` and `close()`; `animate`: also write
+    the run's animation there (`animate.animate`: who waits where)."""
     scenario = load_scenario(path)
     start = time.perf_counter()
     sim = Simulation(scenario, recorders)
     sim.run(scenario.simulation.duration if duration is None else duration, progress=progress)
     wall = time.perf_counter() - start
-    return sim.write(out_dir, {"wall_time": round(wall, 3),
-                               "realtime_factor": round(sim.time / wall, 2) if wall > 0 else None})
+    metrics = sim.write(out_dir, {"wall_time": round(wall, 3),
+                                  "realtime_factor": round(sim.time / wall, 2) if wall > 0 else None})
+    if animate is not None:
+        from rvspec.nav.sim.animate import animate as write_animation
+
+        write_animation(sim, animate)
+    return metrics
