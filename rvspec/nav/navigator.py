@@ -95,8 +95,10 @@ class NavMap:
         # corridors between halls): taken one way at a time, as doors are
         self.narrow_edges = narrow_edges(world, scenario.graph.edges, self.doors, radius, self.planner.safety_margin)
         self.reservations = Reservations()
-        # the order in which robots take their turns (docs/traffic.md)
-        self.schedule = Schedule(tuple(r.name for r in scenario.robots), self.queue_spacing)
+        # the order in which robots take their turns (docs/traffic.md); a robot that has gone
+        # ten stuck times without a new location goes before the robots it outranks everywhere
+        self.schedule = Schedule(tuple(r.name for r in scenario.robots), self.queue_spacing,
+                                 urgent_after=10 * self.planner.stuck_time)
         # (door, side, node before it) -> whether that node is the door's bay (RouteLayer.waits_back)
         self.bays: dict[tuple[str, int, str], bool] = {}
         self._fields: dict[str, DistanceField] = {}

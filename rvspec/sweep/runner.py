@@ -388,44 +388,88 @@ def write_csv(path: Path, results: list[RunResult]) -> None:
     os.replace(tmp, path)
 
 
+def sweep_groups(results: list[RunResult]) -> list[tuple[str, list[RunResult]]]:
+    """The runs grouped by their swept values (every ``--set`` key but the seed), in the
+    order the values were given: (label such as ``planner.goal_choice=plan``, runs)."""
+    groups: dict[tuple, list[RunResult]] = {}
+    for r in results:
+        groups.setdefault(tuple(r.run.settings), []).append(r)
+    out = []
+    for settings, runs in groups.items():
+        label = ", ".join(f"{k}={format_value(v)}" for k, v in settings) or "all runs"
+        out.append((label, runs))
+    return out
+
+
 def plot_summary(path: Path, results: list[RunResult]) -> None:
-    """summary.png: per robot, the distributions over runs of rounds, minimum clearances
-    (to walls and to other robots), stalls (longest time without reaching a location, stuck
-    events) and steps spent braking."""
+    """summary.png: per robot, side by side for each combination of swept values (one colour
+    each), rounds as counts (a disc per rounds value, its area and number the runs that made
+    it), and the spread over runs of the minimum clearances (to walls and to other robots),
+    stalls (longest time without reaching a location, stuck events) and steps braking."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     ok = [r for r in results if r.metrics.get("robots")]
     robots = list(dict.fromkeys(n for r in ok for n in r.metrics["robots"]))
-    panels = [("rounds", "rounds completed"), ("min_wall_clearance", "min. clearance to walls"),
+    groups = [(label, [r for r in runs if r.metrics.get("robots")]) for label, runs in sweep_groups(results)]
+    groups = [(label, runs) for label, runs in groups if runs]
+    colours = [plt.get_cmap("tab10")(k % 10) for k in range(len(groups))]
+    width = 0.8 / max(1, len(groups))  # each group's share of a robot's slot
+    panels = [("rounds", "rounds completed (runs per value)"), ("min_wall_clearance", "min. clearance to walls"),
               ("min_robot_distance", "min. distance to other robots"),
               ("longest_without_reaching", "stall: longest time without\nreaching a location (s)"),
               ("stuck_events", "stall: 'stuck' events"), ("brake_steps", "steps braking")]
-    fig, grid = plt.subplots(2, 3, figsize=(12, 7))
+    fig, grid = plt.subplots(2, 3, figsize=(max(12, 1.2 * len(robots) * max(1, len(groups)) + 4), 7.5))
+
+    def values(runs, name, key):
+        vals = []
+        for r in runs:
+            src = r.stalls if key in STALL_FIELDS else r.metrics["robots"]
+            v = src.get(name, {}).get(key)
+            if isinstance(v, (int, float)) and v == v and abs(v) != float("inf"):
+                vals.append(float(v))
+        return vals
+
     for ax, (key, title) in zip(grid.flat, panels, strict=True):
-        data = []
-        for name in robots:
-            vals = []
-            for r in ok:
-                src = r.stalls if key in STALL_FIELDS else r.metrics["robots"]
-                v = src.get(name, {}).get(key)
-                if isinstance(v, (int, float)) and v == v and abs(v) != float("inf"):
-                    vals.append(float(v))
-            data.append(vals)
-        if any(data):
-            ax.boxplot([d or [float("nan")] for d in data], showfliers=False)
-            for i, vals in enumerate(data, 1):
-                # a deterministic spread of the points, so that equal values stay visible
-                xs = [i + 0.25 * ((j * 0.618) % 1 - 0.5) for j in range(len(vals))]
-                ax.scatter(xs, vals, s=10, alpha=0.6, zorder=3)
+        for i, name in enumerate(robots, 1):
+            for g, ((_, runs), colour) in enumerate(zip(groups, colours, strict=True)):
+                x = i - 0.4 + width * (g + 0.5)
+                vals = values(runs, name, key)
+                if not vals:
+                    continue
+                if key == "rounds":
+                    counts: dict[float, int] = {}
+                    for v in vals:
+                        counts[v] = counts.get(v, 0) + 1
+                    for v, c in sorted(counts.items()):
+                        ax.scatter([x], [v], s=30 + 200 * c / len(vals), color=colour, alpha=0.8, zorder=3)
+                        ax.annotate(str(c), (x, v), xytext=(0, 0), textcoords="offset points", ha="center",
+                                    va="center", fontsize=6, color="white", zorder=4)
+                    continue
+                # a deterministic spread of the points in the group's share, so equal values stay visible
+                xs = [x + 0.6 * width * ((j * 0.618) % 1 - 0.5) for j in range(len(vals))]
+                ax.scatter(xs, vals, s=10, color=colour, alpha=0.6, zorder=3)
+                ax.hlines(sorted(vals)[len(vals) // 2], x - 0.4 * width, x + 0.4 * width, color=colour,
+                          linewidth=2, zorder=4)
         ax.set_xticks(range(1, len(robots) + 1), robots)
+        ax.set_xlim(0.5, len(robots) + 0.5)
         ax.set_title(title, fontsize=10)
         ax.grid(axis="y", alpha=0.3)
+        if key == "rounds":
+            ax.yaxis.get_major_locator().set_params(integer=True)
     failed = len(results) - len(ok)
-    fig.suptitle(f"{len(ok)} runs" + (f" ({failed} failed)" if failed else ""), fontsize=11)
-    fig.tight_layout()
+    fig.suptitle(f"{len(ok)} runs" + (f" ({failed} failed)" if failed else "")
+                 + ("; bars: medians" if ok else ""), fontsize=11)
+    if len(groups) > 1:
+        handles = [Line2D([], [], marker="o", linestyle="", color=c, label=f"{label} ({len(runs)} runs)")
+                   for (label, runs), c in zip(groups, colours, strict=True)]
+        fig.legend(handles=handles, loc="lower center", ncol=min(4, len(groups)), fontsize=9, frameon=False)
+        fig.tight_layout(rect=(0, 0.06, 1, 1))
+    else:
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

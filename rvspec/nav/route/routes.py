@@ -269,12 +269,16 @@ class RouteLayer:
 
     def _turn(self, first: str, ways: dict[str, tuple]) -> bool:
         """Whether it is this robot's turn to claim `ways` (resource -> way through), queued
-        for at `first`: no robot queued there outranks it, and no robot that outranks it has
-        an itinerary through one of the resources another way within the claim's window
-        (the conflicts are reported; the robot waits, its itinerary re-planned around them)."""
+        for at `first`: no robot queued there goes before it (urgent and outranking it), it
+        is first in the queue or urgent itself, and no robot that goes before it has an
+        itinerary through one of the resources another way within the claim's window (the
+        conflicts are reported; the robot waits, its itinerary re-planned around them)."""
         sch, res = self.map.schedule, self.map.reservations
-        if any(sch.outranks(r, self.name) for r in res.queue.get(first, ())):
+        queue = res.queue.get(first, [])
+        if any(sch.goes_before(r, self.name, self.now) for r in queue):
             return False
+        if queue and queue[0] != self.name and not sch.urgent(self.name, self.now):
+            return False  # first come, first served among the robots that are not urgent
         found = sch.blockers(self.name, ways, self.now, self.now + self._pass_time(ways))
         if found:
             self._report(found)

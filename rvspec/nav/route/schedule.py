@@ -11,7 +11,10 @@ the newest itinerary of each robot of the run.
 it has gone without reaching a new location (`Schedule.reached` resets its age), ties broken
 by the robots' order in the scenario. A robot that gives way for a resource (it was stuck
 holding it) is put right after the robot it lets go first (`Schedule.defer`), and ages again
-from there.
+from there. A robot is *urgent* once its age reaches `urgent_after`: urgent robots go before
+every robot they outrank, at every resource; among robots that are not urgent, each queue is
+first come first served (which keeps the doors busy: the robot at the door goes, not the one
+still on its way), so the order matters only where a robot has waited long.
 
 *Conflicts*: two slots on the same door or narrow edge going different ways, or on waiting
 places closer than a robot's footprint, with overlapping windows. A robot about to claim a
@@ -95,10 +98,12 @@ class Schedule:
     """The itineraries of every robot of a run, and their priority order.
 
     `order`: the robots in scenario order (the tie-break of the priority). `spacing`: how
-    near two waiting places may be (a footprint with its margin, twice)."""
+    near two waiting places may be (a footprint with its margin, twice). `urgent_after`: the
+    age from which a robot goes before the robots it outranks everywhere (0: always)."""
 
     order: tuple[str, ...]
     spacing: float
+    urgent_after: float = 0.0
     itineraries: dict[str, Itinerary] = field(default_factory=dict)
     since: dict[str, float] = field(default_factory=dict)  # when each last reached a new location
 
@@ -120,6 +125,15 @@ class Schedule:
     def outranks(self, a: str, b: str) -> bool:
         """Whether robot `a` has priority over robot `b` (a total order)."""
         return a != b and self.key(a) < self.key(b)
+
+    def urgent(self, robot: str, now: float) -> bool:
+        """Whether `robot` has gone `urgent_after` or longer without a new location."""
+        return now - self.since.get(robot, 0.0) >= self.urgent_after
+
+    def goes_before(self, a: str, b: str, now: float) -> bool:
+        """Whether robot `a` goes before robot `b` wherever they contend: `a` is urgent and
+        outranks `b`."""
+        return self.outranks(a, b) and self.urgent(a, now)
 
     def ranking(self) -> list[str]:
         return sorted(self.order, key=self.key)
@@ -149,10 +163,11 @@ class Schedule:
 
     def blockers(self, robot: str, ways: dict[str, tuple], start: float, end: float) -> list[Conflict]:
         """The conflicts of a claim by `robot` of `ways` (resource -> way through) for the
-        window [start, end] with the itineraries of the robots that outrank it."""
+        window [start, end] (from now) with the itineraries of the robots that go before it
+        (`goes_before`)."""
         out = []
         for other in self.ranking():
-            if other == robot or not self.outranks(other, robot):
+            if other == robot or not self.goes_before(other, robot, start):
                 continue
             it = self.itineraries.get(other)
             if it is None:

@@ -159,19 +159,22 @@ def test_itineraries_list_the_route_with_windows_in_order_and_waiting_places():
 
 
 def _traffic(n_robots: int, n_resources: int, seed: int, scheduled: bool, ticks: int = 3000,
-             against: bool = False) -> dict[str, int]:
+             against: bool = False, urgent_after: float = 0.0) -> dict[str, int]:
     """An abstract fleet on the real `Schedule` and `Reservations`: resources (one-lane
     passages) each taking `length` ticks to pass; each robot passes random resources a
     random way, one after another, waiting at a waiting place of its own in between; robots
     ask in a random (adversarial) order each tick. With `scheduled`, a robot claims only on
-    its turn (no robot waiting for the same resource outranks it, no outranking itinerary
-    conflicts); without, whenever nobody holds the passage the other way. `against`: robot
+    its turn, the route layer's rule (`RouteLayer._turn`): no robot waiting for the same
+    resource goes before it, it came first among them or is urgent, and no itinerary of a
+    robot that goes before it conflicts; without, whenever nobody holds the passage the other
+    way. `against`: robot
     r0 always goes one way, the others always the other, and r0 asks last. Returns each robot's longest time
     between two passes."""
     rng = random.Random(seed)
     names = tuple(f"r{k}" for k in range(n_robots))
     length = {f"P{j}": rng.randint(2, 6) for j in range(n_resources)}
-    sch, res = Schedule(names, 1.0), Reservations()
+    sch, res = Schedule(names, 1.0, urgent_after), Reservations()
+    arrived: dict[str, int] = dict.fromkeys(names, 0)  # when each began to wait
     def pick(r):
         if against:
             return "P0", -1 if r == "r0" else 1
@@ -191,6 +194,7 @@ def _traffic(n_robots: int, n_resources: int, seed: int, scheduled: bool, ticks:
             last[r] = now
             sch.reached(r, float(now))
             want[r] = pick(r)
+            arrived[r] = now
         order = [r for r in names if r not in inside]
         rng.shuffle(order)
         if against:  # the worst order for r0: served last
@@ -203,7 +207,9 @@ def _traffic(n_robots: int, n_resources: int, seed: int, scheduled: bool, ticks:
             ways = {p: (p, way)}
             if scheduled:
                 waiting = [o for o in names if o not in inside and want[o][0] == p]
-                if any(sch.outranks(o, r) for o in waiting) or sch.blockers(r, ways, now, now + length[p]):
+                first = min(waiting, key=lambda o: (arrived[o], names.index(o)))
+                if any(sch.goes_before(o, r, now) for o in waiting) or (first != r and not sch.urgent(r, now)) \
+                        or sch.blockers(r, ways, now, now + length[p]):
                     continue
             if res.claim_ways(ways, r):
                 inside[r] = length[p]
@@ -215,13 +221,13 @@ def _traffic(n_robots: int, n_resources: int, seed: int, scheduled: bool, ticks:
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.integers(2, 12), st.integers(1, 3), st.integers(0, 10_000))
-def test_no_robot_waits_longer_than_the_bound_under_the_schedule(n_robots, n_resources, seed):
-    """The bound of docs/traffic.md on the abstract fleet: a robot waits at most for every
-    other robot to pass once (each then ranks below it), each pass at most the longest
-    passage, plus its own pass: n x (longest + 1) ticks."""
-    longest = _traffic(n_robots, n_resources, seed, scheduled=True, ticks=600)
-    assert max(longest.values()) <= n_robots * (6 + 1) + 1
+@given(st.integers(2, 12), st.integers(1, 3), st.integers(0, 10_000), st.sampled_from([0.0, 20.0]))
+def test_no_robot_waits_longer_than_the_bound_under_the_schedule(n_robots, n_resources, seed, urgent_after):
+    """The bound of docs/traffic.md on the abstract fleet: once urgent, a robot waits at most
+    for every other robot to pass once (each then ranks below it), each pass at most the
+    longest passage, plus its own pass: urgent_after + n x (longest + 1) ticks."""
+    longest = _traffic(n_robots, n_resources, seed, scheduled=True, ticks=600, urgent_after=urgent_after)
+    assert max(longest.values()) <= urgent_after + n_robots * (6 + 1) + 1
 
 
 def test_without_the_schedule_a_robot_can_wait_forever():
@@ -231,9 +237,10 @@ def test_without_the_schedule_a_robot_can_wait_forever():
     bound above is a test that can fail). Under the schedule, it gets through in bound."""
     for seed in range(3):
         unscheduled = _traffic(8, 1, seed, scheduled=False, ticks=1500, against=True)
-        scheduled = _traffic(8, 1, seed, scheduled=True, ticks=1500, against=True)
         assert unscheduled["r0"] >= 1400, unscheduled
-        assert max(scheduled.values()) <= 8 * 7 + 1, scheduled
+        for urgent_after in (0.0, 40.0):
+            scheduled = _traffic(8, 1, seed, scheduled=True, ticks=1500, against=True, urgent_after=urgent_after)
+            assert max(scheduled.values()) <= urgent_after + 8 * 7 + 1, scheduled
 
 
 # --- what the scenario check refuses -------------------------------------------------------
