@@ -211,8 +211,8 @@ class RouteLayer:
         place = 0
         wait = ()  # the wait point, once looked up
         if not holds and near and phase == 0:
-            # in the schedule's order: the robot may claim when no robot queued for the door
-            # outranks it and no itinerary of a robot that does conflicts with the claim
+            # on its turn (`_turn`): first come, first served at the door's queue, except that
+            # urgent robots go before the robots they outrank, here and at every resource
             place = res.line_up(node, self.name)
             turn = self._turn(node, {d: (node, side) for d in section})
             if turn and res.claim(section, self.name, (node, side)):
