@@ -222,7 +222,8 @@ class RouteLayer:
             elif (not turn and res.held_going(node, (node, side), self.name)
                   and (wait := self._wait_point(door, side, place)) is None
                   and res.claim(section, self.name, (node, side))):
-                # No place to wait off the lanes: waiting here would stand in the way of the
+                # (Kept under the schedule, docs/traffic.md.) No place to wait off the lanes:
+                # waiting here would stand in the way of the
                 # robots holding the door going this robot's way, which the robots ahead in
                 # the queue (going the other way) wait for anyway; so it follows them. This
                 # adds no wait (it holds nothing it waits for) and passes nobody going its
@@ -480,6 +481,8 @@ class RouteLayer:
         length = math.dist(a, b)
         return Door(entry, a, ((b[0] - a[0]) / length, (b[1] - a[1]) / length), 0.0)
 
+    # Kept under the schedule (docs/traffic.md): the bay is the waiting place of a door whose
+    # side opens onto a one-way lane, and the schedule needs a waiting place off the lanes.
     def waits_back(self, index: int) -> bool:
         """Whether the door at route `index` is waited for at the route node before it (a
         *bay*): the door's side the robot comes from has no place to wait (it opens onto a

@@ -10,7 +10,9 @@ and the safety margin `m`, never from per-map constants:
   along a passage narrower than `passing_width(R, m)`: an aisle, a corridor between halls.
 
 *Who may go* is decided by `Reservations`: a resource (a door, a narrow edge) is held by the
-robots passing it one way; robots going the other way wait, first come first served.
+robots passing it one way; robots going the other way wait, first come first served, except
+that the shared schedule (`schedule.Schedule`, docs/traffic.md) lets robots that have waited
+long go first, at every resource.
 """
 
 from __future__ import annotations

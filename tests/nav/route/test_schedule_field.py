@@ -72,3 +72,14 @@ def test_the_criteria(tmp_path, path, choice, robots):
     assert not failed, failed
     if path == "scenarios/office.yaml" and robots is None:
         assert rounds >= {"plan": 420, "nearest": 355}[choice], rounds
+
+
+def test_the_animation_must_be_a_gif(tmp_path):
+    from click.testing import CliRunner
+
+    from rvspec.cli import main
+
+    res = CliRunner().invoke(main, ["simulate", str(ROOT / "scenarios" / "office.yaml"), "--out",
+                                    str(tmp_path), "--animate", str(tmp_path / "run.mp4")])
+    assert res.exit_code == 2 and "--animate" in res.output and ".gif" in res.output
+    assert not (tmp_path / "events.jsonl").exists()
