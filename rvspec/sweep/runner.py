@@ -455,7 +455,7 @@ def plot_summary(path: Path, results: list[RunResult]) -> None:
                 ax.hlines(sorted(vals)[len(vals) // 2], x - 0.4 * width, x + 0.4 * width, color=colour,
                           linewidth=2, zorder=4)
         ax.set_xticks(range(1, len(robots) + 1), robots)
-        ax.set_xlim(0.5, len(robots) + 0.5)
+        ax.set_xlim(0.5, max(1, len(robots)) + 0.5)
         ax.set_title(title, fontsize=10)
         ax.grid(axis="y", alpha=0.3)
         if key == "rounds":
