@@ -379,3 +379,143 @@ def _read_with_pillow(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         shade = arr[..., :3].astype(np.float64).sum(axis=-1) / 3 / 255.0
         return shade, (arr[..., 3] / 255.0 if mode == "RGBA" else None)
     raise _fail(file, "", f"image mode {mode} is not read (greyscale, RGB or RGBA)")
+
+
+class GridObstacles:
+    """Distances from points to a grid's occupied area, from a Euclidean distance transform.
+
+    The occupied area is the union of the occupied cells' squares, plus everything outside
+    the grid (the grid is padded with a ring of occupied cells). The answers have the interface
+    of `SegmentSet` (`distance`, `distance_to`, `len`), so the world and the labels read them as
+    they read wall distances.
+
+    Why the answers are safe (never more than the true distance to the occupied area):
+    e[c] is the exact distance from cell centre c to the nearest occupied cell's centre (the
+    transform, in map units). The distance g(p) from any point p to the nearest occupied
+    centre is 1-Lipschitz, so g(p) >= e[c] - |p - c| for every centre c, in particular for the
+    centre of the cell holding p. Every point of a cell's square is within res / sqrt(2) (half
+    its diagonal) of the cell's centre, so the distance from p to the nearest occupied SQUARE is
+    at least g(p) - res / sqrt(2). Hence
+
+        distance(p) = e[c] - |p - c| - res / sqrt(2)  <=  true distance to the occupied area,
+
+    at most sqrt(2) res below it (res / sqrt(2) at a cell centre). A robot whose footprint is
+    kept `margin` away by these numbers is `margin` away from every occupied cell's area. Points
+    in an occupied cell get a negative distance.
+    """
+
+    def __init__(self, grid: OccupancyMap):
+        from scipy import ndimage
+
+        self.res = res = grid.resolution
+        occupied = np.pad(grid.occupied, 1, constant_values=True)
+        self.ny, self.nx = occupied.shape
+        self.x0 = grid.origin[0] - res  # the padded grid's corner
+        self.y0 = grid.origin[1] - res
+        self.half_diagonal = res * math.sqrt(0.5)
+        edt = ndimage.distance_transform_edt(~occupied, sampling=res)
+        # the bound at each cell's centre: e[c] - res / sqrt(2)
+        self.centre_distance = (edt - self.half_diagonal).ravel()
+        self._last = np.array([self.nx - 1, self.ny - 1])
+
+    def __len__(self) -> int:
+        return int(np.count_nonzero(self.centre_distance < 0))
+
+    def cell_centres(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Flat padded-grid cell index of each point (clamped onto the grid) and that cell's
+        centre (x, y)."""
+        j = np.clip(np.floor((x - self.x0) / self.res), 0, self.nx - 1).astype(np.intp)
+        i = np.clip(np.floor((y - self.y0) / self.res), 0, self.ny - 1).astype(np.intp)
+        return i * self.nx + j, self.x0 + (j + 0.5) * self.res, self.y0 + (i + 0.5) * self.res
+
+    def distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """A lower bound of each point's distance to the occupied area (see the class)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        cell, cx, cy = self.cell_centres(x, y)
+        # clamping keeps the bound sound off the grid: it holds for any centre c
+        return self.centre_distance[cell] - np.hypot(x - cx, y - cy)
+
+    def distance_to(self, x: float, y: float) -> float:
+        """`distance` of one point."""
+        j = min(max(math.floor((x - self.x0) / self.res), 0), self.nx - 1)
+        i = min(max(math.floor((y - self.y0) / self.res), 0), self.ny - 1)
+        cx = self.x0 + (j + 0.5) * self.res
+        cy = self.y0 + (i + 0.5) * self.res
+        return float(self.centre_distance[i * self.nx + j]) - math.hypot(x - cx, y - cy)
+
+    def crosses(self, x: np.ndarray, y: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
+        """Whether the segment from each point to `goal` may meet the occupied area.
+
+        Marched from the point: where the bound is d > 0 the disc of radius d is free, so the
+        march moves on by d (at least half a cell: a wall of one cell is still met, as any line
+        through its square runs at least a cell's width inside it unless it only clips a
+        corner). A segment is found crossing where the bound is <= 0 at a sample, which also
+        catches segments passing within the bound's slack of an obstacle: a conservative sight
+        test."""
+        x = np.ravel(np.asarray(x, dtype=float))
+        y = np.ravel(np.asarray(y, dtype=float))
+        gx, gy = goal
+        length = np.hypot(gx - x, gy - y)
+        ux = np.where(length > 0, (gx - x) / np.where(length > 0, length, 1.0), 0.0)
+        uy = np.where(length > 0, (gy - y) / np.where(length > 0, length, 1.0), 0.0)
+        out = np.zeros(x.size, dtype=bool)
+        active = np.arange(x.size)
+        t = np.zeros(x.size)
+        step = 0.5 * self.res
+        while active.size:
+            ta = t[active]
+            d = self.distance(x[active] + ux[active] * ta, y[active] + uy[active] * ta)
+            hit = d <= 0.0
+            out[active[hit]] = True
+            ended = ta >= length[active]
+            t[active] = np.minimum(ta + np.maximum(d, step), length[active])
+            active = active[~hit & ~ended]
+        return out
+
+
+def obstacles(grid: OccupancyMap) -> GridObstacles:
+    """The grid's `GridObstacles` (made once per map)."""
+    found = grid._cache.get("obstacles")
+    if found is None:
+        found = grid._cache["obstacles"] = GridObstacles(grid)
+    return found
+
+
+def occupied_geometry(grid: OccupancyMap):
+    """The occupied cells' area as one shapely geometry (made once per map): each row's runs
+    of occupied cells, runs repeated in the rows above merged into one rectangle, joined by a
+    union (the rectangles share edges, never area)."""
+    found = grid._cache.get("geometry")
+    if found is not None:
+        return found
+    import shapely
+
+    occ = grid.occupied
+    h, w = occ.shape
+    res = grid.resolution
+    ox, oy = grid.origin
+    edges = np.diff(np.pad(occ, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+    rects = []  # (j0, j1, i0, i1): columns [j0, j1), rows [i0, i1)
+    open_runs: dict[tuple[int, int], int] = {}  # run (j0, j1) -> the row it started in
+    for i in range(h + 1):
+        if i < h:
+            starts = np.flatnonzero(edges[i] == 1)
+            ends = np.flatnonzero(edges[i] == -1)
+            runs = set(zip(starts.tolist(), ends.tolist(), strict=True))
+        else:
+            runs = set()
+        for run in list(open_runs):
+            if run not in runs:
+                rects.append((*run, open_runs.pop(run), i))
+        for run in runs:
+            open_runs.setdefault(run, i)
+    if not rects:
+        geometry = shapely.GeometryCollection()
+    else:
+        r = np.array(rects, dtype=float)
+        boxes = shapely.box(ox + r[:, 0] * res, oy + r[:, 2] * res, ox + r[:, 1] * res, oy + r[:, 3] * res)
+        geometry = shapely.union_all(boxes)
+    shapely.prepare(geometry)
+    grid._cache["geometry"] = geometry
+    return geometry

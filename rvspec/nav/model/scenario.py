@@ -16,6 +16,7 @@ import shapely
 import yaml
 
 from rvspec.errors import short_repr
+from rvspec.nav.model.occupancy import OccupancyError, OccupancyMap, load_occupancy
 from rvspec.nav.model.safe_yaml import YamlInputError, decode, load_yaml
 
 Point = tuple[float, float]
@@ -45,11 +46,15 @@ class OneWay:
 
 @dataclass(frozen=True)
 class MapSpec:
+    """The map: walls as polylines, or (`occupancy`) an occupancy grid whose extent is the
+    bounds and whose occupied cells are the obstacles (then `walls` is empty)."""
+
     bounds: tuple[float, float, float, float]
     walls: tuple[tuple[Point, ...], ...]
     rooms: dict[str, tuple[Point, ...]]
     locations: dict[str, Location]
     oneway: dict[str, OneWay]
+    occupancy: OccupancyMap | None = None
 
 
 @dataclass(frozen=True)
@@ -324,7 +329,7 @@ def parse_scenario(
         raise r.fail("name", f"expected a non-empty string, got {_show(name)}")
     if len(name) > 200:
         raise r.fail("name", f"a name of {len(name)} characters (at most 200)")
-    map_spec = _parse_map(r, top["map"])
+    map_spec = _parse_map(r, top["map"], base_dir)
     graph = _parse_graph(r, top["graph"], map_spec)
     planner = _parse_planner(r, top.get("planner", {}))
     robots = _parse_robots(r, top["robots"], top.get("robot_defaults", {}), map_spec, planner)
@@ -381,23 +386,20 @@ def parse_scenario(
     )
 
 
-def _parse_map(r: _Reader, value: Any) -> MapSpec:
-    m = r.mapping(value, "map", {"bounds", "walls"}, {"rooms", "locations", "oneway"})
-    b = m["bounds"]
-    if not isinstance(b, list) or len(b) != 4 or not all(_is_number(v) for v in b):
-        raise r.fail("map.bounds", f"expected [xmin, ymin, xmax, ymax], got {_show(b)}")
-    bounds = tuple(float(v) for v in b)
-    if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
-        raise r.fail("map.bounds", f"expected xmin < xmax and ymin < ymax, got {b}")
-    walls_raw = m["walls"]
-    if not isinstance(walls_raw, list) or not walls_raw:
-        raise r.fail("map.walls", f"expected a non-empty list of polylines, got {_show(walls_raw)}")
-    walls = tuple(r.points(w, f"map.walls[{i}]", 2) for i, w in enumerate(walls_raw))
-    box = shapely.box(*bounds)
-    for i, wall in enumerate(walls):
-        for j, (x, y) in enumerate(wall):
-            if not box.buffer(1e-9).contains(shapely.Point(x, y)):
-                raise r.fail(f"map.walls[{i}][{j}]", f"point ({x}, {y}) is outside map.bounds")
+def _parse_map(r: _Reader, value: Any, base_dir: Path = Path(".")) -> MapSpec:
+    regions = {"rooms", "locations", "oneway"}
+    if isinstance(value, dict) and "occupancy" in value:
+        for key in ("walls", "bounds"):
+            if key in value:
+                raise r.fail(f"map.{key}", "not allowed with map.occupancy (the grid is the map; its "
+                             "extent is the bounds)")
+        m = r.mapping(value, "map", {"occupancy"}, regions | {"unknown"})
+        grid = _parse_occupancy(r, m, base_dir)
+        bounds, walls = grid.bounds, ()
+    else:
+        m = r.mapping(value, "map", {"bounds", "walls"}, regions)
+        grid = None
+        bounds, walls = _parse_walls(r, m)
     rooms_raw = m.get("rooms", {}) or {}
     r.mapping(rooms_raw, "map.rooms", set(), set(rooms_raw) if isinstance(rooms_raw, dict) else set())
     rooms = {r.name(k, "map.rooms"): r.polygon(v, f"map.rooms.{k}") for k, v in rooms_raw.items()}
@@ -428,7 +430,42 @@ def _parse_map(r: _Reader, value: Any) -> MapSpec:
     clash = (set(rooms) & set(locations)) | (set(rooms) & set(oneway)) | (set(locations) & set(oneway))
     if clash:
         raise r.fail("map", f"region name {sorted(clash)[0]!r} used twice (rooms, locations and oneway share one namespace)")
-    return MapSpec(bounds, walls, rooms, locations, oneway)
+    return MapSpec(bounds, walls, rooms, locations, oneway, grid)
+
+
+def _parse_occupancy(r: _Reader, m: dict, base_dir: Path) -> OccupancyMap:
+    """map.occupancy: a Nav2 map YAML (relative to the scenario's directory), read by
+    `load_occupancy`; map.unknown: what its unknown cells are (default occupied)."""
+    f = m["occupancy"]
+    if not isinstance(f, str) or not f:
+        raise r.fail("map.occupancy", f"expected the path of a Nav2 map YAML file, got {_show(f)}")
+    unknown = m.get("unknown", "occupied")
+    if unknown not in ("occupied", "free"):
+        raise r.fail("map.unknown", f"expected 'occupied' or 'free', got {_show(unknown)}")
+    path = Path(f) if Path(f).is_absolute() else base_dir / f
+    try:
+        return load_occupancy(path, unknown=unknown)
+    except OccupancyError as exc:
+        raise r.fail("map.occupancy", str(exc)) from None
+
+
+def _parse_walls(r: _Reader, m: dict):
+    b = m["bounds"]
+    if not isinstance(b, list) or len(b) != 4 or not all(_is_number(v) for v in b):
+        raise r.fail("map.bounds", f"expected [xmin, ymin, xmax, ymax], got {_show(b)}")
+    bounds = tuple(float(v) for v in b)
+    if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+        raise r.fail("map.bounds", f"expected xmin < xmax and ymin < ymax, got {b}")
+    walls_raw = m["walls"]
+    if not isinstance(walls_raw, list) or not walls_raw:
+        raise r.fail("map.walls", f"expected a non-empty list of polylines, got {_show(walls_raw)}")
+    walls = tuple(r.points(w, f"map.walls[{i}]", 2) for i, w in enumerate(walls_raw))
+    box = shapely.box(*bounds)
+    for i, wall in enumerate(walls):
+        for j, (x, y) in enumerate(wall):
+            if not box.buffer(1e-9).contains(shapely.Point(x, y)):
+                raise r.fail(f"map.walls[{i}][{j}]", f"point ({x}, {y}) is outside map.bounds")
+    return bounds, walls
 
 
 def _parse_graph(r: _Reader, value: Any, map_spec: MapSpec) -> GraphSpec:
@@ -505,7 +542,7 @@ def _parse_robots(r: _Reader, value: Any, defaults: Any, map_spec: MapSpec, plan
     defaults = r.mapping(defaults, "robot_defaults", set(), set(_ROBOT_PARAMS))
     if not isinstance(value, list) or not value:
         raise r.fail("robots", f"expected a non-empty list of robots, got {_show(value)}")
-    walls = shapely.MultiLineString([list(w) for w in map_spec.walls])
+    obstacles = MapObstacles(map_spec)
     box = shapely.box(*map_spec.bounds)
     robots: list[RobotSpec] = []
     for i, raw in enumerate(value):
@@ -534,11 +571,14 @@ def _parse_robots(r: _Reader, value: Any, defaults: Any, map_spec: MapSpec, plan
         centre = shapely.Point(start[0], start[1])
         if not box.contains(centre):
             raise r.fail(f"{where}.start", f"({start[0]}, {start[1]}) is outside map.bounds")
-        clearance = walls.distance(centre)
+        clearance = obstacles.distance_to(start[0], start[1])
+        if map_spec.occupancy is not None and clearance <= 0:
+            raise r.fail(f"{where}.start", f"({start[0]}, {start[1]}) is in an obstacle: an occupied (or "
+                         f"unknown) cell of map.occupancy {map_spec.occupancy.path}")
         if clearance <= robot.radius + planner.safety_margin:
             raise r.fail(
                 f"{where}.start",
-                f"({start[0]}, {start[1]}) is {clearance:.2f} from a wall; the robot needs more than "
+                f"({start[0]}, {start[1]}) is {clearance:.2f} from {obstacles.what}; the robot needs more than "
                 f"radius + planner.safety_margin = {robot.radius + planner.safety_margin:.2f}",
             )
         for j, other in enumerate(robots):
@@ -604,8 +644,6 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
     import numpy as np
     from scipy import ndimage
 
-    from rvspec.nav.model.geometry import SegmentSet
-
     x0, y0, x1, y1 = map_spec.bounds
     box = shapely.box(*map_spec.bounds)
     for n, loc in map_spec.locations.items():
@@ -619,11 +657,10 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
     xs = x0 + (np.arange(int(math.ceil((x1 - x0) / res))) + 0.5) * res
     ys = y0 + (np.arange(int(math.ceil((y1 - y0) / res))) + 0.5) * res
     gx, gy = np.meshgrid(xs, ys)
-    segs = [(a[0], a[1], b[0], b[1]) for w in map_spec.walls for a, b in zip(w[:-1], w[1:], strict=True) if a != b]
-    walls = SegmentSet(np.array(segs))
+    obstacles = MapObstacles(map_spec)
     free = np.zeros(gx.shape, dtype=bool)
     for k in range(0, gx.shape[0], 64):  # in bands: (cells, segments) temporaries stay small
-        free[k:k + 64] = walls.distance(gx[k:k + 64], gy[k:k + 64]) > clearance
+        free[k:k + 64] = obstacles.distance(gx[k:k + 64], gy[k:k + 64]) > clearance
     parts, _ = ndimage.label(free, structure=np.ones((3, 3)))
 
     def part_near(x: float, y: float, reach: float) -> set[int]:
@@ -635,16 +672,14 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
         loc_parts[n] = part_near(*loc.center, loc.radius)
         if not loc_parts[n]:
             raise r.fail(f"map.locations.{n}", f"no point of it is farther than the robot radius + "
-                         f"planner.safety_margin ({clearance:g}) from the walls: no robot can get into it")
+                         f"planner.safety_margin ({clearance:g}) from {obstacles.what}s: no robot can get into it")
     node_parts = {n: part_near(x, y, max(2 * res, clearance)) for n, (x, y) in graph.nodes.items()}
     g = nx.DiGraph(list(graph.edges))
     for i, rb in enumerate(robots):
         here = part_near(rb.start[0], rb.start[1], clearance)
         same_part = [n for n, p in node_parts.items() if p & here]
         # where it joins the graph: the nodes of its free space it sees (or the nearest one)
-        wall_lines = shapely.MultiLineString([list(w) for w in map_spec.walls])
-        starts = [n for n in same_part
-                  if not shapely.LineString([rb.start[:2], graph.nodes[n]]).intersects(wall_lines)]
+        starts = [n for n in same_part if not obstacles.blocks(rb.start[:2], graph.nodes[n])]
         if same_part and not starts:
             starts = [min(same_part, key=lambda n: math.dist(rb.start[:2], graph.nodes[n]))]
         if not starts:
@@ -660,6 +695,41 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
                              f"over the graph from where it starts ({', '.join(sorted(starts)[:3])})")
 
 
+class MapObstacles:
+    """What the scenario checks ask of a map's obstacles, for walls and grids alike: distances
+    (to the walls, or the grid's conservative bound, `GridObstacles`) and whether a straight
+    line is blocked."""
+
+    def __init__(self, map_spec: MapSpec):
+        import numpy as np
+
+        from rvspec.nav.model.geometry import SegmentSet
+        from rvspec.nav.model.occupancy import obstacles
+
+        self.grid = map_spec.occupancy
+        if self.grid is not None:
+            self.what = "an occupied cell"
+            self.cells = obstacles(self.grid)
+            self.distance = self.cells.distance
+            self.distance_to = self.cells.distance_to
+        else:
+            self.what = "a wall"
+            segs = [(a[0], a[1], b[0], b[1]) for w in map_spec.walls for a, b in zip(w[:-1], w[1:], strict=True)
+                    if a != b]
+            walls = SegmentSet(np.array(segs))
+            self.distance = walls.distance
+            self.distance_to = walls.distance_to
+            self.lines = shapely.MultiLineString([list(w) for w in map_spec.walls])
+
+    def blocks(self, a: Point, b: Point) -> bool:
+        """Whether the straight line a-b meets a wall (or may meet an occupied cell)."""
+        if self.grid is not None:
+            import numpy as np
+
+            return bool(self.cells.crosses(np.array([a[0]]), np.array([a[1]]), b)[0])
+        return shapely.LineString([a, b]).intersects(self.lines)
+
+
 # the planner keys that are lengths (the rest are counts, weights, times or exponents)
 _PLANNER_LENGTHS = ("safety_margin", "clearance_cap", "waypoint_radius", "grid_resolution")
 
@@ -672,6 +742,8 @@ def scale_lengths(data: dict, factor: float) -> dict:
     import copy
 
     d = copy.deepcopy(data)
+    if "occupancy" in (d.get("map") or {}):
+        raise ValueError("a grid map's lengths are its own (map.occupancy's resolution): not scaled")
 
     def pts(ps):
         return [[x * factor, y * factor] for x, y in ps]

@@ -3,6 +3,12 @@
 Shapely builds the map and answers exact questions; the same shapes are kept as flat numpy
 arrays (wall segments, polygon edges) so that N candidate rollouts x T steps can be labelled
 in a handful of vectorised operations.
+
+A map given as an occupancy grid (`MapSpec.occupancy`) has the same interface: its
+obstacles' distances come from a distance transform of the grid (`GridObstacles`, in place of
+the wall segments; the bound it gives, and why it is safe, is in its docstring), its shapely
+geometry is the union of the occupied cells' squares, and sight lines are marched over the
+distance bound.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ import numpy as np
 import shapely
 
 from rvspec.nav.model.geometry import SegmentSet, _edge_slopes, _polygon_edges, points_in_polygon
+from rvspec.nav.model.occupancy import GridObstacles, obstacles, occupied_geometry
 from rvspec.nav.model.scenario import MapSpec, Scenario
 
 __all__ = ["Door", "DistanceField", "FieldGrid", "MapIndex", "Region", "SegmentSet", "World",
@@ -72,14 +79,25 @@ class World:
     ):
         self.spec = map_spec
         self.bounds = map_spec.bounds
-        self.walls_geometry = shapely.MultiLineString([list(w) for w in map_spec.walls])
-        segs = [
-            (a[0], a[1], b[0], b[1])
-            for wall in map_spec.walls
-            for a, b in zip(wall[:-1], wall[1:], strict=True)
-            if a != b
-        ]
-        self.walls = SegmentSet(np.array(segs))
+        self.grid = map_spec.occupancy
+        self.walls: SegmentSet | GridObstacles
+        if self.grid is not None:
+            # the obstacles are the occupied cells: distances from the distance transform, the
+            # geometry the union of their squares
+            self.walls_geometry = occupied_geometry(self.grid)
+            self.walls = obstacles(self.grid)
+            # the map index on the grid's own cells, so that its slack (half a cell diagonal)
+            # bounds how far the distance bound drops inside a cell from the cell's centre
+            index_resolution = self.grid.resolution
+        else:
+            self.walls_geometry = shapely.MultiLineString([list(w) for w in map_spec.walls])
+            segs = [
+                (a[0], a[1], b[0], b[1])
+                for wall in map_spec.walls
+                for a, b in zip(wall[:-1], wall[1:], strict=True)
+                if a != b
+            ]
+            self.walls = SegmentSet(np.array(segs))
         self.regions: dict[str, Region] = {}
         for name, pts in map_spec.rooms.items():
             poly = shapely.Polygon(pts)
@@ -116,6 +134,8 @@ class World:
         gap's line. Both bounds scale with the map, so they hold in any unit.
         """
         max_width = 6.4 * robot_radius
+        if self.grid is not None:
+            return self._grid_doors(robot_radius, max_width)
         ends = {p for wall in self.spec.walls for p in (wall[0], wall[-1])}
         ends |= {p for wall in self.spec.walls for p in wall}
         ends = sorted(ends)
@@ -143,6 +163,84 @@ class World:
                 out[name] = Door(name, pos, (nx, ny), width)
         return out
 
+    # directions of the rays a door is looked for along (half of them; each with its opposite)
+    DOOR_RAYS = 90
+
+    def _grid_doors(self, robot_radius: float, max_width: float) -> dict[str, Door]:
+        """`doors` on a grid, where walls have no ends to pair: a door is found where the free
+        width across a line (rays both ways, over DOOR_RAYS directions) is least among the
+        points within 12% of the largest door width of the node, a robot fits (more than 2
+        radii) and it is at most `max_width`, the node is within 12% of that width of that
+        line, and a step of the width plus a radius out along the line's normal, on both
+        sides, the free width along the same direction is more than 1.5 times the door's (a
+        door opens into rooms or halls; a corridor is as narrow a step further on)."""
+        angles = np.arange(self.DOOR_RAYS) * (math.pi / self.DOOR_RAYS)
+        reach = 2.0 * max_width
+        near = 0.12 * max_width
+        step = max(near / 4, self.walls.res)
+        ticks = np.arange(-near, near + 1e-12, step)
+        ox, oy = (a.ravel() for a in np.meshgrid(ticks, ticks))
+        keep = ox * ox + oy * oy <= near * near
+        ox, oy = ox[keep], oy[keep]
+        out: dict[str, Door] = {}
+        for name, pos in sorted(self.nodes.items()):
+            widths, k = self._widths(pos[0] + ox, pos[1] + oy, angles, reach)
+            fits = (widths > 2 * robot_radius) & (widths <= max_width)
+            if not fits.any():
+                continue
+            c = int(np.flatnonzero(fits)[np.argmin(widths[fits])])
+            width, theta = float(widths[c]), float(angles[k[c]])
+            cx, cy = pos[0] + ox[c], pos[1] + oy[c]
+            # rounded, so that an axis-aligned door's normal is exactly (0, 1) or (1, 0)
+            nx, ny = round(-math.sin(theta), 12) + 0.0, round(math.cos(theta), 12) + 0.0
+            if ny < 0 or ny == 0 and nx < 0:
+                nx, ny = -nx, -ny
+            if abs(ox[c] * nx + oy[c] * ny) > 0.12 * width:
+                continue
+            out_step = width + robot_radius
+            beyond, _ = self._widths(np.array([cx + out_step * nx, cx - out_step * nx]),
+                                     np.array([cy + out_step * ny, cy - out_step * ny]), angles[k[c]:k[c] + 1], reach)
+            if (beyond > 1.5 * width).all():
+                out[name] = Door(name, pos, (nx, ny), width)
+        return out
+
+    def _widths(self, px: np.ndarray, py: np.ndarray, angles: np.ndarray, reach: float):
+        """Per point: the least free width through it over the lines of the given angles (rays
+        both ways, each capped at `reach`; 0 where the point itself is not free) and the index
+        of that line's angle."""
+        both = np.concatenate([angles, angles + math.pi])
+        ux = np.broadcast_to(np.cos(both), (px.size, both.size)).ravel()
+        uy = np.broadcast_to(np.sin(both), (px.size, both.size)).ravel()
+        sx = np.repeat(px, both.size)
+        sy = np.repeat(py, both.size)
+        free = self._ray_lengths(sx, sy, ux, uy, reach).reshape(px.size, both.size)
+        widths = free[:, : angles.size] + free[:, angles.size:]
+        k = np.argmin(widths, axis=1)
+        least = widths[np.arange(px.size), k]
+        least[self.walls.distance(px, py) <= 0] = 0.0
+        return least, k
+
+    def _ray_lengths(self, px, py, ux: np.ndarray, uy: np.ndarray, reach: float) -> np.ndarray:
+        """How far each ray (from (px, py) along (ux, uy)) runs before the obstacles' distance
+        bound reaches 0, at most `reach`: marched by the bound, so never past an obstacle by
+        more than the least step (a quarter cell)."""
+        t = np.zeros(ux.size)
+        active = np.arange(ux.size)
+        step = 0.25 * self.walls.res
+        while active.size:
+            d = self.walls.distance(px[active] + ux[active] * t[active], py[active] + uy[active] * t[active])
+            moving = (d > 0) & (t[active] < reach)
+            active = active[moving]
+            t[active] = np.minimum(t[active] + np.maximum(d[moving], step), reach)
+        return t
+
+    def crosses_obstacles(self, x: np.ndarray, y: np.ndarray, goal) -> np.ndarray:
+        """Whether the segment from each point to `goal` crosses a wall (on a grid: may meet
+        an occupied cell, `GridObstacles.crosses`)."""
+        if self.grid is not None:
+            return self.walls.crosses(x, y, goal)
+        return _crosses_walls(x, y, goal, self.walls)
+
     def narrowest(self, a: tuple[float, float], b: tuple[float, float]) -> float:
         """The least wall clearance along the middle half of the segment a-b (its ends, in
         door gaps, do not count): half the free width of a passage from a to b."""
@@ -159,7 +257,10 @@ class World:
         return code
 
     def walls_near(self, x: float, y: float, reach: float) -> SegmentSet:
-        """The wall segments within `reach` of (x, y)."""
+        """The wall segments within `reach` of (x, y) (on a grid: all its obstacles, whose
+        distances cost the same wherever they are)."""
+        if self.grid is not None:
+            return self.walls
         near = _segment_point_distance(self.walls, x, y) <= reach
         return self.walls.subset(np.flatnonzero(near))
 
@@ -356,7 +457,7 @@ class FieldGrid:
         xs = x0 + np.arange(self.nx) * resolution
         ys = y0 + np.arange(self.ny) * resolution
         self.gx, self.gy = np.meshgrid(xs, ys)  # (ny, nx)
-        self.walls = world.walls
+        self.crosses = world.crosses_obstacles
         self.free = world.free_mask(self.gx, self.gy, clearance)
         self.blocked = ~self.free
         self.free_cells = np.flatnonzero(self.free)
@@ -457,7 +558,7 @@ class FieldGrid:
         """Free cells whose straight line to the goal is allowed: it crosses no wall, and
         through a one-way region it runs the region's way (within 15 degrees)."""
         fx, fy = self.free_x, self.free_y
-        sight = ~_crosses_walls(fx, fy, goal, self.walls)
+        sight = ~self.crosses(fx, fy, goal)
         bearing = np.degrees(np.arctan2(goal[0] - fx, goal[1] - fy)) % 360.0
         for lane in self.lanes:
             off = np.abs((bearing - lane.heading + 180.0) % 360.0 - 180.0)

@@ -58,8 +58,14 @@ def draw_map(ax, world: World, *, labels: bool = True) -> None:
         if labels:
             ax.text(*loc.center, loc.name, ha="center", va="center", fontsize=9, fontweight="bold",
                     family="monospace", zorder=5)
-    segs = world.walls.segments.reshape(-1, 2, 2)
-    ax.add_collection(LineCollection(segs, colors="black", linewidths=2.2, capstyle="round", zorder=3))
+    if world.grid is not None:
+        # the occupied cells, row 0 at the bottom as the grid keeps them
+        occupied = np.ma.masked_where(~world.grid.occupied, world.grid.occupied)  # free cells see-through
+        ax.imshow(occupied, origin="lower", extent=(x0, x1, y0, y1), cmap="Greys", vmin=0,
+                  vmax=1.25, interpolation="nearest", zorder=3)
+    else:
+        segs = world.walls.segments.reshape(-1, 2, 2)
+        ax.add_collection(LineCollection(segs, colors="black", linewidths=2.2, capstyle="round", zorder=3))
     if labels:
         for name, room in world.spec.rooms.items():
             xs, ys = zip(*room, strict=True)
