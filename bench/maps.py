@@ -136,14 +136,13 @@ def synthetic_building(seed: int = 1, shape=(1000, 1700), resolution: float = 0.
             room = f"R{b}_{k}"
             cx = 0.5 * (rx0 + rx1)
             cy = 0.5 * (y0 + y1)
-            # furniture: a few blocks away from the room's middle and its door's way
-            for _ in range(3):
-                bw, bh = rng.uniform(0.6, 1.6), rng.uniform(0.6, 1.2)
+            # furniture: blocks beside the way from the door to the room's middle, off the
+            # middle itself (the location), drawn by the seed
+            for _ in range(6):
+                bw, bh = rng.uniform(0.4, 1.2), rng.uniform(0.4, 1.2)
                 fx = rng.uniform(rx0 + 0.4, rx1 - 0.4 - bw)
                 fy = rng.uniform(y0 + 0.4, y1 - 0.4 - bh)
-                if abs(fx + bw / 2 - cx) < bw / 2 + 1.8 and abs(fy + bh / 2 - cy) < bh / 2 + 1.8:
-                    continue
-                if abs(fx + bw / 2 - cx) < bw / 2 + 1.4:
+                if abs(fx + bw / 2 - cx) < bw / 2 + 1.0:
                     continue  # the door's way runs along the room's middle
                 occ[row(fy):row(fy + bh), int(fx / res):int((fx + bw) / res)] = True
             nodes[room] = (cx, cy)
@@ -197,7 +196,7 @@ def building_scenario(directory: Path, seed: int, robots: int, duration: float) 
                   "mission": {"file": spec.name, "missions": [f"M{k}" for k in range(robots)]}},
         "simulation": {"time_step": 0.2, "duration": duration, "seed": seed},
         "planner": dict(office["planner"], safety_margin=0.025, clearance_cap=0.3, waypoint_radius=0.25,
-                        grid_resolution=0.1),
+                        grid_resolution=0.2),
     }
     path = directory / "building_scenario.yaml"
     path.write_text(yaml.safe_dump(scenario, sort_keys=False))
@@ -207,14 +206,24 @@ def building_scenario(directory: Path, seed: int, robots: int, duration: float) 
 # --- measuring --------------------------------------------------------------------------------
 
 
-def load_cost(path: Path) -> tuple[float, object]:
-    """Seconds to load a scenario and build its simulation (map, world, navigators)."""
+def load_cost(path: Path) -> tuple[float, float, object]:
+    """Wall and CPU seconds to load a scenario and build its simulation (map, world,
+    navigators; the distance fields come later, one per sub-goal on first use)."""
     from rvspec.nav.model.scenario import load_scenario
     from rvspec.nav.sim.simulate import Simulation
 
-    start = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     sim = Simulation(load_scenario(path))
-    return time.perf_counter() - start, sim
+    return time.perf_counter() - wall, time.process_time() - cpu, sim
+
+
+def field_cost(sim) -> tuple[int, float]:
+    """Make the distance field of every graph node; (fields, CPU ms per field)."""
+    cpu = time.process_time()
+    nodes = [n for n in sorted(sim.map.nodes) if n not in sim.map._fields]
+    for n in nodes:
+        sim.field(n)
+    return len(nodes), 1e3 * (time.process_time() - cpu) / max(1, len(nodes))
 
 
 def step_cost(sim, steps: int) -> tuple[float, float]:
@@ -224,6 +233,17 @@ def step_cost(sim, steps: int) -> tuple[float, float]:
         sim.step()
     n = steps * len(sim.robots)
     return 1e3 * (time.perf_counter() - wall) / n, 1e3 * (time.process_time() - cpu) / n
+
+
+def measure(path: Path, steps: int) -> dict:
+    """One map: load, `steps` steps from cold (fields made as the robots need them), every
+    field made, `steps` more steps (fields ready)."""
+    load_wall, load_cpu, sim = load_cost(path)
+    cold = step_cost(sim, steps)
+    fields, per_field = field_cost(sim)
+    warm = step_cost(sim, steps)
+    return {"load": (load_wall, load_cpu), "cold": cold, "warm": warm, "fields": (fields, per_field),
+            "cells": sim.world.grid.shape if sim.world.grid is not None else None}
 
 
 def main(argv=None) -> int:
@@ -238,27 +258,25 @@ def main(argv=None) -> int:
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
-        big = building_scenario(Path(tmp), args.seed, 4, args.steps * 0.2)
+        big = building_scenario(Path(tmp), args.seed, 4, 2 * args.steps * 0.2)
         print(f"synthetic building (seed {args.seed}) written in {time.perf_counter() - t:.2f} s")
-        from rvspec.nav.model.occupancy import load_occupancy
-
-        t = time.perf_counter()
-        grid = load_occupancy(Path(tmp) / "building.yaml")
-        print(f"  its map read: {grid.shape[1]} x {grid.shape[0]} cells of {grid.resolution} m in "
-              f"{time.perf_counter() - t:.2f} s")
         cases = [("office (walls)", SCENARIOS / "office.yaml"), ("office_grid", SCENARIOS / "office_grid.yaml"),
-                 ("building 1000x1700", big)]
-        rows = {}
-        for name, path in cases:
-            for _ in range(args.repeat):
-                load, sim = load_cost(path)
-                wall, cpu = step_cost(sim, args.steps)
-                rows.setdefault(name, []).append((load, wall, cpu))
-        base = rows["office (walls)"]
-        print(f"{'map':<20} {'load s':>8} {'ms/robot-step':>14} {'cpu ms':>8} {'x office':>9}")
-        for name, runs in rows.items():
-            for (load, wall, cpu), (_, _, bcpu) in zip(runs, base, strict=True):
-                print(f"{name:<20} {load:8.2f} {wall:14.2f} {cpu:8.2f} {cpu / bcpu:9.2f}")
+                 ("building", big)]
+        print(f"{args.steps} steps cold (fields made on first use), then every field made, then {args.steps} "
+              "steps warm; 4 robots each; CPU ms per robot-step (wall in brackets), x: over the office's")
+        print(f"{'map':<15} {'cells':>11} {'load s':>13} {'cold ms':>14} {'x':>5} {'warm ms':>14} {'x':>5} "
+              f"{'fields':>7} {'ms/field':>9}")
+        for k in range(args.repeat):
+            rows = [(name, measure(path, args.steps)) for name, path in cases]
+            base = rows[0][1]
+            for name, r in rows:
+                cells = "walls" if r["cells"] is None else f"{r['cells'][1]}x{r['cells'][0]}"
+                print(f"{name:<15} {cells:>11} {r['load'][1]:6.2f} ({r['load'][0]:5.2f}) "
+                      f"{r['cold'][1]:6.2f} ({r['cold'][0]:5.2f}) {r['cold'][1] / base['cold'][1]:5.2f} "
+                      f"{r['warm'][1]:6.2f} ({r['warm'][0]:5.2f}) {r['warm'][1] / base['warm'][1]:5.2f} "
+                      f"{r['fields'][0]:7d} {r['fields'][1]:9.1f}")
+            if k + 1 < args.repeat:
+                print()
     return 0
 
 

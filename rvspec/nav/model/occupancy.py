@@ -416,7 +416,9 @@ class GridObstacles:
         edt = ndimage.distance_transform_edt(~occupied, sampling=res)
         # the bound at each cell's centre: e[c] - res / sqrt(2)
         self.centre_distance = (edt - self.half_diagonal).ravel()
-        self._last = np.array([self.nx - 1, self.ny - 1])
+        # the bound anywhere in a cell (|p - c| is at most half the diagonal): for marching
+        self.cell_distance = self.centre_distance - self.half_diagonal
+        self._inv_res = 1.0 / res
 
     def __len__(self) -> int:
         return int(np.count_nonzero(self.centre_distance < 0))
@@ -444,15 +446,30 @@ class GridObstacles:
         cy = self.y0 + (i + 0.5) * self.res
         return float(self.centre_distance[i * self.nx + j]) - math.hypot(x - cx, y - cy)
 
-    def crosses(self, x: np.ndarray, y: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
-        """Whether the segment from each point to `goal` may meet the occupied area.
+    def march_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """A cheaper, looser bound for marching rays: e[c] - sqrt(2) res for the cell c holding
+        the point (`distance` with |p - c| at its largest). A point off the padded grid is
+        read from its ring of occupied cells (truncation towards zero, clipped), so it reads
+        as blocked, which is what a march needs."""
+        j = ((x - self.x0) * self._inv_res).astype(np.intp)
+        i = ((y - self.y0) * self._inv_res).astype(np.intp)
+        np.clip(j, 0, self.nx - 1, out=j)
+        np.clip(i, 0, self.ny - 1, out=i)
+        i *= self.nx
+        i += j
+        return self.cell_distance[i]
 
-        Marched from the point: where the bound is d > 0 the disc of radius d is free, so the
-        march moves on by d (at least half a cell: a wall of one cell is still met, as any line
-        through its square runs at least a cell's width inside it unless it only clips a
-        corner). A segment is found crossing where the bound is <= 0 at a sample, which also
-        catches segments passing within the bound's slack of an obstacle: a conservative sight
-        test."""
+    def crosses(self, x: np.ndarray, y: np.ndarray, goal: tuple[float, float], tolerance: float = 0.0) -> np.ndarray:
+        """Whether the segment from each point to `goal` may meet the occupied area (or pass
+        within `tolerance` of it).
+
+        Marched from the point by the bound (sphere tracing): where it is d > 0 the disc of
+        radius d is free, so the march moves on by d. A segment counts as crossing where the
+        bound is at most `tolerance` at a sample (with no tolerance, at most 0 and then the
+        march moves on by at least half a cell: a wall of one cell is still met, as a line
+        through its square runs at least a cell's width inside it unless it clips a corner).
+        Never misses an occupied square; may count a line passing within the bound's slack
+        (or the tolerance) of one as crossing: a conservative sight test."""
         x = np.ravel(np.asarray(x, dtype=float))
         y = np.ravel(np.asarray(y, dtype=float))
         gx, gy = goal
@@ -462,11 +479,11 @@ class GridObstacles:
         out = np.zeros(x.size, dtype=bool)
         active = np.arange(x.size)
         t = np.zeros(x.size)
-        step = 0.5 * self.res
+        step = tolerance if tolerance > 0 else 0.5 * self.res
         while active.size:
             ta = t[active]
-            d = self.distance(x[active] + ux[active] * ta, y[active] + uy[active] * ta)
-            hit = d <= 0.0
+            d = self.march_distance(x[active] + ux[active] * ta, y[active] + uy[active] * ta)
+            hit = d <= tolerance
             out[active[hit]] = True
             ended = ta >= length[active]
             t[active] = np.minimum(ta + np.maximum(d, step), length[active])
