@@ -343,9 +343,16 @@ def _read_with_pillow(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         from PIL import Image
     except ImportError:  # pragma: no cover - pillow comes with matplotlib
         raise _fail(file, "", "reading a PNG map needs pillow (pip install pillow)") from None
+    import warnings
+
     try:
-        img = Image.open(path)
-    except OSError as exc:
+        with warnings.catch_warnings():
+            # the size is checked below, against MAX_CELLS, before any pixel is read
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img = Image.open(path)
+    except Image.DecompressionBombError as exc:
+        raise _fail(file, "", f"more than {MAX_CELLS} cells: crop or coarsen the map ({exc})") from None
+    except (OSError, SyntaxError, ValueError) as exc:
         raise _fail(file, "byte 0", f"not an image rvspec can read (PGM P2/P5 or PNG): {exc}") from None
     with img:
         width, height = img.size
@@ -416,9 +423,7 @@ class GridObstacles:
         edt = ndimage.distance_transform_edt(~occupied, sampling=res)
         # the bound at each cell's centre: e[c] - res / sqrt(2)
         self.centre_distance = (edt - self.half_diagonal).ravel()
-        # the bound anywhere in a cell (|p - c| is at most half the diagonal): for marching
-        self.cell_distance = self.centre_distance - self.half_diagonal
-        self._inv_res = 1.0 / res
+
 
     def __len__(self) -> int:
         return int(np.count_nonzero(self.centre_distance < 0))
@@ -446,30 +451,15 @@ class GridObstacles:
         cy = self.y0 + (i + 0.5) * self.res
         return float(self.centre_distance[i * self.nx + j]) - math.hypot(x - cx, y - cy)
 
-    def march_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """A cheaper, looser bound for marching rays: e[c] - sqrt(2) res for the cell c holding
-        the point (`distance` with |p - c| at its largest). A point off the padded grid is
-        read from its ring of occupied cells (truncation towards zero, clipped), so it reads
-        as blocked, which is what a march needs."""
-        j = ((x - self.x0) * self._inv_res).astype(np.intp)
-        i = ((y - self.y0) * self._inv_res).astype(np.intp)
-        np.clip(j, 0, self.nx - 1, out=j)
-        np.clip(i, 0, self.ny - 1, out=i)
-        i *= self.nx
-        i += j
-        return self.cell_distance[i]
-
-    def crosses(self, x: np.ndarray, y: np.ndarray, goal: tuple[float, float], tolerance: float = 0.0) -> np.ndarray:
-        """Whether the segment from each point to `goal` may meet the occupied area (or pass
-        within `tolerance` of it).
+    def crosses(self, x: np.ndarray, y: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
+        """Whether the segment from each point to `goal` may meet the occupied area.
 
         Marched from the point by the bound (sphere tracing): where it is d > 0 the disc of
-        radius d is free, so the march moves on by d. A segment counts as crossing where the
-        bound is at most `tolerance` at a sample (with no tolerance, at most 0 and then the
-        march moves on by at least half a cell: a wall of one cell is still met, as a line
-        through its square runs at least a cell's width inside it unless it clips a corner).
-        Never misses an occupied square; may count a line passing within the bound's slack
-        (or the tolerance) of one as crossing: a conservative sight test."""
+        radius d is free, so the march moves on by d, and by at least half a cell (a wall of
+        one cell is still met: a line through its square runs a cell's width inside it unless
+        it only clips a corner). A segment counts as crossing where the bound is <= 0 at a
+        sample, which also takes in lines passing within the bound's slack of an obstacle: a
+        conservative sight test, never missing an occupied square."""
         x = np.ravel(np.asarray(x, dtype=float))
         y = np.ravel(np.asarray(y, dtype=float))
         gx, gy = goal
@@ -479,11 +469,11 @@ class GridObstacles:
         out = np.zeros(x.size, dtype=bool)
         active = np.arange(x.size)
         t = np.zeros(x.size)
-        step = tolerance if tolerance > 0 else 0.5 * self.res
+        step = 0.5 * self.res
         while active.size:
             ta = t[active]
-            d = self.march_distance(x[active] + ux[active] * ta, y[active] + uy[active] * ta)
-            hit = d <= tolerance
+            d = self.distance(x[active] + ux[active] * ta, y[active] + uy[active] * ta)
+            hit = d <= 0.0
             out[active[hit]] = True
             ended = ta >= length[active]
             t[active] = np.minimum(ta + np.maximum(d, step), length[active])

@@ -234,11 +234,11 @@ class World:
             t[active] = np.minimum(t[active] + np.maximum(d[moving], step), reach)
         return t
 
-    def crosses_obstacles(self, x: np.ndarray, y: np.ndarray, goal, tolerance: float = 0.0) -> np.ndarray:
+    def crosses_obstacles(self, x: np.ndarray, y: np.ndarray, goal) -> np.ndarray:
         """Whether the segment from each point to `goal` crosses a wall (on a grid: may meet
-        an occupied cell or pass within `tolerance` of one, `GridObstacles.crosses`)."""
+        an occupied cell, `GridObstacles.crosses`)."""
         if self.grid is not None:
-            return self.walls.crosses(x, y, goal, tolerance)
+            return self.walls.crosses(x, y, goal)
         return _crosses_walls(x, y, goal, self.walls)
 
     def narrowest(self, a: tuple[float, float], b: tuple[float, float]) -> float:
@@ -558,10 +558,7 @@ class FieldGrid:
         """Free cells whose straight line to the goal is allowed: it crosses no wall, and
         through a one-way region it runs the region's way (within 15 degrees)."""
         fx, fy = self.free_x, self.free_y
-        # on a grid, lines passing within half a field cell of an obstacle count as blocked
-        # (the field's free cells keep more than a cell from obstacles anyway): the march
-        # then moves at least that far per sample
-        sight = ~self.crosses(fx, fy, goal, 0.5 * self.res)
+        sight = ~self.crosses(fx, fy, goal)
         bearing = np.degrees(np.arctan2(goal[0] - fx, goal[1] - fy)) % 360.0
         for lane in self.lanes:
             off = np.abs((bearing - lane.heading + 180.0) % 360.0 - 180.0)

@@ -219,3 +219,21 @@ def test_truncated_png(tmp_path):
     (tmp_path / "t.png").write_bytes(data[: len(data) // 2])
     with pytest.raises(OccupancyError, match="t.png: .*(truncated|corrupt|not an image)"):
         load_occupancy(write_map(tmp_path, image="t.png"))
+
+
+@pytest.mark.parametrize("size", [(5000, 5000), (100000, 100000)])
+def test_huge_png_refused_from_its_header(tmp_path, size):
+    import struct
+    import zlib
+
+    from PIL import Image
+
+    Image.fromarray(np.full((2, 2), 255, dtype=np.uint8), "L").save(tmp_path / "big.png")
+    data = bytearray((tmp_path / "big.png").read_bytes())
+    # IHDR: length 4 bytes, "IHDR", width, height, ...; CRC over type and data
+    at = data.index(b"IHDR")
+    data[at + 4:at + 12] = struct.pack(">II", *size)
+    data[at + 17:at + 21] = struct.pack(">I", zlib.crc32(bytes(data[at:at + 17])))
+    (tmp_path / "big.png").write_bytes(bytes(data))
+    with pytest.raises(OccupancyError, match=f"big.png: .*more than {MAX_CELLS} cells"):
+        load_occupancy(write_map(tmp_path, image="big.png"))
