@@ -157,8 +157,14 @@ def _refuse_shared_targets(specs, out: Path) -> None:
               show_default=True, help="With --jobs: a local process pool, or a Dask cluster.")
 @click.option("--scheduler", metavar="ADDRESS", help="With --executor dask: the scheduler "
               "to connect to (default: a local cluster).")
+@click.option("--all", "every", is_flag=True,
+              help="List every interval of steps on which each property is violated.")
+@click.option("--explain", is_flag=True, help="A proof of each reported violation: the "
+              "formula's parts, the steps and the trace values that make it false.")
+@click.option("--strict", is_flag=True, help="With declared inputs: refuse every trace key "
+              "the spec does not declare (by default only likely typos are refused).")
 def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
-          map_path, scenario_path, jobs, executor, scheduler):
+          map_path, scenario_path, jobs, executor, scheduler, every, explain, strict):
     """Check a trace or a route against the properties and missions of SPEC."""
     from rvspec.check.cache import load_spec_cached as load_spec
     from rvspec.check.run import run_check
@@ -167,9 +173,10 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
 
     if (trace_path is None) == (route is None):
         raise TraceError("give exactly one of --trace FILE and --route N1,N2,...")
-    if jobs > 1 and (route is not None or goals or map_path or scenario_path):
-        raise TraceError("--jobs slices a trace file: not with --route, --goals, --map "
-                         "or --scenario")
+    if jobs > 1 and (route is not None or goals or map_path or scenario_path or every
+                     or explain):
+        raise TraceError("--jobs slices a trace file: not with --route, --goals, --map, "
+                         "--scenario, --all or --explain")
     if jobs > 1:
         from rvspec.check.slicing import check_sliced
         from rvspec.sweep.parallel import ExecutorError
@@ -198,10 +205,25 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
     bag = _bag_steps(trace_path, map_path, scenario_path)
     if bag is not None:
         steps, exact = bag, True
+    spool = None
+    if explain and trace_path == "-":
+        # stdin is read once: its lines are kept in a temporary file (on disk, not in
+        # memory) so that a violation's history can be read again to explain it
+        from rvspec.check.explain import spool_stdin
+
+        spool = spool_stdin()
+        steps = read_trace(spool.name, Schema.of_module(module), input_format or "jsonl",
+                           warn=warn, display_name=name)
     report = None if exact or route is not None else _fast_check(
-        module, trace_path, input_format, name, properties, goals, warn)
+        module, trace_path, input_format, name, properties, goals, warn, every)
     if report is None:
-        report = run_check(module, steps, name, properties, goals)
+        report = run_check(module, steps, name, properties, goals, every)
+    if explain:
+        from rvspec.check.explain import explain_report
+
+        explain_report(module, report, _explain_steps(
+            module, trace_path if spool is None else spool.name, route, input_format,
+            map_path, scenario_path, warn, name))
     _print_report(report, goals, out_format)
     sys.exit(0 if report.ok else EXIT_VIOLATION)
 
@@ -235,13 +257,32 @@ def _bag_steps(trace_path, map_path, scenario_path):
     return bag_steps(trace_path, load_map(map_path), scenario_path)
 
 
-def _fast_check(module, trace_path, input_format, name, properties, goals, warn):
+def _fast_check(module, trace_path, input_format, name, properties, goals, warn, every=False):
     """The columnar fast path (rvspec/check/columnar.py), or None where it does not apply."""
     from rvspec.check.columnar import check_file
     from rvspec.check.traces import guess_format
 
     fmt = input_format or ("jsonl" if trace_path == "-" else guess_format(trace_path))
-    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn)
+    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn, every=every)
+
+
+def _explain_steps(module, trace_path, route, input_format, map_path, scenario_path, warn,
+                   name):
+    """A function giving a fresh stream of the trace's (line, state) steps, to read
+    its history again when explaining violations."""
+    from rvspec.check.run import validated
+    from rvspec.check.traces import Schema, read_trace, route_trace
+
+    def steps():
+        if route is not None:
+            return route_trace(route)
+        bag = _bag_steps(trace_path, map_path, scenario_path)
+        if bag is not None:
+            return bag
+        fmt = input_format or ("jsonl" if name == "<stdin>" else None)
+        return validated(module, read_trace(trace_path, Schema.of_module(module), fmt,
+                                            warn=None, display_name=name), name)
+    return steps
 
 
 @main.command()

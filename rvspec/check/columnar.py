@@ -76,13 +76,13 @@ class _Exact(Exception):
 
 def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
                goals: bool = False, block_bytes: int = BLOCK_BYTES,
-               warn=None) -> Report | None:
+               warn=None, every: bool = False) -> Report | None:
     """Check a CSV or JSON Lines file through ``run_columns``; None when the
     fast path does not apply (the caller then reads the file line by line).
     ``warn`` receives the exact reader's typo warnings (``traces.read_trace``)."""
     if fmt not in ("csv", "jsonl") or path == "-" or not supports(module):
         return None
-    report = new_report(module, trace_name, properties)  # names checked
+    report = new_report(module, trace_name, properties, every)  # names checked
     schema = traces.Schema.of_module(module)
     try:
         f = open(path, "rb")
@@ -169,15 +169,28 @@ class _Checker:
         return self.report
 
     def _fast(self, columns, times, report_times, line, lines):
+        verdicts: dict = {}
         with np.errstate(all="ignore"):  # inf and nan as in Python floats, silently
-            first = self.mon.run_columns(columns, time=times, length=lines)
+            first = self.mon.run_columns(columns, time=times, length=lines, verdicts=verdicts)
         n0 = self.mon.steps - lines
+
+        def time_at(k):
+            t = None if report_times is None else report_times[k]
+            return t.item() if isinstance(t, np.generic) else t
+
         for p in self.report.properties:
             step = first.get(p.name, -1)
-            if p.holds and step >= 0:
-                t = None if report_times is None else report_times[step - n0]
-                t = t.item() if isinstance(t, np.generic) else t
-                p.violated_at(step, line + step - n0, {"time": t})
+            if step < 0:
+                continue
+            if p.holds:
+                p.violated_at(step, line + step - n0, {"time": time_at(step - n0)})
+            bad = ~verdicts[p.name]
+            p.count += int(np.count_nonzero(bad))
+            if p.intervals is not None:
+                # the runs of violating steps: where ``bad`` turns on and off
+                edges = np.flatnonzero(np.diff(np.concatenate(([0], bad.view(np.int8), [0]))))
+                for a, b in zip(edges[0::2].tolist(), (edges[1::2] - 1).tolist(), strict=True):
+                    p.add_violations(n0 + a, n0 + b, line + a, line + b, time_at(a), time_at(b))
 
     def _exact(self, line, chunks, text=()):
         """Step the exact reader's states for the text of ``chunks`` (whole
@@ -210,10 +223,9 @@ class _Checker:
                     e.line += offset
                 raise
 
-        pending = [p for p in self.report.properties if p.holds]
         stream = steps()
         try:
-            _run_properties(self.module, self.mon, stream, self.name, pending)
+            _run_properties(self.module, self.mon, stream, self.name, self.report.properties)
         finally:
             # an error's traceback keeps the readers alive: end the line source now,
             # before the caller lets go of the file it reads

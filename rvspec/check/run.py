@@ -23,6 +23,12 @@ class PropertyResult:
     time: float | None = None
     line: int | None = None  # trace line of that step
     witness: dict[str, str] | None = None  # a falsifying binding at that step
+    count: int = 0  # how many steps violate it
+    # With --all: the intervals of violating steps, [from, to, from_line, to_line,
+    # from_time, to_time] each, at most MAX_INTERVALS kept (``dropped`` counts the rest).
+    intervals: list[list] | None = None
+    dropped: int = 0
+    explanations: dict[int, dict] = field(default_factory=dict)  # step -> proof (--explain)
 
     def violated_at(self, step: int, line: int | None, state: dict, mon=None) -> None:
         time = state.get("time")
@@ -31,13 +37,51 @@ class PropertyResult:
         if mon is not None and hasattr(mon, "witness"):
             self.witness = mon.witness(self.name)
 
+    def add_violations(self, first: int, last: int, first_line, last_line,
+                       first_time=None, last_time=None) -> None:
+        """Steps ``first..last`` violate the property (--all): extend the last
+        interval when they follow it, else start a new one."""
+        if self.intervals is None:
+            return
+        if self.intervals and self.intervals[-1][1] == first - 1:
+            self.intervals[-1][1], self.intervals[-1][3] = last, last_line
+            self.intervals[-1][5] = last_time
+        elif len(self.intervals) < MAX_INTERVALS:
+            self.intervals.append([first, last, first_line, last_line, first_time, last_time])
+        else:  # constant memory on any stream: the rest are counted, not listed
+            self.dropped += 1
+
+    def violations(self) -> list[dict]:
+        """The intervals of violating steps as JSON objects (--all)."""
+        return [{"from": a, "to": b, "lines": [la, lb], "times": [ta, tb], "count": b - a + 1}
+                for a, b, la, lb, ta, tb in self.intervals or ()]
+
     def as_json(self) -> dict:
         d = {"property": self.name, "location": self.location, "holds": self.holds}
         if not self.holds:
-            d.update(step=self.step, time=self.time, line=self.line)
+            d.update(step=self.step, time=self.time, line=self.line, violating_steps=self.count)
             if self.witness:
                 d["witness"] = self.witness
+            if self.intervals is not None:
+                d["violations"] = self.violations()
+                if self.dropped:
+                    d["violations_not_listed"] = self.dropped
+            if self.explanations:
+                if self.intervals is None:
+                    d["explanation"] = self.explanations.get(self.step)
+                else:
+                    for v in d["violations"]:
+                        if v["from"] in self.explanations:
+                            v["explanation"] = self.explanations[v["from"]]
         return d
+
+
+MAX_INTERVALS = 10_000
+
+
+def _time_of(state: dict):
+    t = state.get("time")
+    return t if isinstance(t, (int, float)) and not isinstance(t, bool) else None
 
 
 @dataclass
@@ -132,7 +176,8 @@ def validated(module, steps: Iterable[tuple[int, dict]], trace_name: str):
     return steps
 
 
-def new_report(module, trace_name: str, properties: Iterable[str] | None = None) -> Report:
+def new_report(module, trace_name: str, properties: Iterable[str] | None = None,
+               every: bool = False) -> Report:
     """An empty report for the selected properties and missions (all by default);
     an unknown name is an error."""
     wanted = tuple(properties) if properties else module.PROPERTIES + module.MISSIONS
@@ -147,16 +192,19 @@ def new_report(module, trace_name: str, properties: Iterable[str] | None = None)
         line, col = module.SOURCE_LOCATIONS.get(name, (None, None))
         return f"{spec}:{line}:{col}" if line else spec
 
-    props = [PropertyResult(n, where(n)) for n in module.PROPERTIES if n in wanted]
+    props = [PropertyResult(n, where(n), intervals=[] if every else None)
+             for n in module.PROPERTIES if n in wanted]
     missions = [MissionResult(n, where(n)) for n in module.MISSIONS if n in wanted]
     return Report(trace_name, 0, props, missions)
 
 
 def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
-              properties: Iterable[str] | None = None, goals: bool = False) -> Report:
+              properties: Iterable[str] | None = None, goals: bool = False,
+              every: bool = False) -> Report:
     """Run the module's monitor over (line, state) pairs; with declared inputs,
-    each step is validated against the declarations first."""
-    report = new_report(module, trace_name, properties)
+    each step is validated against the declarations first. ``every``: list
+    every interval of violating steps (--all)."""
+    report = new_report(module, trace_name, properties, every)
     props, missions = report.properties, report.missions
     steps = validated(module, steps, trace_name)
     mon = module.Monitor()
@@ -166,21 +214,20 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
         report = _run_properties(module, mon, steps, trace_name, props)
         _require_steps(report.steps, trace_name)
         return report
-    pending = list(props)
     step = 0
     for lineno, state in steps:
         try:
             verdicts = mon.step(state)
         except module.MonitorInputError as e:
             raise _trace_error(e, trace_name, lineno) from None
-        if pending:
-            still = []
-            for p in pending:
-                if verdicts[p.name]:
-                    still.append(p)
-                else:
+        for p in props:
+            if not verdicts[p.name]:
+                if p.holds:
                     p.violated_at(step, lineno, state, mon)
-            pending = still
+                p.count += 1
+                if p.intervals is not None:
+                    t = _time_of(state)
+                    p.add_violations(step, step, lineno, lineno, t, t)
         for m in missions:
             status = verdicts[m.name]
             m.matched = status.matched
@@ -211,12 +258,21 @@ def _run_properties(module, mon, steps, trace_name, props) -> Report:
     def violated(name, step):
         p = by_name.get(name)
         if p is not None:
-            p.violated_at(step, current[0], current[1], mon)
+            if p.holds:
+                p.violated_at(step, current[0], current[1], mon)
+            if p.intervals is not None:
+                t = _time_of(current[1])
+                p.add_violations(step, step, current[0], current[0], t, t)
 
+    every = any(p.intervals is not None for p in props)
+    counts: dict[str, int] = {}
     try:
-        mon.run(states(), violated)
+        mon.run(states(), violated, every=every, counts=counts)
     except module.MonitorInputError as e:
         raise _trace_error(e, trace_name, current[0]) from None
+    finally:
+        for p in props:
+            p.count += counts.get(p.name, 0)
     return Report(trace_name, mon.steps, props, [])
 
 
@@ -250,7 +306,26 @@ def format_report(report: Report, with_goals: bool = False) -> str:
                        else f", {report.trace}:{p.line}")
             if p.witness:
                 at += " for " + ", ".join(f"{var} = {value}" for var, value in p.witness.items())
+            if p.count:
+                at += f"; {p.count} violating step{'' if p.count == 1 else 's'}"
             lines.append(f"  {p.name}: VIOLATED at {at}  ({p.location})")
+            if p.intervals is None:
+                if p.step in p.explanations:
+                    lines += format_explanation(p.explanations[p.step], report.trace, "    ")
+                continue
+            for a, b, la, lb, ta, tb in p.intervals:
+                text = f"steps {a}-{b}" if b > a else f"step {a}"
+                if la is not None:
+                    text += (f", {report.trace}:{la}" if la == lb
+                             else f", {report.trace}:{la}-{lb}")
+                if ta is not None:
+                    text += f", time {ta:g}" if a == b else f", time {ta:g}-{tb:g}"
+                lines.append(f"    violated on {text} ({b - a + 1} step{'' if a == b else 's'})")
+                if a in p.explanations:
+                    lines += format_explanation(p.explanations[a], report.trace, "      ")
+            if p.dropped:
+                lines.append(f"    ... and {p.dropped} more intervals, not listed (at most "
+                             f"{MAX_INTERVALS} are kept)")
     for m in report.missions:
         state = "matched" if m.matched else ("alive, not matched" if m.alive else "dead")
         text = f"  {m.name}: {state}, {m.rounds} round{'' if m.rounds == 1 else 's'}"
@@ -261,3 +336,34 @@ def format_report(report: Report, with_goals: bool = False) -> str:
             seq = " -> ".join("{" + ",".join(g) + "}" + f"@{s}" for s, g in m.goals)
             lines.append(f"    goals: {seq}")
     return "\n".join(lines)
+
+
+def format_explanation(proof: dict | None, trace: str, indent: str) -> list[str]:
+    """A proof tree as text: one line per node, children indented below it."""
+    if proof is None:
+        return []
+    if "unavailable" in proof:
+        return [f"{indent}(no explanation: {proof['unavailable']})"]
+    out: list[str] = []
+    todo = [(proof, indent)]
+    while todo:
+        node, pad = todo.pop()
+        value = "true" if node["value"] else "false"
+        text = f"{pad}{node['formula']} is {value} at step {node['step']}"
+        if node.get("line") is not None:
+            text += f" ({trace}:{node['line']})"
+        if node.get("binding"):
+            text += " for " + ", ".join(f"{k} = {v}" for k, v in node["binding"].items())
+        if node.get("atom"):
+            text += ": " + ", ".join(f"{k} = {_show(v)}" for k, v in node["values"].items())
+        if node.get("note"):
+            text += f"  [{node['note']}]"
+        out.append(text)
+        todo.extend((c, pad + "  ") for c in reversed(node.get("children", ())))
+    return out
+
+
+def _show(v) -> str:
+    if isinstance(v, list):
+        return "{" + ", ".join(_show(x) for x in v) + "}"
+    return str(v)

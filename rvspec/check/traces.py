@@ -96,13 +96,15 @@ def open_trace(path: str):
 
 
 def read_trace(path: str, schema: Schema, fmt: str | None = None,
-               warn: Callable[[str], None] | None = None) -> Iterator[tuple[int, dict]]:
+               warn: Callable[[str], None] | None = None,
+               display_name: str | None = None) -> Iterator[tuple[int, dict]]:
     """Stream (line number, state) pairs from a trace file.
 
     ``warn``, if given, receives one message per trace key that no property reads and
-    that is within a small edit distance of a name that is read (a likely typo)."""
+    that is within a small edit distance of a name that is read (a likely typo).
+    ``display_name`` names the trace in errors (a copy of stdin: "<stdin>")."""
     fmt = fmt or ("jsonl" if path == "-" else guess_format(path))
-    name = "<stdin>" if path == "-" else path
+    name = display_name or ("<stdin>" if path == "-" else path)
     stream = open_trace(path)
     reader = {"jsonl": _jsonl, "csv": _csv, "monpoly": _monpoly, "dejavu": _dejavu}[fmt]
     unread = UnreadKeys(schema, name, warn)

@@ -380,25 +380,36 @@ class ModuleGenerator:
     def _run_method(self) -> None:
         """``run(states)``: the step code inside one loop, its state in locals."""
         w = self.w
-        w.line("def run(self, states, on_violation=None):")
+        w.line("def run(self, states, on_violation=None, every=False, counts=None):")
         with w.indent():
             w.line('"""Check a stream of steps; return {property: the first step (counted')
             w.line("from reset) at which it fails in this stream, or -1}. ``on_violation(name,")
-            w.line("step)`` is called at each property's first failure. Faster than calling")
-            w.line('step in a loop; the monitor ends in the state after the last step."""')
+            w.line("step)`` is called at each property's first failure (with ``every``, at each")
+            w.line("failing step); ``counts``, a dict, receives {property: failing steps in this")
+            w.line("stream}. Faster than calling step in a loop; the monitor ends in the state")
+            w.line('after the last step."""')
             if self.components:
                 w.line("first = dict.fromkeys(PROPERTIES, -1)")
+                w.line("failed = dict.fromkeys(PROPERTIES, 0)")
                 w.line("for state in states:")
                 with w.indent():
                     w.line("verdicts = self.step(state)")
                     w.line("for name in PROPERTIES:")
                     with w.indent():
-                        w.line("if not verdicts[name] and first[name] < 0:")
+                        w.line("if not verdicts[name]:")
                         with w.indent():
-                            w.line("first[name] = self._n - 1")
-                            w.line("if on_violation is not None:")
+                            w.line("failed[name] += 1")
+                            w.line("if first[name] < 0 or every:")
                             with w.indent():
-                                w.line("on_violation(name, self._n - 1)")
+                                w.line("if first[name] < 0:")
+                                with w.indent():
+                                    w.line("first[name] = self._n - 1")
+                                w.line("if on_violation is not None:")
+                                with w.indent():
+                                    w.line("on_violation(name, self._n - 1)")
+                w.line("if counts is not None:")
+                with w.indent():
+                    w.line("counts.update(failed)")
                 w.line("return first")
                 return
             slot_names = ["_t"] + [name for name, _ in self.slots]
@@ -412,8 +423,10 @@ class ModuleGenerator:
             for name in slot_names:
                 w.line(f"{name} = self.{name}")
             firsts = {name: f"f{i}" for i, name in enumerate(self.roots)}
+            failed = {name: f"c{i}" for i, name in enumerate(self.roots)}
             if firsts:
                 w.line(" = ".join(firsts.values()) + " = -1")
+                w.line(" = ".join(failed.values()) + " = 0")
             w.line("try:")
             with w.indent():
                 w.line("for state in states:")
@@ -422,10 +435,17 @@ class ModuleGenerator:
                     results = self._step_body()
                     self.slots_in_locals = False
                     for name, f in firsts.items():
-                        w.line(f"if not {results[name]} and {f} < 0:")
+                        # one test per property on a step that holds, as without counting
+                        w.line(f"if not {results[name]}:")
                         with w.indent():
-                            w.line(f"{f} = n")
-                            w.line("if on_violation is not None:")
+                            w.line(f"{failed[name]} += 1")
+                            w.line(f"if {f} < 0:")
+                            with w.indent():
+                                w.line(f"{f} = n")
+                                w.line("if on_violation is not None:")
+                                with w.indent():
+                                    w.line(f"on_violation({name!r}, n)")
+                            w.line("elif every:")
                             with w.indent():
                                 w.line(f"on_violation({name!r}, n)")
                     w.line("n += 1")
@@ -434,6 +454,10 @@ class ModuleGenerator:
                 w.line("self._n = n")
                 for name in slot_names:
                     w.line(f"self.{name} = {name}")
+                w.line("if counts is not None:")
+                with w.indent():
+                    items = ", ".join(f"{name!r}: {c}" for name, c in failed.items())
+                    w.line(f"counts.update({{{items}}})")
             items = ", ".join(f"{name!r}: {f}" for name, f in firsts.items())
             w.line(f"return {{{items}}}")
 
@@ -789,14 +813,15 @@ class ModuleGenerator:
         input check happens before the first store, so a bad chunk leaves the
         monitor as it was (the caller may then step the chunk instead)."""
         w = self.w
-        w.line("def run_columns(self, columns, time=None, length=None):")
+        w.line("def run_columns(self, columns, time=None, length=None, verdicts=None):")
         with w.indent():
             w.line('"""Advance over T steps of one trace given as columns: signals map to')
             w.line("arrays (T,), predicates to {value: bool array (T,)}, ``time`` is the clock")
             w.line("(T,) for specs that measure time; ``length`` is T when no column gives it.")
             w.line("Exactly T calls of ``step``: return {property: the first step (counted")
             w.line("from reset) at which it fails among these, or -1}. On bad input raises")
-            w.line('MonitorInputError and leaves the state as it was."""')
+            w.line("MonitorInputError and leaves the state as it was. ``verdicts``, a dict,")
+            w.line('receives {property: its verdict at each of the T steps, bool array (T,)}."""')
             w.line("inputs, time, shape = _columns_rows(columns, time, length)")
             w.line("n0 = self._n")
             first = ", ".join(f"{name!r}: -1" for name in self.roots)
@@ -850,6 +875,11 @@ class ModuleGenerator:
             if self.inputs.uses_time:
                 w.line("self._t = float(time[0, -1])")
             w.line("self._n = n0 + shape[1]")
+            w.line("if verdicts is not None:")
+            with w.indent():
+                items = ", ".join(f"{name!r}: _verdict_row({self._bv(self.dag.nodes[k])}, shape)"
+                                  for name, k in self.roots.items())
+                w.line(f"verdicts.update({{{items}}})")
             items = ", ".join(f"{name!r}: _first_false_from(n0, {self._bv(self.dag.nodes[k])})"
                               for name, k in self.roots.items())
             w.line(f"return {{{items}}}")

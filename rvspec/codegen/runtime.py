@@ -1294,6 +1294,11 @@ def _first_false_from(start, v):
     return start + i if bad[i] else -1
 
 
+def _verdict_row(v, shape):
+    """A root's verdicts over the T steps of a (1, T) batch, as a bool array (T,)."""
+    return _np.broadcast_to(_np.asarray(v, dtype=bool), shape)[0]
+
+
 def _last_fail(a):
     """The last step of the row at which ``a`` fails, -1 if none (``a`` None
     is true throughout)."""

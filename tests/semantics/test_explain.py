@@ -1,0 +1,138 @@
+"""Every explanation the producer (rvspec/codegen/explain.py) makes passes the
+independent checker (rvspec/semantics/explain.py), on random formulas and
+traces; a producer with a wrong rule is caught."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rvspec.codegen import explain as producer
+from rvspec.lang.build import build
+from rvspec.lang.passes.resolve import resolve
+from rvspec.semantics import reference
+from rvspec.semantics.explain import ProofError, check
+from tests.strategies import (
+    DEFAULT_SIGNATURE,
+    default_specs,
+    fo_nested,
+    fo_traces,
+    traces,
+)
+
+
+def formulas(text: str):
+    spec = resolve(build(text, "s.rv"), text)
+    return [p.formula for p in spec.properties]
+
+
+def prove_all(formula, trace, text=None):
+    """A proof at every step (of the prefix up to it), each checked."""
+    for i in range(len(trace)):
+        ex = producer.Explainer(formula, trace[:i + 1], range(1, i + 2), spec_text=text)
+        proof = ex.prove(i)
+        check(proof, formula, trace)
+        yield proof
+
+
+@settings(max_examples=150)
+@given(default_specs(max_leaves=6), traces(DEFAULT_SIGNATURE, max_size=9))
+def test_propositional_and_metric_explanations_check(text, trace):
+    for f in formulas(text):
+        for _ in prove_all(f, trace, text):
+            pass
+
+
+@settings(max_examples=100)
+@given(fo_nested(min_quantifiers=1, max_quantifiers=3), fo_traces(max_size=6))
+def test_first_order_explanations_check(body, trace):
+    text = f"property P = {body}"
+    for f in formulas(text):
+        for _ in prove_all(f, trace, text):
+            pass
+
+
+def walk(proof):
+    yield proof
+    for c in proof.get("children", ()):
+        yield from walk(c)
+
+
+def test_since_false_cites_only_the_step_when_its_left_side_fails():
+    text = "property P = a since b"
+    (f,) = formulas(text)
+    trace = [{"a": True, "b": True}] + [{"a": True, "b": False}] * 50 + [{"a": False,
+                                                                         "b": False}]
+    proof = list(prove_all(f, trace, text))[-1]
+    assert not proof["value"]
+    assert {n["step"] for n in walk(proof)} == {51}
+    assert [c["formula"] for c in proof["children"]] == ["a", "b"]
+
+
+def test_bounded_once_false_cites_exactly_its_window():
+    text = "property P = once[0:3] q"
+    (f,) = formulas(text)
+    trace = [{"q": True}] + [{"q": False}] * 10
+    proof = list(prove_all(f, trace, text))[-1]
+    assert [c["step"] for c in proof["children"]] == [7, 8, 9, 10]
+    assert all(c["atom"] and c["values"] == {"q": False} for c in proof["children"])
+
+
+def test_forall_cites_its_witness_and_exists_says_every_value():
+    text = "property P = forall X. at(X) implies once seen(X)"
+    (f,) = formulas(text)
+    trace = [{"at": frozenset(), "seen": frozenset({"a"})},
+             {"at": frozenset({"a", "b"}), "seen": frozenset()}]
+    proof = list(prove_all(f, trace, text))[-1]
+    assert not proof["value"] and proof["children"][0]["binding"] == {"X": "b"}
+    text = "property E = exists X. at(X)"
+    (g,) = formulas(text)
+    proof = list(prove_all(g, [{"at": frozenset()}, {"at": frozenset()}], text))[-1]
+    assert "every value seen so far" in proof["note"]
+    assert proof["children"][-1]["binding"] == {"X": {"fresh": 0}}
+
+
+MUTANTS = {
+    "since cites the step before": lambda ex, node, k, env, value, out: (
+        producer._since(ex, node, max(k - 1, 0), env, value, out)),
+    "once cites one step too few": lambda ex, node, k, env, value, out: (
+        producer._once(ex, node, k, env, value, out),
+        out.__setitem__("children", out["children"][1:]) if not value else None),
+    "and cites the wrong operand": lambda ex, node, k, env, value, out: (
+        out.__setitem__("children", [ex.proof(node.args[-1], k, env)])),
+}
+
+
+@pytest.mark.parametrize("mutant", sorted(MUTANTS))
+def test_a_wrong_rule_in_the_producer_fails_the_checker(mutant, monkeypatch):
+    kind = {"since": producer.ir.Since, "once": producer.ir.Once,
+            "and": producer.ir.And}[mutant.split()[0]]
+    monkeypatch.setitem(producer.RULES, kind, MUTANTS[mutant])
+    text = {"since": "property P = a since b", "once": "property P = once[0:2] b",
+            "and": "property P = a and b"}[mutant.split()[0]]
+    (f,) = formulas(text)
+    trace = [{"a": True, "b": True}, {"a": False, "b": False}, {"a": True, "b": False},
+             {"a": False, "b": True}, {"a": True, "b": False}, {"a": True, "b": False},
+             {"a": True, "b": False}]
+    with pytest.raises(ProofError):
+        list(prove_all(f, trace, text))
+
+
+def test_the_root_must_be_the_verdict():
+    text = "property P = a"
+    (f,) = formulas(text)
+    proof = producer.Explainer(f, [{"a": False}]).prove(0)
+    proof["value"] = True
+    with pytest.raises(ProofError):
+        check(proof, f, [{"a": False}])
+    assert reference.evaluate(f, [{"a": False}]) == [False]
+
+
+@pytest.mark.deep
+@settings(max_examples=3000)
+@given(st.one_of(default_specs(max_leaves=8)), traces(DEFAULT_SIGNATURE, max_size=14))
+def test_many_explanations_check(text, trace):
+    for f in formulas(text):
+        for _ in prove_all(f, trace, text):
+            pass
