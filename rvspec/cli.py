@@ -193,14 +193,17 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
         sys.exit(0 if report.ok else EXIT_VIOLATION)
     # Only what is checked is compiled, so a step need carry only what it reads.
     module = load_spec(spec, properties)
-    # A spec that declares its inputs refuses undeclared keys outright; the typo
-    # warnings are for specs without declarations.
-    warn = (None if getattr(module, "DECLARED_INPUTS", None) is not None
-            else lambda message: click.echo(f"warning: {message}", err=True))
+    # A spec that declares its inputs refuses undeclared keys that look like typos of
+    # declared ones (with --strict: every undeclared key) and ignores the others, named
+    # in one note; the typo warnings are for specs without declarations.
+    declared = getattr(module, "DECLARED_INPUTS", None) is not None
+    warn = None if declared else lambda message: click.echo(f"warning: {message}", err=True)
+    ignored: set = set()
+    schema = Schema.of_module(module, strict)
     if route is not None:
         steps, name = route_trace(route), "route"
     else:
-        steps = read_trace(trace_path, Schema.of_module(module), input_format, warn=warn)
+        steps = read_trace(trace_path, schema, input_format, warn=warn, ignored=ignored)
         name = "<stdin>" if trace_path == "-" else trace_path
     bag = _bag_steps(trace_path, map_path, scenario_path)
     if bag is not None:
@@ -212,18 +215,22 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
         from rvspec.check.explain import spool_stdin
 
         spool = spool_stdin()
-        steps = read_trace(spool.name, Schema.of_module(module), input_format or "jsonl",
-                           warn=warn, display_name=name)
+        steps = read_trace(spool.name, schema, input_format or "jsonl", warn=warn,
+                           display_name=name, ignored=ignored)
     report = None if exact or route is not None else _fast_check(
-        module, trace_path, input_format, name, properties, goals, warn, every)
+        module, trace_path, input_format, name, properties, goals, warn, every, strict,
+        ignored)
     if report is None:
-        report = run_check(module, steps, name, properties, goals, every)
+        report = run_check(module, steps, name, properties, goals, every, strict, ignored)
+    if ignored:
+        click.echo("note: ignored trace keys the spec does not declare: "
+                   f"{', '.join(sorted(map(str, ignored)))} (--strict refuses them)", err=True)
     if explain:
         from rvspec.check.explain import explain_report
 
         explain_report(module, report, _explain_steps(
             module, trace_path if spool is None else spool.name, route, input_format,
-            map_path, scenario_path, warn, name))
+            map_path, scenario_path, strict, name))
     _print_report(report, goals, out_format)
     sys.exit(0 if report.ok else EXIT_VIOLATION)
 
@@ -257,16 +264,18 @@ def _bag_steps(trace_path, map_path, scenario_path):
     return bag_steps(trace_path, load_map(map_path), scenario_path)
 
 
-def _fast_check(module, trace_path, input_format, name, properties, goals, warn, every=False):
+def _fast_check(module, trace_path, input_format, name, properties, goals, warn, every=False,
+                strict=False, ignored=None):
     """The columnar fast path (rvspec/check/columnar.py), or None where it does not apply."""
     from rvspec.check.columnar import check_file
     from rvspec.check.traces import guess_format
 
     fmt = input_format or ("jsonl" if trace_path == "-" else guess_format(trace_path))
-    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn, every=every)
+    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn, every=every,
+                      strict=strict, ignored=ignored)
 
 
-def _explain_steps(module, trace_path, route, input_format, map_path, scenario_path, warn,
+def _explain_steps(module, trace_path, route, input_format, map_path, scenario_path, strict,
                    name):
     """A function giving a fresh stream of the trace's (line, state) steps, to read
     its history again when explaining violations."""
@@ -280,8 +289,8 @@ def _explain_steps(module, trace_path, route, input_format, map_path, scenario_p
         if bag is not None:
             return bag
         fmt = input_format or ("jsonl" if name == "<stdin>" else None)
-        return validated(module, read_trace(trace_path, Schema.of_module(module), fmt,
-                                            warn=None, display_name=name), name)
+        return validated(module, read_trace(trace_path, Schema.of_module(module, strict), fmt,
+                                            warn=None, display_name=name), name, strict)
     return steps
 
 

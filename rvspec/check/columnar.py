@@ -76,21 +76,22 @@ class _Exact(Exception):
 
 def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
                goals: bool = False, block_bytes: int = BLOCK_BYTES,
-               warn=None, every: bool = False) -> Report | None:
+               warn=None, every: bool = False, strict: bool = False,
+               ignored: set | None = None) -> Report | None:
     """Check a CSV or JSON Lines file through ``run_columns``; None when the
     fast path does not apply (the caller then reads the file line by line).
     ``warn`` receives the exact reader's typo warnings (``traces.read_trace``)."""
     if fmt not in ("csv", "jsonl") or path == "-" or not supports(module):
         return None
     report = new_report(module, trace_name, properties, every)  # names checked
-    schema = traces.Schema.of_module(module)
+    schema = traces.Schema.of_module(module, strict)
     try:
         f = open(path, "rb")
     except OSError as e:
         raise TraceError(f"cannot read trace: {e.strerror}", path) from None
     with f, _system_memory_pool():
         report = _Checker(module, schema, f, fmt, trace_name, report, block_bytes,
-                          traces.UnreadKeys(schema, trace_name, warn)).run()
+                          traces.UnreadKeys(schema, trace_name, warn, ignored)).run()
     _require_steps(report.steps, trace_name)
     return report
 
@@ -204,7 +205,8 @@ class _Checker:
             if header:
                 yield self.header_line
             for chunk in chunks:
-                yield from io.TextIOWrapper(io.BytesIO(chunk), encoding="utf-8", newline="")
+                yield from io.TextIOWrapper(io.BytesIO(chunk), encoding="utf-8",
+                                            errors="surrogateescape", newline="")
             for t in text:  # noqa: UP028 - yield from would close ``text`` with this
                 yield t
 
@@ -213,7 +215,8 @@ class _Checker:
         def steps():
             try:
                 for lineno, state in validated(self.module, traces.read_lines(
-                        lines, self.name, self.schema, self.fmt, self.unread), self.name):
+                        lines, self.name, self.schema, self.fmt, self.unread), self.name,
+                        self.schema.strict, self.unread.ignored):
                     yield lineno + offset, state
             except UnicodeDecodeError as e:
                 raise TraceError(f"the trace is not UTF-8 text ({e.reason})",
@@ -238,7 +241,8 @@ class _Checker:
         if line == 1:
             self.header_line = None
         self.f.seek(self.f.tell() - len(first))
-        text = io.TextIOWrapper(self.f, encoding="utf-8", newline="")
+        # undecodable bytes kept as surrogates: the exact reader places them (line, column)
+        text = io.TextIOWrapper(self.f, encoding="utf-8", errors="surrogateescape", newline="")
         try:
             self._exact(line, [], text)
         finally:
@@ -269,6 +273,7 @@ class _Checker:
             read = self._read_template(block, lines)
             if read is None:
                 self._refuse_blank_lines(block)
+                _refuse_deep_nesting(block)
                 table, time_text = self._read_json(block), None
             else:
                 table, resolved, time_text = read
@@ -670,7 +675,7 @@ def json_template(line: str) -> tuple[list[str], list[bytes]] | None:
             if line[start:] not in ("}\n", "}"):
                 return None
             break
-    except (IndexError, ValueError):
+    except (IndexError, ValueError, RecursionError):  # the exact reader says what it is
         return None
     if len(set(keys)) != len(keys) or len(keys) > _MAX_TEMPLATE_KEYS or any(
             sep.count(b":") != 1 for sep in seps):
@@ -706,6 +711,29 @@ def _substring(pattern: str):
 
 def _cast(x, target):
     return _arrow("cast", x, options=_compute().CastOptions.safe(target))
+
+
+# pyarrow's JSON reader crashes (a C stack overflow, between 5 000 and 20 000 levels) on
+# deeply nested values: blocks nested deeper than this go to the exact reader, which
+# reports them at their line and column.
+MAX_FAST_DEPTH = 1000
+
+
+def _refuse_deep_nesting(block: bytes) -> None:
+    """_Exact when some line may nest brackets more than MAX_FAST_DEPTH deep. Only a line
+    longer than 2 * MAX_FAST_DEPTH bytes can; only then is the depth measured (brackets
+    inside strings count too: that errs toward the exact reader)."""
+    a = np.frombuffer(block, np.uint8)
+    ends = np.flatnonzero(a == 10)
+    if len(ends) and np.diff(ends, prepend=-1).max() <= 2 * MAX_FAST_DEPTH and (
+            len(a) - ends[-1] <= 2 * MAX_FAST_DEPTH):
+        return
+    d = ((a == 91).view(np.int8) + (a == 123).view(np.int8)
+         - (a == 93).view(np.int8) - (a == 125).view(np.int8))
+    depth = np.cumsum(d, dtype=np.int64)
+    # within a line, the depth reached is at most the spread of the running sum
+    if len(depth) and int(depth.max()) - min(int(depth.min()), 0) > MAX_FAST_DEPTH:
+        raise _Exact
 
 
 def _count_lines(block: bytes) -> int:

@@ -11,6 +11,7 @@ import functools
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from rvspec.check.traces import MAX_UNREAD_KEYS, closest_name
 from rvspec.errors import TraceError, did_you_mean
 
 
@@ -23,7 +24,7 @@ class PropertyResult:
     time: float | None = None
     line: int | None = None  # trace line of that step
     witness: dict[str, str] | None = None  # a falsifying binding at that step
-    count: int = 0  # how many steps violate it
+    count: int | None = 0  # how many steps violate it (None: not known)
     # With --all: the intervals of violating steps, [from, to, from_line, to_line,
     # from_time, to_time] each, at most MAX_INTERVALS kept (``dropped`` counts the rest).
     intervals: list[list] | None = None
@@ -59,7 +60,9 @@ class PropertyResult:
     def as_json(self) -> dict:
         d = {"property": self.name, "location": self.location, "holds": self.holds}
         if not self.holds:
-            d.update(step=self.step, time=self.time, line=self.line, violating_steps=self.count)
+            d.update(step=self.step, time=self.time, line=self.line)
+            if self.count is not None:
+                d["violating_steps"] = self.count
             if self.witness:
                 d["witness"] = self.witness
             if self.intervals is not None:
@@ -131,11 +134,13 @@ def _declared_values(module) -> dict[str, tuple[frozenset | None, ...]] | None:
 
 
 def validate_declared(module, state: dict, trace_name: str, line: int | None,
-                      where: str | None = None) -> None:
-    """Refuse a step whose keys the spec does not declare, or whose predicate
-    values lie outside a declared finite domain (TraceError at the trace line).
-    Nothing is checked when the spec declares no inputs. ``where`` replaces
-    "line N" in messages (a route's "node 2")."""
+                      where: str | None = None, strict: bool = False,
+                      ignored: set | None = None) -> None:
+    """Refuse a step with a key the spec does not declare that is near a declared name
+    (a likely typo; with ``strict``, any undeclared key), or whose predicate values lie
+    outside a declared finite domain (TraceError at the trace line); other undeclared
+    keys are added to ``ignored``. Nothing is checked when the spec declares no inputs.
+    ``where`` replaces "line N" in messages (a route's "node 2")."""
     allowed = _declared_values(module)
     if allowed is None:
         return
@@ -144,6 +149,10 @@ def validate_declared(module, state: dict, trace_name: str, line: int | None,
         types = allowed.get(key)
         if types is None:
             if key == "time":
+                continue
+            if not strict and closest_name(str(key), allowed) is None:
+                if ignored is not None and len(ignored) < MAX_UNREAD_KEYS:
+                    ignored.add(key)
                 continue
             raise TraceError(f"{key!r} is not an input the spec declares{at}"
                              f"{did_you_mean(str(key), allowed)}", trace_name, line)
@@ -159,20 +168,22 @@ def validate_declared(module, state: dict, trace_name: str, line: int | None,
                                      trace_name, line)
 
 
-def _validated(module, steps, trace_name: str):
+def _validated(module, steps, trace_name: str, strict: bool, ignored: set | None):
     route = trace_name == "route"  # its "line" is the node's position
     for line, state in steps:
         if route:
-            validate_declared(module, state, "--route", None, f"node {line} of the route")
+            validate_declared(module, state, "--route", None, f"node {line} of the route",
+                              strict, ignored)
         else:
-            validate_declared(module, state, trace_name, line)
+            validate_declared(module, state, trace_name, line, None, strict, ignored)
         yield line, state
 
 
-def validated(module, steps: Iterable[tuple[int, dict]], trace_name: str):
+def validated(module, steps: Iterable[tuple[int, dict]], trace_name: str,
+              strict: bool = False, ignored: set | None = None):
     """``steps``, each validated against the spec's declarations (as is, without)."""
     if getattr(module, "DECLARED_INPUTS", None) is not None:
-        return _validated(module, steps, trace_name)
+        return _validated(module, steps, trace_name, strict, ignored)
     return steps
 
 
@@ -200,13 +211,13 @@ def new_report(module, trace_name: str, properties: Iterable[str] | None = None,
 
 def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
               properties: Iterable[str] | None = None, goals: bool = False,
-              every: bool = False) -> Report:
+              every: bool = False, strict: bool = False, ignored: set | None = None) -> Report:
     """Run the module's monitor over (line, state) pairs; with declared inputs,
-    each step is validated against the declarations first. ``every``: list
-    every interval of violating steps (--all)."""
+    each step is validated against the declarations first (``strict``, ``ignored``:
+    ``validate_declared``). ``every``: list every interval of violating steps (--all)."""
     report = new_report(module, trace_name, properties, every)
     props, missions = report.properties, report.missions
-    steps = validated(module, steps, trace_name)
+    steps = validated(module, steps, trace_name, strict, ignored)
     mon = module.Monitor()
     for m in missions:
         m.goals.append((0, sorted(mon.goals(m.name), key=repr)))
@@ -339,31 +350,61 @@ def format_report(report: Report, with_goals: bool = False) -> str:
 
 
 def format_explanation(proof: dict | None, trace: str, indent: str) -> list[str]:
-    """A proof tree as text: one line per node, children indented below it."""
+    """A proof tree as text: one line per node, children indented below it; a run of
+    sibling atoms that differ only in their consecutive steps is one line."""
     if proof is None:
         return []
     if "unavailable" in proof:
         return [f"{indent}(no explanation: {proof['unavailable']})"]
     out: list[str] = []
-    todo = [(proof, indent)]
+    todo = [([proof], indent)]
     while todo:
-        node, pad = todo.pop()
+        group, pad = todo.pop()
+        node, last = group[0], group[-1]
         value = "true" if node["value"] else "false"
-        text = f"{pad}{node['formula']} is {value} at step {node['step']}"
-        if node.get("line") is not None:
-            text += f" ({trace}:{node['line']})"
+        if len(group) == 1:
+            text = f"{pad}{node['formula']} is {value} at step {node['step']}"
+            if node.get("line") is not None:
+                text += f" ({trace}:{node['line']})"
+        else:
+            text = f"{pad}{node['formula']} is {value} at steps {node['step']}-{last['step']}"
+            if node.get("line") is not None:
+                text += f" ({trace}:{node['line']}-{last['line']})"
         if node.get("binding"):
-            text += " for " + ", ".join(f"{k} = {v}" for k, v in node["binding"].items())
-        if node.get("atom"):
+            text += " for " + ", ".join(f"{k} = {_show(v)}" for k, v in node["binding"].items())
+        if node.get("atom") and len(group) == 1:
             text += ": " + ", ".join(f"{k} = {_show(v)}" for k, v in node["values"].items())
+        elif node.get("atom"):  # the first and the last step's values
+            text += ": " + " ... ".join(
+                ", ".join(f"{k} = {_show(v)}" for k, v in n["values"].items())
+                for n in (node, last))
         if node.get("note"):
             text += f"  [{node['note']}]"
         out.append(text)
-        todo.extend((c, pad + "  ") for c in reversed(node.get("children", ())))
+        todo.extend((g, pad + "  ") for g in reversed(_runs(node.get("children", ()))))
     return out
 
 
+def _runs(children) -> list[list[dict]]:
+    """Children grouped: consecutive leaves of one formula and value at consecutive
+    steps (and one binding) together, every other child alone."""
+    groups: list[list[dict]] = []
+    for c in children:
+        last = groups[-1][-1] if groups else None
+        if (last is not None and c.get("atom") and last.get("atom")
+                and c["formula"] == last["formula"] and c["value"] == last["value"]
+                and c["step"] == last["step"] + 1 and c.get("binding") == last.get("binding")):
+            groups[-1].append(c)
+        else:
+            groups.append([c])
+    return groups
+
+
 def _show(v) -> str:
+    if isinstance(v, dict) and set(v) == {"fresh"}:
+        return "(any other value)"
     if isinstance(v, list):
         return "{" + ", ".join(_show(x) for x in v) + "}"
+    if isinstance(v, bool):
+        return "true" if v else "false"
     return str(v)

@@ -55,6 +55,8 @@ a number would be ordered as a number here: the one case where the two may name 
 
 from __future__ import annotations
 
+import dataclasses
+
 import zlib
 from dataclasses import dataclass, field
 
@@ -337,7 +339,8 @@ def check_slice(task: SliceTask):
             yield line, router.slice_state(state, task.index, line)
 
     try:
-        report = run_check(module, steps(), task.trace, task.properties)
+        # every interval of violating steps: their union over the slices is the count
+        report = run_check(module, steps(), task.trace, task.properties, every=True)
     except SliceRefused as e:
         return ("refused", str(e))
     except TraceError as e:
@@ -380,9 +383,25 @@ def check_sliced(spec_path: str, trace_path: str, input_format: str | None,
     for per_slice in zip(*(r[2] for r in results), strict=True):
         # the earliest violation; on a tie the witness the unsliced check would name
         violated = [p for p in per_slice if not p.holds]
-        merged.append(min(violated, key=lambda p: (p.step, _witness_rank(p.witness)))
-                      if violated else per_slice[0])
+        first = (min(violated, key=lambda p: (p.step, _witness_rank(p.witness)))
+                 if violated else per_slice[0])
+        merged.append(dataclasses.replace(first, count=_union_count(per_slice), intervals=None,
+                                          dropped=0))
     return Report(trace_path, steps.pop(), merged, [])
+
+
+def _union_count(per_slice) -> int | None:
+    """How many steps violate the property in some slice: the size of the union of the
+    slices' intervals (None when a slice had more intervals than it keeps)."""
+    if any(p.dropped for p in per_slice):
+        return None
+    count, last = 0, -1
+    for a, b, *_ in sorted(iv for p in per_slice for iv in p.intervals):
+        lo = max(a, last + 1)
+        if b >= lo:
+            count += b - lo + 1
+        last = max(last, b)
+    return count
 
 
 def _witness_rank(witness: dict[str, str] | None) -> tuple:

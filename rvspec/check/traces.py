@@ -63,13 +63,16 @@ class Schema:
     predicates: dict[str, int] = field(default_factory=dict)  # name -> arity
     uses_time: bool = False
     declared: frozenset[str] | None = None  # the declared inputs; None: the spec declares none
+    # With declared inputs: refuse every undeclared key (True), or only those near a
+    # declared name, likely typos (False; the others are ignored and named in a note).
+    strict: bool = False
 
     @classmethod
-    def of_module(cls, module) -> Schema:
+    def of_module(cls, module, strict: bool = False) -> Schema:
         declared = getattr(module, "DECLARED_INPUTS", None)
         return cls(frozenset(module.BOOLEAN_SIGNALS), frozenset(module.NUMERIC_SIGNALS),
                    dict(module.PREDICATES), bool(module.USES_TIME),
-                   None if declared is None else frozenset(declared))
+                   None if declared is None else frozenset(declared), strict)
 
     def read_names(self) -> frozenset[str]:
         """Every trace key the check reads (``time`` always: reports give it)."""
@@ -97,17 +100,19 @@ def open_trace(path: str):
 
 def read_trace(path: str, schema: Schema, fmt: str | None = None,
                warn: Callable[[str], None] | None = None,
-               display_name: str | None = None) -> Iterator[tuple[int, dict]]:
+               display_name: str | None = None,
+               ignored: set | None = None) -> Iterator[tuple[int, dict]]:
     """Stream (line number, state) pairs from a trace file.
 
     ``warn``, if given, receives one message per trace key that no property reads and
     that is within a small edit distance of a name that is read (a likely typo).
-    ``display_name`` names the trace in errors (a copy of stdin: "<stdin>")."""
+    ``display_name`` names the trace in errors (a copy of stdin: "<stdin>"); ``ignored``
+    receives the undeclared keys that were ignored (``UnreadKeys``)."""
     fmt = fmt or ("jsonl" if path == "-" else guess_format(path))
     name = display_name or ("<stdin>" if path == "-" else path)
     stream = open_trace(path)
     reader = {"jsonl": _jsonl, "csv": _csv, "monpoly": _monpoly, "dejavu": _dejavu}[fmt]
-    unread = UnreadKeys(schema, name, warn)
+    unread = UnreadKeys(schema, name, warn, ignored)
     try:
         for lineno, state in reader(_checked_lines(stream, name), name, schema, unread):
             check_arity(state, schema, name, lineno)
@@ -236,19 +241,28 @@ class UnreadKeys:
     """Trace keys no property reads, each noted once (at its first place); those near a
     name that is read are reported to ``warn`` as likely typos."""
 
-    def __init__(self, schema: Schema, file: str, warn: Callable[[str], None] | None):
+    def __init__(self, schema: Schema, file: str, warn: Callable[[str], None] | None,
+                 ignored: set | None = None):
         self.read = sorted(schema.read_names())
         self.declared = schema.declared
+        self.strict = schema.strict
         self.file = file
         self.warn = warn
         self.seen: set[str] = set()
+        # the undeclared keys ignored (not likely typos), at most MAX_UNREAD_KEYS
+        self.ignored: set[str] = set() if ignored is None else ignored
 
     def see(self, key: str, line: int, col: int) -> None:
-        # With declared inputs an undeclared key is an error, here where its column is known
-        # (check.validate_declared, which sees only the step, stays the backstop).
+        # With declared inputs an undeclared key near a declared name (or any, when strict)
+        # is an error, here where its column is known (check.validate_declared, which sees
+        # only the step, stays the backstop); other undeclared keys are ignored.
         if self.declared is not None and key not in self.declared and key != "time":
-            raise TraceError(f"{key!r} is not an input the spec declares"
-                             f"{did_you_mean(str(key), self.declared)}", self.file, line, col)
+            if self.strict or closest_name(str(key), self.declared) is not None:
+                raise TraceError(f"{key!r} is not an input the spec declares"
+                                 f"{did_you_mean(str(key), self.declared)}", self.file,
+                                 line, col)
+            if len(self.ignored) < MAX_UNREAD_KEYS:
+                self.ignored.add(key)
         if key in self.seen or len(self.seen) >= MAX_UNREAD_KEYS:
             return
         self.seen.add(key)
@@ -644,6 +658,9 @@ _MP_TOKEN = re.compile(r'([A-Za-z0-9_\[\]/:\-.!]+)|"([^"]*)"|([@(),])|(#.*)|(\S)
 _TIMESTAMP = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
 
 
+_EVENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
 def _mp_tokens(line: str, fail):
     """(kind, text, column) tokens of a MonPoly line; kind is 's' (a string, quoted or
     not), 'q' (quoted) or the punctuation itself. Blanks between tokens match nothing."""
@@ -692,6 +709,9 @@ def _monpoly(lines, name: str, schema: Schema, unread: UnreadKeys):
                 raise fail("one time point per line: this '@' starts a second one", pcol)
             if kind not in ("s", "q"):
                 raise fail("expected an event such as p(a,b)", pcol)
+            if kind == "q" or not _EVENT_NAME.fullmatch(pname):
+                raise fail(f"{_short(pname)} is not an event name (a letter or '_', then "
+                           "letters, digits or '_')", pcol)
             i += 1
             tuples = []
             while i < len(toks) and toks[i][0] == "(":

@@ -141,6 +141,18 @@ class Explainer:
                                                strict=True)]
             case ir.Previously(arg=a):
                 return [False] + self.values(a, e)[:-1]
+            case ir.Once(arg=a, interval=None) | ir.Historically(arg=a, interval=None):
+                out, acc, once = [], not isinstance(node, ir.Once), isinstance(node, ir.Once)
+                for x in self.values(a, e):
+                    acc = (acc or x) if once else (acc and x)
+                    out.append(acc)
+                return out
+            case ir.Since(left=a, right=b, interval=None):
+                out, acc = [], False
+                for x, y in zip(self.values(a, e), self.values(b, e), strict=True):
+                    acc = y or (x and acc)
+                    out.append(acc)
+                return out
             case ir.Once(arg=a, interval=iv):
                 va = self.values(a, e)
                 return [any(va[j] for j in self.window(iv, k)) for k in range(n)]
@@ -276,12 +288,13 @@ def _historically(ex, node, k, env, value, out):
 def _since(ex, node, k, env, value, out):
     va, vb = ex.values(node.left, env), ex.values(node.right, env)
     window = ex.window(node.interval, k)
+    fail = next((m for m in range(k, -1, -1) if not va[m]), None)
     if value:
-        j = next(j for j in window if vb[j] and all(va[m] for m in range(j + 1, k + 1)))
+        # the latest j with b, and a on (j, k]: no failure of a after j
+        j = next(j for j in window if vb[j] and (fail is None or j >= fail))
         out["children"] = [ex.proof(node.right, j, env)] + [
             ex.proof(node.left, m, env) for m in range(j + 1, k + 1)]
         return
-    fail = next((m for m in range(k, -1, -1) if not va[m]), None)
     children = []
     if fail is not None and any(j < fail for j in window):
         children.append(ex.proof(node.left, fail, env))

@@ -62,9 +62,9 @@ def test_json_output(spec, tmp_path):
         "trace": str(trace), "steps": 3, "ok": False,
         "properties": [
             {"property": "A", "location": f"{spec}:1:10", "holds": False, "step": 2,
-             "time": None, "line": 3},
+             "time": None, "line": 3, "violating_steps": 1},
             {"property": "B", "location": f"{spec}:2:10", "holds": False, "step": 2,
-             "time": None, "line": 3}],
+             "time": None, "line": 3, "violating_steps": 1}],
         "missions": []}
 
 
