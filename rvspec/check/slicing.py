@@ -56,7 +56,6 @@ a number would be ordered as a number here: the one case where the two may name 
 from __future__ import annotations
 
 import dataclasses
-
 import zlib
 from dataclasses import dataclass, field
 
