@@ -1,6 +1,6 @@
 """End-to-end throughput of ``rvspec check`` against a plain Python loop.
 
-    python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--bags]
+    python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--bags] [--compare DIR]
 
 Writes one random robot trace of ``--steps`` steps (time, orientation, speed,
 ``inside`` and ``dangerously_close`` as value lists) as JSON Lines and as CSV,
@@ -18,7 +18,11 @@ second of:
   feeding reelay's discrete-timed monitors for CA, OWE, OWW and SPEED, in
   this process (no start-up counted), which must find the same first
   violations as rvspec.
-``--big`` also checks ten copies of the trace (10x the steps) and prints the
+It also times ``rvspec check --all`` (every interval of violating steps; same first
+violations) and a check of the same trace against a spec that reads every key and holds
+throughout (``HOLDING``); ``--compare DIR`` runs the check and the holding check from
+another checkout of rvspec (say, the main branch: ``git archive main | tar -x -C DIR``)
+in the same rounds and prints the ratios. ``--big`` also checks ten copies of the trace (10x the steps) and prints the
 peak RSS next to that of the ``--steps`` run, to show it flat. ``--bags``
 times ``rvspec check`` on a trace of ``--bag-steps`` steps written as a ROS 2
 MCAP bag and as a ROS 2 sqlite3 (.db3) bag (rvspec/check/bags.py; CA, OWE, OWW, OW,
@@ -104,12 +108,14 @@ print(secs, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, status)
 """
 
 
-def run_cli(args: list[str]) -> tuple[float, int, dict]:
-    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command."""
+def run_cli(args: list[str], root: Path = ROOT) -> tuple[float, int, dict]:
+    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command, run from the
+    checkout ``root`` (its rvspec package first on the path)."""
+    env = dict(os.environ, PYTHONPATH=str(root))
     with tempfile.NamedTemporaryFile(suffix=".json") as out:
         proc = subprocess.run([sys.executable, "-c", RUNNER, out.name, sys.executable, "-m",
                                "rvspec.cli", *args, "--format", "json"],
-                              capture_output=True, cwd=ROOT)
+                              capture_output=True, cwd=root, env=env)
         secs, rss, status = proc.stdout.split()
         report = Path(out.name).read_bytes()
     if int(status) not in (0, 1):
@@ -186,6 +192,9 @@ def main(argv=None):
     ap.add_argument("--skip-exact", action="store_true", help="do not time --exact")
     ap.add_argument("--cold", action="store_true",
                     help="empty the compiled-monitor cache before every rvspec run")
+    ap.add_argument("--compare", metavar="DIR", type=Path,
+                    help="another checkout of rvspec: time its check of the trace and of a "
+                    "trace that holds in the same rounds, and print this one's ratio to it")
     args = ap.parse_args(argv)
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -193,10 +202,15 @@ def main(argv=None):
         cache = tmp / "monitor-cache"
         os.environ["RVSPEC_CACHE_DIR"] = str(cache)
 
-        def check(path, *extra):
+        def check(path, *extra, spec_file=None, root=ROOT):
             if args.cold:
                 shutil.rmtree(cache, ignore_errors=True)
-            return run_cli(["check", str(spec), "--trace", str(path), *extra])
+            return run_cli(["check", str(spec_file or spec), "--trace", str(path), *extra],
+                           root)
+
+        # a spec that reads every key of the trace and holds on all of it
+        holding = tmp / "holds.rv"
+        holding.write_text(HOLDING)
 
         spec = tmp / "bench.rv"
         spec.write_text((ROOT / "specs" / "safety.rv").read_text() + "\n" + SPEED + "\n")
@@ -213,7 +227,8 @@ def main(argv=None):
         results: dict[str, dict[str, list]] = {}
         for _ in range(args.repeat):
             for fmt, path in paths.items():
-                r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": []})
+                r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": [],
+                                             "all": [], "hold": [], "cmp": [], "cmp_hold": []})
                 bag = fmt in ("mcap", "db3")
                 extra = ["--map", str(tmp / "map.yaml")] if bag else []
                 secs, rss, firsts = check(path, *extra)
@@ -232,6 +247,18 @@ def main(argv=None):
                     e_secs, _, e_firsts = check(path, "--exact")
                     assert e_firsts == firsts
                     r["exact"].append(args.steps / e_secs)
+                a_secs, _, a_firsts = check(path, "--all")
+                assert a_firsts == firsts
+                r["all"].append(args.steps / a_secs)
+                h_secs, _, h_firsts = check(path, spec_file=holding)
+                assert set(h_firsts.values()) == {-1}, h_firsts
+                r["hold"].append(args.steps / h_secs)
+                if args.compare:
+                    c_secs, _, c_firsts = check(path, root=args.compare)
+                    assert c_firsts == firsts
+                    r["cmp"].append(args.steps / c_secs)
+                    c_secs, _, _ = check(path, spec_file=holding, root=args.compare)
+                    r["cmp_hold"].append(args.steps / c_secs)
         print(f"{args.steps} steps ({args.bag_steps} for the bags), {args.repeat} rounds; "
               f"steps/s end to end (rvspec as a command, start-up included, monitor cache "
               f"{'cold' if args.cold else 'warm'}; the baselines in-process)")
@@ -244,6 +271,18 @@ def main(argv=None):
             print(f"{fmt:8} {span(r['fast']):>16} {span(r['exact']) if r['exact'] else '-':>14} "
                   f"{span(r['base']):>16} {span(ratios, '{:.1f}x'):>10} "
                   f"{span(r['rss']):>12}  {what}")
+        print(f"\n{'format':8} {'--all':>16} {'ratio to check':>15} {'holding trace':>16}"
+              + (f" {'vs --compare: check':>20} {'holding':>10}" if args.compare else ""))
+        for fmt, r in results.items():
+            if not r["all"]:
+                continue
+            line = (f"{fmt:8} {span(r['all']):>16} "
+                    f"{span([a / f for a, f in zip(r['all'], r['fast'], strict=True)], '{:.2f}x'):>15} "
+                    f"{span(r['hold']):>16}")
+            if args.compare:
+                line += (f" {span([a / b for a, b in zip(r['fast'], r['cmp'], strict=True)], '{:.2f}x'):>20}"
+                         f" {span([a / b for a, b in zip(r['hold'], r['cmp_hold'], strict=True)], '{:.2f}x'):>10}")
+            print(line)
         if args.big:
             # ten copies of the trace, one after the other: these specs count steps, so
             # the repeated times are not read, and writing is quick
@@ -262,6 +301,12 @@ def main(argv=None):
                       f"{rss / 1024:.0f} MB (at {args.steps} steps: "
                       f"{span(results[fmt]['rss'])} MB)")
                 path10.unlink()
+
+
+HOLDING = """\
+property HOLD = historically[0:20] (speed < 13) and not inside(westway)
+    and orientation > -1000 and not dangerously_close(walls)
+"""
 
 
 MCAP_MAP = """\

@@ -102,12 +102,14 @@ def module_name(spec_path: str) -> str:
 @click.argument("specs", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out_dir", default=".", show_default=True,
               type=click.Path(file_okay=False), help="Directory for the generated modules.")
-def compile(specs, out_dir):
+@click.option("--explain", is_flag=True, help="Give the Monitor an explain(name) method: a "
+              "proof of a property's verdict at the last step.")
+def compile(specs, out_dir, explain):
     """Compile each SPEC file into a standalone monitor module SPEC_monitor.py."""
     from rvspec.codegen.compile import compile_file
 
     out = Path(out_dir)
-    sources = [(spec, compile_file(spec)) for spec in specs]  # all errors before any write
+    sources = [(spec, compile_file(spec, explain=explain)) for spec in specs]  # errors first
     _refuse_shared_targets(specs, out)
     for spec, source in sources:
         target = out / (module_name(spec) + ".py")

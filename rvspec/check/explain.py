@@ -18,6 +18,7 @@ import tempfile
 from collections import deque
 
 from rvspec.codegen import explain as producer
+from rvspec.codegen.explain import spec_formulas
 
 # The most steps kept to explain a property whose value depends on its whole history.
 HISTORY_STEPS = 100_000
@@ -32,18 +33,6 @@ def spool_stdin():
     shutil.copyfileobj(sys.stdin.buffer, spool, 1 << 20)
     spool.flush()
     return spool
-
-
-def spec_formulas(module) -> tuple[dict, str]:
-    """The properties' formulas as the user wrote them (resolved, not optimised: every
-    subformula keeps its spec text and location), and the spec's text."""
-    from rvspec.codegen.compile import read_spec_text
-    from rvspec.lang.build import build
-    from rvspec.lang.passes.resolve import resolve
-
-    text = read_spec_text(module.SPEC_FILE)
-    spec = resolve(build(text, module.SPEC_FILE), text)
-    return {p.name: p.formula for p in spec.properties}, text
 
 
 def explain_report(module, report, steps) -> None:

@@ -64,8 +64,10 @@ class ModuleGenerator:
     code) and ``emit_methods(w)`` (extra ``Monitor`` methods).
     """
 
-    def __init__(self, spec: ir.Spec, source_text: str | None = None, components=()):
+    def __init__(self, spec: ir.Spec, source_text: str | None = None, components=(),
+                 explain: bool = False):
         self.spec = spec
+        self.explain = explain
         self.source_text = source_text
         self.components = list(components)
         self.w = CodeWriter()
@@ -86,6 +88,41 @@ class ModuleGenerator:
             self._plan_state(k, node)
         for c in self.components:
             self.slots.extend(c.slots())
+        # Monitor.explain: the properties as written (not optimised), as the runtime's
+        # proof rules read them (rvspec/codegen/explain.py, runtime ``_xp_*``)
+        self.explained = self._explained_formulas()
+
+    def _explained_formulas(self) -> dict:
+        if not self.explain or not self.spec.properties or self.source_text is None:
+            return {}
+        from rvspec.codegen.explain import encode
+        from rvspec.lang.build import build
+        from rvspec.lang.passes.resolve import resolve
+
+        written = resolve(build(self.source_text, self.spec.path), self.source_text)
+        wanted = {p.name for p in self.spec.properties}
+        return {p.name: encode(p.formula, self.source_text)[0] for p in written.properties
+                if p.name in wanted}
+
+    def _explain_rules(self) -> str:
+        """The runtime's proof rules the explained formulas use, as a dict display."""
+        from rvspec.codegen.explain import RULES
+
+        kinds: set[str] = set()
+        todo = list(self.explained.values())
+        while todo:
+            f = todo.pop()
+            kinds.add(f[0])
+            if f[0] in ("and", "or"):
+                todo.extend(f[4])
+            elif f[0] in ("not", "prev", "once", "hist"):
+                todo.append(f[4])
+            elif f[0] in ("implies", "iff", "since"):
+                todo.extend((f[4], f[5]))
+            elif f[0] in ("forall", "exists"):
+                todo.append(f[6])
+        return "{" + ", ".join(f"{k!r}: {RULES[k].__name__}" for k in sorted(kinds)
+                               if k in RULES) + "}"
 
     # ------------------------------------------------------------ analysis
 
@@ -226,6 +263,10 @@ class ModuleGenerator:
         batch_names = sorted(set(inputs.booleans) | set(inputs.numbers) | set(inputs.predicates))
         w.line(f"_BATCH_NAMES = {tuple(batch_names)!r}")
         w.line(f"_WITNESS = {self._witness_table()!r}")
+        if self.explained:
+            w.line("# The steps Monitor.step keeps to explain a verdict (Monitor.explain).")
+            w.line("EXPLAIN_HISTORY = 1000")
+            w.line(f"_XP_FORMULAS = {self.explained!r}")
 
     def _witness_table(self) -> dict:
         """For each property: (slot, witness tree) of the foralls that name a
@@ -304,6 +345,8 @@ class ModuleGenerator:
     def _monitor_class(self) -> None:
         w = self.w
         slot_names = ["_n", "_t"] + [s for s, _ in self.slots]
+        if self.explained:
+            slot_names.append("_h")
         w.line("class Monitor:")
         with w.indent():
             w.line('"""One monitor for every property and mission of the spec."""')
@@ -321,6 +364,8 @@ class ModuleGenerator:
                 w.line("self._t = None")
                 for name, init in self.slots:
                     w.line(f"self.{name} = {init}")
+                if self.explained:
+                    w.line("self._h = _deque(maxlen=EXPLAIN_HISTORY)")
                 for c in self.components:
                     c.emit_reset(w)
             w.line()
@@ -329,7 +374,7 @@ class ModuleGenerator:
                 w.line('"""An independent monitor in the same state."""')
                 w.line("m = Monitor.__new__(Monitor)")
                 for name in slot_names:
-                    if name in self.windows:
+                    if name in self.windows or name == "_h":
                         w.line(f"m.{name} = self.{name}.copy()")
                     else:
                         w.line(f"m.{name} = self.{name}")
@@ -346,6 +391,18 @@ class ModuleGenerator:
                 w.line('holds or has no such forall."""')
                 w.line("return _monitor_witness(self, _WITNESS, PROPERTIES, name)")
             w.line()
+            if self.explained:
+                w.line("def explain(self, name):")
+                with w.indent():
+                    w.line('"""A proof of property ``name``\'s verdict at the last step: a tree')
+                    w.line("{formula, location, step, value, children} following the formula,")
+                    w.line("leaves ``atom`` with the ``values`` read from the trace. Worked out")
+                    w.line("from the last EXPLAIN_HISTORY steps given to ``step`` (``run`` and")
+                    w.line("``run_columns`` keep none); {\"unavailable\": why} when the verdict")
+                    w.line('depends on more."""')
+                    w.line("return _monitor_explain(self._h, self._n, _XP_FORMULAS, "
+                           f"{self._explain_rules()}, name)")
+                w.line()
             w.line("@property")
             w.line("def steps(self):")
             with w.indent():
@@ -371,6 +428,8 @@ class ModuleGenerator:
             w.line("n = self._n")
             self.slots_in_locals = False
             results = self._step_body()
+            if self.explained:
+                w.line("self._h.append(state)")
             w.line("self._n = n + 1")
             items = ", ".join(f"{name!r}: {expr}" for name, expr in results.items())
             w.line(f"return {{{items}}}")
@@ -413,6 +472,8 @@ class ModuleGenerator:
                 w.line("return first")
                 return
             slot_names = ["_t"] + [name for name, _ in self.slots]
+            if self.explained:
+                w.line("self._h.clear()  # the steps kept to explain follow the last one")
             w.line("n = self._n")
             # locals are read faster than globals in the loop
             w.line("dict_, float_, int_ = dict, float, int")
@@ -875,6 +936,8 @@ class ModuleGenerator:
             if self.inputs.uses_time:
                 w.line("self._t = float(time[0, -1])")
             w.line("self._n = n0 + shape[1]")
+            if self.explained:
+                w.line("self._h.clear()")
             w.line("if verdicts is not None:")
             with w.indent():
                 items = ", ".join(f"{name!r}: _verdict_row({self._bv(self.dag.nodes[k])}, shape)"

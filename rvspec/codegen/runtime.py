@@ -1406,6 +1406,373 @@ def _c_since_window(a, b, clock, lo, hi, history):
     return out[None, :]
 
 
+# ---------------------------------------------------------------- explanations
+# Proof trees of verdicts (Monitor.explain; rvspec check --explain through
+# rvspec/codegen/explain.py). A formula is a tree of tuples (kind, index, text,
+# location, a, b, c): see rvspec/codegen/explain.py ``encode``. The proof rules
+# are the ``_xp_*`` functions, one per operator; a module carries those of the
+# operators its properties use (its ``_XP_RULES``). They are checked by the
+# independent rules of rvspec/semantics/explain.py.
+
+
+class _XpFresh:
+    """A value seen nowhere in the trace or the spec (one per nesting level)."""
+
+    def __init__(self, k):
+        self.k = k
+
+    def __repr__(self):
+        return f"<any other value {self.k}>" if self.k else "<any other value>"
+
+
+def _xp_lookback(f):
+    """How many steps before i the value of ``f`` at i depends on (inf: all)."""
+    kind = f[0]
+    if kind == "prev":
+        return 1 + _xp_lookback(f[4])
+    if kind in ("once", "hist", "since"):
+        iv = f[5] if kind != "since" else f[6]
+        reach = _math.inf if iv is None or iv[1] is None or iv[2] != "steps" else iv[1]
+        inner = max(_xp_lookback(f[4]), _xp_lookback(f[5])) if kind == "since" \
+            else _xp_lookback(f[4])
+        return reach + inner
+    if kind in ("forall", "exists") and f[5] is None:
+        return _math.inf
+    return max((_xp_lookback(c) for c in _xp_children(f)), default=0)
+
+
+def _xp_children(f):
+    kind = f[0]
+    if kind in ("not", "prev", "once", "hist"):
+        return (f[4],)
+    if kind in ("and", "or"):
+        return f[4]
+    if kind in ("implies", "iff", "since"):
+        return (f[4], f[5])
+    if kind in ("forall", "exists"):
+        return (f[6],)
+    return ()
+
+
+def _xp_plain(v):
+    """A trace value as JSON holds it (numpy scalars as Python numbers)."""
+    return v.item() if hasattr(v, "item") and not isinstance(v, (list, tuple)) else v
+
+
+def _xp_shown(v):
+    return {"fresh": v.k} if isinstance(v, _XpFresh) else v
+
+
+def _xp_bind(env, var, v):
+    return tuple(sorted({**dict(env), var: v}.items(), key=lambda kv: kv[0]))
+
+
+def _xp_num(x, state, read):
+    kind = x[0]
+    if kind == "num":
+        return x[1]
+    if kind == "sig":
+        read[x[1]] = _xp_plain(state[x[1]])
+        return float(state[x[1]])
+    if kind == "neg":
+        return -_xp_num(x[1], state, read)
+    if kind == "abs":
+        return abs(_xp_num(x[1], state, read))
+    u, v = _xp_num(x[2], state, read), _xp_num(x[3], state, read)
+    op = x[1]
+    if op == "/":
+        return u / v if v else (_math.inf if u > 0 else -_math.inf if u < 0 else _math.nan)
+    return u + v if op == "+" else u - v if op == "-" else u * v
+
+
+def _xp_atom(f, state, env):
+    """An atom's value in one step, and the values it read there."""
+    kind = f[0]
+    if kind == "const":
+        return f[4], {}
+    if kind == "signal":
+        return bool(state[f[4]]), {f[4]: _xp_plain(state[f[4]])}
+    if kind == "pred":
+        vals = tuple(env[t[1]] if t[0] == "v" else t[1] for t in f[5])
+        have = state.get(f[4], ())
+        key = vals[0] if len(vals) == 1 else vals
+        shown = sorted((list(x) if isinstance(x, tuple) else x for x in have), key=repr)
+        return key in set(have), {f[4]: shown, "args": [_xp_shown(v) for v in vals]}
+    if kind == "tcmp":
+        a, b = (env[t[1]] if t[0] == "v" else t[1] for t in (f[5], f[6]))
+        return (a == b) == (f[4] == "=="), {"left": _xp_shown(a), "right": _xp_shown(b)}
+    read = {}
+    x, y = _xp_num(f[5], state, read), _xp_num(f[6], state, read)
+    op = f[4]
+    ok = (x < y if op == "<" else x <= y if op == "<=" else x > y if op == ">" else
+          x >= y if op == ">=" else x == y if op == "==" else x != y)
+    return ok, read
+
+
+class _Explainer:
+    """Values of every subformula of one formula over a stretch of the trace
+    (``states[k]`` is step ``base + k``, ``lines[k]`` its trace line), and proofs
+    of its value at a step, by the ``rules`` {kind: rule}."""
+
+    def __init__(self, formula, states, lines=None, base=0, rules=None, time_key="time"):
+        self.formula, self.states, self.base = formula, list(states), base
+        self.lines = list(lines) if lines is not None else [None] * len(self.states)
+        self.rules = rules or {}
+        self.time_key = time_key
+        self.memo = {}
+        self.frees = {}
+        consts, depth = set(), [0]
+
+        def walk(f, d):
+            kind = f[0]
+            if kind == "pred":
+                consts.update(t[1] for t in f[5] if t[0] == "c")
+            elif kind == "tcmp":
+                consts.update(t[1] for t in (f[5], f[6]) if t[0] == "c")
+            if kind in ("forall", "exists") and f[5] is None:
+                d += 1
+                depth[0] = max(depth[0], d)
+            free = set()
+            if kind == "pred":
+                free = {t[1] for t in f[5] if t[0] == "v"}
+            elif kind == "tcmp":
+                free = {t[1] for t in (f[5], f[6]) if t[0] == "v"}
+            for c in _xp_children(f):
+                free |= walk(c, d)
+            if kind in ("forall", "exists"):
+                free.discard(f[4])
+            self.frees[f[1]] = frozenset(free)
+            return free
+
+        walk(formula, 0)
+        first = dict.fromkeys(consts, -1)
+        for k, state in enumerate(self.states):
+            for v in state.values():
+                if isinstance(v, (set, frozenset, list, tuple)):
+                    for x in v:
+                        for y in (x if isinstance(x, tuple) else (x,)):
+                            first.setdefault(y, k)
+        self.first_seen = first
+        self.universe = sorted(first, key=lambda v: (not isinstance(v, int), repr(v))) + [
+            _XpFresh(k) for k in range(depth[0])]
+
+    def universe_at(self, k):
+        """The values seen up to index k, the spec's constants, and the fresh ones."""
+        return [v for v in self.universe if isinstance(v, _XpFresh) or self.first_seen[v] <= k]
+
+    def values(self, f, env=()):
+        """``f``'s value at every index of the stretch, under ``env``."""
+        free = self.frees[f[1]]
+        e = tuple(kv for kv in env if kv[0] in free)
+        key = (f[1], e)
+        known = self.memo.get(key)
+        if known is None:
+            known = self.memo[key] = self._values(f, e)
+        return known
+
+    def _values(self, f, e):
+        n, kind = len(self.states), f[0]
+        if kind in ("const", "signal", "pred", "cmp", "tcmp"):
+            env = dict(e)
+            return [_xp_atom(f, s, env)[0] for s in self.states]
+        if kind == "not":
+            return [not x for x in self.values(f[4], e)]
+        if kind in ("and", "or"):
+            cols = [self.values(x, e) for x in f[4]]
+            join = all if kind == "and" else any
+            return [join(c[k] for c in cols) for k in range(n)]
+        if kind in ("implies", "iff"):
+            a, b = self.values(f[4], e), self.values(f[5], e)
+            return [(not x or y) if kind == "implies" else x == y
+                    for x, y in zip(a, b, strict=True)]
+        if kind == "prev":
+            return [False] + self.values(f[4], e)[:-1]
+        if kind in ("once", "hist"):
+            va, iv = self.values(f[4], e), f[5]
+            once = kind == "once"
+            if iv is None:  # a running or / and
+                out, acc = [], not once
+                for x in va:
+                    acc = (acc or x) if once else (acc and x)
+                    out.append(acc)
+                return out
+            join = any if once else all
+            return [join(va[j] for j in self.window(iv, k)) for k in range(n)]
+        if kind == "since":
+            va, vb, iv = self.values(f[4], e), self.values(f[5], e), f[6]
+            out, acc, last_fail = [], False, -1
+            for k in range(n):
+                if iv is None:
+                    acc = vb[k] or (va[k] and acc)
+                    out.append(acc)
+                    continue
+                if not va[k]:
+                    last_fail = k
+                out.append(any(vb[j] for j in self.window(iv, k) if j >= last_fail))
+            return out
+        cols = [self.values(f[6], _xp_bind(e, f[4], v)) for v in self.domain(f, n - 1)]
+        join = all if kind == "forall" else any
+        return [join(c[k] for c in cols) for k in range(n)]
+
+    def domain(self, f, k):
+        return list(f[5]) if f[5] is not None else self.universe_at(k)
+
+    def window(self, iv, k):
+        """The indices j <= k inside the interval seen from k, latest first."""
+        if iv is None:
+            return list(range(k, -1, -1))
+        lo, hi, unit = iv
+        hi = _math.inf if hi is None else hi
+        out = []
+        for j in range(k, -1, -1):
+            if unit == "steps":
+                d = k - j
+            else:
+                d = float(self.states[k][self.time_key]) - float(self.states[j][self.time_key])
+            if d > hi:
+                break
+            if d >= lo:
+                out.append(j)
+        return out
+
+    def prove(self, step):
+        """A proof of the formula's value at ``step`` (counted from the trace's start)."""
+        return self.proof(self.formula, step - self.base, ())
+
+    def proof(self, f, k, env):
+        value = self.values(f, env)[k]
+        out = {"formula": f[2], "location": f[3], "step": self.base + k, "value": value,
+               "line": self.lines[k], "_index": f[1], "_env": env}
+        rule = self.rules.get(f[0])
+        if rule is None:
+            out.update(atom=True, values=_xp_atom(f, self.states[k], dict(env))[1])
+        else:
+            rule(self, f, k, env, value, out)
+        return out
+
+
+def _xp_not(ex, f, k, env, value, out):
+    out["children"] = [ex.proof(f[4], k, env)]
+
+
+def _xp_and(ex, f, k, env, value, out):
+    if value:
+        out["children"] = [ex.proof(x, k, env) for x in f[4]]
+    else:
+        x = next(x for x in f[4] if not ex.values(x, env)[k])
+        out["children"] = [ex.proof(x, k, env)]
+
+
+def _xp_or(ex, f, k, env, value, out):
+    if value:
+        x = next(x for x in f[4] if ex.values(x, env)[k])
+        out["children"] = [ex.proof(x, k, env)]
+    else:
+        out["children"] = [ex.proof(x, k, env) for x in f[4]]
+
+
+def _xp_implies(ex, f, k, env, value, out):
+    left_false = not ex.values(f[4], env)[k]
+    if value:
+        out["children"] = [ex.proof(f[4] if left_false else f[5], k, env)]
+    else:
+        out["children"] = [ex.proof(f[4], k, env), ex.proof(f[5], k, env)]
+
+
+def _xp_iff(ex, f, k, env, value, out):
+    out["children"] = [ex.proof(f[4], k, env), ex.proof(f[5], k, env)]
+
+
+def _xp_prev(ex, f, k, env, value, out):
+    if k + ex.base == 0:
+        out["children"], out["note"] = [], "step 0 has no previous step"
+    else:
+        out["children"] = [ex.proof(f[4], k - 1, env)]
+
+
+def _xp_once(ex, f, k, env, value, out):
+    va, window = ex.values(f[4], env), ex.window(f[5], k)
+    if value:  # the latest step of the window where the operand holds
+        out["children"] = [ex.proof(f[4], next(j for j in window if va[j]), env)]
+    else:  # the operand false at every step of the window
+        out["children"] = [ex.proof(f[4], j, env) for j in reversed(window)]
+        if not window:
+            out["note"] = "no step lies in the window"
+
+
+def _xp_hist(ex, f, k, env, value, out):
+    va, window = ex.values(f[4], env), ex.window(f[5], k)
+    if value:
+        out["children"] = [ex.proof(f[4], j, env) for j in reversed(window)]
+        if not window:
+            out["note"] = "no step lies in the window"
+    else:
+        out["children"] = [ex.proof(f[4], next(j for j in window if not va[j]), env)]
+
+
+def _xp_since(ex, f, k, env, value, out):
+    va, vb, window = ex.values(f[4], env), ex.values(f[5], env), ex.window(f[6], k)
+    fail = next((m for m in range(k, -1, -1) if not va[m]), None)  # the left's last failure
+    if value:  # the latest j with the right operand, and the left on (j, k]
+        j = next(j for j in window if vb[j] and (fail is None or j >= fail))
+        out["children"] = [ex.proof(f[5], j, env)] + [
+            ex.proof(f[4], m, env) for m in range(j + 1, k + 1)]
+        return
+    # false: the right operand fails at every step of the window from the left's last
+    # failure on, and that failure (cited when the window reaches before it) covers the rest
+    children = []
+    if fail is not None and any(j < fail for j in window):
+        children.append(ex.proof(f[4], fail, env))
+    children += [ex.proof(f[5], j, env) for j in reversed(window) if fail is None or j >= fail]
+    out["children"] = children
+    if not window:
+        out["note"] = "no step lies in the window"
+
+
+def _xp_quantifier(ex, f, k, env, value, out):
+    values = ex.domain(f, k)
+    decisive = (f[0] == "forall") != value  # forall false, exists true: one binding
+
+    def child(v):
+        c = ex.proof(f[6], k, _xp_bind(env, f[4], v))
+        c["binding"] = {f[4]: _xp_shown(v)}
+        return c
+
+    if decisive:
+        v = next(v for v in values if ex.values(f[6], _xp_bind(env, f[4], v))[k] == value)
+        out["children"] = [child(v)]
+    else:
+        out["children"] = [child(v) for v in values]
+        if f[5] is None:
+            out["note"] = (f"{'true' if value else 'false'} for every value seen so far "
+                           "and for any other value")
+
+
+def _xp_public(proof):
+    """A proof without its links to the formula's tree (for JSON and text)."""
+    out = {k: v for k, v in proof.items() if not k.startswith("_") and k != "children"}
+    if "children" in proof:
+        out["children"] = [_xp_public(c) for c in proof["children"]]
+    return out
+
+
+def _monitor_explain(history, steps, formulas, rules, name):
+    """Monitor.explain: the proof of property ``name``'s verdict at the last step, from
+    the last ``len(history)`` steps kept (``steps``: all the monitor has seen)."""
+    if name not in formulas:
+        raise KeyError(f"no property named {name!r}")
+    if steps == 0:
+        raise ValueError("explain needs a step first")
+    f = formulas[name]
+    need = _xp_lookback(f)
+    span = steps if need == _math.inf else min(steps, int(need) + 1)
+    if span > len(history):
+        return {"unavailable": f"the verdict at step {steps - 1} depends on more than the "
+                f"{len(history)} steps kept"}
+    states = list(history)[-span:]
+    return _xp_public(_Explainer(f, states, base=steps - span, rules=rules).prove(steps - 1))
+
+
 # --- rvspec runtime ends ---
 
 

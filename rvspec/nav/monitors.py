@@ -13,7 +13,8 @@ import numpy as np
 from rvspec.nav.model.scenario import ScenarioError, SpecRef
 
 
-def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) -> ModuleType:
+def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str,
+                     explain: bool = False) -> ModuleType:
     """Compile and import `ref.file`; check that it defines every name the layer uses.
 
     `kind` is "properties" or "missions"; problems are reported as `ScenarioError` naming
@@ -25,7 +26,7 @@ def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) ->
         raise ScenarioError(f"{scenario_file}: {where}.file: the spec compiler is unavailable ({exc})") from None
     try:
         # Only what the layer uses is compiled (and checked in each batch).
-        module = load_spec(str(ref.file), ref.names or None)
+        module = load_spec(str(ref.file), ref.names or None, explain=explain)
     except Exception as exc:  # a compile error must read as a scenario problem, not a traceback
         raise ScenarioError(f"{scenario_file}: {where}.file: cannot compile {ref.file}: {exc}") from None
     available = tuple(getattr(module, kind.upper(), ()))
@@ -86,7 +87,8 @@ def observed_regions(module: ModuleType) -> set[str] | None:
 
 
 class SafetyMonitor:
-    """The trajectory layer's monitor of one robot: checks rollouts, then steps for real."""
+    """The trajectory layer's monitor of one robot: checks rollouts, then steps for real.
+    Its module is compiled with ``Monitor.explain`` (``load_spec_module(explain=True)``)."""
 
     def __init__(self, module: ModuleType, properties: tuple[str, ...]):
         self.properties = properties
@@ -114,6 +116,16 @@ class SafetyMonitor:
         verdicts = self.monitor.step(state)
         self.last_verdicts = {name: bool(verdicts[name]) for name in self.properties}
         return [name for name in self.properties if not verdicts[name]]
+
+    def reset(self) -> None:
+        """Back to the state before the first step."""
+        self.monitor.reset()
+
+    def explain(self, name: str) -> dict | None:
+        """A proof of property ``name``'s verdict at the last step (``Monitor.explain``),
+        None when the module was compiled without it."""
+        explain = getattr(self.monitor, "explain", None)
+        return None if explain is None else explain(name)
 
 
 class RouteMonitor:

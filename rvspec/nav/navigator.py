@@ -243,11 +243,12 @@ class Navigator:
         if bad:
             self.violations += len(bad)
             self.emit("violation", layer="trajectory", properties=bad, x=round(pose.x, 4),
-                      y=round(pose.y, 4), orientation=round(state["orientation"], 3))
+                      y=round(pose.y, 4), orientation=round(state["orientation"], 3),
+                      explanations={name: self.safety.explain(name) for name in bad})
             # CA and OW are past-time safety properties: once violated they stay false, and
             # every candidate would fail from step 0 on. The violation is recorded; the
             # monitor restarts so the planner can tell futures apart again.
-            self.safety.monitor.reset()
+            self.safety.reset()
         self.mission.observe(state, now)
         goal = self.mission.goal
         if goal is not None and goal in self.inside and (not self.reached or self.reached[-1] != goal):

@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rvspec.codegen import explain as producer
+from rvspec.codegen import runtime
 from rvspec.lang.build import build
 from rvspec.lang.passes.resolve import resolve
 from rvspec.semantics import reference
@@ -94,23 +95,22 @@ def test_forall_cites_its_witness_and_exists_says_every_value():
 
 
 MUTANTS = {
-    "since cites the step before": lambda ex, node, k, env, value, out: (
-        producer._since(ex, node, max(k - 1, 0), env, value, out)),
-    "once cites one step too few": lambda ex, node, k, env, value, out: (
-        producer._once(ex, node, k, env, value, out),
-        out.__setitem__("children", out["children"][1:]) if not value else None),
-    "and cites the wrong operand": lambda ex, node, k, env, value, out: (
-        out.__setitem__("children", [ex.proof(node.args[-1], k, env)])),
+    "since cites the step before": ("since", lambda ex, f, k, env, value, out: (
+        runtime._xp_since(ex, f, max(k - 1, 0), env, value, out))),
+    "once cites one step too few": ("once", lambda ex, f, k, env, value, out: (
+        runtime._xp_once(ex, f, k, env, value, out),
+        out.__setitem__("children", out["children"][1:]) if not value else None)),
+    "and cites the wrong operand": ("and", lambda ex, f, k, env, value, out: (
+        out.__setitem__("children", [ex.proof(f[4][-1], k, env)]))),
 }
 
 
 @pytest.mark.parametrize("mutant", sorted(MUTANTS))
 def test_a_wrong_rule_in_the_producer_fails_the_checker(mutant, monkeypatch):
-    kind = {"since": producer.ir.Since, "once": producer.ir.Once,
-            "and": producer.ir.And}[mutant.split()[0]]
-    monkeypatch.setitem(producer.RULES, kind, MUTANTS[mutant])
+    kind, rule = MUTANTS[mutant]
+    monkeypatch.setitem(producer.RULES, kind, rule)
     text = {"since": "property P = a since b", "once": "property P = once[0:2] b",
-            "and": "property P = a and b"}[mutant.split()[0]]
+            "and": "property P = a and b"}[kind]
     (f,) = formulas(text)
     trace = [{"a": True, "b": True}, {"a": False, "b": False}, {"a": True, "b": False},
              {"a": False, "b": True}, {"a": True, "b": False}, {"a": True, "b": False},

@@ -100,6 +100,15 @@ def plot_trajectories(sim, path: str | Path) -> None:
             ax.add_collection(LineCollection(segs, colors=rgba, linewidths=1.1, zorder=4))
             ax.plot(*pts[0], marker="*", markersize=15, markerfacecolor="gold",
                     markeredgecolor="black", markeredgewidth=0.8, zorder=6)
+        # where the robot's safety properties were violated (the violation events)
+        bad = [(e["x"], e["y"]) for e in sim.events
+               if e["robot"] == robot.name and e["event"] == "violation" and "x" in e]
+        if bad:
+            xs, ys = zip(*bad, strict=True)
+            ax.plot(xs, ys, linestyle="none", marker="X", markersize=7, markerfacecolor="red",
+                    markeredgecolor="black", markeredgewidth=0.6, zorder=8,
+                    label=f"violation ({len(bad)})")
+            ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
         mission = robot.spec.mission
         title = titles.get(mission, mission)
         ax.set_title(f"{title}", family="monospace", fontsize=11)

@@ -152,7 +152,9 @@ class Simulation:
         self.world = World.from_scenario(scenario)
         self.dt = scenario.simulation.time_step
         self.planner_spec = scenario.planner
-        traj_module = load_spec_module(scenario.trajectory_spec, "specs.trajectory", "properties", file)
+        # with Monitor.explain: the violation events carry a proof of each violated property
+        traj_module = load_spec_module(scenario.trajectory_spec, "specs.trajectory", "properties", file,
+                                       explain=True)
         route_module = load_spec_module(scenario.route_spec, "specs.route", "properties", file)
         mission_module = load_spec_module(scenario.mission_spec, "specs.mission", "missions", file)
         self.route_monitor = RouteMonitor(route_module, scenario.route_spec.names)
