@@ -186,3 +186,46 @@ def test_bad_scenario_is_a_scenario_error(tmp_path):
     bad.write_text("name: x\n")
     with pytest.raises(ScenarioError, match="bad.yaml: graph: missing"):
         run_scenario(bad, out_dir=tmp_path / "out", progress=False)
+
+
+def test_violation_events_carry_explanations_and_the_picture_marks_them(tmp_path):
+    # a trajectory property every step of G1 in R4 violates (it is inside R4, going north)
+    spec = tmp_path / "away.rv"
+    spec.write_text("property AWAY = not inside(R4) or orientation > 400\n")
+    data = yaml.safe_load(OFFICE.read_text())
+    for layer in ("trajectory", "route", "mission"):
+        data["specs"][layer]["file"] = str(OFFICE.parent / data["specs"][layer]["file"])
+    data["specs"]["trajectory"] = {"file": str(spec), "properties": ["AWAY"]}
+    data["robots"] = [{"name": "G1", "start": [16.0, 7.5, 90], "mission": "M1"}]
+    data["simulation"]["duration"] = 1.0
+    path = tmp_path / "variant.yaml"
+    path.write_text(yaml.safe_dump(data))
+    run_scenario(path, out_dir=tmp_path / "out", progress=False)
+    events = [json.loads(line) for line in (tmp_path / "out" / "events.jsonl").open()]
+    bad = [e for e in events if e["event"] == "violation"]
+    assert bad and all(e["properties"] == ["AWAY"] for e in bad)
+    proof = bad[0]["explanations"]["AWAY"]
+    assert proof["formula"] == "not inside(R4) or orientation > 400" and not proof["value"]
+    left, right = proof["children"]
+    assert left["children"][0]["atom"] and "R4" in left["children"][0]["values"]["inside"]
+    assert right["atom"] and right["values"] == {"orientation": pytest.approx(90, abs=5)}
+    # the picture: one red marker per violation event on G1's panel
+    from rvspec.nav.sim import plot
+
+    drawn = []
+    real = plot.plt.Axes.plot
+
+    def spy(ax, *args, **kw):
+        if kw.get("marker") == "X":
+            drawn.append(len(args[0]))
+        return real(ax, *args, **kw)
+
+    sim = Simulation(load_scenario(path))
+    for _ in range(5):
+        sim.step()
+    plot.plt.Axes.plot = spy
+    try:
+        plot.plot_trajectories(sim, tmp_path / "p.png")
+    finally:
+        plot.plt.Axes.plot = real
+    assert drawn == [sum(e["event"] == "violation" for e in sim.events)] and drawn[0] > 0
