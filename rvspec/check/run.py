@@ -372,12 +372,8 @@ def format_explanation(proof: dict | None, trace: str, indent: str) -> list[str]
                 text += f" ({trace}:{node['line']}-{last['line']})"
         if node.get("binding"):
             text += " for " + ", ".join(f"{k} = {_show(v)}" for k, v in node["binding"].items())
-        if node.get("atom") and len(group) == 1:
-            text += ": " + ", ".join(f"{k} = {_show(v)}" for k, v in node["values"].items())
-        elif node.get("atom"):  # the first and the last step's values
-            text += ": " + " ... ".join(
-                ", ".join(f"{k} = {_show(v)}" for k, v in n["values"].items())
-                for n in (node, last))
+        if node.get("atom"):  # with a run of steps, the first and the last step's values
+            text += ": " + " ... ".join(_values(n["values"]) for n in (node, last)[:len(group)])
         if node.get("note"):
             text += f"  [{node['note']}]"
         out.append(text)
@@ -398,6 +394,12 @@ def _runs(children) -> list[list[dict]]:
         else:
             groups.append([c])
     return groups
+
+
+def _values(values: dict) -> str:
+    """An atom's values: signals and predicates as read, a predicate's arguments as a tuple."""
+    return ", ".join(f"{k} = ({', '.join(_show(x) for x in v)})" if k == "args"
+                     else f"{k} = {_show(v)}" for k, v in values.items())
 
 
 def _show(v) -> str:
