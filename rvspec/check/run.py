@@ -326,7 +326,10 @@ def format_report(report: Report, with_goals: bool = False) -> str:
                 continue
             for a, b, la, lb, ta, tb in p.intervals:
                 text = f"steps {a}-{b}" if b > a else f"step {a}"
-                if la is not None:
+                if la is not None and report.trace == "route":
+                    text += (f", node {la} of the route" if la == lb
+                             else f", nodes {la}-{lb} of the route")
+                elif la is not None:
                     text += (f", {report.trace}:{la}" if la == lb
                              else f", {report.trace}:{la}-{lb}")
                 if ta is not None:
@@ -362,14 +365,15 @@ def format_explanation(proof: dict | None, trace: str, indent: str) -> list[str]
         group, pad = todo.pop()
         node, last = group[0], group[-1]
         value = "true" if node["value"] else "false"
+        where = "node {} of the route" if trace == "route" else trace + ":{}"
         if len(group) == 1:
             text = f"{pad}{node['formula']} is {value} at step {node['step']}"
             if node.get("line") is not None:
-                text += f" ({trace}:{node['line']})"
+                text += f" ({where.format(node['line'])})"
         else:
             text = f"{pad}{node['formula']} is {value} at steps {node['step']}-{last['step']}"
             if node.get("line") is not None:
-                text += f" ({trace}:{node['line']}-{last['line']})"
+                text += f" ({where.format(str(node['line']) + '-' + str(last['line']))})"
         if node.get("binding"):
             text += " for " + ", ".join(f"{k} = {_show(v)}" for k, v in node["binding"].items())
         if node.get("atom"):  # with a run of steps, the first and the last step's values

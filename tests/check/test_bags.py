@@ -157,3 +157,22 @@ def test_cli_misuse(files):
     code, out = check(files / "spec.rv", "--trace", files / "bad.mcap", "--map",
                       files / "map.yaml")
     assert code == 2 and "bad.mcap: error: cannot read the bag" in out
+
+
+def test_bag_all_and_explain(files):
+    msgs, expected = scenario_messages()
+    path = write_bag(files / "run", "mcap", msgs)
+    code, out = check(files / "spec.rv", "--trace", path, "--map", files / "map.yaml",
+                      "--all", "--explain")
+    report = json.loads(out)
+    _, want = expected_report(expected)
+    for p in report["properties"]:
+        if p["holds"]:
+            continue
+        first = p["violations"][0]
+        assert first["from"] == p["step"] == want[p["property"]][1]
+        assert sum(v["count"] for v in p["violations"]) == p["violating_steps"]
+        proof = first["explanation"]
+        assert (proof["step"], proof["value"]) == (p["step"], False)
+        assert proof["location"].startswith(str(files / "spec.rv"))
+    assert code == 1

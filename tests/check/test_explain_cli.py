@@ -171,3 +171,13 @@ def test_non_utf8_is_placed_at_its_line_and_column(tmp_path, suffix, text):
     r = cli("check", str(spec), "--trace", str(trace))
     line = 2 if suffix == ".jsonl" else 3
     assert r.exit_code == 2 and f"{trace}:{line}:" in r.output and "0xff" in r.output
+
+
+def test_all_and_explain_on_a_route(tmp_path):
+    spec = tmp_path / "r.rv"
+    spec.write_text("property NV = not once visit(B)\n")
+    r = cli("check", str(spec), "--route", "A,B,C", "--all", "--explain")
+    assert r.exit_code == 1
+    assert "violated on steps 1-2, nodes 2-3 of the route (2 steps)" in r.output
+    assert "visit(B) is true at step 1 (node 2 of the route): visit = {B}, args = (B)" \
+        in r.output
