@@ -18,7 +18,7 @@ import tempfile
 from collections import deque
 
 from rvspec.codegen import explain as producer
-from rvspec.codegen.explain import spec_formulas
+from rvspec.codegen.explain import prove_mission_death, spec_formulas, spec_missions
 
 # The most steps kept to explain a property whose value depends on its whole history.
 HISTORY_STEPS = 100_000
@@ -37,32 +37,51 @@ def spool_stdin():
 
 def explain_report(module, report, steps) -> None:
     """Attach to each violated property of ``report`` the proofs of its first violating
-    step (with --all: of each interval's first step, at most MAX_EXPLAINED); ``steps()``
-    gives a fresh stream of the trace's (line, state) pairs."""
+    step (with --all: of each interval's first step, at most MAX_EXPLAINED), and to each
+    dead mission the proof of its death; ``steps()`` gives a fresh stream of the trace's
+    (line, state) pairs."""
     wanted = {}
     for p in report.properties:
         if p.holds:
             continue
         starts = [p.step] if p.intervals is None else [iv[0] for iv in p.intervals]
         wanted[p.name] = (p, sorted(set(starts[:MAX_EXPLAINED])))
-    if not wanted:
+    dead = {m.name: m for m in report.missions if m.died_step is not None}
+    if not wanted and not dead:
         return
     formulas, text = spec_formulas(module)
+    regexes = spec_missions(module) if dead else {}
     need = {name: producer.lookback(formulas[name]) for name in wanted}
+    if dead:
+        need["<missions>"] = math.inf  # a mission's runs depend on the whole history
     keep = min(HISTORY_STEPS, max(n + 1 for n in need.values()))
     buffer: deque = deque(maxlen=int(keep))
-    due = sorted((s, name) for name, (_, starts) in wanted.items() for s in starts)
+    due = sorted([(s, name) for name, (_, starts) in wanted.items() for s in starts]
+                 + [(m.died_step, "mission " + name) for name, m in dead.items()])
     last = due[-1][0]
     k = 0
     for step, (line, state) in enumerate(steps()):
         buffer.append((line, state))
         while k < len(due) and due[k][0] == step:
             name = due[k][1]
-            p = wanted[name][0]
-            p.explanations[step] = _prove(formulas[name], need[name], buffer, step, text)
+            if name.startswith("mission "):
+                dead[name[8:]].explanation = _prove_death(regexes[name[8:]], name[8:],
+                                                          buffer, step, text)
+            else:
+                p = wanted[name][0]
+                p.explanations[step] = _prove(formulas[name], need[name], buffer, step, text)
             k += 1
         if step >= last:
             break
+
+
+def _prove_death(regex, name, buffer, step, text) -> dict:
+    if step + 1 > len(buffer):
+        return {"unavailable": f"the mission's death at step {step} depends on the whole "
+                f"history, longer than the {HISTORY_STEPS} steps kept to explain it"}
+    kept = list(buffer)[-(step + 1):]
+    return producer.public(prove_mission_death(regex, [s for _, s in kept],
+                                               [ln for ln, _ in kept], step, text, name))
 
 
 def _prove(formula, lookback: float, buffer: deque, step: int, text: str) -> dict:

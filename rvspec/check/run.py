@@ -97,12 +97,15 @@ class MissionResult:
     died_line: int | None = None
     rounds: int = 0
     goals: list[tuple[int, list[str]]] = field(default_factory=list)  # (step, goals) changes
+    explanation: dict | None = None  # --explain: the proof of its death
 
     def as_json(self, with_goals: bool) -> dict:
         d = {"mission": self.name, "location": self.location, "matched": self.matched,
              "alive": self.alive, "rounds": self.rounds}
         if self.died_step is not None:
             d.update(died_step=self.died_step, died_line=self.died_line)
+            if self.explanation is not None:
+                d["explanation"] = self.explanation
         if with_goals:
             d["goals"] = [{"step": s, "goals": g} for s, g in self.goals]
         return d
@@ -346,6 +349,7 @@ def format_report(report: Report, with_goals: bool = False) -> str:
         if not m.alive:
             text += f"; died at step {m.died_step}, {report.trace}:{m.died_line}"
         lines.append(text + f"  ({m.location})")
+        lines += format_explanation(m.explanation, report.trace, "    ")
         if with_goals:
             seq = " -> ".join("{" + ",".join(g) + "}" + f"@{s}" for s, g in m.goals)
             lines.append(f"    goals: {seq}")

@@ -161,6 +161,38 @@ def spec_formulas(module) -> tuple[dict, str]:
     return {p.name: p.formula for p in spec.properties}, text
 
 
+def spec_missions(module) -> dict:
+    """A generated module's missions as written: {name: regex}."""
+    from rvspec.codegen.compile import read_spec_text
+    from rvspec.lang.build import build
+    from rvspec.lang.passes.resolve import resolve
+
+    text = read_spec_text(module.SPEC_FILE)
+    return {m.name: m.regex for m in resolve(build(text, module.SPEC_FILE), text).missions}
+
+
+def prove_mission_death(regex, states, lines, step: int, spec_text: str | None = None,
+                        name: str = "mission") -> dict:
+    """A proof that a mission dies at ``step`` (``states`` are steps 0..step): the runs
+    alive after step-1 can go on only with the atoms of the positions that follow them
+    (at step 0: the first positions), and each of those is false at ``step``. The
+    children are the proofs of those atoms, linked to the IR (``_node``)."""
+    from rvspec.semantics.glushkov import automaton
+
+    aut = automaton(regex)
+    explainers = [Explainer(f, states, lines, spec_text=spec_text) for f in aut.atoms]
+    values = [ex.runtime.values(ex.runtime.formula) for ex in explainers]
+    live: set[int] = set()
+    for k in range(step):
+        nexts = aut.first if k == 0 else set().union(*(aut.follow[p] for p in live))
+        live = {p for p in nexts if values[p][k]}
+    nexts = aut.first if step == 0 else set().union(*(aut.follow[p] for p in live))
+    return {"formula": f"mission {name}", "location": str(regex.span) if regex.span else None,
+            "step": step, "value": False, "line": None if lines is None else lines[step],
+            "note": "no run goes on: every atom that could come next is false",
+            "children": [explainers[p].prove(step) for p in sorted(nexts)], "_node": regex}
+
+
 def explain_at(formula, states, step: int, lines=None, spec_text: str | None = None,
                base: int = 0) -> dict:
     """The public proof of ``formula``'s value at ``step``, over ``states`` (step

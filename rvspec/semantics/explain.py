@@ -68,6 +68,36 @@ def check(proof: dict, formula: ir.Formula, trace: list[dict], time_key: str = "
     _Checker(formula, trace, time_key).node(proof, formula, step, {})
 
 
+def check_mission(proof: dict, regex: ir.Regex, trace: list[dict]) -> None:
+    """Verify a proof that a mission dies at its step: alive before it and dead after it
+    by the reference semantics (rvspec/semantics/regex_reference.py), and a valid proof
+    that the atom of every letter the runs alive before the step could read next is
+    false at the step (the derivatives' letters, not the position automaton's)."""
+    from rvspec.semantics import regex_reference as rr
+
+    step = proof["step"]
+    if proof.get("_node") is not regex or proof["value"] is not False:
+        raise ProofError("the root does not prove that this mission dies")
+    initial, after = rr.statuses(regex, trace[:step + 1])
+    if after[step].alive or not (initial if step == 0 else after[step - 1]).alive:
+        raise ProofError(f"the mission does not die at step {step}")
+    lin = rr._Linearise()
+    terms = frozenset((lin.mission(regex),))
+    ev = reference.Evaluator(trace[:step + 1])
+    for i in range(step):
+        holding = [p for p in range(len(lin.atoms)) if ev.holds(lin.atoms[p], i)]
+        terms = frozenset(d for t in terms for p in holding for d in rr._derive(t, p))
+    nexts = {p for p in range(len(lin.atoms)) if any(rr._derive(t, p) for t in terms)}
+    kids = proof.get("children", [])
+    for p in nexts:
+        if not any(c.get("_node") is lin.atoms[p] for c in kids):
+            raise ProofError(f"atom {p} of the mission could come next: its proof is missing")
+    for c in kids:
+        if c["step"] != step or c["value"] is not False:
+            raise ProofError("a child is not an atom false at the step")
+        check(c, c["_node"], trace)
+
+
 class _Checker:
     def __init__(self, formula, trace, time_key):
         self.root, self.trace, self.time_key = formula, trace, time_key

@@ -181,3 +181,18 @@ def test_all_and_explain_on_a_route(tmp_path):
     assert "violated on steps 1-2, nodes 2-3 of the route (2 steps)" in r.output
     assert "visit(B) is true at step 1 (node 2 of the route): visit = {B}, args = (B)" \
         in r.output
+
+
+def test_explain_a_mission_s_death(tmp_path):
+    spec = tmp_path / "m.rv"
+    spec.write_text("domain region = {A, B}\ninput inside(region), outside(region)\n"
+                    "def reach(L) = (outside(L))*; inside(L)\nmission M = reach(A); reach(B)\n")
+    trace = tmp_path / "m.jsonl"
+    trace.write_text('{"inside": [], "outside": ["A", "B"]}\n{"inside": ["A"], "outside": ["B"]}\n'
+                     '{"inside": [], "outside": ["A"]}\n')
+    r = cli("check", str(spec), "--trace", str(trace), "--explain", "--format", "json")
+    (m,) = json.loads(r.output)["missions"]
+    proof = m["explanation"]
+    assert (m["died_step"], proof["step"], proof["value"]) == (2, 2, False)
+    assert [(c["formula"], c["values"]["args"]) for c in proof["children"]] == [
+        ("outside(L)", ["B"]), ("inside(L)", ["B"])]

@@ -13,9 +13,10 @@ from rvspec.codegen import runtime
 from rvspec.lang.build import build
 from rvspec.lang.passes.resolve import resolve
 from rvspec.semantics import reference
-from rvspec.semantics.explain import ProofError, check
+from rvspec.semantics.explain import ProofError, check, check_mission
 from tests.strategies import (
     DEFAULT_SIGNATURE,
+    Signature,
     default_specs,
     fo_nested,
     fo_traces,
@@ -136,3 +137,28 @@ def test_many_explanations_check(text, trace):
     for f in formulas(text):
         for _ in prove_all(f, trace, text):
             pass
+
+
+def missions(text: str):
+    spec = resolve(build(text, "m.rv"), text)
+    return [m.regex for m in spec.missions]
+
+
+@settings(max_examples=60)
+@given(st.sampled_from(["a; b", "(a; b)*", "a*; b", "(a | b); (c | a)*", "(a+; c)?; b",
+                        "(once[0:1] a; (b | previously c))*"]),
+       traces(Signature(booleans=("a", "b", "c"), time=False), max_size=8))
+def test_mission_death_proofs_check(regex_text, trace):
+    from rvspec.semantics import regex_reference as rr
+
+    (regex,) = missions(f"mission M = {regex_text}\n")
+    _, after = rr.statuses(regex, trace)
+    dead = next((i for i, s in enumerate(after) if not s.alive), None)
+    if dead is None:
+        return
+    proof = producer.prove_mission_death(regex, trace[:dead + 1], None, dead)
+    check_mission(proof, regex, trace)
+    if proof["children"]:  # one atom left out: not a proof any more
+        del proof["children"][0]
+        with pytest.raises(ProofError):
+            check_mission(proof, regex, trace)
