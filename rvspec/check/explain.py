@@ -18,7 +18,10 @@ import tempfile
 from collections import deque
 
 from rvspec.codegen import explain as producer
-from rvspec.codegen.explain import prove_mission_death, spec_formulas, spec_missions
+from rvspec.codegen.compile import read_spec_text
+from rvspec.codegen.explain import prove_mission_death
+from rvspec.lang.build import build
+from rvspec.lang.passes.resolve import resolve
 
 # The most steps kept to explain a property whose value depends on its whole history.
 HISTORY_STEPS = 100_000
@@ -33,6 +36,21 @@ def spool_stdin():
     shutil.copyfileobj(sys.stdin.buffer, spool, 1 << 20)
     spool.flush()
     return spool
+
+
+def spec_formulas(module) -> tuple[dict, str]:
+    """A generated module's properties as the user wrote them (resolved from its spec
+    file, not optimised: every subformula keeps its spec text and location), and the
+    spec's text."""
+    text = read_spec_text(module.SPEC_FILE)
+    spec = resolve(build(text, module.SPEC_FILE), text)
+    return {p.name: p.formula for p in spec.properties}, text
+
+
+def spec_missions(module) -> dict:
+    """A generated module's missions as written: {name: regex}."""
+    text = read_spec_text(module.SPEC_FILE)
+    return {m.name: m.regex for m in resolve(build(text, module.SPEC_FILE), text).missions}
 
 
 def explain_report(module, report, steps) -> None:

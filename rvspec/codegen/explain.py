@@ -148,29 +148,6 @@ def public(proof: dict) -> dict:
     return runtime._xp_public(proof)
 
 
-def spec_formulas(module) -> tuple[dict, str]:
-    """A generated module's properties as the user wrote them (resolved from its spec
-    file, not optimised: every subformula keeps its spec text and location), and the
-    spec's text."""
-    from rvspec.codegen.compile import read_spec_text
-    from rvspec.lang.build import build
-    from rvspec.lang.passes.resolve import resolve
-
-    text = read_spec_text(module.SPEC_FILE)
-    spec = resolve(build(text, module.SPEC_FILE), text)
-    return {p.name: p.formula for p in spec.properties}, text
-
-
-def spec_missions(module) -> dict:
-    """A generated module's missions as written: {name: regex}."""
-    from rvspec.codegen.compile import read_spec_text
-    from rvspec.lang.build import build
-    from rvspec.lang.passes.resolve import resolve
-
-    text = read_spec_text(module.SPEC_FILE)
-    return {m.name: m.regex for m in resolve(build(text, module.SPEC_FILE), text).missions}
-
-
 def prove_mission_death(regex, states, lines, step: int, spec_text: str | None = None,
                         name: str = "mission") -> dict:
     """A proof that a mission dies at ``step`` (``states`` are steps 0..step): the runs
