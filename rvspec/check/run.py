@@ -320,9 +320,9 @@ def format_report(report: Report, with_goals: bool = False) -> str:
                        else f", {report.trace}:{p.line}")
             if p.witness:
                 at += " for " + ", ".join(f"{var} = {value}" for var, value in p.witness.items())
-            if p.count:
-                at += f"; {p.count} violating step{'' if p.count == 1 else 's'}"
             lines.append(f"  {p.name}: VIOLATED at {at}  ({p.location})")
+            if p.count:  # a line of its own: the line above reads as it always has
+                lines.append(f"    {p.count} violating step{'' if p.count == 1 else 's'}")
             if p.intervals is None:
                 if p.step in p.explanations:
                     lines += format_explanation(p.explanations[p.step], report.trace, "    ")

@@ -34,8 +34,10 @@ def test_first_violation_is_reported_once():
     assert a.location == "s.rv:1:10" and b.location == "s.rv:2:10"
     assert format_report(rep) == (
         "t.jsonl: 4 steps\n"
-        "  A: VIOLATED at step 1, time 0.5, t.jsonl:11; 3 violating steps  (s.rv:1:10)\n"
-        "  B: VIOLATED at step 2, time 1.5, t.jsonl:12; 2 violating steps  (s.rv:2:10)")
+        "  A: VIOLATED at step 1, time 0.5, t.jsonl:11  (s.rv:1:10)\n"
+        "    3 violating steps\n"
+        "  B: VIOLATED at step 2, time 1.5, t.jsonl:12  (s.rv:2:10)\n"
+        "    2 violating steps")
     assert a.as_json() == {"property": "A", "location": "s.rv:1:10", "holds": False,
                            "step": 1, "time": 0.5, "line": 11, "violating_steps": 3}
 

@@ -83,7 +83,7 @@ def test_without_all_the_report_adds_the_count(files):
     spec, trace = files
     r = cli("check", str(spec), "--trace", str(trace))
     assert "X: VIOLATED at step 5, time 2.5, " in r.output
-    assert "; 6 violating steps  (" in r.output and "violated on" not in r.output
+    assert "\n    6 violating steps\n" in r.output and "violated on" not in r.output
 
 
 def test_explanations_check_against_the_trace(files):

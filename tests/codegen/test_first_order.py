@@ -719,8 +719,8 @@ def test_check_reports_the_witness(tmp_path):
     spec = "specs/dejavu/file.rv"
     text = CliRunner().invoke(main, ["check", spec, "--trace", str(log)])
     assert text.exit_code == 1
-    assert f"FILE: VIOLATED at step {n - 1}, {log}:{n} for f = 400; 1 violating step  (" \
-        in text.output
+    assert f"FILE: VIOLATED at step {n - 1}, {log}:{n} for f = 400  (" in text.output
+    assert "\n    1 violating step\n" in text.output
     out = CliRunner().invoke(main, ["check", spec, "--trace", str(log), "--format", "json"])
     (prop,) = json.loads(out.output)["properties"]
     assert (prop["step"], prop["line"], prop["witness"]) == (n - 1, n, {"f": "400"})
