@@ -11,6 +11,7 @@ import functools
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from rvspec.check.traces import MAX_UNREAD_KEYS, closest_name
 from rvspec.errors import TraceError, did_you_mean
 
 
@@ -23,6 +24,12 @@ class PropertyResult:
     time: float | None = None
     line: int | None = None  # trace line of that step
     witness: dict[str, str] | None = None  # a falsifying binding at that step
+    count: int | None = 0  # how many steps violate it (None: not known)
+    # With --all: the intervals of violating steps, [from, to, from_line, to_line,
+    # from_time, to_time] each, at most MAX_INTERVALS kept (``dropped`` counts the rest).
+    intervals: list[list] | None = None
+    dropped: int = 0
+    explanations: dict[int, dict] = field(default_factory=dict)  # step -> proof (--explain)
 
     def violated_at(self, step: int, line: int | None, state: dict, mon=None) -> None:
         time = state.get("time")
@@ -31,13 +38,53 @@ class PropertyResult:
         if mon is not None and hasattr(mon, "witness"):
             self.witness = mon.witness(self.name)
 
+    def add_violations(self, first: int, last: int, first_line, last_line,
+                       first_time=None, last_time=None) -> None:
+        """Steps ``first..last`` violate the property (--all): extend the last
+        interval when they follow it, else start a new one."""
+        if self.intervals is None:
+            return
+        if self.intervals and self.intervals[-1][1] == first - 1:
+            self.intervals[-1][1], self.intervals[-1][3] = last, last_line
+            self.intervals[-1][5] = last_time
+        elif len(self.intervals) < MAX_INTERVALS:
+            self.intervals.append([first, last, first_line, last_line, first_time, last_time])
+        else:  # constant memory on any stream: the rest are counted, not listed
+            self.dropped += 1
+
+    def violations(self) -> list[dict]:
+        """The intervals of violating steps as JSON objects (--all)."""
+        return [{"from": a, "to": b, "lines": [la, lb], "times": [ta, tb], "count": b - a + 1}
+                for a, b, la, lb, ta, tb in self.intervals or ()]
+
     def as_json(self) -> dict:
         d = {"property": self.name, "location": self.location, "holds": self.holds}
         if not self.holds:
             d.update(step=self.step, time=self.time, line=self.line)
+            if self.count is not None:
+                d["violating_steps"] = self.count
             if self.witness:
                 d["witness"] = self.witness
+            if self.intervals is not None:
+                d["violations"] = self.violations()
+                if self.dropped:
+                    d["violations_not_listed"] = self.dropped
+            if self.explanations:
+                if self.intervals is None:
+                    d["explanation"] = self.explanations.get(self.step)
+                else:
+                    for v in d["violations"]:
+                        if v["from"] in self.explanations:
+                            v["explanation"] = self.explanations[v["from"]]
         return d
+
+
+MAX_INTERVALS = 10_000
+
+
+def _time_of(state: dict):
+    t = state.get("time")
+    return t if isinstance(t, (int, float)) and not isinstance(t, bool) else None
 
 
 @dataclass
@@ -50,12 +97,15 @@ class MissionResult:
     died_line: int | None = None
     rounds: int = 0
     goals: list[tuple[int, list[str]]] = field(default_factory=list)  # (step, goals) changes
+    explanation: dict | None = None  # --explain: the proof of its death
 
     def as_json(self, with_goals: bool) -> dict:
         d = {"mission": self.name, "location": self.location, "matched": self.matched,
              "alive": self.alive, "rounds": self.rounds}
         if self.died_step is not None:
             d.update(died_step=self.died_step, died_line=self.died_line)
+            if self.explanation is not None:
+                d["explanation"] = self.explanation
         if with_goals:
             d["goals"] = [{"step": s, "goals": g} for s, g in self.goals]
         return d
@@ -87,11 +137,13 @@ def _declared_values(module) -> dict[str, tuple[frozenset | None, ...]] | None:
 
 
 def validate_declared(module, state: dict, trace_name: str, line: int | None,
-                      where: str | None = None) -> None:
-    """Refuse a step whose keys the spec does not declare, or whose predicate
-    values lie outside a declared finite domain (TraceError at the trace line).
-    Nothing is checked when the spec declares no inputs. ``where`` replaces
-    "line N" in messages (a route's "node 2")."""
+                      where: str | None = None, strict: bool = False,
+                      ignored: set | None = None) -> None:
+    """Refuse a step with a key the spec does not declare that is near a declared name
+    (a likely typo; with ``strict``, any undeclared key), or whose predicate values lie
+    outside a declared finite domain (TraceError at the trace line); other undeclared
+    keys are added to ``ignored``. Nothing is checked when the spec declares no inputs.
+    ``where`` replaces "line N" in messages (a route's "node 2")."""
     allowed = _declared_values(module)
     if allowed is None:
         return
@@ -100,6 +152,10 @@ def validate_declared(module, state: dict, trace_name: str, line: int | None,
         types = allowed.get(key)
         if types is None:
             if key == "time":
+                continue
+            if not strict and closest_name(str(key), allowed) is None:
+                if ignored is not None and len(ignored) < MAX_UNREAD_KEYS:
+                    ignored.add(key)
                 continue
             raise TraceError(f"{key!r} is not an input the spec declares{at}"
                              f"{did_you_mean(str(key), allowed)}", trace_name, line)
@@ -115,24 +171,27 @@ def validate_declared(module, state: dict, trace_name: str, line: int | None,
                                      trace_name, line)
 
 
-def _validated(module, steps, trace_name: str):
+def _validated(module, steps, trace_name: str, strict: bool, ignored: set | None):
     route = trace_name == "route"  # its "line" is the node's position
     for line, state in steps:
         if route:
-            validate_declared(module, state, "--route", None, f"node {line} of the route")
+            validate_declared(module, state, "--route", None, f"node {line} of the route",
+                              strict, ignored)
         else:
-            validate_declared(module, state, trace_name, line)
+            validate_declared(module, state, trace_name, line, None, strict, ignored)
         yield line, state
 
 
-def validated(module, steps: Iterable[tuple[int, dict]], trace_name: str):
+def validated(module, steps: Iterable[tuple[int, dict]], trace_name: str,
+              strict: bool = False, ignored: set | None = None):
     """``steps``, each validated against the spec's declarations (as is, without)."""
     if getattr(module, "DECLARED_INPUTS", None) is not None:
-        return _validated(module, steps, trace_name)
+        return _validated(module, steps, trace_name, strict, ignored)
     return steps
 
 
-def new_report(module, trace_name: str, properties: Iterable[str] | None = None) -> Report:
+def new_report(module, trace_name: str, properties: Iterable[str] | None = None,
+               every: bool = False) -> Report:
     """An empty report for the selected properties and missions (all by default);
     an unknown name is an error."""
     wanted = tuple(properties) if properties else module.PROPERTIES + module.MISSIONS
@@ -147,18 +206,21 @@ def new_report(module, trace_name: str, properties: Iterable[str] | None = None)
         line, col = module.SOURCE_LOCATIONS.get(name, (None, None))
         return f"{spec}:{line}:{col}" if line else spec
 
-    props = [PropertyResult(n, where(n)) for n in module.PROPERTIES if n in wanted]
+    props = [PropertyResult(n, where(n), intervals=[] if every else None)
+             for n in module.PROPERTIES if n in wanted]
     missions = [MissionResult(n, where(n)) for n in module.MISSIONS if n in wanted]
     return Report(trace_name, 0, props, missions)
 
 
 def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
-              properties: Iterable[str] | None = None, goals: bool = False) -> Report:
+              properties: Iterable[str] | None = None, goals: bool = False,
+              every: bool = False, strict: bool = False, ignored: set | None = None) -> Report:
     """Run the module's monitor over (line, state) pairs; with declared inputs,
-    each step is validated against the declarations first."""
-    report = new_report(module, trace_name, properties)
+    each step is validated against the declarations first (``strict``, ``ignored``:
+    ``validate_declared``). ``every``: list every interval of violating steps (--all)."""
+    report = new_report(module, trace_name, properties, every)
     props, missions = report.properties, report.missions
-    steps = validated(module, steps, trace_name)
+    steps = validated(module, steps, trace_name, strict, ignored)
     mon = module.Monitor()
     for m in missions:
         m.goals.append((0, sorted(mon.goals(m.name), key=repr)))
@@ -166,21 +228,20 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
         report = _run_properties(module, mon, steps, trace_name, props)
         _require_steps(report.steps, trace_name)
         return report
-    pending = list(props)
     step = 0
     for lineno, state in steps:
         try:
             verdicts = mon.step(state)
         except module.MonitorInputError as e:
             raise _trace_error(e, trace_name, lineno) from None
-        if pending:
-            still = []
-            for p in pending:
-                if verdicts[p.name]:
-                    still.append(p)
-                else:
+        for p in props:
+            if not verdicts[p.name]:
+                if p.holds:
                     p.violated_at(step, lineno, state, mon)
-            pending = still
+                p.count += 1
+                if p.intervals is not None:
+                    t = _time_of(state)
+                    p.add_violations(step, step, lineno, lineno, t, t)
         for m in missions:
             status = verdicts[m.name]
             m.matched = status.matched
@@ -211,12 +272,21 @@ def _run_properties(module, mon, steps, trace_name, props) -> Report:
     def violated(name, step):
         p = by_name.get(name)
         if p is not None:
-            p.violated_at(step, current[0], current[1], mon)
+            if p.holds:
+                p.violated_at(step, current[0], current[1], mon)
+            if p.intervals is not None:
+                t = _time_of(current[1])
+                p.add_violations(step, step, current[0], current[0], t, t)
 
+    every = any(p.intervals is not None for p in props)
+    counts: dict[str, int] = {}
     try:
-        mon.run(states(), violated)
+        mon.run(states(), violated, every=every, counts=counts)
     except module.MonitorInputError as e:
         raise _trace_error(e, trace_name, current[0]) from None
+    finally:
+        for p in props:
+            p.count += counts.get(p.name, 0)
     return Report(trace_name, mon.steps, props, [])
 
 
@@ -251,13 +321,100 @@ def format_report(report: Report, with_goals: bool = False) -> str:
             if p.witness:
                 at += " for " + ", ".join(f"{var} = {value}" for var, value in p.witness.items())
             lines.append(f"  {p.name}: VIOLATED at {at}  ({p.location})")
+            if p.count:  # a line of its own: the line above reads as it always has
+                lines.append(f"    {p.count} violating step{'' if p.count == 1 else 's'}")
+            if p.intervals is None:
+                if p.step in p.explanations:
+                    lines += format_explanation(p.explanations[p.step], report.trace, "    ")
+                continue
+            for a, b, la, lb, ta, tb in p.intervals:
+                text = f"steps {a}-{b}" if b > a else f"step {a}"
+                if la is not None and report.trace == "route":
+                    text += (f", node {la} of the route" if la == lb
+                             else f", nodes {la}-{lb} of the route")
+                elif la is not None:
+                    text += (f", {report.trace}:{la}" if la == lb
+                             else f", {report.trace}:{la}-{lb}")
+                if ta is not None:
+                    text += f", time {ta:g}" if a == b else f", time {ta:g}-{tb:g}"
+                lines.append(f"    violated on {text} ({b - a + 1} step{'' if a == b else 's'})")
+                if a in p.explanations:
+                    lines += format_explanation(p.explanations[a], report.trace, "      ")
+            if p.dropped:
+                lines.append(f"    ... and {p.dropped} more intervals, not listed (at most "
+                             f"{MAX_INTERVALS} are kept)")
     for m in report.missions:
         state = "matched" if m.matched else ("alive, not matched" if m.alive else "dead")
         text = f"  {m.name}: {state}, {m.rounds} round{'' if m.rounds == 1 else 's'}"
         if not m.alive:
             text += f"; died at step {m.died_step}, {report.trace}:{m.died_line}"
         lines.append(text + f"  ({m.location})")
+        lines += format_explanation(m.explanation, report.trace, "    ")
         if with_goals:
             seq = " -> ".join("{" + ",".join(g) + "}" + f"@{s}" for s, g in m.goals)
             lines.append(f"    goals: {seq}")
     return "\n".join(lines)
+
+
+def format_explanation(proof: dict | None, trace: str, indent: str) -> list[str]:
+    """A proof tree as text: one line per node, children indented below it; a run of
+    sibling atoms that differ only in their consecutive steps is one line."""
+    if proof is None:
+        return []
+    if "unavailable" in proof:
+        return [f"{indent}(no explanation: {proof['unavailable']})"]
+    out: list[str] = []
+    todo = [([proof], indent)]
+    while todo:
+        group, pad = todo.pop()
+        node, last = group[0], group[-1]
+        value = "true" if node["value"] else "false"
+        where = "node {} of the route" if trace == "route" else trace + ":{}"
+        if len(group) == 1:
+            text = f"{pad}{node['formula']} is {value} at step {node['step']}"
+            if node.get("line") is not None:
+                text += f" ({where.format(node['line'])})"
+        else:
+            text = f"{pad}{node['formula']} is {value} at steps {node['step']}-{last['step']}"
+            if node.get("line") is not None:
+                text += f" ({where.format(str(node['line']) + '-' + str(last['line']))})"
+        if node.get("binding"):
+            text += " for " + ", ".join(f"{k} = {_show(v)}" for k, v in node["binding"].items())
+        if node.get("atom"):  # with a run of steps, the first and the last step's values
+            text += ": " + " ... ".join(_values(n["values"]) for n in (node, last)[:len(group)])
+        if node.get("note"):
+            text += f"  [{node['note']}]"
+        out.append(text)
+        todo.extend((g, pad + "  ") for g in reversed(_runs(node.get("children", ()))))
+    return out
+
+
+def _runs(children) -> list[list[dict]]:
+    """Children grouped: consecutive leaves of one formula and value at consecutive
+    steps (and one binding) together, every other child alone."""
+    groups: list[list[dict]] = []
+    for c in children:
+        last = groups[-1][-1] if groups else None
+        if (last is not None and c.get("atom") and last.get("atom")
+                and c["formula"] == last["formula"] and c["value"] == last["value"]
+                and c["step"] == last["step"] + 1 and c.get("binding") == last.get("binding")):
+            groups[-1].append(c)
+        else:
+            groups.append([c])
+    return groups
+
+
+def _values(values: dict) -> str:
+    """An atom's values: signals and predicates as read, a predicate's arguments as a tuple."""
+    return ", ".join(f"{k} = ({', '.join(_show(x) for x in v)})" if k == "args"
+                     else f"{k} = {_show(v)}" for k, v in values.items())
+
+
+def _show(v) -> str:
+    if isinstance(v, dict) and set(v) == {"fresh"}:
+        return "(any other value)"
+    if isinstance(v, list):
+        return "{" + ", ".join(_show(x) for x in v) + "}"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return str(v)
