@@ -146,6 +146,9 @@ def _refuse_shared_targets(specs, out: Path) -> None:
               show_default=True)
 @click.option("--exact", is_flag=True,
               help="Read CSV and JSON Lines line by line, not by the columnar fast path.")
+@click.option("--stats", is_flag=True,
+              help="Print on stderr how the trace was read: blocks and lines by reader, and "
+              "why each block the fast path left to the exact reader went there.")
 @click.option("--map", "map_path", metavar="FILE",
               help="ROS bag / MCAP traces: which topic and field gives each signal (YAML).")
 @click.option("--scenario", "scenario_path", metavar="FILE",
@@ -158,7 +161,7 @@ def _refuse_shared_targets(specs, out: Path) -> None:
 @click.option("--scheduler", metavar="ADDRESS", help="With --executor dask: the scheduler "
               "to connect to (default: a local cluster).")
 def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
-          map_path, scenario_path, jobs, executor, scheduler):
+          stats, map_path, scenario_path, jobs, executor, scheduler):
     """Check a trace or a route against the properties and missions of SPEC."""
     from rvspec.check.cache import load_spec_cached as load_spec
     from rvspec.check.run import run_check
@@ -198,10 +201,20 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
     bag = _bag_steps(trace_path, map_path, scenario_path)
     if bag is not None:
         steps, exact = bag, True
-    report = None if exact or route is not None else _fast_check(
-        module, trace_path, input_format, name, properties, goals, warn)
+    read = None
+    if not (exact or route is not None):
+        from rvspec.check.columnar import Stats
+
+        read = Stats()
+    report = None if read is None else _fast_check(
+        module, trace_path, input_format, name, properties, goals, warn, read)
     if report is None:
         report = run_check(module, steps, name, properties, goals)
+        read = None
+    if stats:
+        click.echo("read: " + (read.format().replace("\n", "\n      ") if read is not None
+                               else f"the exact reader, line by line ({report.steps} steps)"),
+                   err=True)
     _print_report(report, goals, out_format)
     sys.exit(0 if report.ok else EXIT_VIOLATION)
 
@@ -235,13 +248,13 @@ def _bag_steps(trace_path, map_path, scenario_path):
     return bag_steps(trace_path, load_map(map_path), scenario_path)
 
 
-def _fast_check(module, trace_path, input_format, name, properties, goals, warn):
+def _fast_check(module, trace_path, input_format, name, properties, goals, warn, stats):
     """The columnar fast path (rvspec/check/columnar.py), or None where it does not apply."""
     from rvspec.check.columnar import check_file
     from rvspec.check.traces import guess_format
 
     fmt = input_format or ("jsonl" if trace_path == "-" else guess_format(trace_path))
-    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn)
+    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn, stats=stats)
 
 
 @main.command()

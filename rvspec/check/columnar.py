@@ -71,15 +71,43 @@ def supports(module) -> bool:
 
 
 class _Exact(Exception):
-    """This block must be read by the exact reader."""
+    """This block must be read by the exact reader (``reason``: why, for ``--stats``)."""
+
+    def __init__(self, reason: str = "other"):
+        super().__init__(reason)
+        self.reason = reason
+
+
+class Stats:
+    """How a check read its trace, for ``rvspec check --stats``: blocks and steps by
+    reader, and why each block the fast path left to the exact reader went there."""
+
+    def __init__(self):
+        self.blocks: dict[str, int] = {}  # reader -> blocks
+        self.steps: dict[str, int] = {}  # reader -> lines
+        self.reasons: dict[str, int] = {}  # why exact -> blocks
+
+    def count(self, reader: str, lines: int, reason: str | None = None) -> None:
+        self.blocks[reader] = self.blocks.get(reader, 0) + 1
+        self.steps[reader] = self.steps.get(reader, 0) + lines
+        if reason is not None:
+            self.reasons[reason] = self.reasons.get(reason, 0) + 1
+
+    def format(self) -> str:
+        out = [f"{reader}: {self.blocks[reader]} block{'' if self.blocks[reader] == 1 else 's'}"
+               f", {self.steps[reader]} lines" for reader in sorted(self.blocks)]
+        out += [f"  exact because of {why}: {k} block{'' if k == 1 else 's'}"
+                for why, k in sorted(self.reasons.items(), key=lambda x: -x[1])]
+        return "\n".join(out)
 
 
 def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
                goals: bool = False, block_bytes: int = BLOCK_BYTES,
-               warn=None) -> Report | None:
+               warn=None, stats: Stats | None = None) -> Report | None:
     """Check a CSV or JSON Lines file through ``run_columns``; None when the
     fast path does not apply (the caller then reads the file line by line).
-    ``warn`` receives the exact reader's typo warnings (``traces.read_trace``)."""
+    ``warn`` receives the exact reader's typo warnings (``traces.read_trace``);
+    ``stats``, if given, counts the blocks by reader."""
     if fmt not in ("csv", "jsonl") or path == "-" or not supports(module):
         return None
     report = new_report(module, trace_name, properties)  # names checked
@@ -90,7 +118,8 @@ def check_file(module, path: str, fmt: str, trace_name: str, properties=None,
         raise TraceError(f"cannot read trace: {e.strerror}", path) from None
     with f, _system_memory_pool():
         report = _Checker(module, schema, f, fmt, trace_name, report, block_bytes,
-                          traces.UnreadKeys(schema, trace_name, warn)).run()
+                          traces.UnreadKeys(schema, trace_name, warn),
+                          stats if stats is not None else Stats()).run()
     _require_steps(report.steps, trace_name)
     return report
 
@@ -111,9 +140,11 @@ def _system_memory_pool():
 
 
 class _Checker:
-    def __init__(self, module, schema, f, fmt, name, report, block_bytes, unread):
+    def __init__(self, module, schema, f, fmt, name, report, block_bytes, unread, stats):
         self.module, self.schema, self.f, self.fmt, self.name = module, schema, f, fmt, name
         self.report, self.block_bytes, self.unread = report, block_bytes, unread
+        self.stats = stats
+        self.reader = ""  # which fast reader read the last block
         # Keys no property reads are left to the exact reader, which decides whether each
         # is an error (declared inputs, malformed keys), a typo warning, or passed through.
         self.read_names = schema.read_names()
@@ -132,11 +163,14 @@ class _Checker:
         if self.fmt == "csv":
             header = self.f.readline()
             if not header.strip():
-                return self._exact_rest(line, header)
+                return self._exact_rest(line, header, "a blank header")
             self.header_line = header.decode("utf-8", errors="strict") if header.isascii() \
                 else None
-            if self.header_line is None or not self._plan_csv(header):
-                return self._exact_rest(line, header)
+            if self.header_line is None:
+                return self._exact_rest(line, header, "a header not ASCII")
+            why = self._plan_csv(header)
+            if why is not None:
+                return self._exact_rest(line, header, why)
             line += _count_lines(header)
         tail = b""
         while True:
@@ -155,14 +189,17 @@ class _Checker:
             if self.fmt == "csv" and b'"' in block:
                 # a quoted cell may run over lines (and over blocks): from here on,
                 # the exact reader reads the rest of the file as one stream
-                return self._exact_rest(line, block + tail)
+                return self._exact_rest(line, block + tail, "a quote in CSV")
             lines = _count_lines(block)
             try:
                 columns, times, report_times = self._columns(block, lines)
                 self._fast(columns, times, report_times, line, lines)
-            except _Exact:
+                self.stats.count(self.reader, lines)
+            except _Exact as e:
+                self.stats.count("exact reader", lines, e.reason)
                 self._exact(line, [block])
             except self.module.MonitorInputError:  # the state is left as it was
+                self.stats.count("exact reader", lines, "the monitor refused the block")
                 self._exact(line, [block])
             line += lines
         self.report.steps = self.mon.steps
@@ -220,9 +257,10 @@ class _Checker:
             stream.close()
             lines.close()
 
-    def _exact_rest(self, line, first: bytes) -> Report:
+    def _exact_rest(self, line, first: bytes, why: str) -> Report:
         """The exact reader from ``first`` (the bytes just read, starting at
         ``line``) to the end of the file, as one stream."""
+        steps = self.mon.steps
         if line == 1:
             self.header_line = None
         self.f.seek(self.f.tell() - len(first))
@@ -231,6 +269,7 @@ class _Checker:
             self._exact(line, [], text)
         finally:
             text.detach()
+        self.stats.count("exact reader (the rest of the file)", self.mon.steps - steps, why)
         self.report.steps = self.mon.steps
         return self.report
 
@@ -241,27 +280,30 @@ class _Checker:
         report at each step (None without a time column); _Exact when the
         exact reader might read the block differently."""
         if b"\r" in block and b"\r" in block.replace(b"\r\n", b""):
-            raise _Exact  # a lone CR ends a line there
+            raise _Exact('a lone CR')  # a lone CR ends a line there
         if block.startswith(b"\xef\xbb\xbf"):
-            raise _Exact  # a byte-order mark inside the file (pyarrow would skip it)
+            raise _Exact("a byte-order mark inside the file")  # pyarrow would skip it
         if not block.isascii():
             try:
                 block.decode("utf-8")
             except UnicodeDecodeError:
-                raise _Exact from None
+                raise _Exact('not UTF-8') from None
         resolved = None
         if self.fmt == "csv":
+            self.reader = "fast path, CSV"
             table = self._read_csv(block)
         else:
             # (a blank line is a row of one cell there: not of the template)
             read = self._read_template(block, lines)
             if read is None:
+                self.reader = "fast path, pyarrow's JSON reader"
                 self._refuse_blank_lines(block)
                 table, time_text = self._read_json(block), None
             else:
+                self.reader = "fast path, JSON template reader"
                 table, resolved, time_text = read
         if table.num_rows != lines:
-            raise _Exact
+            raise _Exact('rows are not lines')
         if self.fmt == "csv":
             return self._csv_columns(table)
         return self._json_columns(table, block, resolved, time_text)
@@ -273,30 +315,48 @@ class _Checker:
         two objects on one line could make up for one: _Exact."""
         if block[:1] in (b"\n", b"\r", b" ", b"\t") or (
                 _maybe_blank(block) and _BLANK_LINE.search(block)):
-            raise _Exact
+            raise _Exact('a blank line')
 
     # ------------------------------------------------------------ CSV
 
-    def _plan_csv(self, header: bytes) -> bool:
-        """Classify the header's columns as the exact CSV reader does; False
-        when the exact reader should read the whole file."""
+    def _plan_csv(self, header: bytes) -> str | None:
+        """Classify the header's columns as the exact CSV reader does; why the
+        exact reader should read the whole file instead, or None.
+
+        A column no property reads is a string the exact reader stores and
+        nothing reads, whatever its cells hold; the only thing it decides about
+        such a column is at the header (an undeclared key is an error there, a
+        name near a read one a warning). So the header alone is given to the
+        exact reader first, which raises its error or warns exactly as it would
+        reading the file, and the column is then left out of the parse (pyarrow
+        still checks that every row has the header's number of cells, the exact
+        reader's other check on a row)."""
         if b'"' in header or b"\r" in header.replace(b"\r\n", b""):
-            return False
+            return "a quote or a lone CR in the CSV header"
         names = [h.strip() for h in self.header_line.rstrip("\r\n").split(",")]
         if len(set(names)) != len(names):
-            return False
+            return "a CSV column given twice"
         s = self.schema
         needed = s.booleans | s.numbers | ({"time"} if s.uses_time else set())
         if not needed <= set(names):
-            return False  # the exact reader reports the missing column
+            return "a missing CSV column"  # the exact reader reports it
         if not names or names == [""]:
-            return False
+            return "a blank CSV header"
         self.csv_names = names
+        unread = False
         for h in names:
-            pred = traces.split_pred_key(h) if "(" in h else None
+            if "(" in h or ")" in h:
+                try:
+                    pred = traces.split_pred_key(h)
+                except ValueError:
+                    return "a malformed column name"
+                if pred is None:
+                    return "a malformed column name"
+            else:
+                pred = None
             if (pred[0] if pred is not None else h) not in self.read_names:
-                return False  # a column no property reads: the exact reader decides
-            if pred is not None:
+                unread = True
+            elif pred is not None:
                 self.csv_columns[h] = ("pred_bool",) + pred
             elif h in s.predicates:
                 self.csv_columns[h] = ("pred_list", h, None)
@@ -304,10 +364,14 @@ class _Checker:
                 self.csv_columns[h] = ("bool", h, None)
             elif h in s.numbers or h == "time":
                 self.csv_columns[h] = ("num", h, None)
+        if unread:
+            for _ in traces.read_lines([self.header_line], self.name, self.schema, "csv",
+                                       self.unread):
+                pass  # a header has no steps
         # A row of blank cells is skipped by the exact reader; one typed cell
         # (Boolean or number) cannot be blank here, so it would be noticed.
         self.csv_typed = any(k != "pred_list" for k, _, _ in self.csv_columns.values())
-        return bool(self.csv_columns)
+        return None if self.csv_columns else "no column a property reads"
 
     def _read_csv(self, block: bytes):
         import pyarrow as pa
@@ -326,7 +390,7 @@ class _Checker:
                     column_types=types, include_columns=list(types), true_values=_TRUE,
                     false_values=_FALSE, strings_can_be_null=False))
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
-            raise _Exact from None
+            raise _Exact('CSV cells pyarrow cannot type') from None
 
     def _csv_columns(self, table):
         s = self.schema
@@ -335,12 +399,12 @@ class _Checker:
         for h, (kind, key, arg) in self.csv_columns.items():
             col = table.column(h)
             if col.null_count:
-                raise _Exact
+                raise _Exact('a null cell')
             if kind == "pred_bool":
                 x = col.to_numpy()
                 if key in s.predicates:
                     if _arity(arg) != s.predicates[key] and x.any():
-                        raise _Exact  # the exact reader reports the arity
+                        raise _Exact("a predicate's arity")  # the exact reader reports the arity
                     if x.any():
                         self._require_domain(key, {arg})
                     self._add_pred(columns, key, arg, x)
@@ -351,7 +415,7 @@ class _Checker:
             else:
                 x = col.to_numpy()
                 if np.isnan(x).any():
-                    raise _Exact
+                    raise _Exact('NaN')
                 if key == "time":
                     report_times = x
                 if key in s.numbers:
@@ -367,11 +431,11 @@ class _Checker:
         cells = encoded.dictionary.to_pylist()
         indices = encoded.indices.to_numpy()
         if not self.csv_typed and any(not cell.strip() for cell in cells):
-            raise _Exact  # perhaps a blank row
+            raise _Exact('perhaps a blank row')  # perhaps a blank row
         values = [{traces.event_value(v) for v in cell.split(";") if v.strip()}
                   for cell in cells]
         if arity != 1 and any(values):
-            raise _Exact
+            raise _Exact("a predicate's arity")
         self._require_domain(key, set().union(*values))
         for c in self.module.PREDICATE_VALUES.get(key) or ():
             hit = np.array([c in vs for vs in values], dtype=bool)
@@ -482,7 +546,7 @@ class _Checker:
         try:
             return pjson.read_json(io.BytesIO(block))
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
-            raise _Exact from None
+            raise _Exact('JSON pyarrow cannot read') from None
 
     def _json_columns(self, table, block: bytes, resolved=None, time_text=None):
         """The columns of a JSON table (pyarrow's, or the template reader's with
@@ -508,19 +572,19 @@ class _Checker:
             col = table.column(h)
             pred = traces.split_pred_key(h) if "(" in h else None
             if (pred[0] if pred is not None else h) not in self.read_names:
-                raise _Exact  # a key no property reads: the exact reader decides
+                raise _Exact('a key no property reads')  # a key no property reads: the exact reader decides
             if pred is not None:
                 pname, arg = pred
                 if not pa.types.is_boolean(col.type) and not pa.types.is_null(col.type):
-                    raise _Exact
+                    raise _Exact('a predicate key not true/false')
                 if pname in plain and pname not in s.predicates:
-                    raise _Exact  # "given twice", or overwritten: as the exact reader decides
+                    raise _Exact('a predicate given twice')  # "given twice", or overwritten: as the exact reader decides
                 if not missing_ok(col):
-                    raise _Exact
+                    raise _Exact('a null')
                 if pname in s.predicates:
                     x = _bools(col)
                     if _arity(arg) != s.predicates[pname] and x.any():
-                        raise _Exact
+                        raise _Exact("a predicate's arity")
                     if x.any():
                         self._require_domain(pname, {arg})
                     self._add_pred(columns, pname, arg, x)
@@ -529,17 +593,17 @@ class _Checker:
                     self._add_pred(columns, h, value, x)
             elif h in s.predicates:
                 if not missing_ok(col):
-                    raise _Exact
+                    raise _Exact('a Boolean not true/false')
                 self._json_list(columns, h, col)
             elif h in s.booleans:
                 if not pa.types.is_boolean(col.type) or col.null_count:
-                    raise _Exact
+                    raise _Exact('a null')
                 columns[h] = col.to_numpy()
             elif h in s.numbers:
                 columns[h] = _json_numbers(col, INT_LIMIT)
         for needed in s.booleans | s.numbers:
             if needed not in columns:
-                raise _Exact  # the exact reader reports the missing signal
+                raise _Exact('a missing signal')  # the exact reader reports the missing signal
         report_times = None
         if "time" in plain:
             col = table.column("time")
@@ -550,7 +614,7 @@ class _Checker:
                 report_times = col.to_pylist() if pa.types.is_integer(col.type) \
                     else times.tolist()
         elif s.uses_time:
-            raise _Exact
+            raise _Exact('a missing time')
         return columns, times if s.uses_time else None, report_times
 
     def _json_list(self, columns, key, col):
@@ -560,7 +624,7 @@ class _Checker:
         if not pa.types.is_list(t):
             if pa.types.is_null(t):
                 return  # the key is missing from every line: no values
-            raise _Exact
+            raise _Exact('a predicate list not a list')
         item = t.value_type
         if pa.types.is_null(item):
             return  # only empty lists
@@ -568,12 +632,12 @@ class _Checker:
                 pa.types.is_string(item) or pa.types.is_integer(item)):
             # tuples, Booleans (True == 1 in a Python set), nesting; and floats, which
             # the exact reader refuses (pyarrow also makes integers beyond int64 floats)
-            raise _Exact
+            raise _Exact('a predicate list of other values')
         col = col.combine_chunks()
         offsets = col.offsets.to_numpy()
         flat = col.values.slice(offsets[0], offsets[-1] - offsets[0])
         if flat.null_count:
-            raise _Exact  # a null value: the exact reader refuses it
+            raise _Exact('a null predicate value')  # a null value: the exact reader refuses it
         if self.declared:
             self._require_domain(key, set(_arrow("unique", flat).to_pylist()))
         parents = np.repeat(np.arange(len(col)), np.diff(offsets))
@@ -597,7 +661,7 @@ class _Checker:
             try:
                 validate_declared(self.module, {name: values}, self.name, None)
             except TraceError:
-                raise _Exact from None
+                raise _Exact('a value outside a declared domain') from None
 
     @staticmethod
     def _add_pred(columns, name, value, x):
@@ -808,11 +872,11 @@ def _json_numbers(col, int_limit: float) -> np.ndarray:
     import pyarrow as pa
 
     if col.null_count or not (pa.types.is_integer(col.type) or pa.types.is_floating(col.type)):
-        raise _Exact
+        raise _Exact('a number not a number')
     x = col.to_numpy().astype(float, copy=False)
     if np.isnan(x).any():
-        raise _Exact
+        raise _Exact('NaN')
     big = np.abs(x) > int_limit
     if big.any() and (np.floor(x[big]) == x[big]).any():
-        raise _Exact
+        raise _Exact('an integer too big for a float')
     return x
