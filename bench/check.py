@@ -1,6 +1,7 @@
 """End-to-end throughput of ``rvspec check`` against a plain Python loop.
 
     python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--bags]
+    python -m bench.check --shapes [robot,unread20,...] [--steps 300000] [--repeat 3]
 
 Writes one random robot trace of ``--steps`` steps (time, orientation, speed,
 ``inside`` and ``dangerously_close`` as value lists) as JSON Lines and as CSV,
@@ -25,6 +26,14 @@ MCAP bag and as a ROS 2 sqlite3 (.db3) bag (rvspec/check/bags.py; CA, OWE, OWW, 
 SPEED read from Odometry and Bool topics, three messages a step); their
 baseline is a plain loop reading and deserialising the same messages with
 rosbags, without any monitor. Prints the ranges over the rounds.
+
+``--shapes`` instead times the trace shapes of bench/check_shapes.py (the robot
+as above, with 20 keys no property reads, with integers among the floats, with
+predicate lists of several values, with a clock read by a time-bounded
+property), each as JSON Lines and CSV, ``rvspec check`` against the same Python
+loop of ``json``/``csv`` plus reelay in the same round, and prints how the
+fast path read each (``--stats``: blocks by reader, and why any went to the
+exact reader).
 """
 
 from __future__ import annotations
@@ -42,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.check_shapes import SHAPES, write_shape
 from bench.peers import to_reelay
 from rvspec.codegen.compile import analyse
 
@@ -139,10 +149,12 @@ def baseline(path: Path, fmt: str) -> tuple[float, dict]:
             rows = (json.loads(line) for line in f)
         else:
             reader = csv.reader(f)
-            next(reader)
-            rows = ({"orientation": float(r[1]), "speed": float(r[2]),
-                     "inside": r[3].split(";") if r[3] else [],
-                     "dangerously_close": r[4].split(";") if r[4] else []} for r in reader)
+            header = next(reader)
+            o, s, n, c = (header.index(k) for k in ("orientation", "speed", "inside",
+                                                    "dangerously_close"))
+            rows = ({"orientation": float(r[o]), "speed": float(r[s]),
+                     "inside": r[n].split(";") if r[n] else [],
+                     "dangerously_close": r[c].split(";") if r[c] else []} for r in reader)
         for i, d in enumerate(rows):
             step = {"time": i, "orientation": d["orientation"], "speed": d["speed"],
                     "inside_eastway": "eastway" in d["inside"],
@@ -186,7 +198,11 @@ def main(argv=None):
     ap.add_argument("--skip-exact", action="store_true", help="do not time --exact")
     ap.add_argument("--cold", action="store_true",
                     help="empty the compiled-monitor cache before every rvspec run")
+    ap.add_argument("--shapes", nargs="?", const=",".join(SHAPES), metavar="S1,S2",
+                    help=f"time these trace shapes instead (default all: {', '.join(SHAPES)})")
     args = ap.parse_args(argv)
+    if args.shapes:
+        return shapes_main(args)
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -262,6 +278,57 @@ def main(argv=None):
                       f"{rss / 1024:.0f} MB (at {args.steps} steps: "
                       f"{span(results[fmt]['rss'])} MB)")
                 path10.unlink()
+
+
+def shapes_main(args) -> None:
+    """``--shapes``: each shape as JSON Lines and CSV, rvspec check against the
+    Python loop of json/csv and reelay, ``--repeat`` rounds; ranges printed."""
+    shapes = args.shapes.split(",")
+    unknown = set(shapes) - set(SHAPES)
+    if unknown:
+        raise SystemExit(f"unknown shapes {sorted(unknown)}; known: {', '.join(SHAPES)}")
+    steps = args.steps if args.steps != 1_000_000 else 300_000
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        os.environ["RVSPEC_CACHE_DIR"] = str(tmp / "monitor-cache")
+        cols = make_columns(steps, args.seed)
+        files = {shape: write_shape(shape, cols, tmp) for shape in shapes}
+        results: dict[tuple[str, str], dict[str, list]] = {}
+        read: dict[tuple[str, str], str] = {}
+        for shape, (paths, spec) in files.items():  # warms the cache and the page cache
+            run_cli(["check", str(spec), "--trace", str(paths["csv"])])
+            for fmt, path in paths.items():
+                read[shape, fmt] = stats_of(spec, path)
+        for _ in range(args.repeat):
+            for shape, (paths, spec) in files.items():
+                for fmt, path in paths.items():
+                    r = results.setdefault((shape, fmt), {"fast": [], "base": []})
+                    secs, _, firsts = run_cli(["check", str(spec), "--trace", str(path)])
+                    b_secs, b_first = baseline(path, fmt)
+                    for name, step in b_first.items():
+                        if firsts[name] != step:
+                            raise SystemExit(f"{shape} {fmt} {name}: rvspec's first violation "
+                                             f"is at {firsts[name]}, reelay's at {step}")
+                    r["fast"].append(steps / secs)
+                    r["base"].append(steps / b_secs)
+        print(f"{steps} steps a shape, {args.repeat} rounds; steps/s end to end (rvspec check "
+              "as a command, start-up included, monitor cache warm; the baseline, json/csv + "
+              "reelay, in-process, same round)")
+        print(f"{'shape':10} {'format':6} {'rvspec check':>18} {'baseline':>16} {'ratio':>12}"
+              "  read by")
+        for (shape, fmt), r in results.items():
+            ratios = [f / b for f, b in zip(r["fast"], r["base"], strict=True)]
+            print(f"{shape:10} {fmt:6} {span(r['fast']):>18} {span(r['base']):>16} "
+                  f"{span(ratios, '{:.1f}x'):>12}  {read[shape, fmt]}")
+
+
+def stats_of(spec: Path, path: Path) -> str:
+    """What ``rvspec check --stats`` says of how the trace was read, on one line."""
+    proc = subprocess.run([sys.executable, "-m", "rvspec.cli", "check", str(spec), "--trace",
+                           str(path), "--stats"], capture_output=True, text=True, cwd=ROOT)
+    lines = [x.strip() for x in proc.stderr.splitlines()
+             if not x.startswith("warning:")]
+    return "; ".join(x.removeprefix("read: ") for x in lines)
 
 
 MCAP_MAP = """\

@@ -29,6 +29,7 @@ import contextlib
 import io
 import json
 import re
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,6 +38,7 @@ from rvspec.check.run import (
     Report,
     _require_steps,
     _run_properties,
+    _declared_values,
     new_report,
     validate_declared,
     validated,
@@ -191,6 +193,7 @@ class _Checker:
                 # the exact reader reads the rest of the file as one stream
                 return self._exact_rest(line, block + tail, "a quote in CSV")
             lines = _count_lines(block)
+            self.block, self.block_line = block, line
             try:
                 columns, times, report_times = self._columns(block, lines)
                 self._fast(columns, times, report_times, line, lines)
@@ -249,9 +252,11 @@ class _Checker:
 
         pending = [p for p in self.report.properties if p.holds]
         stream = steps()
+        self.unread.line_offset = offset
         try:
             _run_properties(self.module, self.mon, stream, self.name, pending)
         finally:
+            self.unread.line_offset = 0
             # an error's traceback keeps the readers alive: end the line source now,
             # before the caller lets go of the file it reads
             stream.close()
@@ -288,7 +293,7 @@ class _Checker:
                 block.decode("utf-8")
             except UnicodeDecodeError:
                 raise _Exact('not UTF-8') from None
-        resolved = None
+        resolved, vouched = None, ()
         if self.fmt == "csv":
             self.reader = "fast path, CSV"
             table = self._read_csv(block)
@@ -301,12 +306,12 @@ class _Checker:
                 table, time_text = self._read_json(block), None
             else:
                 self.reader = "fast path, JSON template reader"
-                table, resolved, time_text = read
+                table, resolved, time_text, vouched = read
         if table.num_rows != lines:
             raise _Exact('rows are not lines')
         if self.fmt == "csv":
             return self._csv_columns(table)
-        return self._json_columns(table, block, resolved, time_text)
+        return self._json_columns(table, block, resolved, time_text, vouched)
 
     @staticmethod
     def _refuse_blank_lines(block: bytes) -> None:
@@ -343,7 +348,6 @@ class _Checker:
         if not names or names == [""]:
             return "a blank CSV header"
         self.csv_names = names
-        unread = False
         for h in names:
             if "(" in h or ")" in h:
                 try:
@@ -354,20 +358,20 @@ class _Checker:
                     return "a malformed column name"
             else:
                 pred = None
-            if (pred[0] if pred is not None else h) not in self.read_names:
-                unread = True
-            elif pred is not None:
+            if pred is not None:
+                # read or not, the exact reader parses the cells as Booleans
                 self.csv_columns[h] = ("pred_bool",) + pred
+            elif h not in self.read_names:
+                continue
             elif h in s.predicates:
                 self.csv_columns[h] = ("pred_list", h, None)
             elif h in s.booleans:
                 self.csv_columns[h] = ("bool", h, None)
             elif h in s.numbers or h == "time":
                 self.csv_columns[h] = ("num", h, None)
-        if unread:
-            for _ in traces.read_lines([self.header_line], self.name, self.schema, "csv",
-                                       self.unread):
-                pass  # a header has no steps
+        for _ in traces.read_lines([self.header_line], self.name, self.schema, "csv",
+                                   self.unread):
+            pass  # a header has no steps
         # A row of blank cells is skipped by the exact reader; one typed cell
         # (Boolean or number) cannot be blank here, so it would be noticed.
         self.csv_typed = any(k != "pred_list" for k, _, _ in self.csv_columns.values())
@@ -444,21 +448,28 @@ class _Checker:
     # ------------------------------------------------------------ JSON Lines
 
     def _read_template(self, block: bytes, lines: int):
-        """(table, predicate lists as {value: bool array}) of a block whose lines
-        all follow its first line's template (``json_template``); None when they
-        do not, or when a cell is not what the schema reads there (the other
-        readers decide).
+        """(table, predicate lists as {value: bool array}, times' texts, the keys
+        no property reads whose every value was vouched for) of a block whose
+        lines all follow its first line's template (``json_template``); None
+        when they do not, or when a cell is not what the schema reads there
+        (the other readers decide).
 
-        pyarrow's CSV parser cuts the block at every colon. In a line of the
-        template, the colons are those after the keys (a key has none, and a
-        value with one gives the line a cell too many: an error, so None), so
-        cell 0 is the ``{`` and first key, cell j the rest of separator j-1,
-        value j-1 and the start of separator j (``}`` after the last value).
-        Each cell is checked to start and end so, and what lies between them to
-        be a JSON value (a number, true or false, or what json decodes for a
-        predicate's list), the same JSON value in every line. The line is then
-        the template's object with these keys once each and these values,
-        which is what the exact reader reads."""
+        pyarrow's CSV parser cuts the block at every colon that is not inside
+        a string (``_mask_string_colons`` hides those). In a line of the
+        template these are the colons after the keys, at every depth (a key
+        has none, and a value with one gives the line a cell too many: an
+        error, so None), so cell 0 is the ``{`` and first key and cell j the
+        text between colons j and j+1: the value after colon j between the
+        template's start and end (whitespace before it; after it what closes
+        it and the next key), or, for a colon followed by an object, the
+        object's opening and first key, which must be the template's exactly.
+        Each value is checked to be a JSON value: of the kind the spec reads
+        there for the keys it reads (a number, true or false, or what json
+        decodes for a predicate's list, the same JSON value in every line),
+        and any JSON value the exact reader's decoder accepts elsewhere
+        (``_unread_values_ok``). The line is then the template's object with
+        its keys once each (at every depth) and these values, which is what
+        the exact reader reads."""
         import pyarrow as pa
         import pyarrow.csv as pcsv
 
@@ -468,9 +479,13 @@ class _Checker:
         template = json_template(first.decode("utf-8"))
         if template is None:
             return None
-        keys, seps = template
-        cuts = [sep.decode("utf-8").split(":") for sep in seps]
-        names = [f"\x00{j}" for j in range(len(keys) + 1)]
+        if block.count(b":") != lines * len(template.cells):  # a colon inside a string
+            if not template.after_quotes:
+                return None
+            block = _mask_string_colons(block)
+            if block is None:
+                return None
+        names = [f"\x00{j}" for j in range(len(template.cells) + 1)]
         try:
             table = pcsv.read_csv(
                 io.BytesIO(block),
@@ -484,15 +499,36 @@ class _Checker:
             return None
         if table.num_rows != lines:
             return None
-        if not _all(_arrow("equal", table.column(0), cuts[0][0])):
+        if not _all(_arrow("equal", table.column(0), template.head)):
             return None
         s = self.schema
-        columns, resolved, time_text = [], {}, None
-        for j, h in enumerate(keys):
-            start, end = cuts[j][1], cuts[j + 1][0] if j + 1 < len(keys) else "}"
+        keys, columns, resolved, time_text, vouched = [], [], {}, None, set()
+        for j, (start, end, key) in enumerate(template.cells):
             cells = table.column(j + 1)
+            read = key is not None and (
+                (traces.split_pred_key(key) or (None,))[0] if "(" in key else key
+            ) in self.read_names
+            if key is not None and not read and ("(" in key or ")" in key):
+                read = True  # a predicate key no property reads: the exact reader decides
+            if start is None:  # the opening of an object, written as in the template
+                if read or not _all(_arrow("equal", cells, end)):
+                    return None
+                if key is not None:
+                    keys.append(key)
+                    columns.append(cells)
+                    vouched.add(key)
+                continue
+            if not read:
+                if not _unread_values_ok(cells, start, end):
+                    return None
+                if key is not None:
+                    keys.append(key)
+                    columns.append(cells)
+                    vouched.add(key)
+                continue
+            h = key
             pred = traces.split_pred_key(h) if "(" in h else None
-            col = cells  # a key no property reads: _json_columns leaves it to the exact reader
+            col = cells
             if h in s.numbers or h == "time":
                 numbers = _template_numbers(cells, start, end)
                 if numbers is None:
@@ -509,8 +545,9 @@ class _Checker:
                 if values is None:
                     return None
                 resolved[h] = values
+            keys.append(h)
             columns.append(col)
-        return pa.table(columns, names=keys), resolved, time_text
+        return pa.table(columns, names=keys), resolved, time_text, vouched
 
     def _template_list(self, key, cells, start: str, end: str):
         """A predicate's cells (``start + JSON text + end``): {value: bool array}
@@ -526,7 +563,8 @@ class _Checker:
                     cell.startswith(start) and cell.endswith(end)):
                 return None
             try:
-                v = traces.JSON_DECODER.decode(cell[len(start):len(cell) - len(end)])
+                v = traces.JSON_DECODER.decode(
+                    cell[len(start):len(cell) - len(end)].replace(_MASK, ":"))
                 if not isinstance(v, list):
                     return None
                 values.append(traces.pred_values(v, key, arity))
@@ -548,10 +586,11 @@ class _Checker:
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
             raise _Exact('JSON pyarrow cannot read') from None
 
-    def _json_columns(self, table, block: bytes, resolved=None, time_text=None):
+    def _json_columns(self, table, block: bytes, resolved=None, time_text=None, vouched=()):
         """The columns of a JSON table (pyarrow's, or the template reader's with
-        ``resolved``: its predicate lists already as {value: bool array}, and
-        the text of its times)."""
+        ``resolved``: its predicate lists already as {value: bool array}, the
+        text of its times, and ``vouched``: the keys no property reads whose
+        values it checked to be JSON the exact reader reads)."""
         import pyarrow as pa
 
         s = self.schema
@@ -572,7 +611,10 @@ class _Checker:
             col = table.column(h)
             pred = traces.split_pred_key(h) if "(" in h else None
             if (pred[0] if pred is not None else h) not in self.read_names:
-                raise _Exact('a key no property reads')  # a key no property reads: the exact reader decides
+                if h not in vouched:
+                    raise _Exact("a key no property reads (its values not vouched for)")
+                self._unread_key(h)
+                continue
             if pred is not None:
                 pname, arg = pred
                 if not pa.types.is_boolean(col.type) and not pa.types.is_null(col.type):
@@ -654,6 +696,41 @@ class _Checker:
 
     # ------------------------------------------------------------ shared
 
+    def _see_first_line(self) -> None:
+        """The exact reader over the block's first line alone, for what it
+        does on a key's first sighting (the block follows its first line's
+        template, so every key of the block is there): its error there, at
+        that line, or its warning."""
+        block = self.block
+        first = block[:block.find(b"\n") + 1] or block
+        self.unread.line_offset = self.block_line - 1
+        try:
+            for _ in traces.read_lines([first.decode("utf-8")], self.name, self.schema,
+                                       "jsonl", self.unread):
+                pass
+        except TraceError as e:
+            if e.line is not None:
+                e.line += self.block_line - 1
+            raise
+        finally:
+            self.unread.line_offset = 0
+
+    def _unread_key(self, key) -> None:
+        """A key no property reads, whose values the template reader vouched
+        for: what the exact reader does with it then depends on the key alone
+        (``UnreadKeys.see``: an error for an undeclared key, a warning once for
+        a name near a read one, at its first place) and, with declarations, on
+        ``validate_declared``, which checks only declared predicates' values.
+        So the block goes to the exact reader while the key is not yet seen (it
+        says its error or warning there; an undeclared key is never noted as
+        seen), and with declarations unless the key is a declared signal."""
+        if key not in self.unread.seen:
+            self._see_first_line()
+            if key not in self.unread.seen:  # UnreadKeys remembers that many
+                raise _Exact("a key no property reads, beyond those remembered")
+        if self.declared and (_declared_values(self.module) or {}).get(key) != ():
+            raise _Exact("a declared predicate no property reads")
+
     def _require_domain(self, name, values) -> None:
         """_Exact when a value lies outside the declared domain of predicate
         ``name``: the exact reader reports it at its line."""
@@ -683,55 +760,144 @@ _MAX_TEMPLATE_KEYS = 200
 _WS = " \t"
 
 
-def json_template(line: str) -> tuple[list[str], list[bytes]] | None:
-    """A flat JSON object line cut around its values: (keys, separators) with
-    ``line == sep[0] + v0 + sep[1] + v1 + ... + "}\n"``, ``sep[0]`` the ``{``
-    and the first key, ``sep[i]`` the comma and key before value i, exactly as
-    written; None when the line is not of that form (or has a key twice, a
-    key with a colon, or a backslash: a quote is then never inside a string)."""
+class Template(NamedTuple):
+    """A JSON object line cut at its colons (those outside strings): ``head``
+    is the text before the first colon, and per later colon ``(start, end,
+    key)``: the text after that colon is ``start + value + end`` up to the next
+    colon (or the line's end, without its newline), ``key`` the top-level key
+    the value belongs to (None for a key of a nested object). A colon followed
+    by an object has ``start`` None: ``end`` is then all of the text up to the
+    next colon (the object's opening and first key)."""
+
+    keys: list[str]  # the top-level keys, in order
+    head: str
+    cells: list[tuple[str | None, str, str | None]]
+    after_quotes: bool  # whether each colon is written right after its key's closing quote
+
+
+def json_template(line: str) -> Template | None:
+    """The template of a JSON object line; None when the line is not one (or
+    has a key twice at any depth, a backslash: a quote is then never inside a
+    string, a colon inside a value after which the value goes on past the
+    next colon: an object inside a list, spaces after its closing brace, ...)."""
     if "\\" in line or not line.startswith("{"):
         return None
-    decoder = json.JSONDecoder()
-    keys: list[str] = []
-    seps: list[bytes] = []
-    start, i = 0, 1
-    try:
-        while True:
-            while line[i] in _WS:
-                i += 1
-            if line[i] != '"':
-                return None
-            end = line.index('"', i + 1)
-            keys.append(line[i + 1:end])
-            i = end + 1
-            while line[i] in _WS:
-                i += 1
-            if line[i] != ":":
-                return None
-            i += 1
-            while line[i] in _WS:
-                i += 1
-            seps.append(line[start:i].encode())
-            _, i = decoder.raw_decode(line, i)
-            start = i
-            while line[i] in _WS:
-                i += 1
-            if line[i] == ",":
-                i += 1
-                continue
-            if line[start:] not in ("}\n", "}"):
-                return None
-            break
-    except (IndexError, ValueError):
-        return None
-    if len(set(keys)) != len(keys) or len(keys) > _MAX_TEMPLATE_KEYS or any(
-            sep.count(b":") != 1 for sep in seps):
+    text = line[:-1] if line.endswith("\n") else line
+    if not text.endswith("}"):
         return None
     try:  # the keys as the exact reader decodes them (a raw control character is an error)
         obj = traces.JSON_DECODER.decode(line)
     except Exception:  # noqa: BLE001 - any refusal: the other readers say what it is
         return None
-    return (keys, seps) if isinstance(obj, dict) and list(obj) == keys else None
+    if not isinstance(obj, dict) or not obj or len(obj) > _MAX_TEMPLATE_KEYS:
+        return None
+    colons: list[tuple[int, int]] = []  # (position, depth) of the colons outside strings
+    in_string, depth = False, 0
+    for i, c in enumerate(text):
+        if c == '"':
+            in_string = not in_string
+        elif in_string:
+            continue
+        elif c in "{[":
+            depth += 1
+        elif c in "}]":
+            depth -= 1
+        elif c == ":":
+            colons.append((i, depth))
+    ends = [i for i, _ in colons[1:]] + [len(text)]
+    decoder = json.JSONDecoder()
+    keys: list[str] = []
+    cells: list[tuple[str | None, str, str | None]] = []
+    for (at, d), nxt in zip(colons, ends, strict=True):
+        close = text.rindex('"', 0, at)
+        key = text[text.rindex('"', 0, close) + 1:close] if d == 1 else None
+        if key is not None:
+            keys.append(key)
+        i = at + 1
+        while i < nxt and text[i] in _WS:
+            i += 1
+        if i < nxt and text[i] == "{":
+            cells.append((None, text[at + 1:nxt], key))
+            continue
+        try:
+            _, e = decoder.raw_decode(text, i)
+        except ValueError:
+            return None
+        if e > nxt:
+            return None
+        cells.append((text[at + 1:i], text[e:nxt], key))
+    if keys != list(obj):
+        return None
+    head = text[:colons[0][0]]
+    if ":" in head or any(":" in (start or "") + end for start, end, _ in cells):
+        return None  # a key with a colon: the mask would hide it
+    return Template(keys, head, cells, all(text[i - 1] == '"' for i, _ in colons))
+
+
+# A colon inside a string, while cutting a block at the colons, and a colon after a key
+# while the others are masked (no block with either byte is masked: both are control
+# characters, which JSON allows nowhere raw).
+_MASK, _KEPT = "\x01", "\x02"
+
+
+def _mask_string_colons(block: bytes) -> bytes | None:
+    """The block with every colon not written right after a quote replaced by
+    ``_MASK`` (for a template whose colons all follow their keys' closing
+    quotes, as ``json.dumps`` writes them, these are the colons inside strings,
+    bar one that starts a string); None when the block holds either byte.
+
+    The mask only decides where the block is cut. Whatever it hides, a line
+    is read only if its cuts give the template's literal text (which has no
+    colon) around values that are each one JSON value once every mask is a
+    colon again, so a line the mask cut wrongly is refused, never misread."""
+    if _MASK.encode() in block or _KEPT.encode() in block:
+        return None
+    return block.replace(b'":', b'"' + _KEPT.encode()).replace(b":", _MASK.encode()).replace(
+        _KEPT.encode(), b":")
+
+
+# A JSON value of the kinds the check can vouch for without decoding it (a number; a
+# string without quotes, backslashes or control characters but the mask; true, false,
+# null; a flat list of these), as an RE2 pattern. An integer of more than 4300 digits,
+# which Python's int() refuses, is longer than any cell matched against it
+# (_MAX_VOUCHED_CELL).
+_JSON_NUMBER = r"-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?"
+_JSON_SCALAR = rf'(?:{_JSON_NUMBER}|"[^"\\\x00\x02-\x1f]*"|true|false|null)'
+_JSON_FLAT = rf"(?:{_JSON_SCALAR}|\[[ \t]*(?:{_JSON_SCALAR}(?:[ \t]*,[ \t]*{_JSON_SCALAR})*)?[ \t]*\])"
+
+_MAX_VOUCHED_CELL = traces.MAX_INT_DIGITS
+
+# Distinct cells up to which a column no property reads is checked by the exact reader's
+# own decoder, one distinct value at a time (beyond, by the pattern above first)
+_DISTINCT_DECODED = 64
+
+
+def _unread_values_ok(cells, start: str, end: str) -> bool:
+    """Whether every cell is ``start + value + end`` with ``value`` a JSON text
+    the exact reader's decoder reads without an error (the value of a key no
+    property reads, or inside one: the exact reader only decodes it). Columns
+    of few distinct cells are decoded by that decoder itself, distinct cell by
+    distinct cell (which also refuses keys given twice and nesting too deep);
+    others must match ``_JSON_FLAT`` between ``start`` and ``end`` (JSON's own
+    grammar for numbers, strings, literals and flat lists; what it matches,
+    json decodes without an error: the block is UTF-8, checked), or are decoded
+    distinct cell by distinct cell as well."""
+    encoded = _arrow("dictionary_encode", cells.combine_chunks())
+    dictionary = encoded.dictionary
+    if len(dictionary) > _DISTINCT_DECODED and _max_length(dictionary) <= _MAX_VOUCHED_CELL:
+        pattern = f"^{re.escape(start)}{_JSON_FLAT}{re.escape(end)}$"
+        if _all(_arrow("match_substring_regex", dictionary,
+                       options=_compute().MatchSubstringOptions(pattern))):
+            return True
+    a, b = len(start), len(end)
+    for cell in dictionary.to_pylist():
+        if len(cell) < a + b or not (cell.startswith(start) and cell.endswith(end)):
+            return False
+        try:
+            traces.JSON_DECODER.decode(cell[a:len(cell) - b].replace(_MASK, ":"))
+        except Exception:  # noqa: BLE001 - whatever it is, the exact reader says it
+            return False
+    return True
 
 
 def _compute():
@@ -827,6 +993,12 @@ def floats_are_json(data: np.ndarray, offsets: np.ndarray) -> bool:
     # a dot is neither first nor last (above), so its neighbours are in its text
     dots = np.flatnonzero(cls == _DOT)
     return not ((cls[dots - 1] != _DIGIT) | (cls[dots + 1] != _DIGIT)).any()  # "1.e5"
+
+
+def _max_length(arr) -> int:
+    """The greatest length in bytes of a string Array's values (0 if empty)."""
+    offsets = _offsets(arr)
+    return int(np.diff(offsets).max()) if len(offsets) > 1 else 0
 
 
 def _offsets(arr) -> np.ndarray:

@@ -240,6 +240,9 @@ class UnreadKeys:
         self.file = file
         self.warn = warn
         self.seen: set[str] = set()
+        # added to the line of a warning: a reader given part of a file (the fast path's
+        # blocks, rvspec/check/columnar.py) numbers its lines from 1
+        self.line_offset = 0
 
     def see(self, key: str, line: int, col: int) -> None:
         # With declared inputs an undeclared key is an error, here where its column is known
@@ -254,7 +257,8 @@ class UnreadKeys:
             return
         near = closest_name(key, self.read)
         if near is not None:
-            self.warn(f"trace key {_short(key)} ({self.file}:{line}:{col}) is read by no "
+            self.warn(f"trace key {_short(key)} ({self.file}:{line + self.line_offset}:{col}) "
+                      "is read by no "
                       f"property; did you mean {near!r}?")
 
 

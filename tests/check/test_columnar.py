@@ -268,12 +268,24 @@ def test_template_reader_equals_exact_reader(tmp_path_factory, module, trace, mu
 
 
 def test_json_template():
-    keys, seps = columnar.json_template('{"time": 1.5, "at": ["a", "b"], "p(x)": true}\n')
-    assert keys == ["time", "at", "p(x)"]
-    assert seps == [b'{"time": ', b', "at": ', b', "p(x)": ']
-    assert columnar.json_template('{"a":1,"b" : [2]}')[1] == [b'{"a":', b',"b" : ']
+    t = columnar.json_template('{"time": 1.5, "at": ["a", "b"], "p(x)": true}\n')
+    assert t.keys == ["time", "at", "p(x)"]
+    assert t.head == '{"time"'
+    assert t.cells == [(" ", ', "at"', "time"), (" ", ', "p(x)"', "at"), (" ", "}", "p(x)")]
+    assert t.after_quotes
+    t = columnar.json_template('{"a":1,"b" : [2]}')
+    assert (t.head, t.cells, t.after_quotes) == ('{"a"', [("", ',"b" ', "a"), (" ", "}", "b")],
+                                                 False)
+    # nested objects: a cell for each colon, at every depth; colons inside strings are not cut
+    t = columnar.json_template('{"s": "1:2", "o": {"x": 1, "y": {"z": []}}, "n": null}\n')
+    assert t.keys == ["s", "o", "n"]
+    assert t.cells == [(" ", ', "o"', "s"), (None, ' {"x"', "o"), (" ", ', "y"', None),
+                       (None, ' {"z"', None), (" ", '}}, "n"', None), (" ", "}", "n")]
+    # a list holding an object: its value runs past a colon
+    assert columnar.json_template('{"l": [{"a": 1}]}\n') is None
     for bad in ['{"a": 1, "a": 2}\n', '{"a\tb": 1}\n', '{"a": [1, "\x01"]}\n', '{"a:b": 1}\n', '{"a": "\\u0061"}\n', '[1]\n',
-                '{"a": 1} \n', '{"a": 1', ' {"a": 1}\n', '{"a": 1,}\n', "{}\n"]:
+                '{"a": 1} \n', '{"a": 1', ' {"a": 1}\n', '{"a": 1,}\n', "{}\n",
+                '{"o": {"a": 1, "a": 2}}\n', '{"o": {"a:b": 1}}\n']:
         assert columnar.json_template(bad) is None, bad
 
 
