@@ -470,3 +470,143 @@ def test_template_keys_are_decoded_as_the_exact_reader_does(tmp_path, module):
                                       str(path)))
     assert exact[0] == "error"
     assert outcome(lambda: columnar.check_file(module, str(path), "jsonl", str(path))) == exact
+
+
+# ---------------------------------------------------------------- keys no property reads
+
+# Values of keys no property reads, as real logs have them: numbers, strings with colons
+# and commas, nested objects, lists, null; and texts that are not JSON, or not JSON the
+# exact reader reads (a raw tab or control character in a string, a key given twice in a
+# nested object, a number of more than 4300 digits, NaN, which it reads), or that look
+# like the template's separators.
+UNREAD_VALUES = st.one_of(
+    st.integers(-10**6, 10**6), st.floats(allow_nan=False, allow_infinity=False),
+    st.booleans(), st.none(), st.text(st.sampled_from('ab:,{}[] é-"'), max_size=6),
+    st.lists(st.integers(0, 9) | st.text(st.sampled_from("ab: "), max_size=2), max_size=3),
+    st.fixed_dictionaries({"x": st.integers(0, 9), "y": st.text(st.sampled_from("a:"),
+                                                               max_size=2)}))
+UNREAD_TEXTS = ["01", "NaN", "-Infinity", '"a\tb"', '"a\x01b"', "[1,]", '{"a": 1, "a": 2}',
+                "[" * 3000 + "]" * 3000, "1" * 4400, "1." + "1" * 4400, '"x:y"', '": y"',
+                '":"', "tru", "1 2", '{"a": {"b": 1}}', "-", "1e5", '"é"', "[]", "{}",
+                '"a", "p": true', '1, "q": 2', '[{"a": 1}]', '"\\u0061"', " 3", "3 ", "-0",
+                '"a"b"', '{"x": 1, "y": "a"}', '{"y": "a", "x": 1}']
+UNREAD_KEYS = ["seq", "stamp", "pose", "tme", "at2"]  # "tme": one edit from "time"
+
+
+@settings(max_examples=examples(1 / 2))
+@given(traces(SIG, min_size=2, max_size=30),
+       st.fixed_dictionaries({k: st.sampled_from(["same", "vary", "mixed"]) for k in
+                              UNREAD_KEYS}),
+       st.data(), st.sampled_from([None] + UNREAD_TEXTS), st.integers(0, 1000),
+       st.integers(30, 3000), st.booleans())
+def test_unread_keys_equal_exact_reader(tmp_path_factory, module, trace, kinds, data, bad, at,
+                                        block, declared):
+    """Lines with keys no property reads (present in every line, as loggers write them), one
+    of their values now and then replaced by a text that is not what it seems: the fast
+    path gives the exact reader's report or error, and the same typo warnings."""
+    keys = [k for k, kind in kinds.items() if kind != "absent"]
+    firsts = {k: data.draw(UNREAD_VALUES) for k in keys}
+    lines = []
+    for s in trace:
+        d = {"time": s["time"], "p": s["p"]}
+        for k in keys:
+            if kinds[k] == "same":
+                d[k] = firsts[k]
+            elif kinds[k] == "vary":  # the same JSON type, other values
+                d[k] = data.draw(st.from_type(type(firsts[k])) if isinstance(
+                    firsts[k], (int, float, str)) and not isinstance(firsts[k], bool)
+                    else st.just(firsts[k]))
+            else:
+                d[k] = data.draw(UNREAD_VALUES)
+        d["x"], d["at"] = s["x"], sorted(s["at"], key=repr)
+        lines.append(json.dumps(d, ensure_ascii=data.draw(st.booleans())))
+    if bad is not None:
+        i = at % len(lines)
+        k = keys[at % len(keys)]
+        d = json.loads(lines[i])
+        lines[i] = lines[i].replace(f'"{k}": {json.dumps(d[k])}', f'"{k}": {bad}', 1)
+    mod = declared_module() if declared else module
+    path = tmp_path_factory.mktemp("t") / "trace.jsonl"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    note(path.read_text()[:3000])
+    warned = ([], [])
+    exact = outcome(lambda: run_check(mod, read_trace(str(path), Schema.of_module(mod),
+                                                      warn=warned[0].append), str(path)))
+    fast = outcome(lambda: columnar.check_file(mod, str(path), "jsonl", str(path),
+                                               block_bytes=block, warn=warned[1].append))
+    assert fast == exact
+    assert warned[1] == warned[0]
+
+
+DECLARED = SPEC + """
+input p: bool
+input x: number
+input at(thing)
+domain thing = {a, 3, b}
+input seq: number
+input stamp: number
+input tme: number
+input at2(thing)
+"""
+
+
+@functools.cache
+def declared_module():
+    """SPEC with declared inputs: "pose" is not one (an error where it first appears), at2 a
+    declared predicate no property reads (its values are checked against the domain)."""
+    return load_spec_text(DECLARED, "declared.rv")
+
+
+def test_unread_keys_take_the_fast_path(tmp_path, module, monkeypatch):
+    """A log with many keys no property reads, colons in its strings, nested objects and
+    lists: after the first block (where the keys are first seen) every block is read by
+    the template reader, and the report is the exact reader's."""
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join(json.dumps({
+        "time": i / 4, "stamp": f"2026-12-22T10:{i // 60 % 60:02d}:{i % 60:02d}Z", "p": i % 3 > 0,
+        "seq": i, "pose": {"x": i * 0.5, "y": -i, "frame": "map:odom"}, "x": i % 5 - 1.5,
+        "cov": [i * 0.1, 0.0, -i], "mode": ["auto", "manual"][i % 2], "err": None,
+        "at": ["a", 3][: i % 3]}) + "\n" for i in range(400)))
+    want = run_check(module, read_trace(str(path), Schema.of_module(module)), "t")
+    stats = columnar.Stats()
+    got = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=2000, stats=stats)
+    assert [p.as_json() for p in got.properties] == [p.as_json() for p in want.properties]
+    assert stats.blocks.get("exact reader", 0) == 0, stats.format()
+    assert stats.steps["fast path, JSON template reader"] == 400, stats.format()
+
+
+@settings(max_examples=examples(1 / 3))
+@given(traces(SIG, min_size=1, max_size=25), st.sampled_from(["lists", "keys"]),
+       st.lists(st.sampled_from(["seq", "tme", "pose", "q(a)", "note"]), unique=True,
+                max_size=4),
+       st.sampled_from([None, "bad_bool", "blank", "short"]), st.integers(0, 1000),
+       st.integers(1, 400), st.booleans())
+def test_csv_unread_columns_equal_exact_reader(tmp_path_factory, module, trace, style, extra,
+                                               anomaly, at, block, declared):
+    """CSV columns no property reads (plain ones, whatever their cells hold, and Boolean
+    predicate columns, which the exact reader parses): the same report or error, and the
+    same warnings."""
+    lines = list(csv_lines(trace, style))
+    cells = {"seq": lambda i: str(i), "tme": lambda i: "soon", "pose": lambda i: "1:2",
+             "q(a)": lambda i: ["true", "false"][i % 2], "note": lambda i: ""}
+    lines = [lines[0] + "".join("," + k for k in extra)] + [
+        line + "".join("," + cells[k](i) for k in extra) for i, line in enumerate(lines[1:])]
+    if anomaly and len(lines) > 1:
+        i = 1 + at % (len(lines) - 1)
+        if anomaly == "bad_bool" and "q(a)" in extra:
+            lines[i] = _cell(lines[i], lines[0].split(",").index("q(a)"), "maybe")
+        elif anomaly == "blank":
+            lines[i] = "," * lines[0].count(",")
+        elif anomaly == "short":
+            lines[i] = lines[i].rsplit(",", 1)[0]
+    mod = declared_module() if declared else module
+    path = tmp_path_factory.mktemp("t") / "trace.csv"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    note(path.read_text())
+    warned = ([], [])
+    exact = outcome(lambda: run_check(mod, read_trace(str(path), Schema.of_module(mod),
+                                                      warn=warned[0].append), str(path)))
+    fast = outcome(lambda: columnar.check_file(mod, str(path), "csv", str(path),
+                                               block_bytes=block, warn=warned[1].append))
+    assert fast == exact
+    assert warned[1] == warned[0]
