@@ -36,9 +36,9 @@ import numpy as np
 from rvspec.check import traces
 from rvspec.check.run import (
     Report,
+    _declared_values,
     _require_steps,
     _run_properties,
-    _declared_values,
     new_report,
     validate_declared,
     validated,
@@ -98,7 +98,7 @@ class Stats:
     def format(self) -> str:
         out = [f"{reader}: {self.blocks[reader]} block{'' if self.blocks[reader] == 1 else 's'}"
                f", {self.steps[reader]} lines" for reader in sorted(self.blocks)]
-        out += [f"  exact because of {why}: {k} block{'' if k == 1 else 's'}"
+        out += [f"  to the exact reader for {why}: {k} block{'' if k == 1 else 's'}"
                 for why, k in sorted(self.reasons.items(), key=lambda x: -x[1])]
         return "\n".join(out)
 
@@ -285,7 +285,7 @@ class _Checker:
         report at each step (None without a time column); _Exact when the
         exact reader might read the block differently."""
         if b"\r" in block and b"\r" in block.replace(b"\r\n", b""):
-            raise _Exact('a lone CR')  # a lone CR ends a line there
+            raise _Exact('a lone CR')  # it ends a line there
         if block.startswith(b"\xef\xbb\xbf"):
             raise _Exact("a byte-order mark inside the file")  # pyarrow would skip it
         if not block.isascii():
@@ -394,7 +394,7 @@ class _Checker:
                     column_types=types, include_columns=list(types), true_values=_TRUE,
                     false_values=_FALSE, strings_can_be_null=False))
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
-            raise _Exact('CSV cells pyarrow cannot type') from None
+            raise _Exact("CSV cells pyarrow cannot type") from None
 
     def _csv_columns(self, table):
         s = self.schema
@@ -435,7 +435,7 @@ class _Checker:
         cells = encoded.dictionary.to_pylist()
         indices = encoded.indices.to_numpy()
         if not self.csv_typed and any(not cell.strip() for cell in cells):
-            raise _Exact('perhaps a blank row')  # perhaps a blank row
+            raise _Exact('perhaps a blank row')
         values = [{traces.event_value(v) for v in cell.split(";") if v.strip()}
                   for cell in cells]
         if arity != 1 and any(values):
@@ -584,7 +584,7 @@ class _Checker:
         try:
             return pjson.read_json(io.BytesIO(block))
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
-            raise _Exact('JSON pyarrow cannot read') from None
+            raise _Exact("JSON pyarrow's reader refuses") from None
 
     def _json_columns(self, table, block: bytes, resolved=None, time_text=None, vouched=()):
         """The columns of a JSON table (pyarrow's, or the template reader's with
@@ -620,7 +620,7 @@ class _Checker:
                 if not pa.types.is_boolean(col.type) and not pa.types.is_null(col.type):
                     raise _Exact('a predicate key not true/false')
                 if pname in plain and pname not in s.predicates:
-                    raise _Exact('a predicate given twice')  # "given twice", or overwritten: as the exact reader decides
+                    raise _Exact('a predicate given twice')  # or overwritten: the exact reader decides
                 if not missing_ok(col):
                     raise _Exact('a null')
                 if pname in s.predicates:
@@ -645,7 +645,7 @@ class _Checker:
                 columns[h] = _json_numbers(col, INT_LIMIT)
         for needed in s.booleans | s.numbers:
             if needed not in columns:
-                raise _Exact('a missing signal')  # the exact reader reports the missing signal
+                raise _Exact('a missing signal')  # the exact reader reports it
         report_times = None
         if "time" in plain:
             col = table.column("time")
@@ -679,7 +679,7 @@ class _Checker:
         offsets = col.offsets.to_numpy()
         flat = col.values.slice(offsets[0], offsets[-1] - offsets[0])
         if flat.null_count:
-            raise _Exact('a null predicate value')  # a null value: the exact reader refuses it
+            raise _Exact('a null predicate value')  # the exact reader refuses it
         if self.declared:
             self._require_domain(key, set(_arrow("unique", flat).to_pylist()))
         parents = np.repeat(np.arange(len(col)), np.diff(offsets))

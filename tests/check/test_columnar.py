@@ -610,3 +610,27 @@ def test_csv_unread_columns_equal_exact_reader(tmp_path_factory, module, trace, 
                                                block_bytes=block, warn=warned[1].append))
     assert fast == exact
     assert warned[1] == warned[0]
+
+
+def test_stats_say_how_the_trace_was_read(tmp_path):
+    """``rvspec check --stats``: blocks and lines by reader on stderr, and why a block went to
+    the exact reader; the report and exit status are those without it."""
+    from click.testing import CliRunner
+
+    from rvspec.cli import main
+
+    spec = tmp_path / "s.rv"
+    spec.write_text("property A = never p\n")
+    rows = [json.dumps({"p": False, "n": i}) for i in range(50)]
+    rows[30] = json.dumps({"p": False, "n": "thirty", "m": [1, {"a": 2}]})
+    trace = tmp_path / "t.jsonl"
+    trace.write_text("\n".join(rows) + "\n")
+    plain = CliRunner().invoke(main, ["check", str(spec), "--trace", str(trace)])
+    r = CliRunner().invoke(main, ["check", str(spec), "--trace", str(trace), "--stats"])
+    assert r.exit_code == plain.exit_code == 0
+    assert r.stdout == plain.stdout
+    assert r.stderr.startswith("read: ")
+    assert "exact reader: 1 block, 50 lines" in r.stderr
+    assert "to the exact reader for JSON pyarrow's reader refuses: 1 block" in r.stderr
+    r = CliRunner().invoke(main, ["check", str(spec), "--trace", str(trace), "--stats", "--exact"])
+    assert r.stderr == "read: the exact reader, line by line (50 steps)\n"
