@@ -258,8 +258,7 @@ class UnreadKeys:
         near = closest_name(key, self.read)
         if near is not None:
             self.warn(f"trace key {_short(key)} ({self.file}:{line + self.line_offset}:{col}) "
-                      "is read by no "
-                      f"property; did you mean {near!r}?")
+                      f"is read by no property; did you mean {near!r}?")
 
 
 def closest_name(word: str, names: Iterable[str]) -> str | None:
