@@ -147,6 +147,7 @@ class _Checker:
         self.report, self.block_bytes, self.unread = report, block_bytes, unread
         self.stats = stats
         self.reader = ""  # which fast reader read the last block
+        self.whole_patterns: dict = {}  # template -> the pattern of its lines
         # Keys no property reads are left to the exact reader, which decides whether each
         # is an error (declared inputs, malformed keys), a typo warning, or passed through.
         self.read_names = schema.read_names()
@@ -485,7 +486,16 @@ class _Checker:
             block = _mask_string_colons(block)
             if block is None:
                 return None
+        reads = [self._reads_key(key) for _, _, key in template.cells]
         names = [f"\x00{j}" for j in range(len(template.cells) + 1)]
+        # With many values no property reads, one pattern over whole lines checks the
+        # template's text and all those values at once; pyarrow then converts only the cells
+        # read (the pattern's colons are the line's: its values have none)
+        whole = sum(start is not None and not r for (start, _, _), r in
+                    zip(template.cells, reads, strict=True)) >= _WHOLE_LINE_SLOTS and \
+            self._whole_lines_ok(block, template, reads, lines)
+        include = [names[j + 1] for j, r in enumerate(reads)
+                   if r and template.cells[j][0] is not None] if whole else names
         try:
             table = pcsv.read_csv(
                 io.BytesIO(block),
@@ -493,23 +503,29 @@ class _Checker:
                 parse_options=pcsv.ParseOptions(delimiter=":", quote_char=False,
                                                 ignore_empty_lines=False),
                 convert_options=pcsv.ConvertOptions(
-                    column_types=dict.fromkeys(names, pa.string()),
+                    column_types=dict.fromkeys(include, pa.string()), include_columns=include,
                     strings_can_be_null=False, quoted_strings_can_be_null=False))
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
             return None
         if table.num_rows != lines:
             return None
-        if not _all(_arrow("equal", table.column(0), template.head)):
+        if not whole and not _all(_arrow("equal", table.column(names[0]), template.head)):
             return None
         s = self.schema
         keys, columns, resolved, time_text, vouched = [], [], {}, None, set()
-        for j, (start, end, key) in enumerate(template.cells):
-            cells = table.column(j + 1)
-            read = key is not None and (
-                (traces.split_pred_key(key) or (None,))[0] if "(" in key else key
-            ) in self.read_names
-            if key is not None and not read and ("(" in key or ")" in key):
-                read = True  # a predicate key no property reads: the exact reader decides
+        placeholder = None
+        for j, ((start, end, key), read) in enumerate(zip(template.cells, reads, strict=True)):
+            if whole and not (read and start is not None):
+                if read:  # a key read by a property, holding an object
+                    return None
+                if key is not None:  # checked by the pattern
+                    if placeholder is None:
+                        placeholder = pa.chunked_array([pa.nulls(lines)])
+                    keys.append(key)
+                    columns.append(placeholder)
+                    vouched.add(key)
+                continue
+            cells = table.column(names[j + 1])
             if start is None:  # the opening of an object, written as in the template
                 if read or not _all(_arrow("equal", cells, end)):
                     return None
@@ -548,6 +564,42 @@ class _Checker:
             keys.append(h)
             columns.append(col)
         return pa.table(columns, names=keys), resolved, time_text, vouched
+
+    def _reads_key(self, key) -> bool:
+        """Whether the value of a template's cell is read by the check (a
+        predicate key of a predicate no property reads counts as read: the
+        exact reader parses it); False for a key of a nested object."""
+        if key is None:
+            return False
+        if "(" in key or ")" in key:
+            return True
+        return key in self.read_names
+
+    def _whole_lines_ok(self, block: bytes, template, reads, lines: int) -> bool:
+        """Whether every line of the (masked) block is the template's text with,
+        at each colon, a value: one of ``_JSON_FLAT`` where no property reads
+        it, any text without a colon where one does (checked when converted).
+        Each such line has exactly the template's colons, so pyarrow cuts it
+        where the pattern does, and its values no property reads are JSON the
+        exact reader decodes (``_unread_values_ok`` says why)."""
+        cache_key = (template.head, tuple(template.cells), tuple(reads))
+        pattern = self.whole_patterns.get(cache_key)
+        if pattern is None:
+            parts = [re.escape(template.head)]
+            for (start, end, _), read in zip(template.cells, reads, strict=True):
+                if start is None:
+                    parts.append(":" + re.escape(end))
+                else:
+                    value = "[^:]*" if read else _JSON_FLAT
+                    parts.append(f":{re.escape(start)}{value}{re.escape(end)}")
+            pattern = self.whole_patterns[cache_key] = "^" + "".join(parts) + "$"
+        texts = block.split(b"\n")
+        if texts[-1] == b"":
+            texts.pop()
+        if len(texts) != lines or max(map(len, texts)) > _MAX_VOUCHED_CELL:
+            return False
+        return _all(_arrow("match_substring_regex", pa_array(texts),
+                           options=_compute().MatchSubstringOptions(pattern)))
 
     def _template_list(self, key, cells, start: str, end: str):
         """A predicate's cells (``start + JSON text + end``): {value: bool array}
@@ -862,10 +914,12 @@ def _mask_string_colons(block: bytes) -> bytes | None:
 # which Python's int() refuses, is longer than any cell matched against it
 # (_MAX_VOUCHED_CELL).
 _JSON_NUMBER = r"-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?"
-_JSON_SCALAR = rf'(?:{_JSON_NUMBER}|"[^"\\\x00\x02-\x1f]*"|true|false|null)'
+_JSON_SCALAR = rf'(?:{_JSON_NUMBER}|"[^"\\:\x00\x02-\x1f]*"|true|false|null)'
 _JSON_FLAT = rf"(?:{_JSON_SCALAR}|\[[ \t]*(?:{_JSON_SCALAR}(?:[ \t]*,[ \t]*{_JSON_SCALAR})*)?[ \t]*\])"
 
 _MAX_VOUCHED_CELL = traces.MAX_INT_DIGITS
+# Values no property reads from which on a block's lines are checked whole (_whole_lines_ok)
+_WHOLE_LINE_SLOTS = 4
 
 # Distinct cells up to which a column no property reads is checked by the exact reader's
 # own decoder, one distinct value at a time (beyond, by the pattern above first)
@@ -993,6 +1047,13 @@ def floats_are_json(data: np.ndarray, offsets: np.ndarray) -> bool:
     # a dot is neither first nor last (above), so its neighbours are in its text
     dots = np.flatnonzero(cls == _DOT)
     return not ((cls[dots - 1] != _DIGIT) | (cls[dots + 1] != _DIGIT)).any()  # "1.e5"
+
+
+def pa_array(texts: list[bytes]):
+    """Byte strings as an Arrow string Array (the block is UTF-8, checked)."""
+    import pyarrow as pa
+
+    return pa.array(texts, pa.string())
 
 
 def _max_length(arr) -> int:

@@ -498,9 +498,9 @@ UNREAD_KEYS = ["seq", "stamp", "pose", "tme", "at2"]  # "tme": one edit from "ti
        st.fixed_dictionaries({k: st.sampled_from(["same", "vary", "mixed"]) for k in
                               UNREAD_KEYS}),
        st.data(), st.sampled_from([None] + UNREAD_TEXTS), st.integers(0, 1000),
-       st.integers(30, 3000), st.booleans())
+       st.integers(30, 3000), st.booleans(), st.booleans())
 def test_unread_keys_equal_exact_reader(tmp_path_factory, module, trace, kinds, data, bad, at,
-                                        block, declared):
+                                        block, declared, whole):
     """Lines with keys no property reads (present in every line, as loggers write them), one
     of their values now and then replaced by a text that is not what it seems: the fast
     path gives the exact reader's report or error, and the same typo warnings."""
@@ -532,8 +532,13 @@ def test_unread_keys_equal_exact_reader(tmp_path_factory, module, trace, kinds, 
     warned = ([], [])
     exact = outcome(lambda: run_check(mod, read_trace(str(path), Schema.of_module(mod),
                                                       warn=warned[0].append), str(path)))
-    fast = outcome(lambda: columnar.check_file(mod, str(path), "jsonl", str(path),
-                                               block_bytes=block, warn=warned[1].append))
+    slots = columnar._WHOLE_LINE_SLOTS
+    columnar._WHOLE_LINE_SLOTS = slots if whole else 1000  # else checked column by column
+    try:
+        fast = outcome(lambda: columnar.check_file(mod, str(path), "jsonl", str(path),
+                                                   block_bytes=block, warn=warned[1].append))
+    finally:
+        columnar._WHOLE_LINE_SLOTS = slots
     assert fast == exact
     assert warned[1] == warned[0]
 
@@ -568,11 +573,20 @@ def test_unread_keys_take_the_fast_path(tmp_path, module, monkeypatch):
         "cov": [i * 0.1, 0.0, -i], "mode": ["auto", "manual"][i % 2], "err": None,
         "at": ["a", 3][: i % 3]}) + "\n" for i in range(400)))
     want = run_check(module, read_trace(str(path), Schema.of_module(module)), "t")
-    stats = columnar.Stats()
-    got = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=2000, stats=stats)
-    assert [p.as_json() for p in got.properties] == [p.as_json() for p in want.properties]
-    assert stats.blocks.get("exact reader", 0) == 0, stats.format()
-    assert stats.steps["fast path, JSON template reader"] == 400, stats.format()
+    for whole in (True, False):  # the lines checked whole, and column by column
+        if not whole:
+            monkeypatch.setattr(columnar, "_WHOLE_LINE_SLOTS", 1000)
+        wholes = []
+        original = columnar._Checker._whole_lines_ok
+        monkeypatch.setattr(columnar._Checker, "_whole_lines_ok",
+                            lambda self, *a: wholes.append(original(self, *a)) or wholes[-1])
+        stats = columnar.Stats()
+        got = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=2000,
+                                  stats=stats)
+        assert [p.as_json() for p in got.properties] == [p.as_json() for p in want.properties]
+        assert stats.blocks.get("exact reader", 0) == 0, stats.format()
+        assert stats.steps["fast path, JSON template reader"] == 400, stats.format()
+        assert (wholes and all(wholes)) if whole else not wholes
 
 
 @settings(max_examples=examples(1 / 3))
