@@ -578,8 +578,11 @@ def test_unread_keys_take_the_fast_path(tmp_path, module, monkeypatch):
             monkeypatch.setattr(columnar, "_WHOLE_LINE_SLOTS", 1000)
         wholes = []
         original = columnar._Checker._whole_lines_ok
-        monkeypatch.setattr(columnar._Checker, "_whole_lines_ok",
-                            lambda self, *a: wholes.append(original(self, *a)) or wholes[-1])
+        def spy(self, *a, wholes=wholes, original=original):
+            wholes.append(original(self, *a))
+            return wholes[-1]
+
+        monkeypatch.setattr(columnar._Checker, "_whole_lines_ok", spy)
         stats = columnar.Stats()
         got = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=2000,
                                   stats=stats)
