@@ -148,6 +148,9 @@ def _refuse_shared_targets(specs, out: Path) -> None:
               show_default=True)
 @click.option("--exact", is_flag=True,
               help="Read CSV and JSON Lines line by line, not by the columnar fast path.")
+@click.option("--stats", is_flag=True,
+              help="Print on stderr how the trace was read: blocks and lines by reader, and "
+              "why each block the fast path left to the exact reader went there.")
 @click.option("--map", "map_path", metavar="FILE",
               help="ROS bag / MCAP traces: which topic and field gives each signal (YAML).")
 @click.option("--scenario", "scenario_path", metavar="FILE",
@@ -166,7 +169,7 @@ def _refuse_shared_targets(specs, out: Path) -> None:
 @click.option("--strict", is_flag=True, help="With declared inputs: refuse every trace key "
               "the spec does not declare (by default only likely typos are refused).")
 def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
-          map_path, scenario_path, jobs, executor, scheduler, every, explain, strict):
+          stats, map_path, scenario_path, jobs, executor, scheduler, every, explain, strict):
     """Check a trace or a route against the properties and missions of SPEC."""
     from rvspec.check.cache import load_spec_cached as load_spec
     from rvspec.check.run import run_check
@@ -219,11 +222,21 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
         spool = spool_stdin()
         steps = read_trace(spool.name, schema, input_format or "jsonl", warn=warn,
                            display_name=name, ignored=ignored)
-    report = None if exact or route is not None else _fast_check(
-        module, trace_path, input_format, name, properties, goals, warn, every, strict,
+    read = None
+    if not (exact or route is not None):
+        from rvspec.check.columnar import Stats
+
+        read = Stats()
+    report = None if read is None else _fast_check(
+        module, trace_path, input_format, name, properties, goals, warn, read, every, strict,
         ignored)
     if report is None:
         report = run_check(module, steps, name, properties, goals, every, strict, ignored)
+        read = None
+    if stats:
+        click.echo("read: " + (read.format().replace("\n", "\n      ") if read is not None
+                               else f"the exact reader, line by line ({report.steps} steps)"),
+                   err=True)
     if ignored:
         click.echo("note: ignored trace keys the spec does not declare: "
                    f"{', '.join(sorted(map(str, ignored)))} (--strict refuses them)", err=True)
@@ -266,15 +279,15 @@ def _bag_steps(trace_path, map_path, scenario_path):
     return bag_steps(trace_path, load_map(map_path), scenario_path)
 
 
-def _fast_check(module, trace_path, input_format, name, properties, goals, warn, every=False,
-                strict=False, ignored=None):
+def _fast_check(module, trace_path, input_format, name, properties, goals, warn, stats=None,
+                every=False, strict=False, ignored=None):
     """The columnar fast path (rvspec/check/columnar.py), or None where it does not apply."""
     from rvspec.check.columnar import check_file
     from rvspec.check.traces import guess_format
 
     fmt = input_format or ("jsonl" if trace_path == "-" else guess_format(trace_path))
-    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn, every=every,
-                      strict=strict, ignored=ignored)
+    return check_file(module, trace_path, fmt, name, properties, goals, warn=warn, stats=stats,
+                      every=every, strict=strict, ignored=ignored)
 
 
 def _explain_steps(module, trace_path, route, input_format, map_path, scenario_path, strict,

@@ -251,6 +251,9 @@ class UnreadKeys:
         self.seen: set[str] = set()
         # the undeclared keys ignored (not likely typos), at most MAX_UNREAD_KEYS
         self.ignored: set[str] = set() if ignored is None else ignored
+        # added to the line of a warning: a reader given part of a file (the fast path's
+        # blocks, rvspec/check/columnar.py) numbers its lines from 1
+        self.line_offset = 0
 
     def see(self, key: str, line: int, col: int) -> None:
         # With declared inputs an undeclared key near a declared name (or any, when strict)
@@ -270,8 +273,8 @@ class UnreadKeys:
             return
         near = closest_name(key, self.read)
         if near is not None:
-            self.warn(f"trace key {_short(key)} ({self.file}:{line}:{col}) is read by no "
-                      f"property; did you mean {near!r}?")
+            self.warn(f"trace key {_short(key)} ({self.file}:{line + self.line_offset}:{col}) "
+                      f"is read by no property; did you mean {near!r}?")
 
 
 def closest_name(word: str, names: Iterable[str]) -> str | None:
