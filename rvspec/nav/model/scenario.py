@@ -16,6 +16,7 @@ import shapely
 import yaml
 
 from rvspec.errors import short_repr
+from rvspec.nav.model.route_graph import GraphFileError, GraphSpec
 from rvspec.nav.model.safe_yaml import YamlInputError, decode, load_yaml
 
 Point = tuple[float, float]
@@ -50,14 +51,6 @@ class MapSpec:
     rooms: dict[str, tuple[Point, ...]]
     locations: dict[str, Location]
     oneway: dict[str, OneWay]
-
-
-@dataclass(frozen=True)
-class GraphSpec:
-    """The connectivity graph: node positions and directed edges (two-way ones expanded)."""
-
-    nodes: dict[str, Point]
-    edges: tuple[tuple[str, str], ...]
 
 
 @dataclass(frozen=True)
@@ -316,8 +309,8 @@ def parse_scenario(
     top = r.mapping(
         data,
         "",
-        {"name", "map", "graph", "robots", "specs", "simulation"},
-        {"robot_defaults", "planner"},
+        {"name", "map", "robots", "specs", "simulation"},
+        {"graph", "robot_defaults", "planner"},
     )
     name = top["name"]
     if not isinstance(name, str) or not name:
@@ -325,9 +318,9 @@ def parse_scenario(
     if len(name) > 200:
         raise r.fail("name", f"a name of {len(name)} characters (at most 200)")
     map_spec = _parse_map(r, top["map"])
-    graph = _parse_graph(r, top["graph"], map_spec)
     planner = _parse_planner(r, top.get("planner", {}))
     robots = _parse_robots(r, top["robots"], top.get("robot_defaults", {}), map_spec, planner)
+    graph = _parse_graph(r, top.get("graph"), map_spec, robots, planner, base_dir)
     traj, route, mission = _parse_specs(r, top["specs"], base_dir, check_files)
     for i, robot in enumerate(robots):
         if robot.mission not in mission.names:
@@ -431,7 +424,36 @@ def _parse_map(r: _Reader, value: Any) -> MapSpec:
     return MapSpec(bounds, walls, rooms, locations, oneway)
 
 
-def _parse_graph(r: _Reader, value: Any, map_spec: MapSpec) -> GraphSpec:
+def _parse_graph(r: _Reader, value: Any, map_spec: MapSpec, robots=(), planner=None,
+                 base_dir: Path = Path(".")) -> GraphSpec:
+    """`graph`: nodes and edges typed in, `{geojson: path}` (a Route Server graph, with the
+    map's locations joined to it), or absent: made from the map (docs/graphs.md)."""
+    if value is None or isinstance(value, dict) and "geojson" in value:
+        from rvspec.nav.model import roadmap
+
+        radius = max((rb.radius for rb in robots), default=1.0)
+        margin = planner.safety_margin if planner is not None else 0.0
+        if value is None:
+            graph = roadmap.generate_graph(map_spec, radius, margin)
+            if not graph.edges:
+                raise r.fail("map", "no graph: given none, and the free space has no room for a route "
+                             f"graph (nowhere farther than radius + planner.safety_margin = {radius + margin:g} "
+                             "from the obstacles)")
+        else:
+            from rvspec.nav.model.route_graph import read_geojson
+
+            g = r.mapping(value, "graph", {"geojson"})
+            f = g["geojson"]
+            if not isinstance(f, str) or not f:
+                raise r.fail("graph.geojson", f"expected a path, got {_show(f)}")
+            file = (base_dir / f) if not Path(f).is_absolute() else Path(f)
+            try:
+                graph = read_geojson(file)
+            except GraphFileError as exc:
+                raise ScenarioError(f"{r.file}: graph.geojson: {exc}") from None
+            graph = GraphSpec(graph.nodes, graph.edges, graph.node_properties, graph.edge_properties,
+                              graph.edge_geometry, graph.collection, origin="geojson")
+        return roadmap.join_locations(graph, map_spec, roadmap.way_checker(map_spec, radius + margin))
     g = r.mapping(value, "graph", {"nodes"}, {"directed", "twoway"})
     nodes_raw = g["nodes"]
     if not isinstance(nodes_raw, dict) or not nodes_raw:

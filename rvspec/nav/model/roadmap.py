@@ -1,0 +1,640 @@
+"""Route graphs made from the map: a sparse roadmap of the free space.
+
+`generate_graph` works on a grid of *conservative clearances* (`FreeSpace`): per cell a
+lower bound on the distance from its centre to the nearest obstacle. Vector maps (walls as
+polylines) get the exact distance to the walls and the map's bounds at each centre; occupancy
+grids the Euclidean distance transform of the free cells minus half a cell diagonal (the
+distance to an occupied cell's *area*, not its centre).
+
+The roadmap:
+
+1. the *configuration space* C: cells farther than the robot's footprint with its margin
+   (`R + safety_margin`, R the largest robot radius) plus one cell from every obstacle, and
+   outside every one-way lane;
+2. its skeleton (Zhang-Suen thinning, 8-connected), cut into branches between junctions and
+   ends; spurs shorter than 4 R dropped;
+3. along each branch, where the free width (twice the clearance) falls to at most 6.4 R (the
+   widest door `World.doors` knows): a short run is a *door* (a node at its narrowest
+   point, snapped onto the gap between two wall ends on vector maps, so the route layer finds
+   it as a door), a long run a *narrow passage* (nodes at its two mouths). Short is at most
+   8 R: through a door in a thin wall the width stays below 6.4 R for at most that long;
+4. each branch simplified to straight edges whose footprint stays clear (`FreeSpace.clear`)
+   and which stay within 2 R of the branch;
+5. each one-way lane a chain of nodes along its heading (directed edges), joined to the nodes
+   around it by edges that enter it or leave it within 45 degrees of its heading;
+6. parts of the graph that cannot reach each other joined by two-way straight edges where
+   the footprint fits, so every location is reachable from every start where the free space
+   allows it (the scenario checks report the rest).
+
+Node names are ``n<k>``, k counting the nodes in order of position (y, then x, on the grid),
+so the same map and scenario always give the same graph; every node's GeoJSON properties
+carry its id (k) and, in ``metadata``, its kind (``junction``, ``end``, ``bend``, ``door``,
+``passage``, ``lane``) and, for doors and passages, the free width.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from rvspec.nav.model.route_graph import GraphSpec, Point
+
+if TYPE_CHECKING:
+    from rvspec.nav.model.scenario import MapSpec
+
+MAX_CELLS = 800_000  # of the generation grid; a finer map is coarsened (conservatively)
+SQRT_HALF = math.sqrt(0.5)
+
+
+@dataclass
+class FreeSpace:
+    """Per-cell lower bounds on the distance to obstacles (`clearance`, (H, W), row 0 at the
+    bottom): cell (i, j) has its centre at (x0 + (j + 0.5) res, y0 + (i + 0.5) res)."""
+
+    x0: float
+    y0: float
+    res: float
+    clearance: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.clearance.shape
+
+    def centre(self, i, j):
+        return self.x0 + (np.asarray(j) + 0.5) * self.res, self.y0 + (np.asarray(i) + 0.5) * self.res
+
+    def cell(self, x, y):
+        j = np.floor((np.asarray(x) - self.x0) / self.res).astype(int)
+        i = np.floor((np.asarray(y) - self.y0) / self.res).astype(int)
+        return i, j
+
+    def at(self, x, y) -> np.ndarray:
+        """A lower bound on the clearance at points (x, y): the cell's bound minus the
+        distance from the point to its cell's centre (at most half the diagonal); -inf off
+        the grid."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        i, j = self.cell(x, y)
+        h, w = self.shape
+        on = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+        out = np.full(np.shape(x), -np.inf)
+        cx, cy = self.centre(i[on], j[on])
+        out[on] = self.clearance[i[on], j[on]] - np.hypot(x[on] - cx, y[on] - cy)
+        return out
+
+    def clear(self, a: Point, b: Point, width: float) -> bool:
+        """Whether every point of the segment a-b is provably farther than `width` from every
+        obstacle: samples at most half a cell apart, each point of the segment within a
+        quarter cell of one, so a sample's bound minus a quarter cell bounds it."""
+        length = math.dist(a, b)
+        n = max(2, int(math.ceil(length / (0.5 * self.res))) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        xs = a[0] + t * (b[0] - a[0])
+        ys = a[1] + t * (b[1] - a[1])
+        return bool((self.at(xs, ys) - 0.25 * self.res > width).all())
+
+
+def free_space(map_spec: MapSpec, resolution: float) -> FreeSpace:
+    """The conservative clearance grid of a map (see the module docstring)."""
+    occupancy = getattr(map_spec, "occupancy", None)
+    if occupancy is not None:
+        return _occupancy_free_space(occupancy, resolution)
+    return _vector_free_space(map_spec, resolution)
+
+
+def _vector_free_space(map_spec: MapSpec, resolution: float) -> FreeSpace:
+    from rvspec.nav.model.geometry import SegmentSet
+
+    x0, y0, x1, y1 = map_spec.bounds
+    w = int(math.ceil((x1 - x0) / resolution))
+    h = int(math.ceil((y1 - y0) / resolution))
+    segs = [(a[0], a[1], b[0], b[1]) for wall in map_spec.walls for a, b in zip(wall[:-1], wall[1:], strict=True)
+            if a != b]
+    # the bounds are obstacles too: nothing may leave the map
+    segs += [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+    walls = SegmentSet(np.array(segs, dtype=float))
+    cx = x0 + (np.arange(w) + 0.5) * resolution
+    clearance = np.empty((h, w))
+    for i in range(h):  # a row at a time: (cells, segments) temporaries stay small
+        cy = np.full(w, y0 + (i + 0.5) * resolution)
+        clearance[i] = walls.distance(cx, cy)
+    cy = y0 + (np.arange(h) + 0.5) * resolution
+    clearance[:, cx >= x1] = 0.0  # the last column and row may reach past the bounds
+    clearance[cy >= y1, :] = 0.0
+    return FreeSpace(x0, y0, resolution, clearance)
+
+
+def _occupancy_free_space(occupancy, resolution: float) -> FreeSpace:
+    """An occupancy grid (`occupied` (H, W), row 0 at the bottom, `resolution`, `origin`),
+    coarsened by whole blocks (a coarse cell is occupied if any of its cells is) until it has
+    at most MAX_CELLS cells and cells no finer than `resolution`; beyond the grid is occupied."""
+    from scipy import ndimage
+
+    occupied = np.asarray(occupancy.occupied, dtype=bool)
+    res = float(occupancy.resolution)
+    ox, oy = float(occupancy.origin[0]), float(occupancy.origin[1])
+    k = 1
+    while (res * k * 2 <= resolution * 1.0001) or (occupied.size / (k * k) > MAX_CELLS):
+        k += 1
+    if k > 1:
+        h, w = occupied.shape
+        hp, wp = -(-h // k) * k, -(-w // k) * k
+        padded = np.ones((hp, wp), dtype=bool)  # beyond the image: occupied
+        padded[:h, :w] = occupied
+        occupied = padded.reshape(hp // k, k, wp // k, k).any(axis=(1, 3))
+        res *= k
+    framed = np.ones((occupied.shape[0] + 2, occupied.shape[1] + 2), dtype=bool)
+    framed[1:-1, 1:-1] = occupied
+    edt = ndimage.distance_transform_edt(~framed, sampling=res)[1:-1, 1:-1]
+    clearance = np.where(occupied, 0.0, np.maximum(edt - res * SQRT_HALF, 0.0))
+    return FreeSpace(ox, oy, res, clearance)
+
+
+# --- skeleton ---------------------------------------------------------------------------
+
+def thin(mask: np.ndarray) -> np.ndarray:
+    """Zhang-Suen thinning of a boolean image to 8-connected lines one cell wide."""
+    img = np.pad(mask.astype(bool), 1)
+    while True:
+        changed = False
+        for step in (0, 1):
+            p = img
+            n = [p[:-2, 1:-1], p[:-2, 2:], p[1:-1, 2:], p[2:, 2:], p[2:, 1:-1], p[2:, :-2], p[1:-1, :-2], p[:-2, :-2]]
+            count = sum(v.astype(np.uint8) for v in n)
+            trans = sum(((~n[k]) & n[(k + 1) % 8]).astype(np.uint8) for k in range(8))
+            p2, p4, p6, p8 = n[0], n[2], n[4], n[6]
+            if step == 0:
+                cond = ~(p2 & p4 & p6) & ~(p4 & p6 & p8)
+            else:
+                cond = ~(p2 & p4 & p8) & ~(p2 & p6 & p8)
+            remove = p[1:-1, 1:-1] & (count >= 2) & (count <= 6) & (trans == 1) & cond
+            if remove.any():
+                img[1:-1, 1:-1] &= ~remove
+                changed = True
+        if not changed:
+            return img[1:-1, 1:-1]
+
+
+_NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+
+
+def skeleton_branches(skel: np.ndarray) -> tuple[list[list[tuple[int, int]]], list[list[tuple[int, int]]]]:
+    """The skeleton cut into branches: (clusters of key cells, branches), a branch being the
+    cell path between two key clusters (junctions of 3+ neighbours and ends of 1), its first
+    and last cells the key cells it starts and ends at. A loop with no key cell gets one."""
+    cells = set(zip(*np.nonzero(skel), strict=True))
+
+    def around(c):
+        return [(c[0] + di, c[1] + dj) for di, dj in _NEIGHBOURS if (c[0] + di, c[1] + dj) in cells]
+
+    degree = {c: len(around(c)) for c in cells}
+    key = {c for c, d in degree.items() if d != 2}
+    # loops without any key cell: make their smallest cell one
+    seen: set = set()
+    for c in sorted(cells):
+        if c in seen:
+            continue
+        comp, stack = [], [c]
+        seen.add(c)
+        while stack:
+            u = stack.pop()
+            comp.append(u)
+            for v in around(u):
+                if v not in seen:
+                    seen.add(v)
+                    stack.append(v)
+        if not key.intersection(comp):
+            key.add(min(comp))
+    # key cells next to each other form one cluster
+    cluster_of: dict = {}
+    clusters: list[list] = []
+    for c in sorted(key):
+        if c in cluster_of:
+            continue
+        k = len(clusters)
+        members, stack = [], [c]
+        cluster_of[c] = k
+        while stack:
+            u = stack.pop()
+            members.append(u)
+            for v in around(u):
+                if v in key and v not in cluster_of:
+                    cluster_of[v] = k
+                    stack.append(v)
+        clusters.append(sorted(members))
+    branches = []
+    used: set = set()
+    for members in clusters:
+        for start in members:
+            for first in around(start):
+                if first in key:
+                    continue
+                if (start, first) in used:
+                    continue
+                path = [start, first]
+                prev, cur = start, first
+                while cur not in key:
+                    nxt = [v for v in around(cur) if v != prev and v not in path[-3:]]
+                    if not nxt:
+                        break
+                    # prefer a key cell (the branch ends there), else the 4-neighbour
+                    nxt.sort(key=lambda v: (v not in key, abs(v[0] - cur[0]) + abs(v[1] - cur[1])))
+                    prev, cur = cur, nxt[0]
+                    path.append(cur)
+                if cur not in key:
+                    continue
+                used.add((start, first))
+                used.add((path[-1], path[-2]))
+                branches.append(path)
+    # key clusters joined directly (adjacent key cells of different clusters cannot happen:
+    # they merged); branches between key cells that touch: a length-2 path
+    return clusters, branches
+
+
+# --- the roadmap ------------------------------------------------------------------------
+
+@dataclass
+class _Node:
+    pos: Point
+    kind: str
+    width: float | None = None
+
+
+class _Builder:
+    def __init__(self, space: FreeSpace, footprint: float, radius: float, lanes):
+        self.space = space
+        self.footprint = footprint
+        self.radius = radius
+        self.lanes = lanes  # [(name, heading_deg, shapely geometry)]
+        self.nodes: list[_Node] = []
+        self.edges: set[tuple[int, int]] = set()
+
+    def add(self, pos, kind, width=None) -> int:
+        self.nodes.append(_Node((float(pos[0]), float(pos[1])), kind, width))
+        return len(self.nodes) - 1
+
+    def link(self, a: int, b: int, both: bool = True) -> None:
+        if a != b:
+            self.edges.add((a, b))
+            if both:
+                self.edges.add((b, a))
+
+    def way_ok(self, a: Point, b: Point, lane_ok=None) -> bool:
+        """The footprint clears every obstacle along a-b, and a-b touches no lane but
+        `lane_ok` (a lane's name)."""
+        if not self.space.clear(a, b, self.footprint):
+            return False
+        if not self.lanes:
+            return True
+        import shapely
+
+        line = shapely.LineString([a, b])
+        return not any(line.intersects(g) for name, _, g in self.lanes if name != lane_ok)
+
+
+def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, resolution: float | None = None,
+                   space: FreeSpace | None = None) -> GraphSpec:
+    """A route graph of the map's free space for robots of `radius` (the largest) and the
+    planner's `margin` (see the module docstring). Locations are not in it yet (see
+    `join_locations`)."""
+    import shapely
+
+    footprint = radius + margin
+    if space is None:
+        res = resolution if resolution is not None else _resolution(map_spec, radius)
+        space = free_space(map_spec, res)
+    res = space.res
+    lanes = []
+    for name, ow in map_spec.oneway.items():
+        geom = shapely.union_all([shapely.Polygon(p) for p in ow.polygons])
+        lanes.append((name, ow.heading_deg, geom))
+    b = _Builder(space, footprint, radius, lanes)
+    h, w = space.shape
+    cx, cy = space.centre(*np.meshgrid(np.arange(h), np.arange(w), indexing="ij"))
+    config = space.clearance > footprint + res
+    in_lane = np.zeros((h, w), dtype=bool)
+    for _, _, geom in lanes:
+        # cells within a cell of a lane are left to the lane's chain
+        grown = geom.buffer(res)
+        in_lane |= shapely.contains_xy(grown, cx, cy)
+    skel = thin(config & ~in_lane)
+    clusters, branches = skeleton_branches(skel)
+    node_of_cluster = {}
+    for k, members in enumerate(clusters):
+        # a cluster's node: its cell of most clearance
+        best = max(members, key=lambda c: (space.clearance[c], -c[0], -c[1]))
+        kind = "end" if len(members) == 1 and _degree(skel, members[0]) <= 1 else "junction"
+        node_of_cluster[k] = (best, kind)
+    cluster_index = {c: k for k, members in enumerate(clusters) for c in members}
+    door_width = 6.4 * radius
+    spur = 4.0 * radius
+    # drop short spurs (a branch to an end), once: corners of rooms give many
+    degree_of = {k: 0 for k in range(len(clusters))}
+    for path in branches:
+        degree_of[cluster_index[path[0]]] += 1
+        degree_of[cluster_index[path[-1]]] += 1
+    kept = []
+    for path in branches:
+        ka, kb = cluster_index[path[0]], cluster_index[path[-1]]
+        length = len(path) * res
+        ends = [k for k in (ka, kb) if degree_of[k] == 1]
+        if ends and length < spur and not (len(ends) == 2):
+            continue
+        kept.append(path)
+    cluster_node: dict[int, int] = {}
+
+    def node_for(k: int) -> int:
+        if k not in cluster_node:
+            cell, kind = node_of_cluster[k]
+            cluster_node[k] = b.add(space.centre(*cell), kind)
+        return cluster_node[k]
+
+    snap = _door_snapper(map_spec, radius)
+    for path in kept:
+        ka, kb = cluster_index[path[0]], cluster_index[path[-1]]
+        if ka == kb and len(path) < 8:
+            continue
+        cells = np.array(path)
+        clear = space.clearance[cells[:, 0], cells[:, 1]]
+        width = 2 * (clear + res * SQRT_HALF)  # the free width the grid allows here, at most
+        narrow = width <= door_width
+        # fixed points along the branch: its ends, then door points and passage mouths
+        fixed: list[tuple[int, int]] = [(0, node_for(ka))]
+        k = 0
+        n = len(path)
+        while k < n:
+            if not narrow[k] or k == 0 or k == n - 1:
+                k += 1
+                continue
+            start = k
+            while k < n and narrow[k]:
+                k += 1
+            stop = k  # narrow over [start, stop)
+            if stop >= n:
+                break
+            run = (stop - start) * res
+            if run <= 8 * radius:
+                m = start + int(np.argmin(clear[start:stop]))
+                pos = space.centre(*path[m])
+                along = _direction(path, m, space)
+                pos, gap = snap(pos, along)
+                fixed.append((m, b.add(pos, "door", gap if gap is not None else float(width[m]))))
+            else:
+                least = float(width[start:stop].min())
+                fixed.append((start, b.add(space.centre(*path[start]), "passage", least)))
+                fixed.append((stop - 1, b.add(space.centre(*path[stop - 1]), "passage", least)))
+        fixed.append((n - 1, node_for(kb)))
+        for (i0, a), (i1, c) in zip(fixed, fixed[1:], strict=False):
+            _simplify(b, path, i0, i1, a, c, space)
+    _lanes(b, lanes, space, config, cx, cy)
+    _join_parts(b)
+    return _to_graph(b, map_spec)
+
+
+def _resolution(map_spec: MapSpec, radius: float) -> float:
+    x0, y0, x1, y1 = map_spec.bounds
+    res = radius / 5
+    while (x1 - x0) * (y1 - y0) / (res * res) > MAX_CELLS:
+        res *= 1.25
+    occupancy = getattr(map_spec, "occupancy", None)
+    if occupancy is not None:
+        res = max(res, float(occupancy.resolution))
+    return res
+
+
+def _degree(skel, c) -> int:
+    h, w = skel.shape
+    return sum(1 for di, dj in _NEIGHBOURS if 0 <= c[0] + di < h and 0 <= c[1] + dj < w and skel[c[0] + di, c[1] + dj])
+
+
+def _direction(path, m, space) -> tuple[float, float]:
+    a = path[max(0, m - 3)]
+    c = path[min(len(path) - 1, m + 3)]
+    dx, dy = (c[1] - a[1]), (c[0] - a[0])
+    n = math.hypot(dx, dy) or 1.0
+    return dx / n, dy / n
+
+
+def _door_snapper(map_spec: MapSpec, radius: float):
+    """For vector maps: a door point moved onto the middle of the gap between two wall ends
+    it lies in (the gap `World.doors` will find), with the gap's width; else as it is."""
+    import shapely
+
+    ends = sorted({p for wall in map_spec.walls for p in wall}) if map_spec.walls else []
+    walls = shapely.MultiLineString([list(w) for w in map_spec.walls]) if map_spec.walls else None
+
+    def snap(pos, along):
+        if walls is None:
+            return pos, None
+        best = None
+        near = [p for p in ends if math.dist(p, pos) <= 3.3 * radius]
+        for i, p in enumerate(near):
+            for q in near[i + 1:]:
+                width = math.dist(p, q)
+                if not 2 * radius < width <= 6.4 * radius:
+                    continue
+                gap = shapely.LineString([p, q])
+                if gap.distance(shapely.Point(pos)) > 0.3 * width:
+                    continue
+                if walls.distance(gap.interpolate(0.5, normalized=True)) < 1e-9 * width:
+                    continue
+                if best is None or width < best[0]:
+                    best = (width, p, q)
+        if best is None:
+            return pos, None
+        width, p, q = best
+        return ((p[0] + q[0]) / 2, (p[1] + q[1]) / 2), width
+
+    return snap
+
+
+def _simplify(b: _Builder, path, i0: int, i1: int, a: int, c: int, space: FreeSpace) -> None:
+    """Straight edges from node a (at path[i0]) to node c (at path[i1]) along the branch:
+    one edge if its footprint is clear and it keeps within 2 R of the cells between, else
+    split at the farthest cell (a bend node)."""
+    pa, pc = b.nodes[a].pos, b.nodes[c].pos
+    if i1 - i0 <= 1 or _fits(b, path, i0, i1, pa, pc, space):
+        if b.way_ok(pa, pc):
+            b.link(a, c)
+            return
+        if i1 - i0 <= 1:
+            return
+    cells = np.array(path[i0 + 1:i1])
+    xs, ys = space.centre(cells[:, 0], cells[:, 1])
+    dx, dy = pc[0] - pa[0], pc[1] - pa[1]
+    length = math.hypot(dx, dy) or 1.0
+    off = np.abs((xs - pa[0]) * dy - (ys - pa[1]) * dx) / length
+    m = i0 + 1 + int(np.argmax(off)) if off.max() > 0.5 * space.res else (i0 + i1) // 2
+    mid = b.add(space.centre(*path[m]), "bend")
+    _simplify(b, path, i0, m, a, mid, space)
+    _simplify(b, path, m, i1, mid, c, space)
+
+
+def _fits(b: _Builder, path, i0, i1, pa, pc, space) -> bool:
+    cells = np.array(path[i0:i1 + 1])
+    xs, ys = space.centre(cells[:, 0], cells[:, 1])
+    dx, dy = pc[0] - pa[0], pc[1] - pa[1]
+    length = math.hypot(dx, dy)
+    if length == 0:
+        return True
+    off = np.abs((xs - pa[0]) * dy - (ys - pa[1]) * dx) / length
+    return bool(off.max() <= 2 * b.radius)
+
+
+def _lanes(b: _Builder, lanes, space: FreeSpace, config, cx, cy) -> None:
+    """Each lane's pieces as chains of nodes along its heading, joined to the nodes around."""
+    import shapely
+
+    outside = list(range(len(b.nodes)))
+    for name, heading, geom in lanes:
+        h = math.radians(heading)
+        ux, uy = math.sin(h), math.cos(h)  # compass heading: 0 north (+y), 90 east (+x)
+        pieces = list(geom.geoms) if hasattr(geom, "geoms") else [geom]
+        for piece in pieces:
+            inside = shapely.contains_xy(piece, cx, cy) & config
+            if not inside.any():
+                continue
+            px, py = cx[inside], cy[inside]
+            u = px * ux + py * uy
+            v = -px * uy + py * ux
+            lo, hi = float(u.min()), float(u.max())
+            spacing = 4.0 * b.radius
+            count = max(2, int(round((hi - lo) / spacing)) + 1)
+            chain = []
+            for s in np.linspace(lo + 0.5 * b.space.res, hi - 0.5 * b.space.res, count):
+                sel = np.abs(u - s) <= 0.75 * b.space.res
+                if not sel.any():
+                    continue
+                vm = float(np.median(v[sel]))
+                k = int(np.argmin(np.abs(v[sel] - vm)))
+                pos = (float(px[sel][k]), float(py[sel][k]))
+                chain.append(b.add(pos, "lane"))
+            for a, c in zip(chain, chain[1:], strict=False):
+                if b.way_ok(b.nodes[a].pos, b.nodes[c].pos, name):
+                    b.link(a, c, both=False)
+            if not chain:
+                continue
+            # edges entering and leaving the piece: within 45 degrees of its heading
+            for n in outside:
+                p = b.nodes[n].pos
+                best_in = best_out = None
+                for m in chain:
+                    q = b.nodes[m].pos
+                    d = math.dist(p, q)
+                    if d == 0 or d > 12 * b.radius:
+                        continue
+                    cos_in = ((q[0] - p[0]) * ux + (q[1] - p[1]) * uy) / d
+                    if cos_in >= SQRT_HALF and (best_in is None or d < best_in[0]) and b.way_ok(p, q, name):
+                        best_in = (d, m)
+                    if -cos_in >= SQRT_HALF and (best_out is None or d < best_out[0]) and b.way_ok(q, p, name):
+                        best_out = (d, m)
+                if best_in is not None:
+                    b.link(n, best_in[1], both=False)
+                if best_out is not None:
+                    b.link(best_out[1], n, both=False)
+    del outside
+
+
+def _join_parts(b: _Builder) -> None:
+    """Join strongly connected parts that cannot reach each other: a two-way straight edge
+    between the nearest pair of nodes of two parts whose footprint is clear, off the lanes."""
+    import networkx as nx
+
+    g = nx.DiGraph()
+    g.add_nodes_from(range(len(b.nodes)))
+    g.add_edges_from(b.edges)
+    for _ in range(len(b.nodes)):
+        parts = sorted((sorted(p) for p in nx.strongly_connected_components(g)), key=lambda p: p[0])
+        if len(parts) <= 1:
+            return
+        best = None
+        for other in parts[1:]:
+            for a in parts[0]:
+                for c in other:
+                    d = math.dist(b.nodes[a].pos, b.nodes[c].pos)
+                    if (best is None or d < best[0]) and b.way_ok(b.nodes[a].pos, b.nodes[c].pos):
+                        best = (d, a, c)
+        if best is None:
+            return
+        _, a, c = best
+        b.link(a, c)
+        g.add_edge(a, c)
+        g.add_edge(c, a)
+
+
+def _to_graph(b: _Builder, map_spec: MapSpec) -> GraphSpec:
+    # drop nodes without edges, then name by position (y, then x) and renumber
+    used = sorted({n for e in b.edges for n in e})
+    order = sorted(used, key=lambda n: (round(b.nodes[n].pos[1], 9), round(b.nodes[n].pos[0], 9), n))
+    ids = {n: k + 1 for k, n in enumerate(order)}
+    names = {n: f"n{ids[n]}" for n in order}
+    nodes = {names[n]: b.nodes[n].pos for n in order}
+    props = {}
+    for n in order:
+        meta = {"kind": b.nodes[n].kind}
+        if b.nodes[n].width is not None:
+            meta["width"] = round(float(b.nodes[n].width), 6)
+        props[names[n]] = {"id": ids[n], "frame": "map", "metadata": meta}
+    edges = sorted(b.edges, key=lambda e: (ids[e[0]], ids[e[1]]))
+    first_edge = len(order) + 1
+    edge_props = {(names[a], names[c]): {"id": first_edge + k, "startid": ids[a], "endid": ids[c]}
+                  for k, (a, c) in enumerate(edges)}
+    return GraphSpec(nodes, tuple((names[a], names[c]) for a, c in edges), node_properties=props,
+                     edge_properties=edge_props, origin="generated")
+
+
+# --- locations ----------------------------------------------------------------------------
+
+def way_checker(map_spec: MapSpec, width: float):
+    """`(a, b, width) -> bool`: whether the straight way a-b keeps `width` (0: only the line
+    itself) clear of obstacles: exactly against the walls of a vector map, by `FreeSpace` on
+    an occupancy grid."""
+    import shapely
+
+    if getattr(map_spec, "occupancy", None) is None:
+        walls = shapely.MultiLineString([list(w) for w in map_spec.walls])
+
+        def clear(a, b, width=width):
+            return shapely.LineString([a, b]).distance(walls) > width
+
+        return clear
+    space = []
+
+    def clear_grid(a, b, width=width):
+        if not space:
+            space.append(free_space(map_spec, float(map_spec.occupancy.resolution)))
+        return space[0].clear(a, b, width)
+
+    return clear_grid
+
+
+def join_locations(graph: GraphSpec, map_spec: MapSpec, way_clear) -> GraphSpec:
+    """The graph with every map location as a node of its own name (at its centre), linked
+    both ways to the graph nodes inside its disc, or else to the nearest node whose straight
+    way `way_clear(a, b)` finds clear for the footprint (else the nearest in sight, else the
+    nearest of all). A location already a node stays as it is."""
+    nodes = dict(graph.nodes)
+    edges = list(graph.edges)
+    have = set(edges)
+    node_props = dict(graph.node_properties)
+    base = [n for n in graph.nodes if n not in map_spec.locations]
+    for name, loc in map_spec.locations.items():
+        if name in nodes:
+            continue
+        nodes[name] = loc.center
+        inside = [n for n in base if math.dist(graph.nodes[n], loc.center) <= loc.radius]
+        if not inside:
+            ranked = sorted(base, key=lambda n: (math.dist(graph.nodes[n], loc.center), n))
+            wide = next((n for n in ranked if way_clear(loc.center, graph.nodes[n])), None)
+            sight = wide or next((n for n in ranked if way_clear(loc.center, graph.nodes[n], 0.0)), None)
+            inside = [sight or ranked[0]]
+        for n in inside:
+            for e in ((name, n), (n, name)):
+                if e not in have:
+                    have.add(e)
+                    edges.append(e)
+    return GraphSpec(nodes, tuple(edges), node_properties=node_props,
+                     edge_properties=dict(graph.edge_properties), edge_geometry=dict(graph.edge_geometry),
+                     collection=dict(graph.collection), origin=graph.origin)
