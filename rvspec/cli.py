@@ -1,4 +1,4 @@
-"""The ``rvspec`` command line: compile, check, lint, simulate.
+"""The ``rvspec`` command line: compile, check, lint, simulate, map, sweep.
 
 Exit status: 0 all properties hold, 1 a violation (for lint: a finding), 2 bad
 input (spec, trace, route or scenario), 3 an internal error. Bad input is reported as
@@ -303,6 +303,46 @@ def simulate(scenario, duration, out_dir, quiet, mcap_path):
         raise RvspecError(f"cannot write the results: {e.strerror}",
                           e.filename or out_dir) from None
     click.echo(json.dumps(metrics, indent=2))
+
+
+@main.command("map")
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--out", "out_path", metavar="FILE.png", type=click.Path(dir_okay=False),
+              help="Draw the map, graph, doors, narrow passages, lanes, locations and starts.")
+@click.option("--graph-out", "graph_path", metavar="FILE.geojson", type=click.Path(dir_okay=False),
+              help="Write the scenario's route graph (given or made from the map) as Nav2 "
+              "Route Server GeoJSON.")
+def map_command(scenario, out_path, graph_path):
+    """Check a SCENARIO's map and graph (docs/scenario.md, docs/graphs.md); draw them, write
+    the graph. Prints a summary; a problem is a located error, exit status 2."""
+    from rvspec.nav.model.route_graph import graph_to_geojson_text
+    from rvspec.nav.model.scenario import load_scenario
+    from rvspec.nav.model.world import World
+    from rvspec.nav.sim.map_plot import plot_map, traffic_places
+
+    sc = load_scenario(scenario)
+    world = World.from_scenario(sc)
+    doors, passages = traffic_places(sc, world)
+    if graph_path is not None:
+        try:
+            Path(graph_path).write_text(graph_to_geojson_text(sc.graph, sc.name), encoding="utf-8")
+        except OSError as e:
+            raise RvspecError(f"cannot write the graph: {e.strerror}", graph_path) from None
+    if out_path is not None:
+        try:
+            plot_map(sc, world, out_path, doors, passages)
+        except OSError as e:
+            raise RvspecError(f"cannot write the picture: {e.strerror}", out_path) from None
+        except ValueError as e:  # matplotlib: an unknown image format
+            raise RvspecError(f"cannot write the picture: {e}", out_path) from None
+    g = sc.graph
+    one_way = sum(1 for a, b in g.edges if (b, a) not in set(g.edges))
+    click.echo(json.dumps({
+        "scenario": sc.name, "graph": g.origin, "nodes": len(g.nodes), "edges": len(g.edges),
+        "one_way_edges": one_way, "doors": sorted(doors),
+        "narrow_passages": sorted("-".join(sorted(p)) for p in passages),
+        "locations": sorted(sc.map.locations), "robots": len(sc.robots),
+    }, indent=2))
 
 
 @main.command()

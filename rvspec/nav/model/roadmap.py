@@ -34,6 +34,7 @@ carry its id (k) and, in ``metadata``, its kind (``junction``, ``end``, ``bend``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -618,7 +619,6 @@ def join_locations(graph: GraphSpec, map_spec: MapSpec, way_clear) -> GraphSpec:
     nodes = dict(graph.nodes)
     edges = list(graph.edges)
     have = set(edges)
-    node_props = dict(graph.node_properties)
     base = [n for n in graph.nodes if n not in map_spec.locations]
     for name, loc in map_spec.locations.items():
         if name in nodes:
@@ -635,6 +635,4 @@ def join_locations(graph: GraphSpec, map_spec: MapSpec, way_clear) -> GraphSpec:
                 if e not in have:
                     have.add(e)
                     edges.append(e)
-    return GraphSpec(nodes, tuple(edges), node_properties=node_props,
-                     edge_properties=dict(graph.edge_properties), edge_geometry=dict(graph.edge_geometry),
-                     collection=dict(graph.collection), origin=graph.origin)
+    return dataclasses.replace(graph, nodes=nodes, edges=tuple(edges))

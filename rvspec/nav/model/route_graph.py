@@ -54,6 +54,10 @@ class GraphSpec:
     edge_geometry: dict[tuple[str, str], dict] = field(default_factory=dict)
     collection: dict = field(default_factory=dict)
     origin: str = "scenario"
+    # edges given again between the same two nodes in the same direction (other ids), and
+    # edges from a node to itself: kept to be written back, as (from, to, properties,
+    # geometry); the route layer uses the first of each pair of nodes and no loop
+    parallel: tuple[tuple[str, str, dict, dict], ...] = ()
 
     def metadata(self, node: str) -> dict:
         """The node's GeoJSON ``metadata`` (empty if none)."""
@@ -204,12 +208,11 @@ def graph_from_geojson(data: Any, file: str = "<graph>") -> GraphSpec:
             node_props[name] = props
         elif gtype in ("MultiLineString", "LineString"):
             take_id(props, where, "edge")
-            lines = [coords] if gtype == "LineString" else coords
-            if not (isinstance(lines, list) and lines and all(
-                    isinstance(line, list) and len(line) >= 2 and all(
-                        isinstance(p, list) and len(p) >= 2 and all(_is_number(c) for c in p) for p in line)
-                    for line in lines)):
-                raise fail(f"{where}.geometry.coordinates", f"expected a {gtype} of [x, y] points, got {_show(coords)}")
+            # Nav2 reads an edge's ends from startid and endid, never its geometry: any nesting
+            # of coordinate lists is kept as given (Nav2's own aws_graph has a LineString
+            # written as a MultiLineString)
+            if not _coordinate_lists(coords, 4):
+                raise fail(f"{where}.geometry.coordinates", f"expected lists of [x, y] points, got {_show(coords)}")
             for key in ("startid", "endid"):
                 if not _is_int(props.get(key)):
                     raise fail(f"{where}.properties.{key}", f"expected the integer id of a node, got "
@@ -221,6 +224,7 @@ def graph_from_geojson(data: Any, file: str = "<graph>") -> GraphSpec:
     edges: list[tuple[str, str]] = []
     edge_props: dict[tuple[str, str], dict] = {}
     edge_geom: dict[tuple[str, str], dict] = {}
+    parallel: list[tuple[str, str, dict, dict]] = []
     for where, geom, props in edge_items:
         ends = []
         for key in ("startid", "endid"):
@@ -230,10 +234,9 @@ def graph_from_geojson(data: Any, file: str = "<graph>") -> GraphSpec:
                 raise fail(f"{where}.properties.{key}", f"no node with id {nid} ({what} has it)")
             ends.append(ids[nid])
         a, b = ends
-        if a == b:
-            raise fail(where, f"edge from node {a!r} to itself")
-        if (a, b) in edge_props:
-            raise fail(where, f"edge {a} -> {b} given twice")
+        if a == b or (a, b) in edge_props:
+            parallel.append((a, b, props, geom))
+            continue
         edges.append((a, b))
         edge_props[(a, b)] = props
         edge_geom[(a, b)] = geom
@@ -242,7 +245,17 @@ def graph_from_geojson(data: Any, file: str = "<graph>") -> GraphSpec:
     if not edges:
         raise fail("features", "no edges (MultiLineString features with startid and endid)")
     return GraphSpec(nodes, tuple(edges), node_properties=node_props, edge_properties=edge_props,
-                     edge_geometry=edge_geom, collection=collection)
+                     edge_geometry=edge_geom, collection=collection, parallel=tuple(parallel))
+
+
+def _coordinate_lists(value: Any, depth: int) -> bool:
+    """A non-empty list of positions (lists of at least two finite numbers), or of such
+    lists, at most `depth` deep."""
+    if not isinstance(value, list) or not value or depth == 0:
+        return False
+    if all(_is_number(v) for v in value):
+        return len(value) >= 2 and depth < 4
+    return all(_coordinate_lists(v, depth - 1) for v in value)
 
 
 def _format_number(v: float) -> str:
@@ -292,13 +305,12 @@ def graph_to_geojson_text(graph: GraphSpec, name: str = "graph") -> str:
             f'{{ "type": "Feature", "properties": {_dumps(props)}, "geometry": {{ "type": "Point", '
             f'"coordinates": [ {_format_number(x)}, {_format_number(y)} ] }} }}')
     edge_lines = []
-    for a, b in graph.edges:
-        props = graph.edge_properties.get((a, b))
+    items = [(a, b, graph.edge_properties.get((a, b)), graph.edge_geometry.get((a, b))) for a, b in graph.edges]
+    for a, b, props, geom in items + list(graph.parallel):
         if props is None or not _is_int(props.get("id")):
             props = {"id": fresh(), "startid": node_ids[a], "endid": node_ids[b]}
         else:
             props = {**props, "startid": node_ids[a], "endid": node_ids[b]}
-        geom = graph.edge_geometry.get((a, b))
         if geom is None:
             (ax, ay), (bx, by) = graph.nodes[a], graph.nodes[b]
             geom = {"type": "MultiLineString", "coordinates": [[[float(ax), float(ay)], [float(bx), float(by)]]]}

@@ -7,6 +7,7 @@ file, the key path inside it and what was wrong, e.g.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -451,8 +452,7 @@ def _parse_graph(r: _Reader, value: Any, map_spec: MapSpec, robots=(), planner=N
                 graph = read_geojson(file)
             except GraphFileError as exc:
                 raise ScenarioError(f"{r.file}: graph.geojson: {exc}") from None
-            graph = GraphSpec(graph.nodes, graph.edges, graph.node_properties, graph.edge_properties,
-                              graph.edge_geometry, graph.collection, origin="geojson")
+            graph = dataclasses.replace(graph, origin="geojson")
         return roadmap.join_locations(graph, map_spec, roadmap.way_checker(map_spec, radius + margin))
     g = r.mapping(value, "graph", {"nodes"}, {"directed", "twoway"})
     nodes_raw = g["nodes"]
