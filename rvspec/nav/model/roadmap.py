@@ -295,11 +295,13 @@ class _Builder:
         return not any(line.intersects(g) for name, _, g in self.lanes if name != lane_ok)
 
 
-def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, resolution: float | None = None,
-                   space: FreeSpace | None = None) -> GraphSpec:
+def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(),
+                   resolution: float | None = None, space: FreeSpace | None = None) -> GraphSpec:
     """A route graph of the map's free space for robots of `radius` (the largest) and the
     planner's `margin` (see the module docstring). Locations are not in it yet (see
-    `join_locations`)."""
+    `join_locations`). With `anchors` ((x, y, reach) triples: the robots' starts, the
+    locations) only the parts of the free space within reach of one are mapped: the inside
+    of a closed wall loop (a solid shelf) or the world outside a building is not."""
     import shapely
 
     footprint = radius + margin
@@ -320,6 +322,8 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, resolutio
         # cells within a cell of a lane are left to the lane's chain
         grown = geom.buffer(res)
         in_lane |= shapely.contains_xy(grown, cx, cy)
+    if anchors:
+        config = config & _reached_parts(config, space, anchors)
     skel = thin(config & ~in_lane)
     clusters, branches = skeleton_branches(skel)
     node_of_cluster = {}
@@ -392,6 +396,26 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, resolutio
     _lanes(b, lanes, space, config, cx, cy)
     _join_parts(b)
     return _to_graph(b, map_spec)
+
+
+def _reached_parts(config: np.ndarray, space: FreeSpace, anchors) -> np.ndarray:
+    """The 8-connected parts of `config` with a cell within reach of an anchor."""
+    from scipy import ndimage
+
+    parts, _ = ndimage.label(config, structure=np.ones((3, 3)))
+    keep: set[int] = set()
+    h, w = config.shape
+    for x, y, reach in anchors:
+        reach = max(reach, 2 * space.res)
+        (i0, j0), (i1, j1) = space.cell(x - reach, y - reach), space.cell(x + reach, y + reach)
+        i0, j0, i1, j1 = max(int(i0), 0), max(int(j0), 0), min(int(i1), h - 1), min(int(j1), w - 1)
+        if i0 > i1 or j0 > j1:
+            continue
+        ii, jj = np.mgrid[i0:i1 + 1, j0:j1 + 1]
+        cx, cy = space.centre(ii, jj)
+        near = (cx - x) ** 2 + (cy - y) ** 2 <= reach * reach
+        keep.update(int(v) for v in np.unique(parts[i0:i1 + 1, j0:j1 + 1][near]) if v)
+    return np.isin(parts, sorted(keep))
 
 
 def _resolution(map_spec: MapSpec, radius: float) -> float:

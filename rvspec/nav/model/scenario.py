@@ -435,7 +435,9 @@ def _parse_graph(r: _Reader, value: Any, map_spec: MapSpec, robots=(), planner=N
         radius = max((rb.radius for rb in robots), default=1.0)
         margin = planner.safety_margin if planner is not None else 0.0
         if value is None:
-            graph = roadmap.generate_graph(map_spec, radius, margin)
+            anchors = [(rb.start[0], rb.start[1], rb.radius + margin + planner.grid_resolution) for rb in robots]
+            anchors += [(*loc.center, loc.radius) for loc in map_spec.locations.values()]
+            graph = roadmap.generate_graph(map_spec, radius, margin, anchors=anchors)
             if not graph.edges:
                 raise r.fail("map", "no graph: given none, and the free space has no room for a route "
                              f"graph (nowhere farther than radius + planner.safety_margin = {radius + margin:g} "
