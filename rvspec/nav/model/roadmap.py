@@ -181,17 +181,62 @@ def thin(mask: np.ndarray) -> np.ndarray:
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
 
-def skeleton_branches(skel: np.ndarray) -> tuple[list[list[tuple[int, int]]], list[list[tuple[int, int]]]]:
+def door_cells(skel: np.ndarray, clearance: np.ndarray, res: float, max_width: float,
+               reach: float) -> set[tuple[int, int]]:
+    """Skeleton cells at a door: the free width (twice the clearance) at most `max_width`,
+    the least clearance of the skeleton within `reach` of it (ties to the first cell in row
+    order), and the free space opening out on two sides within `reach`: the skeleton cells
+    there, without those next to it, fall into two or more parts that each reach 1.4 times
+    its clearance. A corridor (as narrow a step further on) is no door."""
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
+    ii, jj = np.nonzero(skel)
+    if ii.size == 0:
+        return set()
+    cl = clearance[ii, jj]
+    # the width the grid allows, at most: the cell's bound plus half a cell diagonal
+    candidates = np.flatnonzero(2 * (cl + res * SQRT_HALF) <= max_width)
+    tree = cKDTree(np.column_stack([ii, jj]))
+    r = reach / res
+    out = set()
+    order = np.lexsort((jj, ii))
+    rank = np.empty(ii.size, dtype=int)
+    rank[order] = np.arange(ii.size)
+    for c in candidates:
+        ball = np.array(tree.query_ball_point((ii[c], jj[c]), r), dtype=int)
+        least = cl[ball].min()
+        if cl[c] > least or any(cl[o] == least and rank[o] < rank[c] for o in ball):
+            continue
+        di, dj = ii[ball] - ii[c], jj[ball] - jj[c]
+        keep = np.maximum(np.abs(di), np.abs(dj)) > 1
+        size = int(2 * math.ceil(r) + 3)
+        patch = np.zeros((size, size), dtype=bool)
+        off = size // 2
+        patch[di[keep] + off, dj[keep] + off] = True
+        value = np.zeros((size, size))
+        value[di[keep] + off, dj[keep] + off] = cl[ball][keep]
+        parts, count = ndimage.label(patch, structure=np.ones((3, 3)))
+        if count < 2:
+            continue
+        tops = ndimage.maximum(value, parts, index=np.arange(1, count + 1))
+        if int((np.asarray(tops) >= 1.4 * cl[c]).sum()) >= 2:
+            out.add((int(ii[c]), int(jj[c])))
+    return out
+
+
+def skeleton_branches(skel: np.ndarray, extra_keys=()) -> tuple[list[list[tuple[int, int]]], list[list[tuple[int, int]]]]:
     """The skeleton cut into branches: (clusters of key cells, branches), a branch being the
-    cell path between two key clusters (junctions of 3+ neighbours and ends of 1), its first
-    and last cells the key cells it starts and ends at. A loop with no key cell gets one."""
+    cell path between two key clusters (junctions of 3+ neighbours, ends of 1, and
+    `extra_keys`), its first and last cells the key cells it starts and ends at. A loop with
+    no key cell gets one."""
     cells = set(zip(*np.nonzero(skel), strict=True))
 
     def around(c):
         return [(c[0] + di, c[1] + dj) for di, dj in _NEIGHBOURS if (c[0] + di, c[1] + dj) in cells]
 
     degree = {c: len(around(c)) for c in cells}
-    key = {c for c, d in degree.items() if d != 2}
+    key = {c for c, d in degree.items() if d != 2} | set(extra_keys)
     # loops without any key cell: make their smallest cell one
     seen: set = set()
     for c in sorted(cells):
@@ -325,15 +370,29 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(
     if anchors:
         config = config & _reached_parts(config, space, anchors)
     skel = thin(config & ~in_lane)
-    clusters, branches = skeleton_branches(skel)
+    door_width = 6.4 * radius
+    if map_spec.walls:
+        # a vector map's doors are its wall gaps (as `World.doors` finds them): each put on
+        # the roadmap's skeleton cell nearest its middle, within two cells
+        doors = _on_skeleton(skel, [space.cell(x, y) for x, y in _wall_gaps(map_spec, radius, footprint)])
+    else:
+        # a grid's: found on the skeleton of the whole free space, lanes included (a door may
+        # open onto a lane), then put on the nearest cell of the roadmap's skeleton
+        whole = thin(config) if lanes else skel
+        doors = _on_skeleton(skel, sorted(door_cells(whole, space.clearance, res, door_width, 8 * radius)))
+    clusters, branches = skeleton_branches(skel, doors)
     node_of_cluster = {}
     for k, members in enumerate(clusters):
+        at_door = sorted(c for c in members if c in doors)
+        if at_door:
+            node_of_cluster[k] = (at_door[0], "door")
+            continue
         # a cluster's node: its cell of most clearance
         best = max(members, key=lambda c: (space.clearance[c], -c[0], -c[1]))
         kind = "end" if len(members) == 1 and _degree(skel, members[0]) <= 1 else "junction"
         node_of_cluster[k] = (best, kind)
     cluster_index = {c: k for k, members in enumerate(clusters) for c in members}
-    door_width = 6.4 * radius
+    snap = _door_snapper(map_spec, radius)
     spur = 4.0 * radius
     # drop short spurs (a branch to an end), once: corners of rooms give many
     degree_of = {k: 0 for k in range(len(clusters))}
@@ -345,7 +404,9 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(
         ka, kb = cluster_index[path[0]], cluster_index[path[-1]]
         length = len(path) * res
         ends = [k for k in (ka, kb) if degree_of[k] == 1]
-        if ends and length < spur and not (len(ends) == 2):
+        at_door = any(node_of_cluster[k][1] == "door" for k in (ka, kb))
+        # a spur from a door is kept: it is the way on from the door (into a lane's notch)
+        if ends and length < spur and len(ends) != 2 and not at_door:
             continue
         kept.append(path)
     cluster_node: dict[int, int] = {}
@@ -353,10 +414,13 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(
     def node_for(k: int) -> int:
         if k not in cluster_node:
             cell, kind = node_of_cluster[k]
-            cluster_node[k] = b.add(space.centre(*cell), kind)
+            pos, width = space.centre(*cell), None
+            if kind == "door":
+                pos, width = snap(pos)
+                if width is None:
+                    width = 2 * (float(space.clearance[cell]) + res * SQRT_HALF)
+            cluster_node[k] = b.add(pos, kind, width)
         return cluster_node[k]
-
-    snap = _door_snapper(map_spec, radius)
     for path in kept:
         ka, kb = cluster_index[path[0]], cluster_index[path[-1]]
         if ka == kb and len(path) < 8:
@@ -366,9 +430,10 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(
         width = 2 * (clear + res * SQRT_HALF)  # the free width the grid allows here, at most
         narrow = width <= door_width
         # fixed points along the branch: its ends, then door points and passage mouths
-        fixed: list[tuple[int, int]] = [(0, node_for(ka))]
-        k = 0
         n = len(path)
+        fixed: list[tuple[int, int]] = [(0, node_for(ka))]
+        out = int(math.ceil(3 * radius / res))  # a passage's mouth: 3 R out in the open
+        k = 0
         while k < n:
             if not narrow[k] or k == 0 or k == n - 1:
                 k += 1
@@ -379,21 +444,25 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(
             stop = k  # narrow over [start, stop)
             if stop >= n:
                 break
-            run = (stop - start) * res
-            if run <= 8 * radius:
-                m = start + int(np.argmin(clear[start:stop]))
-                pos = space.centre(*path[m])
-                along = _direction(path, m, space)
-                pos, gap = snap(pos, along)
-                fixed.append((m, b.add(pos, "door", gap if gap is not None else float(width[m]))))
+            if (stop - start) * res <= 8 * radius:
+                continue  # a door's narrow stretch (its node is a key cell, door_cells)
+            # A passage: its mouths 3 R beyond its ends, or the branch's ends if those are
+            # nearer than 1.5 R beyond that (a junction in a small square then joins the
+            # passages that meet there into one run of narrow edges, claimed together)
+            least = float(width[start:stop].min())
+            enter, leave = start - out, stop - 1 + out
+            if enter - fixed[-1][0] > out // 2 and enter > 0:
+                fixed.append((enter, b.add(space.centre(*path[enter]), "passage", least)))
+            if n - 1 - leave > out // 2:
+                fixed.append((leave, b.add(space.centre(*path[leave]), "passage", least)))
+                k = leave + 1
             else:
-                least = float(width[start:stop].min())
-                fixed.append((start, b.add(space.centre(*path[start]), "passage", least)))
-                fixed.append((stop - 1, b.add(space.centre(*path[stop - 1]), "passage", least)))
+                break
         fixed.append((n - 1, node_for(kb)))
         for (i0, a), (i1, c) in zip(fixed, fixed[1:], strict=False):
             _simplify(b, path, i0, i1, a, c, space)
     _lanes(b, lanes, space, config, cx, cy)
+    _drop_dead_lane_ends(b)
     _join_parts(b)
     return _to_graph(b, map_spec)
 
@@ -434,12 +503,40 @@ def _degree(skel, c) -> int:
     return sum(1 for di, dj in _NEIGHBOURS if 0 <= c[0] + di < h and 0 <= c[1] + dj < w and skel[c[0] + di, c[1] + dj])
 
 
-def _direction(path, m, space) -> tuple[float, float]:
-    a = path[max(0, m - 3)]
-    c = path[min(len(path) - 1, m + 3)]
-    dx, dy = (c[1] - a[1]), (c[0] - a[0])
-    n = math.hypot(dx, dy) or 1.0
-    return dx / n, dy / n
+def _on_skeleton(skel: np.ndarray, cells) -> set[tuple[int, int]]:
+    """Each cell moved to the nearest skeleton cell within two cells (dropped if none)."""
+    from scipy.spatial import cKDTree
+
+    on = np.column_stack(np.nonzero(skel))
+    out: set[tuple[int, int]] = set()
+    if not len(on):
+        return out
+    tree = cKDTree(on)
+    for c in cells:
+        d, k = tree.query((int(c[0]), int(c[1])))
+        if d <= 2.0:
+            out.add((int(on[k][0]), int(on[k][1])))
+    return out
+
+
+def _wall_gaps(map_spec: MapSpec, radius: float, footprint: float) -> list[Point]:
+    """The middles of the wall gaps a door can be in: two wall points farther apart than
+    the footprint's diameter and at most 6.4 R, the gap's middle on no wall."""
+    import shapely
+
+    walls = shapely.MultiLineString([list(w) for w in map_spec.walls])
+    ends = sorted({p for wall in map_spec.walls for p in wall})
+    out = []
+    for i, p in enumerate(ends):
+        for q in ends[i + 1:]:
+            width = math.dist(p, q)
+            if not 2 * footprint < width <= 6.4 * radius:
+                continue
+            middle = ((p[0] + q[0]) / 2, (p[1] + q[1]) / 2)
+            if walls.distance(shapely.Point(middle)) < 1e-9 * width:
+                continue
+            out.append(middle)
+    return out
 
 
 def _door_snapper(map_spec: MapSpec, radius: float):
@@ -450,7 +547,7 @@ def _door_snapper(map_spec: MapSpec, radius: float):
     ends = sorted({p for wall in map_spec.walls for p in wall}) if map_spec.walls else []
     walls = shapely.MultiLineString([list(w) for w in map_spec.walls]) if map_spec.walls else None
 
-    def snap(pos, along):
+    def snap(pos):
         if walls is None:
             return pos, None
         best = None
@@ -560,6 +657,19 @@ def _lanes(b: _Builder, lanes, space: FreeSpace, config, cx, cy) -> None:
                 if best_out is not None:
                     b.link(best_out[1], n, both=False)
     del outside
+
+
+def _drop_dead_lane_ends(b: _Builder) -> None:
+    """Lane nodes no edge leads into or none leads out of (a chain's end in a lane's tapered
+    corner, out of reach at 45 degrees) go, until none is left: a route can only pass through
+    a node it can both get to and leave."""
+    while True:
+        ins = {c for _, c in b.edges}
+        outs = {a for a, _ in b.edges}
+        dead = {n for n in ins | outs if b.nodes[n].kind == "lane" and (n not in ins or n not in outs)}
+        if not dead:
+            return
+        b.edges = {e for e in b.edges if e[0] not in dead and e[1] not in dead}
 
 
 def _join_parts(b: _Builder) -> None:
