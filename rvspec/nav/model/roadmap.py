@@ -432,7 +432,7 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(
         # fixed points along the branch: its ends, then door points and passage mouths
         n = len(path)
         fixed: list[tuple[int, int]] = [(0, node_for(ka))]
-        out = int(math.ceil(3 * radius / res))  # a passage's mouth: 3 R out in the open
+        out = int(math.ceil(radius / res))  # a passage's mouth: R out in the open
         k = 0
         while k < n:
             if not narrow[k] or k == 0 or k == n - 1:
