@@ -374,7 +374,8 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(
     if map_spec.walls:
         # a vector map's doors are its wall gaps (as `World.doors` finds them): each put on
         # the roadmap's skeleton cell nearest its middle, within two cells
-        doors = _on_skeleton(skel, [space.cell(x, y) for x, y in _wall_gaps(map_spec, radius, footprint)])
+        gaps = _wall_gaps(map_spec, radius, footprint, space)
+        doors = _on_skeleton(skel, [space.cell(x, y) for x, y in gaps])
     else:
         # a grid's: found on the skeleton of the whole free space, lanes included (a door may
         # open onto a lane), then put on the nearest cell of the roadmap's skeleton
@@ -446,14 +447,14 @@ def generate_graph(map_spec: MapSpec, radius: float, margin: float, *, anchors=(
                 break
             if (stop - start) * res <= 8 * radius:
                 continue  # a door's narrow stretch (its node is a key cell, door_cells)
-            # A passage: its mouths 3 R beyond its ends, or the branch's ends if those are
-            # nearer than 1.5 R beyond that (a junction in a small square then joins the
-            # passages that meet there into one run of narrow edges, claimed together)
+            # A passage: its mouths R beyond its ends, or the branch's ends if those are
+            # within 4 R of its ends (a junction in a small square then joins the passages
+            # that meet there into one run of narrow edges, claimed together)
             least = float(width[start:stop].min())
             enter, leave = start - out, stop - 1 + out
-            if enter - fixed[-1][0] > out // 2 and enter > 0:
+            if start - fixed[-1][0] > 4 * out and enter > 0:
                 fixed.append((enter, b.add(space.centre(*path[enter]), "passage", least)))
-            if n - 1 - leave > out // 2:
+            if n - stop > 4 * out:
                 fixed.append((leave, b.add(space.centre(*path[leave]), "passage", least)))
                 k = leave + 1
             else:
@@ -519,9 +520,12 @@ def _on_skeleton(skel: np.ndarray, cells) -> set[tuple[int, int]]:
     return out
 
 
-def _wall_gaps(map_spec: MapSpec, radius: float, footprint: float) -> list[Point]:
-    """The middles of the wall gaps a door can be in: two wall points farther apart than
-    the footprint's diameter and at most 6.4 R, the gap's middle on no wall."""
+def _wall_gaps(map_spec: MapSpec, radius: float, footprint: float, space: FreeSpace) -> list[Point]:
+    """The middles of the wall gaps that are doors: two wall points farther apart than the
+    footprint's diameter and at most 6.4 R, the gap's middle on no wall, and the free space
+    opening out on both sides: a step of the width plus R out along the gap's normal, each
+    way, the clearance is at least 0.75 times the width (a free width of 1.5 times the
+    door's; the end of a corridor opens on one side only, and is no door)."""
     import shapely
 
     walls = shapely.MultiLineString([list(w) for w in map_spec.walls])
@@ -535,7 +539,12 @@ def _wall_gaps(map_spec: MapSpec, radius: float, footprint: float) -> list[Point
             middle = ((p[0] + q[0]) / 2, (p[1] + q[1]) / 2)
             if walls.distance(shapely.Point(middle)) < 1e-9 * width:
                 continue
-            out.append(middle)
+            nx, ny = (q[1] - p[1]) / width, -(q[0] - p[0]) / width
+            step = width + radius
+            beyond = space.at(np.array([middle[0] + step * nx, middle[0] - step * nx]),
+                              np.array([middle[1] + step * ny, middle[1] - step * ny]))
+            if (beyond >= 0.75 * width).all():
+                out.append(middle)
     return out
 
 

@@ -144,7 +144,8 @@ def hall(seed: int):
 @pytest.mark.parametrize("seed", range(8))
 def test_random_halls(seed):
     """Edges clear of the walls by the footprint; the door found as a door in its gap (when
-    a footprint with a cell to spare fits through it); both sides joined through it."""
+    a footprint with cells to spare fits through it and the hall opens out behind it on both
+    sides); both sides joined through it."""
     from rvspec.nav.model.scenario import _parse_map, _Reader
 
     data, door, door_w = hall(seed)
@@ -156,7 +157,11 @@ def test_random_halls(seed):
         assert shapely.LineString([g.nodes[a], g.nodes[b]]).distance(walls) > radius + margin
     assert nx.is_strongly_connected(nx.DiGraph(list(g.edges)))
     res = radius / 5
-    if door_w > 2 * (radius + margin) + 4 * res:
+    # a door when the footprint fits through with cells to spare and the hall opens out on
+    # both sides (a box right behind it makes a narrow stretch instead)
+    step = door_w + radius
+    opens = all(walls.distance(shapely.Point(door[0] + s * step, door[1])) >= 0.75 * door_w for s in (1, -1))
+    if door_w > 2 * (radius + margin) + 4 * res and opens:
         doors = World(m, g.nodes).doors(radius)
         at = [d for d in doors.values() if math.dist(d.position, door) < 1e-6]
         assert at, (door, door_w, [d.position for d in doors.values()])
