@@ -76,9 +76,32 @@ def traffic_places(scenario, world) -> tuple[set[str], set[frozenset]]:
     return set(doors), passages
 
 
+def _view(scenario, world) -> tuple[float, float, float, float]:
+    """What to show: a wall map's bounds; on a grid, the free cells' extent (a SLAM map is
+    mostly unknown around the part that was mapped), with the graph and starts, padded."""
+    import numpy as np
+
+    occupancy = getattr(scenario.map, "occupancy", None)
+    if occupancy is None:
+        return world.bounds
+    free = ~np.asarray(occupancy.occupied)
+    if not free.any():
+        return world.bounds
+    res = float(occupancy.resolution)
+    ox, oy = float(occupancy.origin[0]), float(occupancy.origin[1])
+    ii, jj = np.nonzero(free)
+    xs = [ox + jj.min() * res, ox + (jj.max() + 1) * res]
+    ys = [oy + ii.min() * res, oy + (ii.max() + 1) * res]
+    xs += [p[0] for p in scenario.graph.nodes.values()] + [r.start[0] for r in scenario.robots]
+    ys += [p[1] for p in scenario.graph.nodes.values()] + [r.start[1] for r in scenario.robots]
+    pad = 0.05 * max(max(xs) - min(xs), max(ys) - min(ys))
+    bx0, by0, bx1, by1 = world.bounds
+    return (max(min(xs) - pad, bx0), max(min(ys) - pad, by0), min(max(xs) + pad, bx1), min(max(ys) + pad, by1))
+
+
 def plot_map(scenario, world, path: str | Path, doors=(), passages=()) -> None:
     """Write the picture of a scenario's map and graph to `path` (PNG, or as the suffix says)."""
-    x0, y0, x1, y1 = world.bounds
+    x0, y0, x1, y1 = _view(scenario, world)
     size = max(x1 - x0, y1 - y0)
     aspect = (y1 - y0) / (x1 - x0)
     width = min(11.0, 8.0 / aspect)
@@ -87,6 +110,8 @@ def plot_map(scenario, world, path: str | Path, doors=(), passages=()) -> None:
     if occupancy is not None:
         draw_grid(ax, occupancy)
     draw_map(ax, world)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     draw_graph(ax, scenario.graph, size, doors, passages)
     colours = track_colours(len(scenario.robots))
     for k, rb in enumerate(scenario.robots):
