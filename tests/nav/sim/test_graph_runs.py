@@ -55,6 +55,7 @@ def independent_check(scenario, out: Path) -> dict:
     lanes = {name: (shapely.union_all([shapely.Polygon(p) for p in ow.polygons]), ow.heading_deg)
              for name, ow in scenario.map.oneway.items()}
     by_time = defaultdict(list)
+    was_inside: dict[tuple[str, str], bool] = {}
     least = math.inf
     contacts = breaches = wrong_way = 0
     with open(out / "trajectories.csv", newline="") as f:
@@ -65,9 +66,13 @@ def independent_check(scenario, out: Path) -> dict:
             least = min(least, gap)
             contacts += gap <= 0
             breaches += gap < margin
-            for lane, heading in lanes.values():
-                if lane.contains(shapely.Point(x, y)):
+            for lane_name, (lane, heading) in lanes.items():
+                inside = lane.contains(shapely.Point(x, y))
+                # OWE/OWW: `going since entered`: the heading binds from the step after the
+                # robot entered (at the entering step itself `since` holds by its right side)
+                if inside and was_inside.get((name, lane_name)):
                     wrong_way += abs((h - heading + 180) % 360 - 180) >= LANE_BAND
+                was_inside[(name, lane_name)] = inside
             by_time[row["time"]].append((name, x, y))
     robot_contacts = robot_breaches = 0
     for group in by_time.values():
