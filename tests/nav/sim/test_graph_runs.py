@@ -4,7 +4,7 @@ positions to the wall lines, or to the squares of the occupied cells read from t
 image; robot-to-robot centre distances; headings inside the one-way lanes.
 
 Default suite: 20 s of each scenario. Under `-m deep`: 600 s, with the rounds asked of them
-(the office with a generated graph: at least 3 per robot).
+(the office with a generated graph, on walls and on a grid: at least 3 per robot).
 """
 
 from __future__ import annotations
@@ -93,7 +93,8 @@ def _run(name, tmp_path, duration):
     return metrics, check
 
 
-@pytest.mark.parametrize("name", ["turtlebot3_world", "turtlebot3_world_generated", "office_generated"])
+@pytest.mark.parametrize("name", ["turtlebot3_world", "turtlebot3_world_generated", "office_generated",
+                                  "office_grid_generated"])
 def test_short_runs_are_clean(tmp_path, name):
     _run(name, tmp_path, 20)
 
@@ -108,8 +109,9 @@ def test_generated_grid_graph_round_trips():
 
 
 @pytest.mark.deep
-def test_office_generated_600_s(tmp_path):
-    metrics, _ = _run("office_generated", tmp_path, None)
+@pytest.mark.parametrize("name", ["office_generated", "office_grid_generated"])
+def test_office_generated_600_s(tmp_path, name):
+    metrics, _ = _run(name, tmp_path, None)
     assert all(m["rounds"] >= 3 for m in metrics["robots"].values()), metrics
 
 
