@@ -17,12 +17,14 @@ from rvspec.nav.route.traffic import edge_key
 
 
 def build_graph(graph: GraphSpec) -> nx.DiGraph:
-    """The directed graph with Euclidean edge lengths as `length`."""
+    """The directed graph with Euclidean edge lengths as `length`; a graph from GeoJSON (or
+    made from the map) also gives each node its `metadata` and each edge its `properties`."""
     g = nx.DiGraph()
     for name, pos in graph.nodes.items():
-        g.add_node(name, pos=pos)
+        g.add_node(name, pos=pos, metadata=graph.metadata(name))
     for a, b in graph.edges:
-        g.add_edge(a, b, length=math.dist(graph.nodes[a], graph.nodes[b]))
+        g.add_edge(a, b, length=math.dist(graph.nodes[a], graph.nodes[b]),
+                   properties=graph.edge_properties.get((a, b), {}))
     return g
 
 

@@ -196,3 +196,12 @@ def test_scenario_reports_the_graph_file_under_its_key(tmp_path):
     data["graph"] = {"geojson": "g.geojson", "nodes": {}}
     with pytest.raises(ScenarioError, match=r"graph.nodes: unknown key"):
         parse_scenario(data, file="s.yaml", base_dir=tmp_path, check_files=False)
+
+
+def test_metadata_reaches_the_route_layers_graph():
+    from rvspec.nav.route.routes import build_graph
+
+    g = build_graph(graph_from_geojson(SMALL, "g"))
+    assert g.nodes["dock"]["metadata"] == {"speed": 0.5}
+    assert g.edges["n1", "dock"]["properties"]["cost"] == 2.5
+    assert g.edges["n1", "dock"]["length"] == 1.0
