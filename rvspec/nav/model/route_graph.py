@@ -28,6 +28,7 @@ Point = tuple[float, float]
 # tens of kilobytes); parsed JSON takes about ten times its size in memory.
 MAX_GRAPH_BYTES = 16 * 1024 * 1024
 MAX_FEATURES = 200_000
+MAX_NODES = 20_000  # the scenario checks look at each node's surroundings
 MAX_NAME_LENGTH = 100
 
 
@@ -242,6 +243,8 @@ def graph_from_geojson(data: Any, file: str = "<graph>") -> GraphSpec:
         edge_geom[(a, b)] = geom
     if not nodes:
         raise fail("features", "no nodes (Point features)")
+    if len(nodes) > MAX_NODES:
+        raise fail("features", f"{len(nodes)} nodes; at most {MAX_NODES}")
     if not edges:
         raise fail("features", "no edges (MultiLineString features with startid and endid)")
     return GraphSpec(nodes, tuple(edges), node_properties=node_props, edge_properties=edge_props,

@@ -688,8 +688,13 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
     parts, _ = ndimage.label(free, structure=np.ones((3, 3)))
 
     def part_near(x: float, y: float, reach: float) -> set[int]:
-        near = (gx - x) ** 2 + (gy - y) ** 2 <= reach * reach
-        return set(np.unique(parts[near & free]).tolist())
+        # only the window of cells within reach (the same cells as over the whole grid: a
+        # graph of thousands of nodes costs thousands of windows, not of grids)
+        i0, i1 = np.searchsorted(ys, y - reach), np.searchsorted(ys, y + reach, side="right")
+        j0, j1 = np.searchsorted(xs, x - reach), np.searchsorted(xs, x + reach, side="right")
+        wx, wy = gx[i0:i1, j0:j1], gy[i0:i1, j0:j1]
+        near = (wx - x) ** 2 + (wy - y) ** 2 <= reach * reach
+        return set(np.unique(parts[i0:i1, j0:j1][near & free[i0:i1, j0:j1]]).tolist())
 
     loc_parts = {}
     for n, loc in map_spec.locations.items():

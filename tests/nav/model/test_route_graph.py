@@ -205,3 +205,39 @@ def test_metadata_reaches_the_route_layers_graph():
     assert g.nodes["dock"]["metadata"] == {"speed": 0.5}
     assert g.edges["n1", "dock"]["properties"]["cost"] == 2.5
     assert g.edges["n1", "dock"]["length"] == 1.0
+
+
+def test_node_limit():
+    from rvspec.nav.model.route_graph import MAX_NODES
+
+    feats = [node(k, float(k), 0.0) for k in range(1, MAX_NODES + 2)] + [edge(MAX_NODES + 5, 1, 2)]
+    with pytest.raises(GraphFileError, match=f"features: {MAX_NODES + 1} nodes; at most {MAX_NODES}"):
+        graph_from_geojson(collection(*feats), "g")
+
+
+def test_a_large_graph_in_a_scenario_loads(tmp_path):
+    """1,200 nodes on a lattice over the office's R6 (every node's surroundings checked)."""
+    feats, k = [], 0
+    ids = {}
+    for i in range(30):
+        for j in range(40):
+            k += 1
+            ids[i, j] = k
+            feats.append(node(k, 55.0 + i * 1.5, 1.0 + j * 0.5))
+    eid = k
+    for (i, j), a in ids.items():
+        for di, dj in ((1, 0), (0, 1)):
+            if (i + di, j + dj) in ids:
+                for s, t in ((a, ids[i + di, j + dj]), (ids[i + di, j + dj], a)):
+                    eid += 1
+                    feats.append(edge(eid, s, t))
+    path = write(tmp_path, collection(*feats))
+    data = yaml.safe_load(OFFICE.read_text())
+    data["graph"] = {"geojson": str(path)}
+    data["map"]["locations"] = {"A": {"center": [80, 10], "radius": 5}}
+    data["robots"] = [{"name": "G4", "start": [65, 12, 270], "mission": "M1"}]
+    for key in ("trajectory", "route", "mission"):
+        data["specs"][key]["file"] = str(ROOT / "specs" / Path(data["specs"][key]["file"]).name)
+    data["specs"]["route"]["properties"] = ["SP"]
+    sc = parse_scenario(data, file="s.yaml")
+    assert len(sc.graph.nodes) == 1201
