@@ -714,10 +714,15 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
         if not starts:
             raise r.fail(f"robots[{i}].start", f"({rb.start[0]}, {rb.start[1]}) is walled in: no graph "
                          "node can be reached from it (inside a solid obstacle or a closed room)")
+        # everything reachable from any of the starts: one search from them all (the union
+        # of their descendants, without a search per start)
         reachable = set(starts)
-        for n in starts:
-            if n in g:
-                reachable |= nx.descendants(g, n)
+        stack = [n for n in starts if n in g]
+        while stack:
+            for v in g.successors(stack.pop()):
+                if v not in reachable:
+                    reachable.add(v)
+                    stack.append(v)
         for n in map_spec.locations:
             if n in graph.nodes and n not in reachable:
                 raise r.fail(f"map.locations.{n}", f"unreachable for robots[{i}] ({rb.name}): no path "
