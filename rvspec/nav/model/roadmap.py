@@ -665,7 +665,6 @@ def _lanes(b: _Builder, lanes, space: FreeSpace, config, cx, cy) -> None:
                     b.link(n, best_in[1], both=False)
                 if best_out is not None:
                     b.link(best_out[1], n, both=False)
-    del outside
 
 
 def _drop_dead_lane_ends(b: _Builder) -> None:

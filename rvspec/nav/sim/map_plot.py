@@ -19,11 +19,10 @@ _PASSAGE_COLOUR = "#ff7f0e"
 _EDGE_COLOUR = "#1f77b4"
 
 
-def draw_graph(ax, graph, size: float, doors=(), passages=()) -> None:
+def draw_graph(ax, graph, doors=(), passages=()) -> None:
     """Nodes as dots (doors red, passage mouths orange), two-way edges as lines, one-way
     edges as arrows; narrow passages (pairs of nodes) drawn thick."""
     edges = set(graph.edges)
-    head = 0.012 * size
     for a, b in graph.edges:
         (ax_, ay), (bx, by) = graph.nodes[a], graph.nodes[b]
         if (b, a) in edges:
@@ -43,7 +42,6 @@ def draw_graph(ax, graph, size: float, doors=(), passages=()) -> None:
     for n, (x, y) in graph.nodes.items():
         colour = _DOOR_COLOUR if n in doors else "#333333"
         ax.plot(x, y, "o", markersize=4 if n in doors else 2.2, color=colour, zorder=5)
-    del head
 
 
 def draw_grid(ax, occupancy) -> None:
@@ -102,7 +100,6 @@ def _view(scenario, world) -> tuple[float, float, float, float]:
 def plot_map(scenario, world, path: str | Path, doors=(), passages=()) -> None:
     """Write the picture of a scenario's map and graph to `path` (PNG, or as the suffix says)."""
     x0, y0, x1, y1 = _view(scenario, world)
-    size = max(x1 - x0, y1 - y0)
     aspect = (y1 - y0) / (x1 - x0)
     width = min(11.0, 8.0 / aspect)
     fig, ax = plt.subplots(figsize=(width, width * aspect + 0.6))
@@ -112,7 +109,7 @@ def plot_map(scenario, world, path: str | Path, doors=(), passages=()) -> None:
     draw_map(ax, world)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
-    draw_graph(ax, scenario.graph, size, doors, passages)
+    draw_graph(ax, scenario.graph, doors, passages)
     colours = track_colours(len(scenario.robots))
     for k, rb in enumerate(scenario.robots):
         x, y, heading = rb.start
