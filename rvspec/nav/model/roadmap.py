@@ -9,15 +9,17 @@ distance to an occupied cell's *area*, not its centre).
 The roadmap:
 
 1. the *configuration space* C: cells farther than the robot's footprint with its margin
-   (`R + safety_margin`, R the largest robot radius) plus one cell from every obstacle, and
-   outside every one-way lane;
+   (`R + safety_margin`, R the largest robot radius) plus one cell from every obstacle, in
+   the parts of the free space a start or location is in, and outside every one-way lane;
 2. its skeleton (Zhang-Suen thinning, 8-connected), cut into branches between junctions and
    ends; spurs shorter than 4 R dropped;
-3. along each branch, where the free width (twice the clearance) falls to at most 6.4 R (the
-   widest door `World.doors` knows): a short run is a *door* (a node at its narrowest
-   point, snapped onto the gap between two wall ends on vector maps, so the route layer finds
-   it as a door), a long run a *narrow passage* (nodes at its two mouths). Short is at most
-   8 R: through a door in a thin wall the width stays below 6.4 R for at most that long;
+3. *doors*, as key points of the skeleton: on a vector map the wall gaps `World.doors` takes
+   for doors (two wall points more than the footprint's diameter and at most 6.4 R apart)
+   where the free space opens out on both sides (`_wall_gaps`; the node at the gap's
+   middle); on a grid the skeleton cells of least clearance within 8 R, at most 6.4 R wide,
+   where the free space opens out on two sides (`door_cells`). Along each branch a stretch
+   longer than 8 R where the free width stays at most 6.4 R is a *narrow passage*: nodes at
+   its two mouths, R out in the open (or the branch's ends, if within 4 R);
 4. each branch simplified to straight edges whose footprint stays clear (`FreeSpace.clear`)
    and which stay within 2 R of the branch;
 5. each one-way lane a chain of nodes along its heading (directed edges), joined to the nodes
