@@ -184,5 +184,5 @@ def test_two_robots_meeting_in_a_door_do_not_deadlock(tmp_path):
 def test_bad_scenario_is_a_scenario_error(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\n")
-    with pytest.raises(ScenarioError, match="bad.yaml: graph: missing"):
+    with pytest.raises(ScenarioError, match="bad.yaml: map: missing"):  # graph is optional
         run_scenario(bad, out_dir=tmp_path / "out", progress=False)
