@@ -7,6 +7,7 @@ file, the key path inside it and what was wrong, e.g.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +18,7 @@ import yaml
 
 from rvspec.errors import short_repr
 from rvspec.nav.model.occupancy import OccupancyError, OccupancyMap, load_occupancy
+from rvspec.nav.model.route_graph import GraphFileError, GraphSpec
 from rvspec.nav.model.safe_yaml import YamlInputError, decode, load_yaml
 
 Point = tuple[float, float]
@@ -55,14 +57,6 @@ class MapSpec:
     locations: dict[str, Location]
     oneway: dict[str, OneWay]
     occupancy: OccupancyMap | None = None
-
-
-@dataclass(frozen=True)
-class GraphSpec:
-    """The connectivity graph: node positions and directed edges (two-way ones expanded)."""
-
-    nodes: dict[str, Point]
-    edges: tuple[tuple[str, str], ...]
 
 
 @dataclass(frozen=True)
@@ -321,8 +315,8 @@ def parse_scenario(
     top = r.mapping(
         data,
         "",
-        {"name", "map", "graph", "robots", "specs", "simulation"},
-        {"robot_defaults", "planner"},
+        {"name", "map", "robots", "specs", "simulation"},
+        {"graph", "robot_defaults", "planner"},
     )
     name = top["name"]
     if not isinstance(name, str) or not name:
@@ -330,9 +324,9 @@ def parse_scenario(
     if len(name) > 200:
         raise r.fail("name", f"a name of {len(name)} characters (at most 200)")
     map_spec = _parse_map(r, top["map"], base_dir)
-    graph = _parse_graph(r, top["graph"], map_spec)
     planner = _parse_planner(r, top.get("planner", {}))
     robots = _parse_robots(r, top["robots"], top.get("robot_defaults", {}), map_spec, planner)
+    graph = _parse_graph(r, top.get("graph"), map_spec, robots, planner, base_dir)
     traj, route, mission = _parse_specs(r, top["specs"], base_dir, check_files)
     for i, robot in enumerate(robots):
         if robot.mission not in mission.names:
@@ -468,7 +462,37 @@ def _parse_walls(r: _Reader, m: dict):
     return bounds, walls
 
 
-def _parse_graph(r: _Reader, value: Any, map_spec: MapSpec) -> GraphSpec:
+def _parse_graph(r: _Reader, value: Any, map_spec: MapSpec, robots=(), planner=None,
+                 base_dir: Path = Path(".")) -> GraphSpec:
+    """`graph`: nodes and edges typed in, `{geojson: path}` (a Route Server graph, with the
+    map's locations joined to it), or absent: made from the map (docs/graphs.md)."""
+    if value is None or isinstance(value, dict) and "geojson" in value:
+        from rvspec.nav.model import roadmap
+
+        radius = max((rb.radius for rb in robots), default=1.0)
+        margin = planner.safety_margin if planner is not None else 0.0
+        if value is None:
+            anchors = [(rb.start[0], rb.start[1], rb.radius + margin + planner.grid_resolution) for rb in robots]
+            anchors += [(*loc.center, loc.radius) for loc in map_spec.locations.values()]
+            graph = roadmap.generate_graph(map_spec, radius, margin, anchors=anchors)
+            if not graph.edges:
+                raise r.fail("map", "no graph: given none, and the free space has no room for a route "
+                             f"graph (nowhere farther than radius + planner.safety_margin = {radius + margin:g} "
+                             "from the obstacles)")
+        else:
+            from rvspec.nav.model.route_graph import read_geojson
+
+            g = r.mapping(value, "graph", {"geojson"})
+            f = g["geojson"]
+            if not isinstance(f, str) or not f:
+                raise r.fail("graph.geojson", f"expected a path, got {_show(f)}")
+            file = (base_dir / f) if not Path(f).is_absolute() else Path(f)
+            try:
+                graph = read_geojson(file)
+            except GraphFileError as exc:
+                raise ScenarioError(f"{r.file}: graph.geojson: {exc}") from None
+            graph = dataclasses.replace(graph, origin="geojson")
+        return roadmap.join_locations(graph, map_spec, roadmap.way_checker(map_spec, radius + margin))
     g = r.mapping(value, "graph", {"nodes"}, {"directed", "twoway"})
     nodes_raw = g["nodes"]
     if not isinstance(nodes_raw, dict) or not nodes_raw:
@@ -664,8 +688,13 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
     parts, _ = ndimage.label(free, structure=np.ones((3, 3)))
 
     def part_near(x: float, y: float, reach: float) -> set[int]:
-        near = (gx - x) ** 2 + (gy - y) ** 2 <= reach * reach
-        return set(np.unique(parts[near & free]).tolist())
+        # only the window of cells within reach (the same cells as over the whole grid: a
+        # graph of thousands of nodes costs thousands of windows, not of grids)
+        i0, i1 = np.searchsorted(ys, y - reach), np.searchsorted(ys, y + reach, side="right")
+        j0, j1 = np.searchsorted(xs, x - reach), np.searchsorted(xs, x + reach, side="right")
+        wx, wy = gx[i0:i1, j0:j1], gy[i0:i1, j0:j1]
+        near = (wx - x) ** 2 + (wy - y) ** 2 <= reach * reach
+        return set(np.unique(parts[i0:i1, j0:j1][near & free[i0:i1, j0:j1]]).tolist())
 
     loc_parts = {}
     for n, loc in map_spec.locations.items():
@@ -685,10 +714,15 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
         if not starts:
             raise r.fail(f"robots[{i}].start", f"({rb.start[0]}, {rb.start[1]}) is walled in: no graph "
                          "node can be reached from it (inside a solid obstacle or a closed room)")
+        # everything reachable from any of the starts: one search from them all (the union
+        # of their descendants, without a search per start)
         reachable = set(starts)
-        for n in starts:
-            if n in g:
-                reachable |= nx.descendants(g, n)
+        stack = [n for n in starts if n in g]
+        while stack:
+            for v in g.successors(stack.pop()):
+                if v not in reachable:
+                    reachable.add(v)
+                    stack.append(v)
         for n in map_spec.locations:
             if n in graph.nodes and n not in reachable:
                 raise r.fail(f"map.locations.{n}", f"unreachable for robots[{i}] ({rb.name}): no path "
@@ -756,7 +790,9 @@ def scale_lengths(data: dict, factor: float) -> dict:
                       for k, v in (m.get("locations") or {}).items()}
     for ow in (m.get("oneway") or {}).values():
         ow["polygons"] = [pts(p) for p in ow["polygons"]]
-    d["graph"]["nodes"] = {k: v if v == "location" else pts([v])[0] for k, v in d["graph"]["nodes"].items()}
+    graph = d.get("graph")
+    if isinstance(graph, dict) and "nodes" in graph:  # a GeoJSON or generated graph: the map's unit
+        graph["nodes"] = {k: v if v == "location" else pts([v])[0] for k, v in graph["nodes"].items()}
     length_keys = ("radius", "max_speed", "max_accel", "start_speed")
     for r in [*d["robots"], d.get("robot_defaults") or {}]:
         if "start" in r:
