@@ -39,6 +39,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from rvspec.check.mcap_records import check_mcap
 from rvspec.check.traces import split_pred_key
 from rvspec.errors import TraceError
 
@@ -80,15 +81,20 @@ def load_map(path: str) -> BagMap:
     """Read and validate a mapping file; errors carry the key path."""
     import yaml
 
+    from rvspec.nav.model.safe_yaml import YamlInputError, decode, load_yaml
+
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        raw = Path(path).read_bytes()
     except OSError as e:
         raise TraceError(f"cannot read the mapping file: {e.strerror}", path) from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(decode(raw))
+    except YamlInputError as e:
+        where = f"{e.path}: " if e.path else ""
+        raise TraceError(f"invalid YAML: {where}{e.message}", path, e.line, e.column) from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
-        raise TraceError(f"invalid YAML: {getattr(e, 'problem', e)}", path,
+        raise TraceError(f"invalid YAML: {getattr(e, 'problem', None) or e}", path,
                          mark.line + 1 if mark else None,
                          mark.column + 1 if mark else None) from None
     if not isinstance(data, dict) or not data:
@@ -230,11 +236,13 @@ def bag_steps(path: str, bag_map: BagMap, scenario: str | None = None
     p = Path(path)
     if not p.exists():
         raise TraceError("cannot read trace: No such file or directory", path)
+    for mcap in _mcap_files(p):
+        check_mcap(mcap, path if mcap == p else str(mcap))
     try:
         reader = AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
         reader.open()
     except Exception as e:  # noqa: BLE001 - rosbags raises many kinds for a bad file
-        raise TraceError(f"cannot read the bag: {e}", path) from None
+        raise TraceError(f"cannot read the bag: {_reason(e)}", path) from None
     try:
         present = {c.topic for c in reader.connections}
         for topic in sorted(bag_map.topics() - present):
@@ -243,7 +251,60 @@ def bag_steps(path: str, bag_map: BagMap, scenario: str | None = None
         connections = [c for c in reader.connections if c.topic in wanted]
         yield from _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path)
     finally:
-        reader.close()
+        try:
+            reader.close()
+        except Exception:  # noqa: BLE001, S110 - closing a damaged bag may fail too
+            pass
+
+
+def _mcap_files(p: Path) -> list[Path]:
+    """The MCAP files rosbags will read for ``p`` (a file, or a bag directory)."""
+    if p.is_dir():
+        return sorted(p.glob("*.mcap"))
+    return [p] if p.suffix.lower() == ".mcap" else []
+
+
+def _reason(e: BaseException) -> str:
+    """A reader's exception as a short message: what kind of damage, where if it says."""
+    import sqlite3
+
+    causes = [e]
+    while len(causes) < 8:
+        inner = causes[-1].__cause__ or causes[-1].__context__
+        if inner is None:
+            break
+        causes.append(inner)
+    def database(c):  # rosbags reads sqlite3 through apsw, or the standard library's module
+        return isinstance(c, sqlite3.Error) or type(c).__module__.split(".")[0] == "apsw"
+
+    root = next((c for c in causes if database(c)), e)
+    text = str(root) or type(root).__name__
+    if len(text) > 300:
+        text = text[:300] + "..."
+    if database(root):
+        return f"the sqlite3 database is damaged or not a database ({text})"
+    if isinstance(root, (MemoryError, OverflowError, RecursionError)):
+        return f"a length or count in the file is out of range ({type(root).__name__}: {text})"
+    if type(root).__name__ in ("ReaderError", "AnyReaderError", "DeserializationError"):
+        return text
+    return f"{type(root).__name__}: {text}"
+
+
+def _guarded(messages, path: str, counts: dict):
+    """``reader.messages()``, its errors located after the last message read."""
+    last = None
+    while True:
+        try:
+            item = next(messages)
+        except StopIteration:
+            return
+        except Exception as e:  # noqa: BLE001 - rosbags raises many kinds for a bad file
+            where = "before its first message" if last is None else (
+                f"after message {counts[last[0]]} of topic {last[0]} "
+                f"(log time {last[1] / 1e9:g} s)")
+            raise TraceError(f"cannot read the bag {where}: {_reason(e)}", path) from None
+        last = (item[0].topic, item[1])
+        yield item
 
 
 def _labelling(bag_map: BagMap, scenario_path: str):
@@ -291,7 +352,7 @@ def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path
     def ready():
         return needed <= values.keys() and (labeller is None or pose is not None)
 
-    for conn, t_ns, raw in reader.messages(connections=connections):
+    for conn, t_ns, raw in _guarded(reader.messages(connections=connections), path, counts):
         topic = conn.topic
         index = counts[topic] = counts.get(topic, 0) + 1
         if pending_time is not None and t_ns != pending_time and ready():
@@ -305,7 +366,7 @@ def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path
         try:
             msg = reader.deserialize(raw, conn.msgtype)
         except Exception as e:  # noqa: BLE001 - a corrupt message
-            raise bad(f"cannot decode the {conn.msgtype} message: {e}") from None
+            raise bad(f"cannot decode the {conn.msgtype} message: {_reason(e)}") from None
         for s in by_topic.get(topic, ()):
             try:
                 x = _field(msg, s.field)

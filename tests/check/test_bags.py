@@ -157,3 +157,121 @@ def test_cli_misuse(files):
     code, out = check(files / "spec.rv", "--trace", files / "bad.mcap", "--map",
                       files / "map.yaml")
     assert code == 2 and "bad.mcap: error: cannot read the bag" in out
+
+
+# ---------------------------------------------------------------- damaged bags
+
+
+def _mcap_file(files, n=6):
+    msgs, _ = scenario_messages(n=n)
+    k = len(list(files.glob("run*")))
+    bag = write_bag(files / f"run{k}", "mcap", msgs)
+    return next(bag.glob("*.mcap"))
+
+
+def _records(data):
+    """(opcode, offset, length) of the top-level records of an MCAP file."""
+    import struct
+
+    out, pos = [], 8
+    while pos < len(data) - 8:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        out.append((op, pos, length))
+        pos += 9 + length
+    return out
+
+
+def _damage(files, edit):
+    """Check a copy of a rosbags-written MCAP (no checksums) changed by ``edit``."""
+    import struct
+
+    path = _mcap_file(files)
+    data = bytearray(path.read_bytes())
+    edit(data, _records(data), struct)
+    path.write_bytes(bytes(data))
+    return path, check(files / "spec.rv", "--trace", path, "--map", files / "map.yaml")
+
+
+def _chunk(records):
+    return next((pos, length) for op, pos, length in records if op == 0x06)
+
+
+def _first_message(data, records):
+    """The file offset of the first message record in the first chunk (no compression)."""
+    import struct
+
+    pos, length = _chunk(records)
+    at, end = pos + 49, pos + 9 + length
+    while at < end:
+        op, n = struct.unpack_from("<BQ", data, at)
+        if op == 0x05:
+            return at
+        at += 9 + n
+    raise AssertionError("no message in the chunk")
+
+
+@pytest.mark.parametrize("edit, message", [
+    # a length field of 3 GB: refused before anything is read
+    (lambda d, r, s: s.pack_into("<Q", d, _chunk(r)[0] + 1, 3_000_000_000),
+     "a record (opcode 0x06) of 3000000000 bytes runs past the end of the file"),
+    (lambda d, r, s: s.pack_into("<Q", d, _chunk(r)[0] + 9 + 16, 3_000_000_000),
+     "a chunk of 3000000000 bytes uncompressed"),
+    (lambda d, r, s: s.pack_into("<Q", d, _chunk(r)[0] + 9 + 16, 2**64 - 1),
+     "a chunk of 18446744073709551615 bytes uncompressed"),
+    # a message's length inside the chunk
+    (lambda d, r, s: s.pack_into("<Q", d, _first_message(d, r) + 1, 2**63),
+     "runs past the end of its chunk"),
+    # the summary's chunk index pointing elsewhere
+    (lambda d, r, s: s.pack_into("<Q", d, next(p for o, p, _ in r if o == 0x08) + 9 + 16, 9),
+     "the summary indexes a chunk at byte offset 9, where there is none"),
+    (lambda d, r, s: d.__setitem__(slice(len(d) - 3, len(d)), b"\x00\x00\x00"),
+     "it does not end with the MCAP magic bytes (cut short?)"),
+])
+def test_damaged_mcap_is_a_located_error(files, edit, message):
+    import time
+    import tracemalloc
+
+    tracemalloc.start()
+    start = time.perf_counter()
+    path, (code, out) = _damage(files, edit)
+    seconds = time.perf_counter() - start
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert code == 2, out
+    assert out.startswith(f"{path}: error: damaged MCAP file: ") and message in out, out
+    assert "at byte offset" in out
+    assert seconds < 5 and peak < 64 * 2**20, (seconds, peak)
+
+
+def test_a_message_with_a_changed_channel_or_time_is_not_dropped(files):
+    """Without checksums a changed channel id or log time would drop the message from
+    rosbags' reading without a word: it is damage."""
+    path, (code, out) = _damage(files, lambda d, r, s: s.pack_into(
+        "<H", d, _first_message(d, r) + 9, 77))
+    assert code == 2 and "a message of channel 77, which is not defined before it" in out, out
+    path, (code, out) = _damage(files, lambda d, r, s: s.pack_into(
+        "<Q", d, _first_message(d, r) + 9 + 6, 10**18))
+    assert code == 2 and "a message logged at 1000000000000000000 ns, outside its chunk's " \
+        "time range [0, " in out, out
+
+
+def test_a_damaged_db3_is_a_located_error(files):
+    msgs, _ = scenario_messages()
+    bag = write_bag(files / "run", "sqlite3", msgs)
+    db3 = next(bag.glob("*.db3"))
+    data = bytearray(db3.read_bytes())
+    data[100:4096] = bytes(len(data[100:4096]))  # the sqlite header's page and schema
+    db3.write_bytes(bytes(data))
+    code, out = check(files / "spec.rv", "--trace", db3, "--map", files / "map.yaml")
+    assert code == 2 and out.startswith(f"{db3}: error: cannot read the bag") and \
+        "the sqlite3 database is damaged" in out, out
+
+
+def test_a_cut_ros1_bag_is_a_located_error(files):
+    msgs, _ = scenario_messages()
+    bag = write_bag(files / "run.bag", "ros1", msgs)
+    data = bag.read_bytes()
+    for cut in (len(data) // 2, len(data) - 10, 13):
+        bag.write_bytes(data[:cut])
+        code, out = check(files / "spec.rv", "--trace", bag, "--map", files / "map.yaml")
+        assert code == 2 and out.startswith(f"{bag}: error: cannot read the bag"), out

@@ -9,8 +9,11 @@ Per robot ``R`` and control step, at the simulated time:
 - ``/R/goal`` (std_msgs/msg/String): the location it heads for, when it changes.
 
 Written with rosbags' MCAP writer (ros2msg schemas, CDR messages), which Foxglove opens
-and ``rvspec check`` reads back (rvspec/check/bags.py), e.g. with this mapping and
-``--scenario`` to label the poses as the simulator did::
+and ``rvspec check`` reads back (rvspec/check/bags.py). rosbags leaves MCAP's checksum
+fields 0 ("none"); once it has closed the file, ``add_crcs`` fills in every chunk's CRC-32,
+the data section's (DataEnd) and the summary's (Footer), so that a reader that checks them
+(``rvspec check``, ``mcap``'s reader with ``validate_crcs``) finds any damaged byte. Read
+back, e.g., with this mapping and ``--scenario`` to label the poses as the simulator did::
 
     robot: G1
     namespace: /G1
@@ -21,8 +24,48 @@ from __future__ import annotations
 
 import math
 import shutil
+import struct
 import tempfile
+import zlib
 from pathlib import Path
+
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+def add_crcs(path: str | Path) -> None:
+    """Fill in the CRC-32 fields of an MCAP file written with them 0: each chunk's (over
+    its uncompressed records), the DataEnd record's (every byte before it) and the
+    Footer's (the summary section and the footer's fields before the CRC)."""
+    path = Path(path)
+    data = bytearray(path.read_bytes())
+    if data[:8] != _MAGIC or data[-8:] != _MAGIC:
+        raise ValueError(f"{path}: not an MCAP file")
+    footer = len(data) - 8 - 29
+    pos = 8
+    while pos < footer:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        body = pos + 9
+        if op == 0x06:  # chunk: times, uncompressed size, crc, compression, records
+            (n,) = struct.unpack_from("<I", data, body + 28)
+            compression = bytes(data[body + 32:body + 32 + n])
+            (size,) = struct.unpack_from("<Q", data, body + 32 + n)
+            records = bytes(data[body + 40 + n:body + 40 + n + size])
+            if compression == b"zstd":
+                try:
+                    from compression import zstd
+                except ImportError:
+                    from backports import zstd
+                records = zstd.decompress(records)
+            elif compression:
+                raise ValueError(f"{path}: chunk compression {compression!r}")
+            struct.pack_into("<I", data, body + 24, zlib.crc32(records))
+        elif op == 0x0F:  # data end
+            struct.pack_into("<I", data, body, zlib.crc32(data[:pos]))
+        pos = body + length
+    (summary_start,) = struct.unpack_from("<Q", data, footer + 9)
+    crc = zlib.crc32(data[summary_start or footer:footer + 25])
+    struct.pack_into("<I", data, footer + 25, crc)
+    path.write_bytes(data)
 
 
 class McapRecorder:
@@ -86,6 +129,7 @@ class McapRecorder:
         try:
             self.writer.close()
             (written,) = (self.tmp / "bag").glob("*.mcap")
+            add_crcs(written)
             shutil.move(str(written), self.path)
         finally:
             self.writer = None

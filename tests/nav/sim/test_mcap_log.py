@@ -140,3 +140,71 @@ def test_mcap_holds_ros2_messages(run):
     assert {summary.schemas[c.schema_id].encoding for c in summary.channels.values()} == {"ros2msg"}
     assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
     assert not [p for p in out.iterdir() if p.name.startswith(".mcap-")]
+
+
+def _top_records(data):
+    import struct
+
+    out, pos = [], 8
+    while pos < len(data) - 8:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        out.append((op, pos, length))
+        pos += 9 + length
+    return out
+
+
+def test_mcap_carries_crcs_that_mcap_validates(run):
+    """Every chunk's CRC, the data section's and the summary's are filled in, and mcap's
+    own reader, validating CRCs, reads every message."""
+    import struct
+    import zlib
+
+    from mcap.reader import make_reader
+
+    out, records = run
+    data = (out / "run.mcap").read_bytes()
+    top = _top_records(data)
+    chunks = [(pos, n) for op, pos, n in top if op == 0x06]
+    assert chunks
+    for pos, _ in chunks:
+        assert struct.unpack_from("<I", data, pos + 9 + 24)[0] != 0
+    (end_at,) = [pos for op, pos, _ in top if op == 0x0F]
+    assert struct.unpack_from("<I", data, end_at + 9)[0] == zlib.crc32(data[:end_at])
+    assert struct.unpack_from("<I", data, len(data) - 8 - 4)[0] != 0
+    with open(out / "run.mcap", "rb") as f:
+        count = sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages())
+    with open(out / "run.mcap", "rb") as f:  # the stream reader checks the data section's
+        from mcap.stream_reader import StreamReader
+
+        assert sum(1 for _ in StreamReader(f, validate_crcs=True).records) > count
+    assert count == sum(2 + len(r.verdicts) for r in records) - sum(
+        1 for i, r in enumerate(records) if r.goal is None or any(
+            q.robot == r.robot and q.goal == r.goal for q in records[:i]))
+
+
+@pytest.mark.parametrize("where, message", [
+    ("chunk", "damaged MCAP file: the chunk's checksum does not match: its data are not "
+              "those written"),
+    ("index", "damaged MCAP file: the data section's checksum does not match"),
+    ("summary", "damaged MCAP file: the summary's checksum does not match"),
+])
+def test_one_flipped_bit_is_damage(run, tmp_path, where, message):
+    out, _ = run
+    data = bytearray((out / "run.mcap").read_bytes())
+    top = _top_records(data)
+    if where == "chunk":
+        pos, n = next((pos, n) for op, pos, n in top if op == 0x06)
+        at = pos + 9 + n - 100  # inside the chunk's records, past its header
+    elif where == "index":
+        at = next(pos for op, pos, _ in top if op == 0x07) + 9 + 3
+    else:
+        at = next(pos for op, pos, _ in top if op == 0x0B) + 9 + 1  # the statistics
+    data[at] ^= 0x10
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    result = CliRunner().invoke(main, [
+        "check", str(ROOT / "specs" / "safety.rv"), "--trace", str(damaged),
+        "--map", str(robot_map(out, "G1")), "--scenario", str(SCENARIO)])
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith(f"{damaged}: error: {message}"), result.stderr
+    assert "at byte offset" in result.stderr
