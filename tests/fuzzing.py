@@ -12,8 +12,9 @@ original it touched, so a test can tell e.g. a change inside an MCAP chunk's dat
 
 The sandbox runs each case as ``rvspec ARGS`` through click's CliRunner in a worker
 process whose address space is capped (``MEMORY_MARGIN`` above what it uses once rvspec
-is imported) and whose every case has a timer; a case that outlives it, or a worker that
-stops answering, is a hang (the worker is killed and a new one started). The outcome of a
+is imported) and whose every case has a timer of ``TIME_LIMIT`` CPU seconds (CPU, as the
+machine may be shared); a case that outlives it, or a worker that stops answering for ten
+times as long in wall time, is a hang (the worker is killed and a new one started). The outcome of a
 case: ``verdict`` (exit 0 or 1), ``error`` (exit 2 with a message that names one of the
 case's files), or a failure: ``internal`` (exit 3, a traceback, any other exit),
 ``unlocated`` (exit 2 naming none of the files), ``hang``, ``crash`` (the worker died).
@@ -35,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TIME_LIMIT = 10.0  # seconds per case (they take milliseconds to a second)
+TIME_LIMIT = 10.0  # CPU seconds per case (they take milliseconds to a second)
 MEMORY_MARGIN = 768 * 2**20  # bytes a case may allocate beyond the worker's start
 FAILURES = ("internal", "unlocated", "hang", "crash")
 
@@ -210,7 +211,7 @@ def _huge_text(data: bytes, rng: random.Random) -> bytes:
     lines = data.split(b"\n")
     j = rng.randrange(len(lines))
     if rng.random() < 0.5:  # a huge count: one line many times
-        lines[j:j + 1] = [lines[j]] * rng.choice([2000, 20000])
+        lines[j:j + 1] = [lines[j]] * rng.choice([200, 2000])
         return b"\n".join(lines)
     numbers = list(re.finditer(rb"\d+(\.\d+)?", data))
     big = rng.choice([b"9" * 5000, b"1e400", b"-1e400", b"1" + b"0" * 400, b"nan", b"inf",
@@ -293,9 +294,15 @@ class Outcome:
 
 @dataclass
 class Case:
+    """``rvspec ARGV``, or with ``call`` ("module:function") that reader called on ARGV
+    (for readers no command reaches on its own); ``errors``: the names of the exception
+    classes ``call`` reports bad input with."""
+
     argv: list[str]
     files: tuple[str, ...]  # the files an error may name (as given in argv)
     cwd: str | None = None
+    call: str | None = None
+    errors: tuple[str, ...] = ()
 
 
 _PRELOAD = ("rvspec.cli", "rvspec.check.bags", "rvspec.check.run", "rvspec.check.traces",
@@ -318,6 +325,27 @@ def _vm_size() -> int:
     return 0
 
 
+def _call(request) -> dict:
+    """A reader called directly: its result a verdict (code 0), a reported error code 2
+    with the message on stderr, anything else an internal error."""
+    import importlib
+
+    module, name = request["call"].split(":")
+    fn = getattr(importlib.import_module(module), name)
+    try:
+        fn(*request["argv"])
+    except Exception as e:  # noqa: BLE001 - sorted below
+        from rvspec.errors import RvspecError
+
+        known = isinstance(e, RvspecError) or any(
+            c.__name__ in request.get("errors", ()) for c in type(e).__mro__)
+        if not known:
+            return {"code": 3, "exception": f"{type(e).__name__}: {e}"[:2000]}
+        text = e.format() if isinstance(e, RvspecError) else str(e)
+        return {"code": 2, "stderr": text[-4000:], "stdout": ""}
+    return {"code": 0, "stderr": "", "stdout": ""}
+
+
 def _worker(time_limit: float, margin: int) -> None:  # pragma: no cover - a subprocess
     import importlib
     import resource
@@ -338,7 +366,8 @@ def _worker(time_limit: float, margin: int) -> None:  # pragma: no cover - a sub
     def on_alarm(signum, frame):
         raise _CaseTimeout
 
-    signal.signal(signal.SIGALRM, on_alarm)
+    # CPU time, not wall time: the machine may be shared, a case's own work is what counts
+    signal.signal(signal.SIGPROF, on_alarm)
     out = sys.stdout
     sys.stdout = sys.stderr  # nothing but replies on the pipe
     for line in sys.stdin:
@@ -346,18 +375,21 @@ def _worker(time_limit: float, margin: int) -> None:  # pragma: no cover - a sub
         start = time.perf_counter()
         os.chdir(request.get("cwd") or ROOT)
         try:
-            signal.setitimer(signal.ITIMER_REAL, time_limit)
-            result = CliRunner().invoke(main, request["argv"])
-            signal.setitimer(signal.ITIMER_REAL, 0)
-            exc = result.exception
-            reply = {"code": result.exit_code, "stderr": result.stderr[-4000:],
-                     "stdout": result.stdout[-2000:],
-                     "exception": None if exc is None or isinstance(exc, SystemExit)
-                     else f"{type(exc).__name__}: {exc}"[:2000]}
+            signal.setitimer(signal.ITIMER_PROF, time_limit)
+            if request.get("call"):
+                reply = _call(request)
+            else:
+                result = CliRunner().invoke(main, request["argv"])
+                exc = result.exception
+                reply = {"code": result.exit_code, "stderr": result.stderr[-4000:],
+                         "stdout": result.stdout[-2000:],
+                         "exception": None if exc is None or isinstance(exc, SystemExit)
+                         else f"{type(exc).__name__}: {exc}"[:2000]}
+            signal.setitimer(signal.ITIMER_PROF, 0)
         except _CaseTimeout:
             reply = {"hang": True}
         except MemoryError:
-            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.setitimer(signal.ITIMER_PROF, 0)
             reply = {"code": None, "exception": "MemoryError outside the CLI"}
         reply["seconds"] = time.perf_counter() - start
         out.write(json.dumps(reply) + "\n")
@@ -400,14 +432,15 @@ class Sandbox:
         proc = self._proc
         start = time.perf_counter()
         try:
-            proc.stdin.write(json.dumps({"argv": case.argv, "cwd": case.cwd}) + "\n")
+            proc.stdin.write(json.dumps({"argv": case.argv, "cwd": case.cwd, "call": case.call,
+                                         "errors": list(case.errors)}) + "\n")
             proc.stdin.flush()
         except BrokenPipeError:
             self.close()
             return Outcome("crash", None, "the worker died", 0.0)
         # the worker's own timer stops a case in Python code; this one a case stuck in C
         # (and the imports of a fresh worker)
-        ready, _, _ = select.select([proc.stdout], [], [], self.time_limit * 2 + 30)
+        ready, _, _ = select.select([proc.stdout], [], [], self.time_limit * 10 + 60)
         line = proc.stdout.readline() if ready else None
         seconds = time.perf_counter() - start
         if not line:

@@ -41,7 +41,7 @@ from pathlib import Path
 
 from rvspec.check.mcap_records import check_mcap
 from rvspec.check.traces import split_pred_key
-from rvspec.errors import TraceError
+from rvspec.errors import TraceError, short_repr
 
 BAG_SUFFIXES = (".mcap", ".db3", ".bag")
 CONVERSIONS = ("bool", "number", "deg", "norm", "yaw_deg", "compass_deg")
@@ -246,8 +246,10 @@ def bag_steps(path: str, bag_map: BagMap, scenario: str | None = None
     try:
         present = {c.topic for c in reader.connections}
         for topic in sorted(bag_map.topics() - present):
-            known = ", ".join(sorted(present)) or "none"
-            raise TraceError(f"the bag has no topic {topic} (it has: {known})", path)
+            known = ", ".join(short_repr(t)[1:-1] for t in sorted(present)[:40]) or "none"
+            more = f" and {len(present) - 40} more" if len(present) > 40 else ""
+            raise TraceError(f"the bag has no topic {short_repr(topic)[1:-1]} (it has: "
+                             f"{known}{more})", path)
         connections = [c for c in reader.connections if c.topic in wanted]
         yield from _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path)
     finally:

@@ -1,4 +1,4 @@
-"""A seeded fuzz of the inputs a user hands rvspec (issue 13): traces in all four formats,
+"""A seeded fuzz of the inputs a user hands rvspec: traces in all four formats,
 routes and scenario files, mutated from valid ones or generated as garbage.
 
 For every input: the result is a verdict or a located error (exit 0/1 or 2), never another
@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from fuzzing import garbage, mutate_edit
 
 from rvspec.check.run import run_check
 from rvspec.check.traces import Schema, parse_route, read_trace
@@ -39,41 +40,8 @@ UNTIMED_SPEC = ("property A = never (p and at(c))\n"
 FILE_LEVEL = ("the trace has no steps", "the CSV trace is empty", "cannot read trace")
 TIME_LIMIT = 5.0  # seconds per input (they take milliseconds)
 
-INTERESTING = [b'"', b"(", b")", b",", b";", b"@", b"[", b"]", b"{", b"}", b"\n", b"\\", b"#",
-               b" ", b"\t", b"\r", b"0", b"7", b"-", b".", b"e", b"x", b"p", b"\xff", b"\xc3",
-               b"\x00", "\u0410".encode(), "\u00e9".encode(), b"true", b"null", b"NaN",
-               b"1e400", b"9" * 5000, b"[" * 3000, b"visit", b"lnik"]
-
-
-def _mutate(data: bytes, rng: random.Random) -> bytes:
-    """One to three random edits: insert, delete, replace, duplicate or drop a line,
-    truncate."""
-    for _ in range(rng.randint(1, 3)):
-        op = rng.randrange(6)
-        i = rng.randrange(len(data) + 1)
-        if op == 0:
-            data = data[:i] + rng.choice(INTERESTING) + data[i:]
-        elif op == 1 and data:
-            data = data[:i] + data[i + rng.randint(1, 4):]
-        elif op == 2 and data:
-            data = data[:i] + rng.choice(INTERESTING) + data[i + 1:]
-        elif op == 3:
-            lines = data.split(b"\n")
-            j = rng.randrange(len(lines))
-            lines.insert(j, lines[j])
-            data = b"\n".join(lines)
-        elif op == 4:
-            lines = data.split(b"\n")
-            del lines[rng.randrange(len(lines))]
-            data = b"\n".join(lines)
-        else:
-            data = data[:i]
-    return data
-
-
-def _garbage(rng: random.Random) -> bytes:
-    return b"".join(rng.choice(INTERESTING) if rng.random() < 0.5 else
-                    bytes([rng.randrange(256)]) for _ in range(rng.randint(0, 80)))
+# the mutations are tests/fuzzing.py's (test_fuzz_formats runs them on every format)
+_mutate, _garbage = mutate_edit, garbage
 
 
 # ---------------------------------------------------------------- valid traces
