@@ -91,6 +91,34 @@ def main(ctx, debug):
     ctx.obj = {"debug": debug}
 
 
+def _tls_options(command):
+    """--tls-ca-file, --tls-cert, --tls-key: TLS to a Dask --scheduler."""
+    for name, what in (("--tls-key", "this client's private key"),
+                       ("--tls-cert", "this client's certificate"),
+                       ("--tls-ca-file", "the CA that signed the cluster's certificates")):
+        command = click.option(name, metavar="FILE", type=click.Path(exists=True,
+                               dir_okay=False), help=f"With --scheduler: TLS, {what} (PEM); "
+                               "give all three.")(command)
+    return command
+
+
+def _tls(scheduler, executor, ca_file, cert, key):
+    """The TLS files for a Dask scheduler, all three or none."""
+    given = {"--tls-ca-file": ca_file, "--tls-cert": cert, "--tls-key": key}
+    if not any(given.values()):
+        return None
+    missing = [k for k, v in given.items() if not v]
+    if missing:
+        raise click.BadParameter(f"TLS needs all three files: give {' and '.join(missing)} "
+                                 "too", param_hint=missing[0])
+    if not scheduler or executor != "dask":
+        raise click.BadParameter("TLS files are for connecting to a --scheduler with "
+                                 "--executor dask", param_hint="--tls-ca-file")
+    from rvspec.sweep.parallel import TlsFiles
+
+    return TlsFiles(ca_file, cert, key)
+
+
 def module_name(spec_path: str) -> str:
     stem = re.sub(r"\W", "_", Path(spec_path).stem)
     if not stem or stem[0].isdigit():
@@ -156,9 +184,11 @@ def _refuse_shared_targets(specs, out: Path) -> None:
 @click.option("--executor", type=click.Choice(["process", "dask"]), default="process",
               show_default=True, help="With --jobs: a local process pool, or a Dask cluster.")
 @click.option("--scheduler", metavar="ADDRESS", help="With --executor dask: the scheduler "
-              "to connect to (default: a local cluster).")
+              "to connect to (default: a local cluster). It runs the code rvspec sends: "
+              "see docs/security.md.")
+@_tls_options
 def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
-          map_path, scenario_path, jobs, executor, scheduler):
+          map_path, scenario_path, jobs, executor, scheduler, tls_ca_file, tls_cert, tls_key):
     """Check a trace or a route against the properties and missions of SPEC."""
     from rvspec.check.cache import load_spec_cached as load_spec
     from rvspec.check.run import run_check
@@ -170,6 +200,7 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
     if jobs > 1 and (route is not None or goals or map_path or scenario_path):
         raise TraceError("--jobs slices a trace file: not with --route, --goals, --map "
                          "or --scenario")
+    tls = _tls(scheduler, executor, tls_ca_file, tls_cert, tls_key)
     if jobs > 1:
         from rvspec.check.slicing import check_sliced
         from rvspec.sweep.parallel import ExecutorError
@@ -179,7 +210,7 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
 
         try:
             report = check_sliced(spec, trace_path, input_format, properties, jobs, executor,
-                                  scheduler, fallback)
+                                  scheduler, fallback, tls)
         except ExecutorError as e:
             _fail(e)
         _print_report(report, goals, out_format)
@@ -317,14 +348,16 @@ def simulate(scenario, duration, out_dir, quiet, mcap_path):
 @click.option("--executor", type=click.Choice(["process", "dask"]), default="process",
               show_default=True, help="A local process pool, or a Dask cluster.")
 @click.option("--scheduler", metavar="ADDRESS",
-              help="Dask scheduler to connect to (default with --executor dask: a local cluster).")
+              help="Dask scheduler to connect to (default with --executor dask: a local "
+              "cluster). It runs the code rvspec sends: see docs/security.md.")
+@_tls_options
 @click.option("--timeout", type=float, help="Seconds a run may take before it is stopped "
               "and recorded as timed out.")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Directory for the runs, runs.csv and summary.png.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sweep(scenario, seeds, sets, duration, workers, executor, scheduler, timeout, out_dir,
-          quiet):
+          quiet, tls_ca_file, tls_cert, tls_key):
     """Run SCENARIO over seeds and parameter values; one directory per run, runs.csv, summary.png.
 
     Runs already complete in --out (same scenario, overrides and duration) are skipped. Exit
@@ -339,6 +372,7 @@ def sweep(scenario, seeds, sets, duration, workers, executor, scheduler, timeout
         raise click.BadParameter("must be at least 1", param_hint="--workers")
     if scheduler and executor != "dask":
         raise click.BadParameter("needs --executor dask", param_hint="--scheduler")
+    tls = _tls(scheduler, executor, tls_ca_file, tls_cert, tls_key)
     try:
         runs = sw.plan_runs(scenario, sw.parse_seeds(seeds) if seeds else None,
                             [sw.parse_set(s) for s in sets], duration, out_dir, timeout)
@@ -360,7 +394,7 @@ def sweep(scenario, seeds, sets, duration, workers, executor, scheduler, timeout
             if result.status != "ok":
                 click.echo(f"\n{result.run.run_id}: {result.status}: {result.error}", err=True)
         try:
-            fresh = sw.run_all(todo, executor, workers, scheduler, advance)
+            fresh = sw.run_all(todo, executor, workers, scheduler, advance, tls)
         except sw.SweepError as e:
             _fail(e)
     by_id = {**done, **{r.run.run_id: r for r in fresh}}

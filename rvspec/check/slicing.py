@@ -347,7 +347,7 @@ def check_slice(task: SliceTask):
 
 def check_sliced(spec_path: str, trace_path: str, input_format: str | None,
                  properties: tuple[str, ...], jobs: int, executor: str = "process",
-                 scheduler: str | None = None, on_fallback=None):
+                 scheduler: str | None = None, on_fallback=None, tls=None):
     """The report of ``rvspec check`` computed in ``jobs`` slices; equal to the unsliced one.
     Falls back to the unsliced check (calling ``on_fallback(reason)``) when the trace holds
     an event that cannot be sliced."""
@@ -362,7 +362,7 @@ def check_sliced(spec_path: str, trace_path: str, input_format: str | None,
     tasks = [SliceTask(spec_path, tuple(properties), trace_path, input_format, k, jobs)
              for k in range(jobs)]
     results = [None] * jobs
-    for k, result in run_tasks(check_slice, tasks, executor, jobs, scheduler):
+    for k, result in run_tasks(check_slice, tasks, executor, jobs, scheduler, tls):
         results[k] = result
     errors = [r for r in results if r[0] == "error"]
     if errors:

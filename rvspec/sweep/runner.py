@@ -332,14 +332,15 @@ def completed(run: Run) -> RunResult | None:
 
 def run_all(runs: list[Run], executor: str = "process", workers: int | None = None,
             scheduler: str | None = None,
-            on_result: Callable[[RunResult], None] = lambda r: None) -> list[RunResult]:
+            on_result: Callable[[RunResult], None] = lambda r: None,
+            tls=None) -> list[RunResult]:
     """Execute runs on a process pool or a Dask cluster (`rvspec.sweep.parallel`); results in the
     order of ``runs``, ``on_result`` called as each completes."""
     from rvspec.sweep.parallel import ExecutorError, run_tasks
 
     results: list[RunResult | None] = [None] * len(runs)
     try:
-        for i, result in run_tasks(execute_run, runs, executor, workers, scheduler):
+        for i, result in run_tasks(execute_run, runs, executor, workers, scheduler, tls):
             results[i] = result
             on_result(result)
     except ExecutorError as e:
