@@ -303,6 +303,7 @@ class Case:
     cwd: str | None = None
     call: str | None = None
     errors: tuple[str, ...] = ()
+    dirs: tuple[str, ...] = ()  # an error may also name any file in these (one the input names)
 
 
 _PRELOAD = ("rvspec.cli", "rvspec.check.bags", "rvspec.check.run", "rvspec.check.traces",
@@ -342,7 +343,7 @@ def _call(request) -> dict:
         if not known:
             return {"code": 3, "exception": f"{type(e).__name__}: {e}"[:2000]}
         text = e.format() if isinstance(e, RvspecError) else str(e)
-        return {"code": 2, "stderr": text[-4000:], "stdout": ""}
+        return {"code": 2, "stderr": text[:65536], "stdout": ""}
     return {"code": 0, "stderr": "", "stdout": ""}
 
 
@@ -381,7 +382,7 @@ def _worker(time_limit: float, margin: int) -> None:  # pragma: no cover - a sub
             else:
                 result = CliRunner().invoke(main, request["argv"])
                 exc = result.exception
-                reply = {"code": result.exit_code, "stderr": result.stderr[-4000:],
+                reply = {"code": result.exit_code, "stderr": result.stderr[:65536],
                          "stdout": result.stdout[-2000:],
                          "exception": None if exc is None or isinstance(exc, SystemExit)
                          else f"{type(exc).__name__}: {exc}"[:2000]}
@@ -466,6 +467,8 @@ def classify(case: Case, reply: dict) -> Outcome:
     last = stderr.strip().splitlines()[-1:] or [""]
     error = next((ln for ln in stderr.splitlines() if ": error:" in ln or ln.startswith(
         case.files)), last[0])
-    if not error.startswith(tuple(f"{f}:" for f in case.files)):
+    named = error.startswith(tuple(f"{f}:" for f in case.files)) or any(
+        error.startswith(f"{d}/") and ": " in error[len(d):] for d in case.dirs)
+    if not named:
         return Outcome("unlocated", code, first, seconds)
     return Outcome("error", code, error, seconds)

@@ -309,8 +309,11 @@ def _run(s: Seed, data: bytes, case_dir: Path, sandbox: fuzzing.Sandbox) -> fuzz
     target = case_dir / s.path.relative_to(root)
     target.write_bytes(data)
     argv = s.argv(target)
-    return sandbox.run(fuzzing.Case(argv, (str(target), str(target.parent), *s.files),
-                                    call=s.call, errors=s.errors))
+    try:
+        return sandbox.run(fuzzing.Case(argv, (str(target), str(target.parent), *s.files),
+                                        call=s.call, errors=s.errors, dirs=(str(case_dir),)))
+    finally:  # the next case, maybe of another seed in this directory, sees it whole
+        shutil.copyfile(s.path, target)
 
 
 def _enabled(name: str) -> Format:
