@@ -30,6 +30,12 @@ pose topic in their namespaces ``/<name>/``, are labelled by the simulator's
 ``dangerously_close``; entries of the mapping replace those labels.
 
 Errors name the mapping file and key path, or the bag, topic and message.
+A damaged bag is an error, never an internal one: an MCAP file's records are checked
+before rosbags reads it (rvspec/check/mcap_records.py: lengths against the file, chunk,
+data and summary CRC-32s where the file has them), and every error rosbags, apsw or
+sqlite3 raise is reported with the bag and the last topic and message read, or the byte
+offset. sqlite3 and ROS 1 bags carry no checksums: damage that leaves them well-formed
+is read as the values it spells (docs/security.md).
 """
 
 from __future__ import annotations

@@ -145,9 +145,11 @@ def _ros2_seeds(kind: str, suffix: str) -> Callable[[Path], list[Seed]]:
         bag = write_bag(d / f"{kind}-bag", kind, _bag_messages())
         argv = _bag_argv(d)
         (storage,) = bag.glob(f"*.{suffix}")
-        # the storage file on its own, and inside its bag directory (metadata.yaml beside it)
+        # the storage file on its own, inside its bag directory, and the directory's
+        # metadata.yaml
         return [Seed(storage, argv, binary=True),
-                Seed(storage, lambda p: argv(p.parent), binary=True)]
+                Seed(storage, lambda p: argv(p.parent), binary=True),
+                Seed(bag / "metadata.yaml", lambda p: argv(p.parent))]
     return seeds
 
 
