@@ -380,6 +380,9 @@ JSON_DECODER, pred_values, BadValue = _DECODER, _pred_values, _BadValue
 _LONG_DIGITS = re.compile(rf"\d{{{MAX_INT_DIGITS + 1},}}")
 
 
+_FLOAT_MAX = sys.float_info.max
+
+
 def _jsonl(lines, name: str, schema: Schema, unread: UnreadKeys):
     preds = schema.predicates
     known = schema.booleans | schema.numbers | {"time"}
@@ -443,6 +446,11 @@ def _jsonl(lines, name: str, schema: Schema, unread: UnreadKeys):
                                      line_text=line) from None
                 state.setdefault(key, set()).update(values)
             else:
+                if value.__class__ is int and not -_FLOAT_MAX <= value <= _FLOAT_MAX:
+                    # a monitor computes with floats: 10**400 would overflow there
+                    raise TraceError(f"{_short(key)}: {_short(value)} is too large for a "
+                                     "number (at most about 1.8e308)", name, lineno,
+                                     _col(line, key), line_text=line)
                 state[key] = value
                 if key not in known and key not in seen:
                     unread.see(key, lineno, _col(line, key))

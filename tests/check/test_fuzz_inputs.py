@@ -262,3 +262,21 @@ def test_fuzz_scenarios(tmp_path):
 @pytest.mark.deep
 def test_fuzz_scenarios_deep(tmp_path):
     _fuzz_scenarios(seed=5, cases=1000, tmp_path=tmp_path)
+
+
+@pytest.mark.parametrize("exact", [(), ("--exact",)])
+def test_an_integer_too_large_for_a_float_is_located(tmp_path, exact):
+    """Found by test_fuzz_formats' deep profile: a JSON time of 10**400 reached the
+    monitor, whose float arithmetic overflowed (an internal error)."""
+    from click.testing import CliRunner
+
+    from rvspec.cli import main
+
+    spec, trace = tmp_path / "s.rv", tmp_path / "t.jsonl"
+    spec.write_text("property C = once[0s:2s] q or not p\n")
+    trace.write_text('{"time": 1, "p": true, "q": true}\n'
+                     '{"time": 1' + "0" * 400 + ', "p": true, "q": false}\n')
+    r = CliRunner().invoke(main, ["check", str(spec), "--trace", str(trace), *exact])
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith(f"{trace}:2:2: error: 'time': 1000"), r.stderr
+    assert "is too large for a number" in r.stderr
