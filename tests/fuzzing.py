@@ -360,9 +360,9 @@ def _worker(time_limit: float, margin: int) -> None:  # pragma: no cover - a sub
             pass
     from rvspec.cli import main
 
+    base = _vm_size()
     if margin:
-        limit = _vm_size() + margin
-        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+        resource.setrlimit(resource.RLIMIT_AS, (base + margin, base + margin))
 
     def on_alarm(signum, frame):
         raise _CaseTimeout
@@ -393,6 +393,7 @@ def _worker(time_limit: float, margin: int) -> None:  # pragma: no cover - a sub
             signal.setitimer(signal.ITIMER_PROF, 0)
             reply = {"code": None, "exception": "MemoryError outside the CLI"}
         reply["seconds"] = time.perf_counter() - start
+        reply["grown"] = _vm_size() - base  # what earlier cases left behind (caches, modules)
         out.write(json.dumps(reply) + "\n")
         out.flush()
 
@@ -428,6 +429,20 @@ class Sandbox:
             self._proc = None
 
     def run(self, case: Case) -> Outcome:
+        """The outcome of ``case``. A worker that has grown by half its margin (modules
+        of compiled specs, library caches: cases run one after the other in it) is
+        replaced, and a case that ran out of memory in a grown worker is run again in a
+        fresh one, so that each case has the whole margin to itself."""
+        fresh = self._proc is None
+        outcome, grown = self._run(case)
+        if grown > self.memory_margin // 2:
+            self.close()
+        if outcome.kind == "internal" and "MemoryError" in outcome.message and not fresh:
+            self.close()
+            outcome, _ = self._run(case)
+        return outcome
+
+    def _run(self, case: Case) -> tuple[Outcome, int]:
         if self._proc is None:
             self._start()
         proc = self._proc
@@ -438,7 +453,7 @@ class Sandbox:
             proc.stdin.flush()
         except BrokenPipeError:
             self.close()
-            return Outcome("crash", None, "the worker died", 0.0)
+            return Outcome("crash", None, "the worker died", 0.0), 0
         # the worker's own timer stops a case in Python code; this one a case stuck in C
         # (and the imports of a fresh worker)
         ready, _, _ = select.select([proc.stdout], [], [], self.time_limit * 10 + 60)
@@ -447,12 +462,12 @@ class Sandbox:
         if not line:
             self.close()
             kind = "hang" if not ready else "crash"
-            return Outcome(kind, None, f"no answer after {seconds:.1f} s", seconds)
+            return Outcome(kind, None, f"no answer after {seconds:.1f} s", seconds), 0
         reply = json.loads(line)
         if reply.get("hang"):
             self.close()  # the case was interrupted anywhere: start afresh
-            return Outcome("hang", None, f"over {self.time_limit} s", reply["seconds"])
-        return classify(case, reply)
+            return Outcome("hang", None, f"over {self.time_limit} s", reply["seconds"]), 0
+        return classify(case, reply), reply.get("grown", 0)
 
 
 def classify(case: Case, reply: dict) -> Outcome:
