@@ -275,3 +275,42 @@ def test_a_cut_ros1_bag_is_a_located_error(files):
         bag.write_bytes(data[:cut])
         code, out = check(files / "spec.rv", "--trace", bag, "--map", files / "map.yaml")
         assert code == 2 and out.startswith(f"{bag}: error: cannot read the bag"), out
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_mcap_of_the_mcap_library_is_read(files, compression):
+    """An MCAP file of another writer (the mcap library's: compressed chunks, message
+    indexes, summary offsets, chunk and data-section CRCs) passes the checks and gives
+    the verdicts of the same messages written by rosbags; one flipped byte in a chunk
+    is damage."""
+    from mcap.writer import CompressionType, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    msgs, expected = scenario_messages()
+    path = files / f"other-{compression}.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=2000, compression=CompressionType[compression.upper()],
+                   enable_data_crcs=True)
+        w.start(profile="ros2", library="test")
+        channels = {}
+        for topic, msgtype, t_ns, make in msgs:
+            if topic not in channels:
+                schema = w.register_schema(msgtype, "ros2msg",
+                                           ts.generate_msgdef(msgtype)[0].encode())
+                channels[topic] = w.register_channel(topic, "cdr", schema)
+            w.add_message(channels[topic], t_ns, ts.serialize_cdr(make(ts, False), msgtype),
+                          t_ns)
+        w.finish()
+    code, out = check(files / "spec.rv", "--trace", path, "--map", files / "map.yaml")
+    report = json.loads(out)
+    steps, want = expected_report(expected)
+    assert report["steps"] == steps
+    assert {p["property"]: (p["holds"], p.get("step"), p.get("time"))
+            for p in report["properties"]} == want
+    data = bytearray(path.read_bytes())
+    chunk = next(pos for op, pos, _ in _records(data) if op == 0x06)
+    data[chunk + 200] ^= 0x01
+    path.write_bytes(bytes(data))
+    code, out = check(files / "spec.rv", "--trace", path, "--map", files / "map.yaml")
+    assert code == 2 and f"{path}: error: damaged MCAP file: " in out, out
