@@ -347,6 +347,26 @@ def _call(request) -> dict:
     return {"code": 0, "stderr": "", "stdout": ""}
 
 
+def _warm_up(main) -> None:
+    """Check a small JSON Lines and CSV trace by the columnar fast path once, so that the
+    address space pyarrow's memory pool reserves is part of the worker's start, not of
+    the first case's growth."""
+    import tempfile
+
+    from click.testing import CliRunner
+
+    with tempfile.TemporaryDirectory() as d:
+        spec, jsonl, csv = (os.path.join(d, n) for n in ("s.rv", "t.jsonl", "t.csv"))
+        with open(spec, "w") as f:
+            f.write("property A = historically (x < 2)\n")
+        with open(jsonl, "w") as f:
+            f.write('{"x": 1}\n' * 100)
+        with open(csv, "w") as f:
+            f.write("x\n" + "1\n" * 100)
+        for trace in (jsonl, csv):
+            CliRunner().invoke(main, ["check", spec, "--trace", trace])
+
+
 def _worker(time_limit: float, margin: int) -> None:  # pragma: no cover - a subprocess
     import importlib
     import resource
@@ -360,6 +380,7 @@ def _worker(time_limit: float, margin: int) -> None:  # pragma: no cover - a sub
             pass
     from rvspec.cli import main
 
+    _warm_up(main)
     base = _vm_size()
     if margin:
         resource.setrlimit(resource.RLIMIT_AS, (base + margin, base + margin))
