@@ -44,13 +44,15 @@ def analyse(text: str, path: str = "<spec>") -> ir.Spec:
     return optimize(resolve(build(text, path), text))
 
 
-def compile_source(text: str, path: str = "<spec>", select=None) -> str:
+def compile_source(text: str, path: str = "<spec>", select=None, robustness: bool = False) -> str:
     """Spec text -> the source of its standalone monitor module; ``select``
-    names the properties and missions to keep (default: all)."""
+    names the properties and missions to keep (default: all); ``robustness``
+    adds the properties' robustness (``Monitor.robustness``, ``batch_robustness``)."""
     spec = analyse(text, path)
     if select:
         spec = _select(spec, tuple(select))
-    return ModuleGenerator(spec, text, components=_components(spec, text)).generate()
+    return ModuleGenerator(spec, text, components=_components(spec, text),
+                           robustness=robustness).generate()
 
 
 def _select(spec: ir.Spec, names: tuple[str, ...]) -> ir.Spec:
@@ -86,8 +88,8 @@ def _components(spec: ir.Spec, text: str):
     return mission_components(spec, text)
 
 
-def compile_file(path: str | Path, select=None) -> str:
-    return compile_source(read_spec_text(path), str(path), select)
+def compile_file(path: str | Path, select=None, robustness: bool = False) -> str:
+    return compile_source(read_spec_text(path), str(path), select, robustness)
 
 
 def load_source(module_source: str, name: str | None = None) -> types.ModuleType:
@@ -100,11 +102,11 @@ def load_source(module_source: str, name: str | None = None) -> types.ModuleType
     return module
 
 
-def load_spec_text(text: str, path: str = "<spec>") -> types.ModuleType:
-    return load_source(compile_source(text, path))
+def load_spec_text(text: str, path: str = "<spec>", robustness: bool = False) -> types.ModuleType:
+    return load_source(compile_source(text, path, robustness=robustness))
 
 
-def load_spec(path: str | Path, select=None) -> types.ModuleType:
+def load_spec(path: str | Path, select=None, robustness: bool = False) -> types.ModuleType:
     """Compile a spec file (or the ``select``ed properties and missions of it)
-    and import its generated monitor module."""
-    return load_source(compile_file(path, select))
+    and import its generated monitor module (with robustness, if asked)."""
+    return load_source(compile_file(path, select, robustness))

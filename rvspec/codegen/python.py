@@ -24,6 +24,7 @@ from rvspec.codegen.first_order import (
     slot_in_bits,
     witness_tree,
 )
+from rvspec.codegen import robustness as _robustness
 from rvspec.codegen.runtime import runtime_source
 from rvspec.codegen.writer import CodeWriter, comment_text
 from rvspec.codegen.writer import float_literal as _float_literal
@@ -64,8 +65,11 @@ class ModuleGenerator:
     code) and ``emit_methods(w)`` (extra ``Monitor`` methods).
     """
 
-    def __init__(self, spec: ir.Spec, source_text: str | None = None, components=()):
+    def __init__(self, spec: ir.Spec, source_text: str | None = None, components=(),
+                 robustness: bool = False):
         self.spec = spec
+        # with robustness, each step also computes the properties' robustness (codegen/robustness.py)
+        self.robust = robustness
         self.source_text = source_text
         self.components = list(components)
         self.w = CodeWriter()
@@ -84,6 +88,9 @@ class ModuleGenerator:
         self.windows: set[str] = set()
         for k, node in enumerate(self.dag.nodes):
             self._plan_state(k, node)
+        if robustness:
+            _robustness.refuse_unsupported(self)
+            _robustness.plan_slots(self)
         for c in self.components:
             self.slots.extend(c.slots())
 
@@ -355,7 +362,8 @@ class ModuleGenerator:
             self._step_method()
             w.line()
             self._batch_methods()
-            if not self.planner.scopes and not self.components:
+            _robustness.emit_methods(self)
+            if not self.planner.scopes and not self.components and not self.robust:
                 w.line()
                 self._columns_method()
             for c in self.components:
@@ -371,6 +379,8 @@ class ModuleGenerator:
             w.line("n = self._n")
             self.slots_in_locals = False
             results = self._step_body()
+            if self.robust:
+                _robustness.emit_store(self, self.rresults)
             w.line("self._n = n + 1")
             items = ", ".join(f"{name!r}: {expr}" for name, expr in results.items())
             w.line(f"return {{{items}}}")
@@ -420,6 +430,8 @@ class ModuleGenerator:
                 with w.indent():
                     self.slots_in_locals = True
                     results = self._step_body()
+                    if self.robust:
+                        _robustness.emit_store(self, self.rresults)
                     self.slots_in_locals = False
                     for name, f in firsts.items():
                         w.line(f"if not {results[name]} and {f} < 0:")
@@ -511,6 +523,8 @@ class ModuleGenerator:
         local_of = {f: self._v(f) for c in self.components for f in c.formulas()}
         for c in self.components:
             results.update(c.emit_step(w, local_of))
+        if self.robust:
+            self.rresults = _robustness.emit_step(self)
         return results
 
     def _spec_comment(self, node, last_line):

@@ -1401,6 +1401,132 @@ def _c_since_window(a, b, clock, lo, hi, history):
     return out[None, :]
 
 
+
+# ---- robustness (modules compiled with robustness=True): signed distances to a verdict change
+
+_INF = _math.inf
+_NINF = -_math.inf
+
+
+class _RWindow:
+    """The robustness of ``a since[lo:hi] b`` (once: ``a`` +inf) over a bounded window or one
+    with ``lo`` > 0: the candidates (clock, value) still able to count, oldest first, where a
+    value is min(rho_b at the candidate, rho_a at every step after it). Dropped: a candidate
+    too old (beyond ``hi``), one at -inf, and an eligible one (at least ``lo`` old) whose
+    value a younger eligible one reaches: the younger stays eligible at least as long (an
+    older one expires first) and every later step caps both values alike. With no upper
+    bound an eligible candidate never expires, so one eligible candidate (the greatest) is
+    kept. The candidates are tuples: a copy shares them."""
+
+    __slots__ = ("lo", "hi", "cands")
+
+    def __init__(self, lo, hi):
+        self.lo = lo
+        self.hi = hi
+        self.cands = ()
+
+    def update(self, c, a, b):
+        lo, hi = self.lo, self.hi
+        cands = []
+        if a > _NINF:
+            for cj, v in self.cands:
+                if hi is None or c - cj <= hi:
+                    cands.append((cj, v if v < a else a))
+        if b > _NINF:
+            cands.append((c, b))
+        kept = []
+        best = _NINF
+        for e in cands:
+            if c - e[0] >= lo:  # eligible ones come first: the clock increases
+                v = e[1]
+                if v > best:
+                    best = v
+                while kept and kept[-1][1] <= v:
+                    kept.pop()
+                if hi is None and kept:
+                    continue
+            kept.append(e)
+        self.cands = tuple(kept)
+        return best
+
+    def copy(self):
+        w = _RWindow(self.lo, self.hi)
+        w.cands = self.cands
+        return w
+
+
+def _monitor_robustness(values, properties, missions, name):
+    """Property ``name``'s robustness at the last step, from the monitor's tuple of values."""
+    if name in properties:
+        if values is None:
+            raise MonitorInputError(f"no robustness of '{name}' yet: the monitor has seen no step")
+        return values[properties.index(name)]
+    if name in missions:
+        raise MonitorInputError(f"'{name}' is a mission: missions have no robustness")
+    raise MonitorInputError(f"no property named {name!r} (the spec has: "
+                            f"{', '.join(properties) or 'none'})")
+
+
+def _no_robustness():
+    return MonitorInputError("this module was compiled without robustness: compile the spec "
+                             "with robustness=True (rvspec compile --robustness)")
+
+
+def _rb_bool(v, shape):
+    """A Boolean batch value as robustness: +inf where true, -inf where false."""
+    return _np.broadcast_to(_np.where(v, _INF, _NINF), shape)
+
+
+def _rb_prev(a, s0):
+    out = _np.empty(a.shape)
+    out[:, 0] = s0
+    out[:, 1:] = a[:, :-1]
+    return out
+
+
+def _rb_once(a, s0):
+    return _np.maximum(_np.maximum.accumulate(a, axis=1), s0)
+
+
+def _rb_hist(a, s0):
+    return _np.minimum(_np.minimum.accumulate(a, axis=1), s0)
+
+
+def _rb_since(a, b, s0):
+    """s_i = max(b_i, min(a_i, s_(i-1))), s_(-1) = s0: a loop over the T steps."""
+    out = _np.empty(b.shape)
+    s = _np.full(b.shape[0], s0)
+    for i in range(b.shape[1]):
+        s = _np.maximum(b[:, i], _np.minimum(a[:, i], s))
+        out[:, i] = s
+    return out
+
+
+def _rb_window(a, b, clock, lo, hi, history):
+    """``_RWindow`` over a batch (``a`` None: +inf throughout), from its candidates
+    ``history``: per step, every candidate's value capped by ``a`` and the eligible
+    ones' max, all rows at once."""
+    n, t = b.shape
+    h = len(history)
+    clocks = _np.empty((n, h + t))
+    values = _np.full((n, h + t), _NINF)
+    if h:
+        clocks[:, :h] = _np.asarray([c for c, _ in history], dtype=float)
+        values[:, :h] = _np.asarray([v for _, v in history], dtype=float)
+    clocks[:, h:] = clock
+    out = _np.empty((n, t))
+    for i in range(t):
+        m = h + i
+        if a is not None and m:
+            _np.minimum(values[:, :m], a[:, i:i + 1], out=values[:, :m])
+        values[:, m] = b[:, i]
+        age = clock[:, i:i + 1] - clocks[:, :m + 1]
+        ok = age >= lo
+        if hi is not None:
+            ok &= age <= hi
+        out[:, i] = _np.where(ok, values[:, :m + 1], _NINF).max(axis=1)
+    return out
+
 # --- rvspec runtime ends ---
 
 
