@@ -14,6 +14,7 @@ import hashlib
 from dataclasses import dataclass
 
 from rvspec import __version__
+from rvspec.codegen import robustness as _robustness
 from rvspec.codegen.expressions import BATCH, SCALAR, STATELESS, stateless_expr
 from rvspec.codegen.first_order import (
     ScopePlanner,
@@ -24,7 +25,6 @@ from rvspec.codegen.first_order import (
     slot_in_bits,
     witness_tree,
 )
-from rvspec.codegen import robustness as _robustness
 from rvspec.codegen.runtime import runtime_source
 from rvspec.codegen.writer import CodeWriter, comment_text
 from rvspec.codegen.writer import float_literal as _float_literal
