@@ -212,3 +212,114 @@ class RtamtMonitor:
         rob = self.spec.update(self.n, values)
         self.n += 1
         return rob > 0
+
+
+# ---------------------------------------------------------------- rtamt robustness
+
+
+FIRST_STEP = "rvspec_first"  # the extra signals of to_rtamt_robustness: -inf at step 0, +inf after;
+TOP = "rvspec_top"  # +inf throughout (true is TOP >= 0, false TOP <= 0)
+
+
+def to_rtamt_robustness(f: ir.Formula) -> str:
+    """rtamt text with the same *robustness* as rvspec's (rvspec/semantics/robustness.py), for
+    a wider fragment than ``to_rtamt``: comparisons between any arithmetic expressions
+    (== and != included; unary minus as 0 - e, rtamt has none on signals), Boolean signals
+    fed as +inf/-inf and compared with 0, ``previously f`` as ``(prev f) and
+    (rvspec_first >= 0)`` (rtamt's prev is +inf at step 0, rvspec's -inf: the extra signal
+    ``FIRST_STEP``, -inf at step 0 and +inf after, takes the min), true and false compared
+    with the signal ``TOP`` (+inf throughout), ``[a:]`` as
+    ``once[a,a] once`` / ``historically[a,a] historically`` (and since[0:] as since).
+    rtamt's ``<->`` (-|a - b|) is not rvspec's iff: spelled as two implications."""
+    seen: set[str] = set()
+
+    def temporal(text: str) -> str:
+        if text in seen:  # rtamt 0.4.10's repeated-temporal-subformula bug (see to_rtamt)
+            raise Unsupported("rtamt evaluates a repeated temporal subformula wrongly")
+        seen.add(text)
+        return text
+
+    def num(x) -> str:
+        match x:
+            case ir.Number(value=v):
+                return repr(float(v))
+            case ir.NumSignal(name=n):
+                return n
+            case ir.Arith(op=op, left=a, right=b):
+                return f"({num(a)} {op} {num(b)})"
+            case ir.Neg(arg=a):
+                return f"(0.0 - {num(a)})"
+            case ir.Abs(arg=a):
+                return f"abs({num(a)})"
+        raise Unsupported(f"{type(x).__name__} is not a numeric expression")
+
+    def window(i) -> str:
+        return f"[{int(i.lo)},{int(i.hi)}]"
+
+    def go(n) -> str:
+        match n:
+            case ir.BoolSignal(name=p):
+                return f"({p} >= 0.0)"
+            case ir.BoolConst(value=v):
+                return f"({TOP} {'>=' if v else '<='} 0.0)"
+            case ir.Compare(left=ir.Number(), right=ir.Number()):
+                raise Unsupported("a comparison of constants is folded to a Boolean")
+            case ir.Compare(op=op, left=a, right=b):
+                return f"({num(a)} {'!==' if op == '!=' else op} {num(b)})"
+            case ir.Not() | ir.And() | ir.Or() | ir.Implies():
+                return _connective(n, go)
+            case ir.Iff(left=a, right=b):
+                return f"(({go(a)} -> {go(b)}) and ({go(b)} -> {go(a)}))"
+            case ir.Previously(arg=a):
+                return f"({temporal(f'(prev {go(a)})')} and ({FIRST_STEP} >= 0.0))"
+        i = _steps(getattr(n, "interval", None))
+        match n:
+            case ir.Once(arg=a) if i is None:
+                return temporal(f"(once {go(a)})")
+            case ir.Historically(arg=a) if i is None:
+                return temporal(f"(historically {go(a)})")
+            case ir.Since(left=a, right=b) if i is None or (i.lo == 0 and i.hi is None):
+                return temporal(f"({go(a)} since {go(b)})")
+            case ir.Once(arg=a) if i.hi is None:
+                return temporal(f"(once[{int(i.lo)},{int(i.lo)}] {temporal(f'(once {go(a)})')})")
+            case ir.Historically(arg=a) if i.hi is None:
+                return temporal(f"(historically[{int(i.lo)},{int(i.lo)}] "
+                                f"{temporal(f'(historically {go(a)})')})")
+            case ir.Once(arg=a):
+                return temporal(f"(once{window(i)} {go(a)})")
+            case ir.Historically(arg=a):
+                return temporal(f"(historically{window(i)} {go(a)})")
+            case ir.Since(left=a, right=b) if i.hi is not None:
+                return temporal(f"({go(a)} since{window(i)} {go(b)})")
+        raise Unsupported(f"{type(n).__name__} has no rtamt counterpart here")
+
+    return go(f)
+
+
+class RtamtRobustness:
+    """rtamt's online discrete-time monitor on ``to_rtamt_robustness``'s text; ``step(state)``
+    -> its robustness. Times are the step indices."""
+
+    def __init__(self, formula: ir.Formula):
+        import rtamt
+
+        self.text = to_rtamt_robustness(formula)
+        self.bools, self.nums = signals(formula)
+        self.names = sorted(self.bools | self.nums)
+        spec = rtamt.StlDiscreteTimeOnlineSpecification()
+        for name in self.names + [FIRST_STEP, TOP]:
+            spec.declare_var(name, "float")
+        spec.declare_var("rvspec_out", "float")
+        spec.spec = f"rvspec_out = {self.text}"
+        spec.parse()
+        self.spec = spec
+        self.n = 0
+
+    def step(self, state: dict) -> float:
+        inf = float("inf")
+        values = [(k, (inf if state[k] else -inf) if k in self.bools else float(state[k]))
+                  for k in self.names]
+        values += [(FIRST_STEP, -inf if self.n == 0 else inf), (TOP, inf)]
+        rob = self.spec.update(self.n, values)
+        self.n += 1
+        return rob

@@ -38,13 +38,23 @@ rtamt 0.4.10 (StlDiscreteTimeOnlineSpecification, robustness; holds iff > 0)
 
 from __future__ import annotations
 
-import pytest
-from hypothesis import assume, given, note
-from hypothesis import strategies as st
-from strategies import Signature, formula_text, traces
+import math
 
-from bench.peers import ReelayMonitor, RtamtMonitor, Unsupported, to_reelay, to_rtamt
-from rvspec.codegen.compile import analyse
+import pytest
+from hypothesis import assume, given, note, settings
+from hypothesis import strategies as st
+from strategies import Signature, comparisons, formula_text, traces
+
+from bench.peers import (
+    ReelayMonitor,
+    RtamtMonitor,
+    RtamtRobustness,
+    Unsupported,
+    to_reelay,
+    to_rtamt,
+    to_rtamt_robustness,
+)
+from rvspec.codegen.compile import analyse, load_spec_text
 from rvspec.semantics import reference
 
 pytestmark = pytest.mark.filterwarnings("ignore:Generating overly large repr")
@@ -177,3 +187,79 @@ def test_outside_the_fragment():
             to_rtamt(formula(text))
     with pytest.raises(Unsupported):
         to_rtamt(formula("once[2:] p"))
+
+
+# ---------------------------------------------------------------- robustness against rtamt
+
+# Numeric leaves for robustness: arithmetic on both sides, every comparison (== and !=
+# too: robustness compares numbers, not signs).
+ROBUST_SIG = Signature(booleans=("p", "q"), numbers=("x", "y"), time=False)
+ROBUST_LEAVES = st.one_of(st.sampled_from(ROBUST_SIG.booleans),
+                          comparisons(ROBUST_SIG.numbers, max_leaves=3))
+
+
+def nonconstant(text: str) -> bool:
+    try:
+        to_rtamt_robustness(formula(text))
+    except Unsupported:
+        return False
+    return True
+
+
+def agrees_with_rtamt(text: str, trace) -> None:
+    f = formula(text)
+    peer = RtamtRobustness(f)
+    note(peer.text)
+    module = load_spec_text(f"property P = {text}\n", robustness=True)
+    mon = module.Monitor()
+    for state in trace:
+        mon.step(dict(state))
+        want = peer.step(state)
+        got = mon.robustness("P")
+        assert got == want or math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-9), (got, want)
+
+
+ROBUST_FORMULAS = formula_text(ROBUST_LEAVES, seconds=False, max_leaves=6).filter(nonconstant)
+# the operators random formulas seldom reach, at the top
+SHAPES = ("previously ({a})", "({a}) since ({b})", "({a}) since[{lo}:{hi}] ({b})",
+          "once[{lo}:] previously ({a})", "historically[{lo}:] ({a})",
+          "historically[{lo}:{hi}] (({a}) since previously ({b}))",
+          "previously (once[{lo}:{hi}] ({a})) or previously ({b})")
+
+
+@st.composite
+def shaped(draw):
+    a, b = draw(ROBUST_FORMULAS), draw(ROBUST_FORMULAS)
+    lo = draw(st.integers(0, 3))
+    text = draw(st.sampled_from(SHAPES)).format(a=a, b=b, lo=lo, hi=lo + draw(st.integers(0, 3)))
+    assume(nonconstant(text))
+    return text
+
+
+@settings(max_examples=150)
+@given(ROBUST_FORMULAS, traces(ROBUST_SIG, max_size=10))
+def test_robustness_agrees_with_rtamt_step_by_step(text, trace):
+    """rvspec's generated robustness equals rtamt's to 1e-9 at every step: random formulas
+    with bounded and unbounded once/historically/since, previously, [a:] intervals."""
+    agrees_with_rtamt(text, trace)
+
+
+@settings(max_examples=150)
+@given(shaped(), traces(ROBUST_SIG, max_size=10))
+def test_robustness_agrees_with_rtamt_on_since_and_previously(text, trace):
+    agrees_with_rtamt(text, trace)
+
+
+@pytest.mark.deep
+@settings(max_examples=1000)
+@given(st.one_of(ROBUST_FORMULAS, shaped()), traces(ROBUST_SIG, max_size=14))
+def test_robustness_agrees_with_rtamt_deep(text, trace):
+    agrees_with_rtamt(text, trace)
+
+
+def test_rtamt_robustness_examples():
+    f = formula("previously (x > 1) and once[2:] (x - y >= 0.5)")
+    peer = RtamtRobustness(f)
+    assert "rvspec_first" in peer.text and "once[2,2]" in peer.text
+    trace = [{"x": 2.0, "y": 0.0}, {"x": 0.5, "y": 1.0}, {"x": 3.0, "y": 1.0}]
+    assert [peer.step(s) for s in trace] == [-math.inf, -math.inf, -0.5]
