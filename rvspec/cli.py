@@ -102,12 +102,14 @@ def module_name(spec_path: str) -> str:
 @click.argument("specs", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out_dir", default=".", show_default=True,
               type=click.Path(file_okay=False), help="Directory for the generated modules.")
-def compile(specs, out_dir):
+@click.option("--robustness", is_flag=True, help="Also compute the properties' robustness "
+              "(Monitor.robustness, batch_robustness; docs/robustness.md).")
+def compile(specs, out_dir, robustness):
     """Compile each SPEC file into a standalone monitor module SPEC_monitor.py."""
     from rvspec.codegen.compile import compile_file
 
     out = Path(out_dir)
-    sources = [(spec, compile_file(spec)) for spec in specs]  # all errors before any write
+    sources = [(spec, compile_file(spec, robustness=robustness)) for spec in specs]  # all errors before any write
     _refuse_shared_targets(specs, out)
     for spec, source in sources:
         target = out / (module_name(spec) + ".py")
@@ -157,8 +159,13 @@ def _refuse_shared_targets(specs, out: Path) -> None:
               show_default=True, help="With --jobs: a local process pool, or a Dask cluster.")
 @click.option("--scheduler", metavar="ADDRESS", help="With --executor dask: the scheduler "
               "to connect to (default: a local cluster).")
+@click.option("--robustness", is_flag=True, help="Report each property's robustness: its "
+              "minimum over the trace, where, and its final value (docs/robustness.md).")
+@click.option("--robustness-csv", "robustness_csv", metavar="FILE",
+              type=click.Path(dir_okay=False), help="Write every step's robustness of each "
+              "property to FILE (CSV; implies --robustness).")
 def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
-          map_path, scenario_path, jobs, executor, scheduler):
+          map_path, scenario_path, jobs, executor, scheduler, robustness, robustness_csv):
     """Check a trace or a route against the properties and missions of SPEC."""
     from rvspec.check.cache import load_spec_cached as load_spec
     from rvspec.check.run import run_check
@@ -167,6 +174,9 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
 
     if (trace_path is None) == (route is None):
         raise TraceError("give exactly one of --trace FILE and --route N1,N2,...")
+    robustness = robustness or robustness_csv is not None
+    if robustness and jobs > 1:
+        raise TraceError("--robustness checks the trace in one piece: not with --jobs")
     if jobs > 1 and (route is not None or goals or map_path or scenario_path):
         raise TraceError("--jobs slices a trace file: not with --route, --goals, --map "
                          "or --scenario")
@@ -185,7 +195,7 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
         _print_report(report, goals, out_format)
         sys.exit(0 if report.ok else EXIT_VIOLATION)
     # Only what is checked is compiled, so a step need carry only what it reads.
-    module = load_spec(spec, properties)
+    module = load_spec(spec, properties, robustness=robustness)
     # A spec that declares its inputs refuses undeclared keys outright; the typo
     # warnings are for specs without declarations.
     warn = (None if getattr(module, "DECLARED_INPUTS", None) is not None
@@ -198,8 +208,12 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
     bag = _bag_steps(trace_path, map_path, scenario_path)
     if bag is not None:
         steps, exact = bag, True
-    report = None if exact or route is not None else _fast_check(
+    report = None if exact or robustness or route is not None else _fast_check(
         module, trace_path, input_format, name, properties, goals, warn)
+    if robustness:
+        from rvspec.check.robustness import run_robustness
+
+        report = run_robustness(module, steps, name, properties, goals, robustness_csv)
     if report is None:
         report = run_check(module, steps, name, properties, goals)
     _print_report(report, goals, out_format)

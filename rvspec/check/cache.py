@@ -83,30 +83,30 @@ def _grammar_bytes() -> bytes:
     return (Path(__file__).resolve().parents[2] / "grammar" / "rvspec.lark").read_bytes()
 
 
-def cache_key(spec_bytes: bytes, path: str, select) -> str:
+def cache_key(spec_bytes: bytes, path: str, select, robustness: bool = False) -> str:
     h = hashlib.sha256()
     for part in (compiler_digest(), sys.implementation.cache_tag or "", sys.version,
-                 str(path), repr(tuple(select or ()))):
+                 str(path), repr(tuple(select or ()))) + (("robustness",) if robustness else ()):
         h.update(part.encode("utf-8", "surrogatepass") + b"\0")
     h.update(spec_bytes)
     return h.hexdigest()
 
 
-def load_spec_cached(path: str, select=None) -> types.ModuleType:
-    """``rvspec.codegen.compile.load_spec(path, select)``, through the cache."""
+def load_spec_cached(path: str, select=None, robustness: bool = False) -> types.ModuleType:
+    """``rvspec.codegen.compile.load_spec(path, select, robustness)``, through the cache."""
     directory = cache_dir()
     try:
         spec_bytes = Path(path).read_bytes()
     except OSError:
         spec_bytes = None  # the compiler reports it
     if directory is None or spec_bytes is None:
-        return _compile_and_load(path, select)[0]
-    key = cache_key(spec_bytes, path, select)
+        return _compile_and_load(path, select, robustness=robustness)[0]
+    key = cache_key(spec_bytes, path, select, robustness)
     entry = directory / (key + _SUFFIX)
     code = _read_entry(entry)
     if code is not None:
         return _load_code(code, key)
-    module, code = _compile_and_load(path, select, key)
+    module, code = _compile_and_load(path, select, key, robustness)
     _write_entry(directory, entry, code)
     return module
 
@@ -115,10 +115,10 @@ def _module_name(key: str) -> str:
     return f"rvspec_generated_{key[:16]}"
 
 
-def _compile_and_load(path: str, select, key: str | None = None):
+def _compile_and_load(path: str, select, key: str | None = None, robustness: bool = False):
     from rvspec.codegen.compile import compile_file, load_source
 
-    source = compile_file(path, select)
+    source = compile_file(path, select, robustness)
     if key is None:
         return load_source(source), None
     name = _module_name(key)

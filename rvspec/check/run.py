@@ -8,6 +8,7 @@ where it died, and (when asked) the changes of its goals.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -23,6 +24,7 @@ class PropertyResult:
     time: float | None = None
     line: int | None = None  # trace line of that step
     witness: dict[str, str] | None = None  # a falsifying binding at that step
+    robustness: dict | None = None  # with --robustness: see rvspec/check/robustness.py
 
     def violated_at(self, step: int, line: int | None, state: dict, mon=None) -> None:
         time = state.get("time")
@@ -37,6 +39,11 @@ class PropertyResult:
             d.update(step=self.step, time=self.time, line=self.line)
             if self.witness:
                 d["witness"] = self.witness
+        if self.robustness is not None:
+            # JSON has no infinities: they are the strings "inf" and "-inf"
+            d["robustness"] = {k: v if not isinstance(v, float) or math.isfinite(v)
+                               else ("inf" if v > 0 else "-inf")
+                               for k, v in self.robustness.items()}
         return d
 
 
@@ -173,28 +180,35 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
             verdicts = mon.step(state)
         except module.MonitorInputError as e:
             raise _trace_error(e, trace_name, lineno) from None
-        if pending:
-            still = []
-            for p in pending:
-                if verdicts[p.name]:
-                    still.append(p)
-                else:
-                    p.violated_at(step, lineno, state, mon)
-            pending = still
-        for m in missions:
-            status = verdicts[m.name]
-            m.matched = status.matched
-            if status.alive:  # a dead mission keeps the rounds it had completed
-                m.rounds = status.rounds
-            if m.alive and not status.alive:
-                m.alive, m.died_step, m.died_line = False, step, lineno
-            if goals:
-                g = sorted(status.goals, key=repr)
-                if g != m.goals[-1][1]:
-                    m.goals.append((step + 1, g))
+        pending = record_step(verdicts, pending, missions, step, lineno, state, mon, goals)
         step += 1
     _require_steps(step, trace_name)
     return Report(trace_name, step, props, missions)
+
+
+def record_step(verdicts, pending, missions, step, lineno, state, mon, goals) -> list:
+    """One step's verdicts into the results: the first violation of each property still
+    ``pending`` (returned: those still holding), each mission's status and goals."""
+    if pending:
+        still = []
+        for p in pending:
+            if verdicts[p.name]:
+                still.append(p)
+            else:
+                p.violated_at(step, lineno, state, mon)
+        pending = still
+    for m in missions:
+        status = verdicts[m.name]
+        m.matched = status.matched
+        if status.alive:  # a dead mission keeps the rounds it had completed
+            m.rounds = status.rounds
+        if m.alive and not status.alive:
+            m.alive, m.died_step, m.died_line = False, step, lineno
+        if goals:
+            g = sorted(status.goals, key=repr)
+            if g != m.goals[-1][1]:
+                m.goals.append((step + 1, g))
+    return pending
 
 
 def _run_properties(module, mon, steps, trace_name, props) -> Report:
@@ -234,6 +248,16 @@ def _trace_error(e, trace_name: str, line: int) -> TraceError:
                       trace_name, line)
 
 
+def format_robustness(r: dict, trace: str) -> str:
+    """``rvspec check --robustness``'s line of one property (see rvspec/check/robustness.py)."""
+    at = f"step {r['min_step']}"
+    if r.get("min_time") is not None:
+        at += f", time {r['min_time']:g}"
+    if r.get("min_line") is not None:
+        at += f", node {r['min_line']} of the route" if trace == "route" else f", {trace}:{r['min_line']}"
+    return f"robustness: min {r['min']:.6g} at {at}; final {r['final']:.6g}"
+
+
 def format_report(report: Report, with_goals: bool = False) -> str:
     lines = [f"{report.trace}: {report.steps} step{'' if report.steps == 1 else 's'}"]
     if not report.properties and not report.missions:
@@ -251,6 +275,8 @@ def format_report(report: Report, with_goals: bool = False) -> str:
             if p.witness:
                 at += " for " + ", ".join(f"{var} = {value}" for var, value in p.witness.items())
             lines.append(f"  {p.name}: VIOLATED at {at}  ({p.location})")
+        if p.robustness is not None:
+            lines.append("    " + format_robustness(p.robustness, report.trace))
     for m in report.missions:
         state = "matched" if m.matched else ("alive, not matched" if m.alive else "dead")
         text = f"  {m.name}: {state}, {m.rounds} round{'' if m.rounds == 1 else 's'}"

@@ -13,8 +13,10 @@ import numpy as np
 from rvspec.nav.model.scenario import ScenarioError, SpecRef
 
 
-def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) -> ModuleType:
-    """Compile and import `ref.file`; check that it defines every name the layer uses.
+def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str,
+                     robustness: bool = False) -> ModuleType:
+    """Compile and import `ref.file` (with its properties' robustness, if asked); check that
+    it defines every name the layer uses.
 
     `kind` is "properties" or "missions"; problems are reported as `ScenarioError` naming
     the scenario key `where` (e.g. "specs.trajectory").
@@ -25,7 +27,7 @@ def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) ->
         raise ScenarioError(f"{scenario_file}: {where}.file: the spec compiler is unavailable ({exc})") from None
     try:
         # Only what the layer uses is compiled (and checked in each batch).
-        module = load_spec(str(ref.file), ref.names or None)
+        module = load_spec(str(ref.file), ref.names or None, robustness=robustness)
     except Exception as exc:  # a compile error must read as a scenario problem, not a traceback
         raise ScenarioError(f"{scenario_file}: {where}.file: cannot compile {ref.file}: {exc}") from None
     available = tuple(getattr(module, kind.upper(), ()))
@@ -41,8 +43,8 @@ def load_spec_module(ref: SpecRef, where: str, kind: str, scenario_file: str) ->
 
 # What each layer's monitor is stepped with (labelling.Labeller.observe, RouteMonitor.violations).
 LAYER_INPUTS = {
-    "specs.trajectory": ("orientation", "inside", "outside", "dangerously_close"),
-    "specs.mission": ("orientation", "inside", "outside", "dangerously_close"),
+    "specs.trajectory": ("orientation", "clearance", "inside", "outside", "dangerously_close"),
+    "specs.mission": ("orientation", "clearance", "inside", "outside", "dangerously_close"),
     "specs.route": ("visit",),
 }
 
@@ -108,6 +110,12 @@ class SafetyMonitor:
         for name in self.properties[1:]:
             first = np.minimum(first, np.asarray(result[name], dtype=np.int64).view(np.uint64))
         return first.view(np.int64)
+
+    def min_robustness(self, inputs: dict) -> np.ndarray:
+        """The least robustness of any property at any step of each candidate (N,), from the
+        current state (the module must be compiled with robustness)."""
+        result = self.monitor.batch_robustness(inputs)
+        return np.minimum.reduce([result[name].min(axis=1) for name in self.properties])
 
     def step(self, state: dict) -> list[str]:
         """Advance with the robot's actual observations; returns the violated properties."""

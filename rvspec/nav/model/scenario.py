@@ -116,6 +116,9 @@ class PlannerSpec:
     grid_resolution: float
     goal_choice: str = GOAL_CHOICE_DEFAULT  # mission layer: "nearest" or "plan" (rvspec.nav.mission.planner)
     leg_cost: str = LEG_COST_DEFAULT  # the plan's leg costs: "time" (measured) or "length"
+    # what the DWA's clearance term scores: "clearance" (the labelled distance to obstacles) or
+    # "robustness" (the trajectory spec's robustness over the rollout; docs/robustness.md)
+    score: str = "clearance"
 
 
 @dataclass(frozen=True)
@@ -278,6 +281,7 @@ _PLANNER_DEFAULTS: dict[str, Any] = {
     "grid_resolution": 0.5,
     "goal_choice": GOAL_CHOICE_DEFAULT,
     "leg_cost": LEG_COST_DEFAULT,
+    "score": "clearance",
 }
 
 
@@ -483,6 +487,8 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
         raise r.fail("planner.goal_choice", f"expected 'nearest' or 'plan', got {_show(p['goal_choice'])}")
     if p["leg_cost"] not in ("time", "length"):
         raise r.fail("planner.leg_cost", f"expected 'time' or 'length', got {_show(p['leg_cost'])}")
+    if p["score"] not in ("clearance", "robustness"):
+        raise r.fail("planner.score", f"expected 'clearance' or 'robustness', got {_show(p['score'])}")
     return PlannerSpec(
         velocity_grid=(n_w, n_v),
         angular_grid_exponent=r.number(p["angular_grid_exponent"], "planner.angular_grid_exponent", positive=True),
@@ -498,6 +504,7 @@ def _parse_planner(r: _Reader, value: Any) -> PlannerSpec:
         grid_resolution=r.number(p["grid_resolution"], "planner.grid_resolution", positive=True),
         goal_choice=p["goal_choice"],
         leg_cost=p["leg_cost"],
+        score=p["score"],
     )
 
 

@@ -152,7 +152,8 @@ class Simulation:
         self.world = World.from_scenario(scenario)
         self.dt = scenario.simulation.time_step
         self.planner_spec = scenario.planner
-        traj_module = load_spec_module(scenario.trajectory_spec, "specs.trajectory", "properties", file)
+        traj_module = load_spec_module(scenario.trajectory_spec, "specs.trajectory", "properties", file,
+                                       robustness=scenario.planner.score == "robustness")
         route_module = load_spec_module(scenario.route_spec, "specs.route", "properties", file)
         mission_module = load_spec_module(scenario.mission_spec, "specs.mission", "missions", file)
         self.route_monitor = RouteMonitor(route_module, scenario.route_spec.names)

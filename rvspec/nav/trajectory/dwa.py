@@ -119,6 +119,9 @@ class TrajectoryPlanner:
         self.w_clear = planner.weight_clearance
         self.w_heading = planner.weight_heading
         self.clearance_cap = planner.clearance_cap
+        # planner.score: robustness scores by the spec's robustness in place of the clearance
+        self.score_by_robustness = planner.score == "robustness"
+        self.margin = planner.safety_margin
         self._rows_by_size: dict[tuple[int, int], _FutureRows] = {}
         # the rollouts' parts that depend on the speed alone or on the turn rate alone are
         # pure functions of it (and of the constants above): kept per value, see `rollouts`
@@ -266,8 +269,10 @@ class TrajectoryPlanner:
         travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
         labeller = self.rollout_labeller(safety)
         labels = labeller.label_rollouts(xs, ys, hs, obstacles, travel + self.reach_beyond_travel, orientation=orientation)
-        inputs = batch_inputs(labels, labeller.batch_region_names, getattr(safety, "reads", None))
+        inputs = batch_inputs(labels, labeller.batch_region_names, getattr(safety, "reads", None), self.margin)
         first_fail = safety.first_failures(inputs)
+        if self.score_by_robustness:
+            labels.robustness = safety.min_robustness(inputs)
         ok = first_fail[: 2 * n] < 0
         can_stop = first_fail[2 * n : 3 * n] < 0
         return vs, ws, xs, ys, hs, labels, ok, can_stop, (ok[:n] | ok[n:]) & can_stop
@@ -341,9 +346,13 @@ class TrajectoryPlanner:
                 inside = labels.inside.get(name)
                 if inside is not None:
                     lanes[inside[: 2 * n, -1]] = k + 1
+            # the clearance term: the labelled clearance over the rollout, or the spec's
+            # robustness over it (planner.score), capped and scaled alike
+            clearance = (labels.clearance[: 2 * n] if labels.robustness is None
+                         else labels.robustness[: 2 * n, None])
             score, here = self.score(
                 vs[: 2 * n], xs[: 2 * n, -1], ys[: 2 * n, -1], hs[: 2 * n, -1],
-                labels.clearance[: 2 * n], goal, x, y, lanes, lane,
+                clearance, goal, x, y, lanes, lane,
             )
             if stop:
                 score = -vs[: 2 * n] + 1e-3 * score

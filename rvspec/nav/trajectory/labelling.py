@@ -9,6 +9,10 @@ Signals produced (the names the specs use):
   orientation compass heading in degrees, [0, 360): 0 north (+y), 90 east (+x)
   dangerously_close  {"obstacles"} when the footprint grown by the safety margin touches a
               wall or another robot's footprint, else the empty set
+  clearance   the free distance (dm) from the footprint grown by the safety margin to the
+              nearest wall or other robot's footprint: dangerously_close exactly where it is
+              <= 0 (in the rollouts; the single pose's own test rounds alike but for the last
+              digit); the numeric signal whose robustness `clearance > 0` is
   visit       {node} (route checks only; see routes.py)
 """
 
@@ -152,6 +156,8 @@ class Labels:
     inside: dict[str, np.ndarray]  # only regions that can be reached; the rest are all-False
     dangerously_close: np.ndarray
     clearance: np.ndarray  # free distance from the footprint to the nearest wall or robot
+    # each rollout's least robustness under the trajectory spec (planner.score: robustness)
+    robustness: np.ndarray | None = None
 
 
 class Labeller:
@@ -254,6 +260,9 @@ class Labeller:
         if not close:
             reach = self.radius + self.margin
             close = any(math.hypot(x - ox, y - oy) - (reach + orad) <= 0.0 for ox, oy, orad in others)
+        # as `label` computes it: the smallest gap, less the margin
+        gap = min([self.last_wall_distance - self.radius]
+                  + [math.hypot(x - ox, y - oy) - (self.radius + orad) for ox, oy, orad in others])
         status = world.index.region_status[:, world.index.cell(x, y)]  # rows in world.regions order
         inside = {
             name for (name, reg), known in zip(world.regions.items(), status, strict=True)
@@ -264,14 +273,18 @@ class Labeller:
             "inside": inside,
             "outside": set(world.region_names) - inside,
             "dangerously_close": {OBSTACLES} if close else set(),
+            "clearance": float(gap - self.margin),
         }
 
 
-def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None) -> dict:
+def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None, margin: float = 0.0) -> dict:
     """`Monitor.batch` inputs for labelled rollouts (N, T); `reads`, if given, the signal
-    and predicate names the monitor reads (the others are left out)."""
+    and predicate names the monitor reads (the others are left out); `margin` the safety
+    margin (the `clearance` signal is the labels' clearance less it)."""
     shape = labels.orientation.shape
     inputs = {"orientation": labels.orientation, "dangerously_close": {OBSTACLES: labels.dangerously_close}}
+    if reads is None or "clearance" in reads:
+        inputs["clearance"] = labels.clearance - margin
     want_inside = reads is None or "inside" in reads
     want_outside = reads is None or "outside" in reads
     inside = {}
