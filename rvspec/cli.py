@@ -205,7 +205,8 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
     else:
         steps = read_trace(trace_path, Schema.of_module(module), input_format, warn=warn)
         name = "<stdin>" if trace_path == "-" else trace_path
-    bag = _bag_steps(trace_path, map_path, scenario_path)
+    bag = _bag_steps(trace_path, map_path, scenario_path,
+                     "clearance" in getattr(module, "NUMERIC_SIGNALS", ()))
     if bag is not None:
         steps, exact = bag, True
     report = None if exact or robustness or route is not None else _fast_check(
@@ -233,8 +234,9 @@ def _print_report(report, goals: bool, out_format: str) -> None:
         click.echo(format_report(report, goals))
 
 
-def _bag_steps(trace_path, map_path, scenario_path):
-    """The steps of a ROS bag or MCAP trace (rvspec/check/bags.py), or None for other traces."""
+def _bag_steps(trace_path, map_path, scenario_path, clearance=False):
+    """The steps of a ROS bag or MCAP trace (rvspec/check/bags.py), or None for other traces;
+    `clearance`: label the numeric `clearance` signal too (the spec reads it)."""
     from rvspec.check.bags import bag_steps, is_bag, load_map
     from rvspec.errors import TraceError
 
@@ -246,7 +248,7 @@ def _bag_steps(trace_path, map_path, scenario_path):
     if not map_path:
         raise TraceError("a ROS bag or MCAP trace needs --map FILE: which topic and field "
                          "gives each signal", trace_path)
-    return bag_steps(trace_path, load_map(map_path), scenario_path)
+    return bag_steps(trace_path, load_map(map_path), scenario_path, clearance)
 
 
 def _fast_check(module, trace_path, input_format, name, properties, goals, warn):

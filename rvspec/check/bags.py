@@ -27,7 +27,8 @@ value before its first message. With a scenario (``--scenario``), the pose of
 ``robot`` and the poses of the scenario's other robots, read from the same
 pose topic in their namespaces ``/<name>/``, are labelled by the simulator's
 ``Labeller`` into ``inside``, ``outside``, ``orientation`` and
-``dangerously_close``; entries of the mapping replace those labels.
+``dangerously_close`` (and the numeric ``clearance`` when the spec reads it); entries
+of the mapping replace those labels.
 
 Errors name the mapping file and key path, or the bag, topic and message.
 """
@@ -208,9 +209,10 @@ def _pose(msg):
 # ---------------------------------------------------------------- reading
 
 
-def bag_steps(path: str, bag_map: BagMap, scenario: str | None = None
+def bag_steps(path: str, bag_map: BagMap, scenario: str | None = None, clearance: bool = False
               ) -> Iterator[tuple[None, dict]]:
-    """(None, state) steps of a bag, merged by time as the module docstring says."""
+    """(None, state) steps of a bag, merged by time as the module docstring says; with
+    `clearance`, the scenario's labels include the numeric `clearance` signal."""
     try:
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
@@ -241,7 +243,8 @@ def bag_steps(path: str, bag_map: BagMap, scenario: str | None = None
             known = ", ".join(sorted(present)) or "none"
             raise TraceError(f"the bag has no topic {topic} (it has: {known})", path)
         connections = [c for c in reader.connections if c.topic in wanted]
-        yield from _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path)
+        yield from _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path,
+                          clearance)
     finally:
         reader.close()
 
@@ -268,7 +271,7 @@ def _labelling(bag_map: BagMap, scenario_path: str):
     return labeller, others
 
 
-def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path):
+def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path, clearance=False):
     values: dict[str, object] = {}  # signal -> last value
     preds: dict[str, dict] = {}  # predicate -> {value: holds}
     needed = {s.name for s in bag_map.sources if s.value is None}
@@ -281,7 +284,7 @@ def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path
         state = {}
         if labeller is not None:
             others = [(x, y, others_topics[topic]) for topic, (x, y, _) in other_poses.items()]
-            state.update(labeller.observe(pose[0], pose[1], pose[2], others))
+            state.update(labeller.observe(pose[0], pose[1], pose[2], others, clearance))
         state.update(values)
         for name, table in preds.items():
             state[name] = frozenset(v for v, holds in table.items() if holds)

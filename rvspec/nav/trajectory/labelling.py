@@ -247,8 +247,9 @@ class Labeller:
         regions = self.world.regions_near(x0, y0, reach, self.rollout_regions)
         return self.label(x, y, heading, walls, regions, obstacles, orientation)
 
-    def observe(self, x: float, y: float, heading: float, others) -> dict:
-        """The monitor state of one real pose; `others` are (x, y, radius) of other robots.
+    def observe(self, x: float, y: float, heading: float, others, clearance: bool = True) -> dict:
+        """The monitor state of one real pose; `others` are (x, y, radius) of other robots;
+        with `clearance`, the numeric `clearance` signal too.
 
         Same tests as `label`, written for a single point (this runs once per robot and step).
         """
@@ -260,21 +261,22 @@ class Labeller:
         if not close:
             reach = self.radius + self.margin
             close = any(math.hypot(x - ox, y - oy) - (reach + orad) <= 0.0 for ox, oy, orad in others)
-        # as `label` computes it: the smallest gap, less the margin
-        gap = min([self.last_wall_distance - self.radius]
-                  + [math.hypot(x - ox, y - oy) - (self.radius + orad) for ox, oy, orad in others])
         status = world.index.region_status[:, world.index.cell(x, y)]  # rows in world.regions order
         inside = {
             name for (name, reg), known in zip(world.regions.items(), status, strict=True)
             if known == 1 or known == 2 and reg.contains(px, py)[0]
         }
-        return {
+        state = {
             "orientation": float(compass_degrees(heading)),
             "inside": inside,
             "outside": set(world.region_names) - inside,
             "dangerously_close": {OBSTACLES} if close else set(),
-            "clearance": float(gap - self.margin),
         }
+        if clearance:  # as `label` computes it: the smallest gap, less the margin
+            gap = min([self.last_wall_distance - self.radius]
+                      + [math.hypot(x - ox, y - oy) - (self.radius + orad) for ox, oy, orad in others])
+            state["clearance"] = float(gap - self.margin)
+        return state
 
 
 def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None, margin: float = 0.0) -> dict:
