@@ -12,11 +12,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, note
+from hypothesis import given, note, settings
 from hypothesis import strategies as st
 from strategies import DEFAULT_SIGNATURE, batch_futures, default_specs, traces
+from test_runtime_split import SPECS, undefined_globals  # the same directory's
 
-from rvspec.codegen.compile import analyse, compile_source, load_spec_text
+from rvspec.codegen.compile import analyse, compile_file, compile_source, load_spec_text
 from rvspec.errors import SpecError
 from rvspec.semantics import reference
 from rvspec.semantics.robustness import robustness
@@ -155,3 +156,24 @@ def test_missions_have_no_robustness():
     assert mon.robustness("P") == 1.0
     with pytest.raises(module.MonitorInputError, match="missions have no robustness"):
         mon.robustness("M")
+
+
+@settings(max_examples=30)
+@given(default_specs())
+def test_robust_modules_define_what_they_read(text):
+    source = compile_source(text, "<t>", robustness=True)
+    assert undefined_globals(source) == set()
+    assert "class _RWindow" in source or "_RWindow(" not in source
+
+
+def test_suite_specs_compile_with_robustness():
+    compiled = 0
+    for spec in SPECS:
+        try:
+            source = compile_file(spec, robustness=True)
+        except SpecError as e:
+            assert "quantifiers over every value" in str(e), spec
+            continue
+        assert undefined_globals(source) == set(), spec
+        compiled += 1
+    assert compiled >= 5
