@@ -40,6 +40,7 @@ property W2 = (x > -1) since[1:6] (y > 1)
 property W3 = once[0:3] (abs(x - y) > 1.5)
 """
 T = 10
+BATCH_CALLS = 40  # batch calls per timing (one takes about a millisecond)
 
 
 def states(n: int, rng, kind: str) -> list[dict]:
@@ -122,8 +123,13 @@ def measure(name, text, path, old_source, args, rng) -> str:
                 step(s)
         return go
     # interleaved, so that each repeat's ratios compare runs made moments apart
-    runs = {"b": lambda: mons["plain"].batch(inputs), "r": lambda: mons["robust"].batch_robustness(inputs),
-            "ob": lambda: mons["old"].batch(inputs), "sp": stepper(plain), "so": stepper(old),
+    def calls(fn):
+        def go():
+            for _ in range(BATCH_CALLS):
+                fn(inputs)
+        return go
+    runs = {"b": calls(mons["plain"].batch), "r": calls(mons["robust"].batch_robustness),
+            "ob": calls(mons["old"].batch), "sp": stepper(plain), "so": stepper(old),
             "sr": stepper(robust)}
     times = {k: [] for k in runs}
     for _ in range(args.repeat):
@@ -135,9 +141,10 @@ def measure(name, text, path, old_source, args, rng) -> str:
         rs = [x / y for x, y in zip(a, b, strict=True)]
         return f"{min(a) / min(b):4.2f} [{min(rs):.2f}-{max(rs):.2f}]"
     us = 1e6 / args.steps
-    return (f"{name:24} {min(b) * 1e3:9.3f} {min(r) * 1e3:10.3f} {ratio(r, b):>11} | "
+    ms = 1e3 / BATCH_CALLS
+    return (f"{name:24} {min(b) * ms:9.3f} {min(r) * ms:10.3f} {ratio(r, b):>11} | "
           f"{min(sp) * us:8.2f} {min(so) * us:8.2f} {ratio(sp, so):>11} {min(sr) * us:10.2f} | "
-          f"{min(ob) * 1e3:10.3f} {ratio(b, ob):>11}")
+          f"{min(ob) * ms:10.3f} {ratio(b, ob):>11}")
 
 
 

@@ -195,13 +195,13 @@ def emit_methods(g) -> None:
                     w.line(f"{v} = _rb_since({r(a)}, {r(b)}, {q})")
                 case ir.Once(arg=a, interval=i):
                     w.line(f"{v} = _rb_window(None, {r(a)}, {g._bclock(i)}, {g._bounds(i)}, "
-                           f"{q}.cands)")
+                           f"{q}.cands{g._steps_arg(i)})")
                 case ir.Historically(arg=a, interval=i):
                     w.line(f"{v} = -_rb_window(None, -{r(a)}, {g._bclock(i)}, {g._bounds(i)}, "
-                           f"{q}.cands)")
+                           f"{q}.cands{g._steps_arg(i)})")
                 case ir.Since(left=a, right=b, interval=i):
                     w.line(f"{v} = _rb_window({r(a)}, {r(b)}, {g._bclock(i)}, {g._bounds(i)}, "
-                           f"{q}.cands)")
+                           f"{q}.cands{g._steps_arg(i)})")
                 case _:
                     raise SpecError.at(node.span, f"cannot generate batch robustness for "
                                        f"{type(node).__name__}", g.source_text)

@@ -1502,19 +1502,33 @@ def _rb_since(a, b, s0):
     return out
 
 
-def _rb_window(a, b, clock, lo, hi, history):
+def _rb_window(a, b, clock, lo, hi, history, steps=None):
     """``_RWindow`` over a batch (``a`` None: +inf throughout), from its candidates
     ``history``: per step, every candidate's value capped by ``a`` and the eligible
-    ones' max, all rows at once."""
+    ones' max, all rows at once. ``steps`` (the first step's index) says the clock counts
+    steps: the same on every row, so the eligible candidates are one run of columns."""
     n, t = b.shape
     h = len(history)
-    clocks = _np.empty((n, h + t))
     values = _np.full((n, h + t), _NINF)
     if h:
-        clocks[:, :h] = _np.asarray([c for c, _ in history], dtype=float)
         values[:, :h] = _np.asarray([v for _, v in history], dtype=float)
-    clocks[:, h:] = clock
     out = _np.empty((n, t))
+    if steps is not None:
+        row = _np.concatenate([_np.asarray([c for c, _ in history], dtype=float), clock[0]])
+        for i in range(t):
+            m = h + i
+            if a is not None and m:
+                _np.minimum(values[:, :m], a[:, i:i + 1], out=values[:, :m])
+            values[:, m] = b[:, i]
+            age = row[m] - row[:m + 1]  # decreasing along the row
+            first = int(_np.searchsorted(-age, -hi, "left")) if hi is not None else 0
+            last = int(_np.searchsorted(-age, -lo, "right"))  # one past the last age >= lo
+            out[:, i] = values[:, first:last].max(axis=1) if first < last else _NINF
+        return out
+    clocks = _np.empty((n, h + t))
+    if h:
+        clocks[:, :h] = _np.asarray([c for c, _ in history], dtype=float)
+    clocks[:, h:] = clock
     for i in range(t):
         m = h + i
         if a is not None and m:
