@@ -1,6 +1,7 @@
 """The DWA's clearance term against the trajectory spec's robustness (planner.score), on the
 shipped scenarios: one `rvspec sweep` per scenario with both scores on the same spec
-(specs/margins.rv: CA and CLEAR, plus the one-way rules where the map has the lanes), then a
+(a copy of the scenario whose trajectory spec is specs/margins.rv: CA and CLEAR, plus the
+one-way rules where the map has the lanes), then a
 table of rounds, minimum wall clearance and robot gap, time near walls, brakes and monitor
 violations per score (the audit's numbers, rvspec/nav/sim/audit.py).
 
@@ -20,6 +21,7 @@ import sys
 from pathlib import Path
 
 import shapely
+import yaml
 
 from rvspec.nav.model.scenario import load_scenario
 from rvspec.nav.sim.audit import audit, read_tracks
@@ -31,12 +33,21 @@ NEAR = 1.0  # dm of free space (beyond the footprint) counted as "near a wall"
 
 
 def sweep(name: str, seeds: str, out: Path, workers: int) -> Path:
-    props = "[CA, CLEAR, OWE, OWW]" if name in WITH_LANES else "[CA, CLEAR]"
+    """Sweep planner.score over a copy of the scenario whose trajectory spec is margins.rv
+    (written next to the results, its spec paths made absolute)."""
+    props = ["CA", "CLEAR", "OWE", "OWW"] if name in WITH_LANES else ["CA", "CLEAR"]
+    source = ROOT / "scenarios" / f"{name}.yaml"
+    data = yaml.safe_load(source.read_text())
+    for ref in data["specs"].values():
+        ref["file"] = str((source.parent / ref["file"]).resolve())
+    data["specs"]["trajectory"] = {"file": str(ROOT / "specs" / "margins.rv"), "properties": props}
     target = out / name
-    cmd = [sys.executable, "-m", "rvspec.cli", "sweep", str(ROOT / "scenarios" / f"{name}.yaml"),
-           "--seeds", seeds, "--set", "planner.score=clearance,robustness",
-           "--set", f"specs.trajectory={{file: {ROOT / 'specs' / 'margins.rv'}, properties: {props}}}",
-           "--workers", str(workers), "--out", str(target), "--quiet"]
+    target.mkdir(parents=True, exist_ok=True)
+    scenario = target / f"{name}.yaml"
+    scenario.write_text(yaml.safe_dump(data, sort_keys=False))
+    cmd = [sys.executable, "-m", "rvspec.cli", "sweep", str(scenario), "--seeds", seeds,
+           "--set", "planner.score=clearance,robustness", "--workers", str(workers),
+           "--out", str(target), "--quiet"]
     subprocess.run(cmd, check=True)
     return target
 
