@@ -1,6 +1,7 @@
 """End-to-end throughput of ``rvspec check`` against a plain Python loop.
 
-    python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--bags]
+    python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--bags] [--compare DIR]
+    python -m bench.check --shapes [robot,unread20,...] [--steps 300000] [--repeat 3]
 
 Writes one random robot trace of ``--steps`` steps (time, orientation, speed,
 ``inside`` and ``dangerously_close`` as value lists) as JSON Lines and as CSV,
@@ -18,13 +19,25 @@ second of:
   feeding reelay's discrete-timed monitors for CA, OWE, OWW and SPEED, in
   this process (no start-up counted), which must find the same first
   violations as rvspec.
-``--big`` also checks ten copies of the trace (10x the steps) and prints the
+It also times ``rvspec check --all`` (every interval of violating steps; same first
+violations) and a check of the same trace against a spec that reads every key and holds
+throughout (``HOLDING``); ``--compare DIR`` runs the check and the holding check from
+another checkout of rvspec (say, the main branch: ``git archive main | tar -x -C DIR``)
+in the same rounds and prints the ratios. ``--big`` also checks ten copies of the trace (10x the steps) and prints the
 peak RSS next to that of the ``--steps`` run, to show it flat. ``--bags``
 times ``rvspec check`` on a trace of ``--bag-steps`` steps written as a ROS 2
 MCAP bag and as a ROS 2 sqlite3 (.db3) bag (rvspec/check/bags.py; CA, OWE, OWW, OW,
 SPEED read from Odometry and Bool topics, three messages a step); their
 baseline is a plain loop reading and deserialising the same messages with
 rosbags, without any monitor. Prints the ranges over the rounds.
+
+``--shapes`` instead times the trace shapes of bench/check_shapes.py (the robot
+as above, with 20 keys no property reads, with integers among the floats, with
+predicate lists of several values, with a clock read by a time-bounded
+property), each as JSON Lines and CSV, ``rvspec check`` against the same Python
+loop of ``json``/``csv`` plus reelay in the same round, and prints how the
+fast path read each (``--stats``: blocks by reader, and why any went to the
+exact reader).
 """
 
 from __future__ import annotations
@@ -42,6 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.check_shapes import SHAPES, write_shape
 from bench.peers import to_reelay
 from rvspec.codegen.compile import analyse
 
@@ -104,12 +118,14 @@ print(secs, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, status)
 """
 
 
-def run_cli(args: list[str]) -> tuple[float, int, dict]:
-    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command."""
+def run_cli(args: list[str], root: Path = ROOT) -> tuple[float, int, dict]:
+    """Seconds, peak RSS (KB) and the JSON report of one ``rvspec`` command, run from the
+    checkout ``root`` (its rvspec package first on the path)."""
+    env = dict(os.environ, PYTHONPATH=str(root))
     with tempfile.NamedTemporaryFile(suffix=".json") as out:
         proc = subprocess.run([sys.executable, "-c", RUNNER, out.name, sys.executable, "-m",
                                "rvspec.cli", *args, "--format", "json"],
-                              capture_output=True, cwd=ROOT)
+                              capture_output=True, cwd=root, env=env)
         secs, rss, status = proc.stdout.split()
         report = Path(out.name).read_bytes()
     if int(status) not in (0, 1):
@@ -139,10 +155,12 @@ def baseline(path: Path, fmt: str) -> tuple[float, dict]:
             rows = (json.loads(line) for line in f)
         else:
             reader = csv.reader(f)
-            next(reader)
-            rows = ({"orientation": float(r[1]), "speed": float(r[2]),
-                     "inside": r[3].split(";") if r[3] else [],
-                     "dangerously_close": r[4].split(";") if r[4] else []} for r in reader)
+            header = next(reader)
+            o, s, n, c = (header.index(k) for k in ("orientation", "speed", "inside",
+                                                    "dangerously_close"))
+            rows = ({"orientation": float(r[o]), "speed": float(r[s]),
+                     "inside": r[n].split(";") if r[n] else [],
+                     "dangerously_close": r[c].split(";") if r[c] else []} for r in reader)
         for i, d in enumerate(rows):
             step = {"time": i, "orientation": d["orientation"], "speed": d["speed"],
                     "inside_eastway": "eastway" in d["inside"],
@@ -186,17 +204,29 @@ def main(argv=None):
     ap.add_argument("--skip-exact", action="store_true", help="do not time --exact")
     ap.add_argument("--cold", action="store_true",
                     help="empty the compiled-monitor cache before every rvspec run")
+    ap.add_argument("--compare", metavar="DIR", type=Path,
+                    help="another checkout of rvspec: time its check of the trace and of a "
+                    "trace that holds in the same rounds, and print this one's ratio to it")
+    ap.add_argument("--shapes", nargs="?", const=",".join(SHAPES), metavar="S1,S2",
+                    help=f"time these trace shapes instead (default all: {', '.join(SHAPES)})")
     args = ap.parse_args(argv)
+    if args.shapes:
+        return shapes_main(args)
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         cache = tmp / "monitor-cache"
         os.environ["RVSPEC_CACHE_DIR"] = str(cache)
 
-        def check(path, *extra):
+        def check(path, *extra, spec_file=None, root=ROOT):
             if args.cold:
                 shutil.rmtree(cache, ignore_errors=True)
-            return run_cli(["check", str(spec), "--trace", str(path), *extra])
+            return run_cli(["check", str(spec_file or spec), "--trace", str(path), *extra],
+                           root)
+
+        # a spec that reads every key of the trace and holds on all of it
+        holding = tmp / "holds.rv"
+        holding.write_text(HOLDING)
 
         spec = tmp / "bench.rv"
         spec.write_text((ROOT / "specs" / "safety.rv").read_text() + "\n" + SPEED + "\n")
@@ -213,7 +243,8 @@ def main(argv=None):
         results: dict[str, dict[str, list]] = {}
         for _ in range(args.repeat):
             for fmt, path in paths.items():
-                r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": []})
+                r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": [],
+                                             "all": [], "hold": [], "cmp": [], "cmp_hold": []})
                 bag = fmt in ("mcap", "db3")
                 extra = ["--map", str(tmp / "map.yaml")] if bag else []
                 secs, rss, firsts = check(path, *extra)
@@ -232,6 +263,18 @@ def main(argv=None):
                     e_secs, _, e_firsts = check(path, "--exact")
                     assert e_firsts == firsts
                     r["exact"].append(args.steps / e_secs)
+                a_secs, _, a_firsts = check(path, "--all")
+                assert a_firsts == firsts
+                r["all"].append(args.steps / a_secs)
+                h_secs, _, h_firsts = check(path, spec_file=holding)
+                assert set(h_firsts.values()) == {-1}, h_firsts
+                r["hold"].append(args.steps / h_secs)
+                if args.compare:
+                    c_secs, _, c_firsts = check(path, root=args.compare)
+                    assert c_firsts == firsts
+                    r["cmp"].append(args.steps / c_secs)
+                    c_secs, _, _ = check(path, spec_file=holding, root=args.compare)
+                    r["cmp_hold"].append(args.steps / c_secs)
         print(f"{args.steps} steps ({args.bag_steps} for the bags), {args.repeat} rounds; "
               f"steps/s end to end (rvspec as a command, start-up included, monitor cache "
               f"{'cold' if args.cold else 'warm'}; the baselines in-process)")
@@ -244,6 +287,18 @@ def main(argv=None):
             print(f"{fmt:8} {span(r['fast']):>16} {span(r['exact']) if r['exact'] else '-':>14} "
                   f"{span(r['base']):>16} {span(ratios, '{:.1f}x'):>10} "
                   f"{span(r['rss']):>12}  {what}")
+        print(f"\n{'format':8} {'--all':>16} {'ratio to check':>15} {'holding trace':>16}"
+              + (f" {'vs --compare: check':>20} {'holding':>10}" if args.compare else ""))
+        for fmt, r in results.items():
+            if not r["all"]:
+                continue
+            line = (f"{fmt:8} {span(r['all']):>16} "
+                    f"{span([a / f for a, f in zip(r['all'], r['fast'], strict=True)], '{:.2f}x'):>15} "
+                    f"{span(r['hold']):>16}")
+            if args.compare:
+                line += (f" {span([a / b for a, b in zip(r['fast'], r['cmp'], strict=True)], '{:.2f}x'):>20}"
+                         f" {span([a / b for a, b in zip(r['hold'], r['cmp_hold'], strict=True)], '{:.2f}x'):>10}")
+            print(line)
         if args.big:
             # ten copies of the trace, one after the other: these specs count steps, so
             # the repeated times are not read, and writing is quick
@@ -262,6 +317,61 @@ def main(argv=None):
                       f"{rss / 1024:.0f} MB (at {args.steps} steps: "
                       f"{span(results[fmt]['rss'])} MB)")
                 path10.unlink()
+
+
+HOLDING = """\
+property HOLD = historically[0:20] (speed < 13) and not inside(westway)
+    and orientation > -1000 and not dangerously_close(walls)
+"""
+def shapes_main(args) -> None:
+    """``--shapes``: each shape as JSON Lines and CSV, rvspec check against the
+    Python loop of json/csv and reelay, ``--repeat`` rounds; ranges printed."""
+    shapes = args.shapes.split(",")
+    unknown = set(shapes) - set(SHAPES)
+    if unknown:
+        raise SystemExit(f"unknown shapes {sorted(unknown)}; known: {', '.join(SHAPES)}")
+    steps = args.steps if args.steps != 1_000_000 else 300_000
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        os.environ["RVSPEC_CACHE_DIR"] = str(tmp / "monitor-cache")
+        cols = make_columns(steps, args.seed)
+        files = {shape: write_shape(shape, cols, tmp) for shape in shapes}
+        results: dict[tuple[str, str], dict[str, list]] = {}
+        read: dict[tuple[str, str], str] = {}
+        for shape, (paths, spec) in files.items():  # warms the cache and the page cache
+            run_cli(["check", str(spec), "--trace", str(paths["csv"])])
+            for fmt, path in paths.items():
+                read[shape, fmt] = stats_of(spec, path)
+        for _ in range(args.repeat):
+            for shape, (paths, spec) in files.items():
+                for fmt, path in paths.items():
+                    r = results.setdefault((shape, fmt), {"fast": [], "base": []})
+                    secs, _, firsts = run_cli(["check", str(spec), "--trace", str(path)])
+                    b_secs, b_first = baseline(path, fmt)
+                    for name, step in b_first.items():
+                        if firsts[name] != step:
+                            raise SystemExit(f"{shape} {fmt} {name}: rvspec's first violation "
+                                             f"is at {firsts[name]}, reelay's at {step}")
+                    r["fast"].append(steps / secs)
+                    r["base"].append(steps / b_secs)
+        print(f"{steps} steps a shape, {args.repeat} rounds; steps/s end to end (rvspec check "
+              "as a command, start-up included, monitor cache warm; the baseline, json/csv + "
+              "reelay, in-process, same round)")
+        print(f"{'shape':10} {'format':6} {'rvspec check':>18} {'baseline':>16} {'ratio':>12}"
+              "  read by")
+        for (shape, fmt), r in results.items():
+            ratios = [f / b for f, b in zip(r["fast"], r["base"], strict=True)]
+            print(f"{shape:10} {fmt:6} {span(r['fast']):>18} {span(r['base']):>16} "
+                  f"{span(ratios, '{:.1f}x'):>12}  {read[shape, fmt]}")
+
+
+def stats_of(spec: Path, path: Path) -> str:
+    """What ``rvspec check --stats`` says of how the trace was read, on one line."""
+    proc = subprocess.run([sys.executable, "-m", "rvspec.cli", "check", str(spec), "--trace",
+                           str(path), "--stats"], capture_output=True, text=True, cwd=ROOT)
+    lines = [x.strip() for x in proc.stderr.splitlines()
+             if not x.startswith("warning:")]
+    return "; ".join(x.removeprefix("read: ") for x in lines)
 
 
 MCAP_MAP = """\

@@ -118,7 +118,7 @@ def _module_name(key: str) -> str:
 def _compile_and_load(path: str, select, key: str | None = None, robustness: bool = False):
     from rvspec.codegen.compile import compile_file, load_source
 
-    source = compile_file(path, select, robustness)
+    source = compile_file(path, select, robustness=robustness)
     if key is None:
         return load_source(source), None
     name = _module_name(key)

@@ -42,7 +42,6 @@ def run_robustness(module, steps, trace_name: str, properties=None, goals: bool 
             raise TraceError(f"cannot write the robustness CSV: {e.strerror or e}", csv_path) from None
         writer = csv.writer(out)
         writer.writerow(["step", "line", "time"] + [p.name for p in props])
-    pending = list(props)
     step = 0
     try:
         for lineno, state in steps:
@@ -50,7 +49,7 @@ def run_robustness(module, steps, trace_name: str, properties=None, goals: bool 
                 verdicts = mon.step(state)
             except module.MonitorInputError as e:
                 raise _trace_error(e, trace_name, lineno) from None
-            pending = record_step(verdicts, pending, missions, step, lineno, state, mon, goals)
+            record_step(verdicts, props, missions, step, lineno, state, mon, goals)
             time = state.get("time")
             time = time if isinstance(time, (int, float)) else None
             values = []

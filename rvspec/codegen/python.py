@@ -66,8 +66,9 @@ class ModuleGenerator:
     """
 
     def __init__(self, spec: ir.Spec, source_text: str | None = None, components=(),
-                 robustness: bool = False):
+                 explain: bool = False, robustness: bool = False):
         self.spec = spec
+        self.explain = explain
         # with robustness, each step also computes the properties' robustness (codegen/robustness.py)
         self.robust = robustness
         self.source_text = source_text
@@ -93,6 +94,41 @@ class ModuleGenerator:
             _robustness.plan_slots(self)
         for c in self.components:
             self.slots.extend(c.slots())
+        # Monitor.explain: the properties as written (not optimised), as the runtime's
+        # proof rules read them (rvspec/codegen/explain.py, runtime ``_xp_*``)
+        self.explained = self._explained_formulas()
+
+    def _explained_formulas(self) -> dict:
+        if not self.explain or not self.spec.properties or self.source_text is None:
+            return {}
+        from rvspec.codegen.explain import encode
+        from rvspec.lang.build import build
+        from rvspec.lang.passes.resolve import resolve
+
+        written = resolve(build(self.source_text, self.spec.path), self.source_text)
+        wanted = {p.name for p in self.spec.properties}
+        return {p.name: encode(p.formula, self.source_text)[0] for p in written.properties
+                if p.name in wanted}
+
+    def _explain_rules(self) -> str:
+        """The runtime's proof rules the explained formulas use, as a dict display."""
+        from rvspec.codegen.explain import RULES
+
+        kinds: set[str] = set()
+        todo = list(self.explained.values())
+        while todo:
+            f = todo.pop()
+            kinds.add(f[0])
+            if f[0] in ("and", "or"):
+                todo.extend(f[4])
+            elif f[0] in ("not", "prev", "once", "hist"):
+                todo.append(f[4])
+            elif f[0] in ("implies", "iff", "since"):
+                todo.extend((f[4], f[5]))
+            elif f[0] in ("forall", "exists"):
+                todo.append(f[6])
+        return "{" + ", ".join(f"{k!r}: {RULES[k].__name__}" for k in sorted(kinds)
+                               if k in RULES) + "}"
 
     # ------------------------------------------------------------ analysis
 
@@ -233,6 +269,10 @@ class ModuleGenerator:
         batch_names = sorted(set(inputs.booleans) | set(inputs.numbers) | set(inputs.predicates))
         w.line(f"_BATCH_NAMES = {tuple(batch_names)!r}")
         w.line(f"_WITNESS = {self._witness_table()!r}")
+        if self.explained:
+            w.line("# The steps Monitor.step keeps to explain a verdict (Monitor.explain).")
+            w.line("EXPLAIN_HISTORY = 1000")
+            w.line(f"_XP_FORMULAS = {self.explained!r}")
 
     def _witness_table(self) -> dict:
         """For each property: (slot, witness tree) of the foralls that name a
@@ -311,6 +351,8 @@ class ModuleGenerator:
     def _monitor_class(self) -> None:
         w = self.w
         slot_names = ["_n", "_t"] + [s for s, _ in self.slots]
+        if self.explained:
+            slot_names.append("_h")
         w.line("class Monitor:")
         with w.indent():
             w.line('"""One monitor for every property and mission of the spec."""')
@@ -328,6 +370,8 @@ class ModuleGenerator:
                 w.line("self._t = None")
                 for name, init in self.slots:
                     w.line(f"self.{name} = {init}")
+                if self.explained:
+                    w.line("self._h = _deque(maxlen=EXPLAIN_HISTORY)")
                 for c in self.components:
                     c.emit_reset(w)
             w.line()
@@ -336,7 +380,7 @@ class ModuleGenerator:
                 w.line('"""An independent monitor in the same state."""')
                 w.line("m = Monitor.__new__(Monitor)")
                 for name in slot_names:
-                    if name in self.windows:
+                    if name in self.windows or name == "_h":
                         w.line(f"m.{name} = self.{name}.copy()")
                     else:
                         w.line(f"m.{name} = self.{name}")
@@ -353,6 +397,18 @@ class ModuleGenerator:
                 w.line('holds or has no such forall."""')
                 w.line("return _monitor_witness(self, _WITNESS, PROPERTIES, name)")
             w.line()
+            if self.explained:
+                w.line("def explain(self, name):")
+                with w.indent():
+                    w.line('"""A proof of property ``name``\'s verdict at the last step: a tree')
+                    w.line("{formula, location, step, value, children} following the formula,")
+                    w.line("leaves ``atom`` with the ``values`` read from the trace. Worked out")
+                    w.line("from the last EXPLAIN_HISTORY steps given to ``step`` (``run`` and")
+                    w.line("``run_columns`` keep none); {\"unavailable\": why} when the verdict")
+                    w.line('depends on more."""')
+                    w.line("return _monitor_explain(self._h, self._n, _XP_FORMULAS, "
+                           f"{self._explain_rules()}, name)")
+                w.line()
             w.line("@property")
             w.line("def steps(self):")
             with w.indent():
@@ -381,6 +437,8 @@ class ModuleGenerator:
             results = self._step_body()
             if self.robust:
                 _robustness.emit_store(self, self.rresults)
+            if self.explained:
+                w.line("self._h.append(state)")
             w.line("self._n = n + 1")
             items = ", ".join(f"{name!r}: {expr}" for name, expr in results.items())
             w.line(f"return {{{items}}}")
@@ -390,28 +448,41 @@ class ModuleGenerator:
     def _run_method(self) -> None:
         """``run(states)``: the step code inside one loop, its state in locals."""
         w = self.w
-        w.line("def run(self, states, on_violation=None):")
+        w.line("def run(self, states, on_violation=None, every=False, counts=None):")
         with w.indent():
             w.line('"""Check a stream of steps; return {property: the first step (counted')
             w.line("from reset) at which it fails in this stream, or -1}. ``on_violation(name,")
-            w.line("step)`` is called at each property's first failure. Faster than calling")
-            w.line('step in a loop; the monitor ends in the state after the last step."""')
+            w.line("step)`` is called at each property's first failure (with ``every``, at each")
+            w.line("failing step); ``counts``, a dict, receives {property: failing steps in this")
+            w.line("stream}. Faster than calling step in a loop; the monitor ends in the state")
+            w.line('after the last step."""')
             if self.components:
                 w.line("first = dict.fromkeys(PROPERTIES, -1)")
+                w.line("failed = dict.fromkeys(PROPERTIES, 0)")
                 w.line("for state in states:")
                 with w.indent():
                     w.line("verdicts = self.step(state)")
                     w.line("for name in PROPERTIES:")
                     with w.indent():
-                        w.line("if not verdicts[name] and first[name] < 0:")
+                        w.line("if not verdicts[name]:")
                         with w.indent():
-                            w.line("first[name] = self._n - 1")
-                            w.line("if on_violation is not None:")
+                            w.line("failed[name] += 1")
+                            w.line("if first[name] < 0 or every:")
                             with w.indent():
-                                w.line("on_violation(name, self._n - 1)")
+                                w.line("if first[name] < 0:")
+                                with w.indent():
+                                    w.line("first[name] = self._n - 1")
+                                w.line("if on_violation is not None:")
+                                with w.indent():
+                                    w.line("on_violation(name, self._n - 1)")
+                w.line("if counts is not None:")
+                with w.indent():
+                    w.line("counts.update(failed)")
                 w.line("return first")
                 return
             slot_names = ["_t"] + [name for name, _ in self.slots]
+            if self.explained:
+                w.line("self._h.clear()  # the steps kept to explain follow the last one")
             w.line("n = self._n")
             # locals are read faster than globals in the loop
             w.line("dict_, float_, int_ = dict, float, int")
@@ -422,8 +493,10 @@ class ModuleGenerator:
             for name in slot_names:
                 w.line(f"{name} = self.{name}")
             firsts = {name: f"f{i}" for i, name in enumerate(self.roots)}
+            failed = {name: f"c{i}" for i, name in enumerate(self.roots)}
             if firsts:
                 w.line(" = ".join(firsts.values()) + " = -1")
+                w.line(" = ".join(failed.values()) + " = 0")
             w.line("try:")
             with w.indent():
                 w.line("for state in states:")
@@ -434,10 +507,17 @@ class ModuleGenerator:
                         _robustness.emit_store(self, self.rresults)
                     self.slots_in_locals = False
                     for name, f in firsts.items():
-                        w.line(f"if not {results[name]} and {f} < 0:")
+                        # one test per property on a step that holds, as without counting
+                        w.line(f"if not {results[name]}:")
                         with w.indent():
-                            w.line(f"{f} = n")
-                            w.line("if on_violation is not None:")
+                            w.line(f"{failed[name]} += 1")
+                            w.line(f"if {f} < 0:")
+                            with w.indent():
+                                w.line(f"{f} = n")
+                                w.line("if on_violation is not None:")
+                                with w.indent():
+                                    w.line(f"on_violation({name!r}, n)")
+                            w.line("elif every:")
                             with w.indent():
                                 w.line(f"on_violation({name!r}, n)")
                     w.line("n += 1")
@@ -446,6 +526,10 @@ class ModuleGenerator:
                 w.line("self._n = n")
                 for name in slot_names:
                     w.line(f"self.{name} = {name}")
+                w.line("if counts is not None:")
+                with w.indent():
+                    items = ", ".join(f"{name!r}: {c}" for name, c in failed.items())
+                    w.line(f"counts.update({{{items}}})")
             items = ", ".join(f"{name!r}: {f}" for name, f in firsts.items())
             w.line(f"return {{{items}}}")
 
@@ -803,14 +887,15 @@ class ModuleGenerator:
         input check happens before the first store, so a bad chunk leaves the
         monitor as it was (the caller may then step the chunk instead)."""
         w = self.w
-        w.line("def run_columns(self, columns, time=None, length=None):")
+        w.line("def run_columns(self, columns, time=None, length=None, verdicts=None):")
         with w.indent():
             w.line('"""Advance over T steps of one trace given as columns: signals map to')
             w.line("arrays (T,), predicates to {value: bool array (T,)}, ``time`` is the clock")
             w.line("(T,) for specs that measure time; ``length`` is T when no column gives it.")
             w.line("Exactly T calls of ``step``: return {property: the first step (counted")
             w.line("from reset) at which it fails among these, or -1}. On bad input raises")
-            w.line('MonitorInputError and leaves the state as it was."""')
+            w.line("MonitorInputError and leaves the state as it was. ``verdicts``, a dict,")
+            w.line('receives {property: its verdict at each of the T steps, bool array (T,)}."""')
             w.line("inputs, time, shape = _columns_rows(columns, time, length)")
             w.line("n0 = self._n")
             first = ", ".join(f"{name!r}: -1" for name in self.roots)
@@ -864,6 +949,13 @@ class ModuleGenerator:
             if self.inputs.uses_time:
                 w.line("self._t = float(time[0, -1])")
             w.line("self._n = n0 + shape[1]")
+            if self.explained:
+                w.line("self._h.clear()")
+            w.line("if verdicts is not None:")
+            with w.indent():
+                items = ", ".join(f"{name!r}: _verdict_row({self._bv(self.dag.nodes[k])}, shape)"
+                                  for name, k in self.roots.items())
+                w.line(f"verdicts.update({{{items}}})")
             items = ", ".join(f"{name!r}: _first_false_from(n0, {self._bv(self.dag.nodes[k])})"
                               for name, k in self.roots.items())
             w.line(f"return {{{items}}}")

@@ -35,9 +35,11 @@ def test_first_violation_is_reported_once():
     assert format_report(rep) == (
         "t.jsonl: 4 steps\n"
         "  A: VIOLATED at step 1, time 0.5, t.jsonl:11  (s.rv:1:10)\n"
-        "  B: VIOLATED at step 2, time 1.5, t.jsonl:12  (s.rv:2:10)")
+        "    3 violating steps\n"
+        "  B: VIOLATED at step 2, time 1.5, t.jsonl:12  (s.rv:2:10)\n"
+        "    2 violating steps")
     assert a.as_json() == {"property": "A", "location": "s.rv:1:10", "holds": False,
-                           "step": 1, "time": 0.5, "line": 11}
+                           "step": 1, "time": 0.5, "line": 11, "violating_steps": 3}
 
 
 def test_holding_report():

@@ -58,8 +58,14 @@ def draw_map(ax, world: World, *, labels: bool = True) -> None:
         if labels:
             ax.text(*loc.center, loc.name, ha="center", va="center", fontsize=9, fontweight="bold",
                     family="monospace", zorder=5)
-    segs = world.walls.segments.reshape(-1, 2, 2)
-    ax.add_collection(LineCollection(segs, colors="black", linewidths=2.2, capstyle="round", zorder=3))
+    if world.grid is not None:
+        # the occupied cells, row 0 at the bottom as the grid keeps them
+        occupied = np.ma.masked_where(~world.grid.occupied, world.grid.occupied)  # free cells see-through
+        ax.imshow(occupied, origin="lower", extent=(x0, x1, y0, y1), cmap="Greys", vmin=0,
+                  vmax=1.25, interpolation="nearest", zorder=3)
+    else:
+        segs = world.walls.segments.reshape(-1, 2, 2)
+        ax.add_collection(LineCollection(segs, colors="black", linewidths=2.2, capstyle="round", zorder=3))
     if labels:
         for name, room in world.spec.rooms.items():
             xs, ys = zip(*room, strict=True)
@@ -100,6 +106,15 @@ def plot_trajectories(sim, path: str | Path) -> None:
             ax.add_collection(LineCollection(segs, colors=rgba, linewidths=1.1, zorder=4))
             ax.plot(*pts[0], marker="*", markersize=15, markerfacecolor="gold",
                     markeredgecolor="black", markeredgewidth=0.8, zorder=6)
+        # where the robot's safety properties were violated (the violation events)
+        bad = [(e["x"], e["y"]) for e in sim.events
+               if e["robot"] == robot.name and e["event"] == "violation" and "x" in e]
+        if bad:
+            xs, ys = zip(*bad, strict=True)
+            ax.plot(xs, ys, linestyle="none", marker="X", markersize=7, markerfacecolor="red",
+                    markeredgecolor="black", markeredgewidth=0.6, zorder=8,
+                    label=f"violation ({len(bad)})")
+            ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
         mission = robot.spec.mission
         title = titles.get(mission, mission)
         ax.set_title(f"{title}", family="monospace", fontsize=11)
