@@ -132,12 +132,15 @@ def module_name(spec_path: str) -> str:
               type=click.Path(file_okay=False), help="Directory for the generated modules.")
 @click.option("--explain", is_flag=True, help="Give the Monitor an explain(name) method: a "
               "proof of a property's verdict at the last step.")
-def compile(specs, out_dir, explain):
+@click.option("--robustness", is_flag=True, help="Also compute the properties' robustness "
+              "(Monitor.robustness, batch_robustness; docs/robustness.md).")
+def compile(specs, out_dir, explain, robustness):
     """Compile each SPEC file into a standalone monitor module SPEC_monitor.py."""
     from rvspec.codegen.compile import compile_file
 
     out = Path(out_dir)
-    sources = [(spec, compile_file(spec, explain=explain)) for spec in specs]  # errors first
+    sources = [(spec, compile_file(spec, explain=explain, robustness=robustness))
+               for spec in specs]  # errors first
     _refuse_shared_targets(specs, out)
     for spec, source in sources:
         target = out / (module_name(spec) + ".py")
@@ -198,9 +201,14 @@ def _refuse_shared_targets(specs, out: Path) -> None:
               "formula's parts, the steps and the trace values that make it false.")
 @click.option("--strict", is_flag=True, help="With declared inputs: refuse every trace key "
               "the spec does not declare (by default only likely typos are refused).")
+@click.option("--robustness", is_flag=True, help="Report each property's robustness: its "
+              "minimum over the trace, where, and its final value (docs/robustness.md).")
+@click.option("--robustness-csv", "robustness_csv", metavar="FILE",
+              type=click.Path(dir_okay=False), help="Write every step's robustness of each "
+              "property to FILE (CSV; implies --robustness).")
 def check(spec, trace_path, route, input_format, properties, goals, out_format, exact,
           stats, map_path, scenario_path, jobs, executor, scheduler, tls_ca_file, tls_cert,
-          tls_key, every, explain, strict):
+          tls_key, every, explain, strict, robustness, robustness_csv):
     """Check a trace or a route against the properties and missions of SPEC."""
     from rvspec.check.cache import load_spec_cached as load_spec
     from rvspec.check.run import run_check
@@ -209,6 +217,10 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
 
     if (trace_path is None) == (route is None):
         raise TraceError("give exactly one of --trace FILE and --route N1,N2,...")
+    robustness = robustness or robustness_csv is not None
+    if robustness and (jobs > 1 or every or explain):
+        raise TraceError("--robustness checks the trace in one piece, on its own: not with "
+                         "--jobs, --all or --explain")
     if jobs > 1 and (route is not None or goals or map_path or scenario_path or every
                      or explain):
         raise TraceError("--jobs slices a trace file: not with --route, --goals, --map, "
@@ -229,7 +241,7 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
         _print_report(report, goals, out_format)
         sys.exit(0 if report.ok else EXIT_VIOLATION)
     # Only what is checked is compiled, so a step need carry only what it reads.
-    module = load_spec(spec, properties)
+    module = load_spec(spec, properties, robustness=robustness)
     # A spec that declares its inputs refuses undeclared keys that look like typos of
     # declared ones (with --strict: every undeclared key) and ignores the others, named
     # in one note; the typo warnings are for specs without declarations.
@@ -242,7 +254,8 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
     else:
         steps = read_trace(trace_path, schema, input_format, warn=warn, ignored=ignored)
         name = "<stdin>" if trace_path == "-" else trace_path
-    bag = _bag_steps(trace_path, map_path, scenario_path)
+    bag = _bag_steps(trace_path, map_path, scenario_path,
+                     "clearance" in getattr(module, "NUMERIC_SIGNALS", ()))
     if bag is not None:
         steps, exact = bag, True
     spool = None
@@ -255,13 +268,17 @@ def check(spec, trace_path, route, input_format, properties, goals, out_format, 
         steps = read_trace(spool.name, schema, input_format or "jsonl", warn=warn,
                            display_name=name, ignored=ignored)
     read = None
-    if not (exact or route is not None):
+    if not (exact or robustness or route is not None):
         from rvspec.check.columnar import Stats
 
         read = Stats()
     report = None if read is None else _fast_check(
         module, trace_path, input_format, name, properties, goals, warn, read, every, strict,
         ignored)
+    if robustness:
+        from rvspec.check.robustness import run_robustness
+
+        report = run_robustness(module, steps, name, properties, goals, robustness_csv)
     if report is None:
         report = run_check(module, steps, name, properties, goals, every, strict, ignored)
         read = None
@@ -295,8 +312,9 @@ def _print_report(report, goals: bool, out_format: str) -> None:
         click.echo(format_report(report, goals))
 
 
-def _bag_steps(trace_path, map_path, scenario_path):
-    """The steps of a ROS bag or MCAP trace (rvspec/check/bags.py), or None for other traces."""
+def _bag_steps(trace_path, map_path, scenario_path, clearance=False):
+    """The steps of a ROS bag or MCAP trace (rvspec/check/bags.py), or None for other traces;
+    `clearance`: label the numeric `clearance` signal too (the spec reads it)."""
     from rvspec.check.bags import bag_steps, is_bag, load_map
     from rvspec.errors import TraceError
 
@@ -308,7 +326,7 @@ def _bag_steps(trace_path, map_path, scenario_path):
     if not map_path:
         raise TraceError("a ROS bag or MCAP trace needs --map FILE: which topic and field "
                          "gives each signal", trace_path)
-    return bag_steps(trace_path, load_map(map_path), scenario_path)
+    return bag_steps(trace_path, load_map(map_path), scenario_path, clearance)
 
 
 def _fast_check(module, trace_path, input_format, name, properties, goals, warn, stats=None,
@@ -332,7 +350,8 @@ def _explain_steps(module, trace_path, route, input_format, map_path, scenario_p
     def steps():
         if route is not None:
             return route_trace(route)
-        bag = _bag_steps(trace_path, map_path, scenario_path)
+        bag = _bag_steps(trace_path, map_path, scenario_path,
+                         "clearance" in getattr(module, "NUMERIC_SIGNALS", ()))
         if bag is not None:
             return bag
         fmt = input_format or ("jsonl" if name == "<stdin>" else None)

@@ -8,6 +8,7 @@ where it died, and (when asked) the changes of its goals.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -24,6 +25,7 @@ class PropertyResult:
     time: float | None = None
     line: int | None = None  # trace line of that step
     witness: dict[str, str] | None = None  # a falsifying binding at that step
+    robustness: dict | None = None  # with --robustness: see rvspec/check/robustness.py
     count: int | None = 0  # how many steps violate it (None: not known)
     # With --all: the intervals of violating steps, [from, to, from_line, to_line,
     # from_time, to_time] each, at most MAX_INTERVALS kept (``dropped`` counts the rest).
@@ -76,6 +78,11 @@ class PropertyResult:
                     for v in d["violations"]:
                         if v["from"] in self.explanations:
                             v["explanation"] = self.explanations[v["from"]]
+        if self.robustness is not None:
+            # JSON has no infinities: they are the strings "inf" and "-inf"
+            d["robustness"] = {k: v if not isinstance(v, float) or math.isfinite(v)
+                               else ("inf" if v > 0 else "-inf")
+                               for k, v in self.robustness.items()}
         return d
 
 
@@ -234,28 +241,34 @@ def run_check(module, steps: Iterable[tuple[int, dict]], trace_name: str,
             verdicts = mon.step(state)
         except module.MonitorInputError as e:
             raise _trace_error(e, trace_name, lineno) from None
-        for p in props:
-            if not verdicts[p.name]:
-                if p.holds:
-                    p.violated_at(step, lineno, state, mon)
-                p.count += 1
-                if p.intervals is not None:
-                    t = _time_of(state)
-                    p.add_violations(step, step, lineno, lineno, t, t)
-        for m in missions:
-            status = verdicts[m.name]
-            m.matched = status.matched
-            if status.alive:  # a dead mission keeps the rounds it had completed
-                m.rounds = status.rounds
-            if m.alive and not status.alive:
-                m.alive, m.died_step, m.died_line = False, step, lineno
-            if goals:
-                g = sorted(status.goals, key=repr)
-                if g != m.goals[-1][1]:
-                    m.goals.append((step + 1, g))
+        record_step(verdicts, props, missions, step, lineno, state, mon, goals)
         step += 1
     _require_steps(step, trace_name)
     return Report(trace_name, step, props, missions)
+
+
+def record_step(verdicts, props, missions, step, lineno, state, mon, goals) -> None:
+    """One step's verdicts into the results: each property's first violation, count and
+    intervals, each mission's status and goals."""
+    for p in props:
+        if not verdicts[p.name]:
+            if p.holds:
+                p.violated_at(step, lineno, state, mon)
+            p.count += 1
+            if p.intervals is not None:
+                t = _time_of(state)
+                p.add_violations(step, step, lineno, lineno, t, t)
+    for m in missions:
+        status = verdicts[m.name]
+        m.matched = status.matched
+        if status.alive:  # a dead mission keeps the rounds it had completed
+            m.rounds = status.rounds
+        if m.alive and not status.alive:
+            m.alive, m.died_step, m.died_line = False, step, lineno
+        if goals:
+            g = sorted(status.goals, key=repr)
+            if g != m.goals[-1][1]:
+                m.goals.append((step + 1, g))
 
 
 def _run_properties(module, mon, steps, trace_name, props) -> Report:
@@ -304,6 +317,16 @@ def _trace_error(e, trace_name: str, line: int) -> TraceError:
                       trace_name, line)
 
 
+def format_robustness(r: dict, trace: str) -> str:
+    """``rvspec check --robustness``'s line of one property (see rvspec/check/robustness.py)."""
+    at = f"step {r['min_step']}"
+    if r.get("min_time") is not None:
+        at += f", time {r['min_time']:g}"
+    if r.get("min_line") is not None:
+        at += f", node {r['min_line']} of the route" if trace == "route" else f", {trace}:{r['min_line']}"
+    return f"robustness: min {r['min']:.6g} at {at}; final {r['final']:.6g}"
+
+
 def format_report(report: Report, with_goals: bool = False) -> str:
     lines = [f"{report.trace}: {report.steps} step{'' if report.steps == 1 else 's'}"]
     if not report.properties and not report.missions:
@@ -311,6 +334,8 @@ def format_report(report: Report, with_goals: bool = False) -> str:
     for p in report.properties:
         if p.holds:
             lines.append(f"  {p.name}: holds  ({p.location})")
+            if p.robustness is not None:
+                lines.append("    " + format_robustness(p.robustness, report.trace))
         else:
             at = f"step {p.step}"
             if p.time is not None:
@@ -323,6 +348,8 @@ def format_report(report: Report, with_goals: bool = False) -> str:
             lines.append(f"  {p.name}: VIOLATED at {at}  ({p.location})")
             if p.count:  # a line of its own: the line above reads as it always has
                 lines.append(f"    {p.count} violating step{'' if p.count == 1 else 's'}")
+            if p.robustness is not None:
+                lines.append("    " + format_robustness(p.robustness, report.trace))
             if p.intervals is None:
                 if p.step in p.explanations:
                     lines += format_explanation(p.explanations[p.step], report.trace, "    ")

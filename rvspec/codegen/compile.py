@@ -44,15 +44,17 @@ def analyse(text: str, path: str = "<spec>") -> ir.Spec:
     return optimize(resolve(build(text, path), text))
 
 
-def compile_source(text: str, path: str = "<spec>", select=None, explain: bool = False) -> str:
+def compile_source(text: str, path: str = "<spec>", select=None, explain: bool = False,
+                   robustness: bool = False) -> str:
     """Spec text -> the source of its standalone monitor module; ``select``
     names the properties and missions to keep (default: all); ``explain`` gives
-    its Monitor an ``explain`` method (and the runtime's proof rules)."""
+    its Monitor an ``explain`` method (and the runtime's proof rules); ``robustness``
+    adds the properties' robustness (``Monitor.robustness``, ``batch_robustness``)."""
     spec = analyse(text, path)
     if select:
         spec = _select(spec, tuple(select))
     return ModuleGenerator(spec, text, components=_components(spec, text),
-                           explain=explain).generate()
+                           explain=explain, robustness=robustness).generate()
 
 
 def _select(spec: ir.Spec, names: tuple[str, ...]) -> ir.Spec:
@@ -88,8 +90,9 @@ def _components(spec: ir.Spec, text: str):
     return mission_components(spec, text)
 
 
-def compile_file(path: str | Path, select=None, explain: bool = False) -> str:
-    return compile_source(read_spec_text(path), str(path), select, explain)
+def compile_file(path: str | Path, select=None, explain: bool = False,
+                 robustness: bool = False) -> str:
+    return compile_source(read_spec_text(path), str(path), select, explain, robustness)
 
 
 def load_source(module_source: str, name: str | None = None) -> types.ModuleType:
@@ -102,11 +105,13 @@ def load_source(module_source: str, name: str | None = None) -> types.ModuleType
     return module
 
 
-def load_spec_text(text: str, path: str = "<spec>") -> types.ModuleType:
-    return load_source(compile_source(text, path))
+def load_spec_text(text: str, path: str = "<spec>", robustness: bool = False) -> types.ModuleType:
+    return load_source(compile_source(text, path, robustness=robustness))
 
 
-def load_spec(path: str | Path, select=None, explain: bool = False) -> types.ModuleType:
+def load_spec(path: str | Path, select=None, explain: bool = False,
+              robustness: bool = False) -> types.ModuleType:
     """Compile a spec file (or the ``select``ed properties and missions of it)
-    and import its generated monitor module (with ``Monitor.explain``: ``explain``)."""
-    return load_source(compile_file(path, select, explain))
+    and import its generated monitor module (with ``Monitor.explain``: ``explain``;
+    with robustness, if asked)."""
+    return load_source(compile_file(path, select, explain, robustness))

@@ -14,6 +14,7 @@ import hashlib
 from dataclasses import dataclass
 
 from rvspec import __version__
+from rvspec.codegen import robustness as _robustness
 from rvspec.codegen.expressions import BATCH, SCALAR, STATELESS, stateless_expr
 from rvspec.codegen.first_order import (
     ScopePlanner,
@@ -65,9 +66,11 @@ class ModuleGenerator:
     """
 
     def __init__(self, spec: ir.Spec, source_text: str | None = None, components=(),
-                 explain: bool = False):
+                 explain: bool = False, robustness: bool = False):
         self.spec = spec
         self.explain = explain
+        # with robustness, each step also computes the properties' robustness (codegen/robustness.py)
+        self.robust = robustness
         self.source_text = source_text
         self.components = list(components)
         self.w = CodeWriter()
@@ -86,6 +89,9 @@ class ModuleGenerator:
         self.windows: set[str] = set()
         for k, node in enumerate(self.dag.nodes):
             self._plan_state(k, node)
+        if robustness:
+            _robustness.refuse_unsupported(self)
+            _robustness.plan_slots(self)
         for c in self.components:
             self.slots.extend(c.slots())
         # Monitor.explain: the properties as written (not optimised), as the runtime's
@@ -412,7 +418,8 @@ class ModuleGenerator:
             self._step_method()
             w.line()
             self._batch_methods()
-            if not self.planner.scopes and not self.components:
+            _robustness.emit_methods(self)
+            if not self.planner.scopes and not self.components and not self.robust:
                 w.line()
                 self._columns_method()
             for c in self.components:
@@ -428,6 +435,8 @@ class ModuleGenerator:
             w.line("n = self._n")
             self.slots_in_locals = False
             results = self._step_body()
+            if self.robust:
+                _robustness.emit_store(self, self.rresults)
             if self.explained:
                 w.line("self._h.append(state)")
             w.line("self._n = n + 1")
@@ -494,6 +503,8 @@ class ModuleGenerator:
                 with w.indent():
                     self.slots_in_locals = True
                     results = self._step_body()
+                    if self.robust:
+                        _robustness.emit_store(self, self.rresults)
                     self.slots_in_locals = False
                     for name, f in firsts.items():
                         # one test per property on a step that holds, as without counting
@@ -596,6 +607,8 @@ class ModuleGenerator:
         local_of = {f: self._v(f) for c in self.components for f in c.formulas()}
         for c in self.components:
             results.update(c.emit_step(w, local_of))
+        if self.robust:
+            self.rresults = _robustness.emit_step(self)
         return results
 
     def _spec_comment(self, node, last_line):

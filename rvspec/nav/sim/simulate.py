@@ -154,7 +154,7 @@ class Simulation:
         self.planner_spec = scenario.planner
         # with Monitor.explain: the violation events carry a proof of each violated property
         traj_module = load_spec_module(scenario.trajectory_spec, "specs.trajectory", "properties", file,
-                                       explain=True)
+                                       explain=True, robustness=scenario.planner.score == "robustness")
         route_module = load_spec_module(scenario.route_spec, "specs.route", "properties", file)
         mission_module = load_spec_module(scenario.mission_spec, "specs.mission", "missions", file)
         self.route_monitor = RouteMonitor(route_module, scenario.route_spec.names)

@@ -9,6 +9,10 @@ Signals produced (the names the specs use):
   orientation compass heading in degrees, [0, 360): 0 north (+y), 90 east (+x)
   dangerously_close  {"obstacles"} when the footprint grown by the safety margin touches a
               wall or another robot's footprint, else the empty set
+  clearance   the free distance (dm) from the footprint grown by the safety margin to the
+              nearest wall or other robot's footprint: dangerously_close exactly where it is
+              <= 0 (in the rollouts; the single pose's own test rounds alike but for the last
+              digit); the numeric signal whose robustness `clearance > 0` is
   visit       {node} (route checks only; see routes.py)
 """
 
@@ -152,6 +156,8 @@ class Labels:
     inside: dict[str, np.ndarray]  # only regions that can be reached; the rest are all-False
     dangerously_close: np.ndarray
     clearance: np.ndarray  # free distance from the footprint to the nearest wall or robot
+    # each rollout's least robustness under the trajectory spec (planner.score: robustness)
+    robustness: np.ndarray | None = None
 
 
 class Labeller:
@@ -241,8 +247,9 @@ class Labeller:
         regions = self.world.regions_near(x0, y0, reach, self.rollout_regions)
         return self.label(x, y, heading, walls, regions, obstacles, orientation)
 
-    def observe(self, x: float, y: float, heading: float, others) -> dict:
-        """The monitor state of one real pose; `others` are (x, y, radius) of other robots.
+    def observe(self, x: float, y: float, heading: float, others, clearance: bool = True) -> dict:
+        """The monitor state of one real pose; `others` are (x, y, radius) of other robots;
+        with `clearance`, the numeric `clearance` signal too.
 
         Same tests as `label`, written for a single point (this runs once per robot and step).
         """
@@ -259,19 +266,27 @@ class Labeller:
             name for (name, reg), known in zip(world.regions.items(), status, strict=True)
             if known == 1 or known == 2 and reg.contains(px, py)[0]
         }
-        return {
+        state = {
             "orientation": float(compass_degrees(heading)),
             "inside": inside,
             "outside": set(world.region_names) - inside,
             "dangerously_close": {OBSTACLES} if close else set(),
         }
+        if clearance:  # as `label` computes it: the smallest gap, less the margin
+            gap = min([self.last_wall_distance - self.radius]
+                      + [math.hypot(x - ox, y - oy) - (self.radius + orad) for ox, oy, orad in others])
+            state["clearance"] = float(gap - self.margin)
+        return state
 
 
-def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None) -> dict:
+def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None, margin: float = 0.0) -> dict:
     """`Monitor.batch` inputs for labelled rollouts (N, T); `reads`, if given, the signal
-    and predicate names the monitor reads (the others are left out)."""
+    and predicate names the monitor reads (the others are left out); `margin` the safety
+    margin (the `clearance` signal is the labels' clearance less it)."""
     shape = labels.orientation.shape
     inputs = {"orientation": labels.orientation, "dangerously_close": {OBSTACLES: labels.dangerously_close}}
+    if reads is None or "clearance" in reads:
+        inputs["clearance"] = labels.clearance - margin
     want_inside = reads is None or "inside" in reads
     want_outside = reads is None or "outside" in reads
     inside = {}
