@@ -392,14 +392,12 @@ def write_csv(path: Path, results: list[RunResult]) -> None:
 def sweep_groups(results: list[RunResult]) -> list[tuple[str, list[RunResult]]]:
     """The runs grouped by their swept values (every ``--set`` key but the seed), in the
     order the values were given: (label such as ``planner.goal_choice=plan``, runs)."""
-    groups: dict[tuple, list[RunResult]] = {}
+    groups: dict[str, list[RunResult]] = {}
     for r in results:
-        groups.setdefault(tuple(r.run.settings), []).append(r)
-    out = []
-    for settings, runs in groups.items():
-        label = ", ".join(f"{k}={format_value(v)}" for k, v in settings) or "all runs"
-        out.append((label, runs))
-    return out
+        # the label is the key: a swept value may be a mapping or a list (not hashable)
+        label = ", ".join(f"{k}={format_value(v)}" for k, v in r.run.settings) or "all runs"
+        groups.setdefault(label, []).append(r)
+    return list(groups.items())
 
 
 def plot_summary(path: Path, results: list[RunResult]) -> None:

@@ -38,3 +38,15 @@ def test_each_swept_value_has_its_colour_in_the_picture(tmp_path):
     # one group only: still a picture, in one colour
     sw.plot_summary(tmp_path / "one.png", results[:4])
     assert (tmp_path / "one.png").stat().st_size > 10_000
+
+
+def test_mappings_and_lists_as_swept_values_are_grouped_too():
+    def result(seed, value):
+        run = sw.Run(f"seed={seed}", seed, (("specs.trajectory", value),), "", None, "")
+        return sw.RunResult(run, "ok", metrics={"robots": {"G1": {"rounds": 1}}})
+
+    a, b = {"file": "a.rv", "properties": ["CA"]}, ["x", {"y": 1}]
+    groups = sw.sweep_groups([result(0, a), result(0, b), result(1, a)])
+    assert [(label, len(runs)) for label, runs in groups] == [
+        ('specs.trajectory={"file":"a.rv","properties":["CA"]}', 2),
+        ('specs.trajectory=["x",{"y":1}]', 1)]

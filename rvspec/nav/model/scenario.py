@@ -703,12 +703,21 @@ def _check_places(r: _Reader, map_spec: MapSpec, graph: GraphSpec, robots, plann
         near = (wx - x) ** 2 + (wy - y) ** 2 <= reach * reach
         return set(np.unique(parts[i0:i1, j0:j1][near & free[i0:i1, j0:j1]]).tolist())
 
+    radius = max(rb.radius for rb in robots)
+    for n, loc in map_spec.locations.items():
+        # a location is a place a robot goes to: one centred on a wall (or in an obstacle)
+        # would be entered from both sides of it, or only brushed past
+        gap = float(obstacles.distance(np.array([loc.center[0]]), np.array([loc.center[1]]))[0])
+        if gap <= radius:
+            raise r.fail(f"map.locations.{n}.center", f"{list(loc.center)} is {gap:.3g} from "
+                         f"{obstacles.plural}: a robot (radius {radius:g}) cannot stand at it; "
+                         "move the location off the obstacle")
     loc_parts = {}
     for n, loc in map_spec.locations.items():
         loc_parts[n] = part_near(*loc.center, loc.radius)
         if not loc_parts[n]:
             raise r.fail(f"map.locations.{n}", f"no point of it is farther than the robot radius + "
-                         f"planner.safety_margin ({clearance:g}) from {obstacles.what}s: no robot can get into it")
+                         f"planner.safety_margin ({clearance:g}) from {obstacles.plural}: no robot can get into it")
     node_parts = {n: part_near(x, y, max(2 * res, clearance)) for n, (x, y) in graph.nodes.items()}
     g = nx.DiGraph(list(graph.edges))
     for i, rb in enumerate(robots):
@@ -750,11 +759,13 @@ class MapObstacles:
         self.grid = map_spec.occupancy
         if self.grid is not None:
             self.what = "an occupied cell"
+            self.plural = "the occupied cells"
             self.cells = obstacles(self.grid)
             self.distance = self.cells.distance
             self.distance_to = self.cells.distance_to
         else:
             self.what = "a wall"
+            self.plural = "the walls"
             segs = [(a[0], a[1], b[0], b[1]) for w in map_spec.walls for a, b in zip(w[:-1], w[1:], strict=True)
                     if a != b]
             walls = SegmentSet(np.array(segs))

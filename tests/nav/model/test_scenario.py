@@ -162,8 +162,11 @@ def _office_with(change, tmp_path=None):
 @pytest.mark.parametrize("change, message", [
     (lambda d: d["map"]["locations"]["A"].update(center=[200, 10]),
      r"office.yaml: map.locations.A.center: \[200.0, 10.0\] is outside map.bounds"),
-    (lambda d: d["map"]["locations"]["A"].update(center=[53, 2], radius=1),
+    (lambda d: d["map"]["locations"]["A"].update(center=[80, 1.4], radius=0.1),
      r"office.yaml: map.locations.A: no point of it is farther than .* no robot can get into it"),
+    (lambda d: d["map"]["locations"]["A"].update(center=[80, 0.3], radius=5),
+     r"office.yaml: map.locations.A.center: \[80.0, 0.3\] is 0.3 from the walls: a robot "
+     r"\(radius 1.25\) cannot stand at it"),
     (lambda d: d["graph"]["nodes"].update(N08=[61.25, 70]),
      r"office.yaml: graph.nodes.N08: \(61.25, 70.0\) is outside map.bounds"),
     (lambda d: (d["map"]["walls"].append([[58, 44], [68, 44], [68, 54], [58, 54], [58, 44]]),
