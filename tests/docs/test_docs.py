@@ -27,8 +27,7 @@ writers):
 ``--duration 20`` (appended, or lowered), and a sweep with at most its first two seeds, so
 that the whole file costs about a minute of CPU; the deep test runs them as written.
 
-Relative links in the documents must point at files that exist; EXPECTED_SOON lists the
-documents other branches are writing in parallel.
+Relative links in the documents must point at files that exist.
 """
 
 from __future__ import annotations
@@ -52,8 +51,6 @@ LINKED_DIRS = ("specs", "scenarios", "tests", "bench", "docs", "grammar")
 
 # Written on other branches at the same time as these docs; the README's map links them.
 # Once they have landed, they are ordinary files and this list can go.
-EXPECTED_SOON = {"docs/maps.md", "docs/graphs.md", "docs/security.md", "docs/traffic.md",
-                 "docs/explain.md", "docs/robustness.md"}
 
 CI_DURATION = 20.0
 CI_SEEDS = 2
@@ -438,7 +435,7 @@ def test_paths_and_names_exist():
             if _REPO_PATH.match(w) and not any(c.isupper() for c in w.split("/")[0]):
                 if "*" in w or "<" in w or re.search(r"/[A-Z]+(\.\w+)?$", w):
                     continue  # a pattern or a placeholder (bench/NAME.py)
-                if not (ROOT / w).exists() and w not in EXPECTED_SOON:
+                if not (ROOT / w).exists():
                     problems.append(f"{where}: {w} does not exist")
             elif re.fullmatch(r"rvspec(\.[A-Za-z_]\w*)+", w):
                 if not _dotted_exists(w):
@@ -471,7 +468,6 @@ def test_relative_links_point_at_files():
             if re.match(r"[a-z]+:", target) or target.startswith("#"):
                 continue
             path = (doc.parent / target.split("#")[0]).resolve()
-            rel = os.path.relpath(path, ROOT)
-            if not path.exists() and rel not in EXPECTED_SOON:
+            if not path.exists():
                 problems.append(f"{doc.relative_to(ROOT)}: link to {target}: no such file")
     assert not problems, "\n".join(problems)
