@@ -292,6 +292,17 @@ def batch_futures(draw, sig: Signature, after_time: float | None, max_n: int = 4
     return (futures,) + futures_to_batch(futures, sig)
 
 
+@st.composite
+def prefix_and_futures(draw, sig: Signature | None = None):
+    """A trace prefix of ``sig`` (DEFAULT_SIGNATURE if None) and candidate futures after it:
+    (prefix, futures, the futures as batch inputs, their time array or None)."""
+    sig = DEFAULT_SIGNATURE if sig is None else sig
+    prefix = draw(traces(sig, min_size=0, max_size=6))
+    last = prefix[-1]["time"] if prefix else None
+    futures, inputs, time = draw(batch_futures(sig, last))
+    return prefix, futures, inputs, time
+
+
 def futures_to_batch(futures: list[list[dict]], sig: Signature):
     """The ``batch`` arguments equivalent to a list of equally long traces."""
     inputs: dict = {}

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given, note, settings
 from hypothesis import strategies as st
-from strategies import DEFAULT_SIGNATURE, batch_futures, default_specs, traces
+from strategies import DEFAULT_SIGNATURE, default_specs, prefix_and_futures, traces
 from test_runtime_split import SPECS, undefined_globals  # the same directory's
 
 from rvspec.codegen.compile import analyse, compile_file, compile_source, load_spec_text
@@ -66,14 +66,6 @@ def test_run_and_copy_carry_the_robustness_state(text, trace, data):
     mon.reset()
     with pytest.raises(module.MonitorInputError, match="no step"):
         mon.robustness(module.PROPERTIES[0])
-
-
-@st.composite
-def prefix_and_futures(draw):
-    prefix = draw(traces(SIG, min_size=0, max_size=6))
-    last = prefix[-1]["time"] if prefix else None
-    futures, inputs, time = draw(batch_futures(SIG, last))
-    return prefix, futures, inputs, time
 
 
 @given(default_specs(max_leaves=6), prefix_and_futures())

@@ -22,10 +22,10 @@ from hypothesis import strategies as st
 from strategies import (
     DEFAULT_SIGNATURE,
     Signature,
-    batch_futures,
     default_leaves,
     default_specs,
     formula_text,
+    prefix_and_futures,
     spec_text,
     traces,
 )
@@ -89,14 +89,6 @@ def test_step_bounds_without_time(text, trace):
 
 
 # ---------------------------------------------------------------- batch
-
-
-@st.composite
-def prefix_and_futures(draw):
-    prefix = draw(traces(SIG, min_size=0, max_size=6))
-    last = prefix[-1]["time"] if prefix else None
-    futures, inputs, time = draw(batch_futures(SIG, last))
-    return prefix, futures, inputs, time
 
 
 @given(default_specs(max_leaves=6), prefix_and_futures())
