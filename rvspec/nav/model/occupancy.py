@@ -144,6 +144,8 @@ def load_occupancy(yaml_path: str | Path, unknown: str = "occupied") -> Occupanc
     image = doc["image"]
     if not isinstance(image, str) or not image:
         raise _fail(file, "image", f"expected a non-empty file name, got {_show(image)}")
+    if len(image) > 4096 or "\0" in image:  # PATH_MAX; the name is echoed in later messages
+        raise _fail(file, "image", f"not a file name: {_show(image)} ({len(image)} characters)")
     res = doc["resolution"]
     if not _number(res) or res <= 0:
         raise _fail(file, "resolution", f"expected a number > 0, got {_show(res)}")

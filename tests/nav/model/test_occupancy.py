@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -237,3 +238,14 @@ def test_huge_png_refused_from_its_header(tmp_path, size):
     (tmp_path / "big.png").write_bytes(bytes(data))
     with pytest.raises(OccupancyError, match=f"big.png: .*more than {MAX_CELLS} cells"):
         load_occupancy(write_map(tmp_path, image="big.png"))
+
+
+def test_an_image_name_that_is_not_a_file_name_is_refused_in_one_short_line(tmp_path):
+    for name in ("x" * 20_000, "map\0.pgm"):
+        path = tmp_path / "map.yaml"
+        path.write_text(yaml.safe_dump({"image": name, "resolution": 0.05, "origin": [0, 0, 0],
+                                        "negate": 0, "occupied_thresh": 0.65,
+                                        "free_thresh": 0.25}))
+        with pytest.raises(OccupancyError, match=r"map.yaml: image: not a file name") as e:
+            load_occupancy(path)
+        assert len(str(e.value)) < 400
