@@ -62,6 +62,8 @@ def _walled_in_start(d):
 
 @pytest.mark.parametrize("change, says", [
     (lambda d: d["robots"][0].update(start=[40.1, 10, 0]), "robots[0].start: (40.1, 10.0) is 0.10 from a wall"),
+    (lambda d: d["map"]["locations"].update(E={"center": [80, 0.3], "radius": 3}),
+     "map.locations.E.center: [80.0, 0.3] is 0.3 from the walls: a robot (radius 1.25) cannot stand"),
     (lambda d: d["map"]["locations"].update(E={"center": [40.5, 30], "radius": 0.3}),
      "map.locations.E: no point of it is farther"),
     (lambda d: d["graph"]["twoway"].remove(["D5", "C"]), "map.locations.C: unreachable for robots[0] (G1)"),

@@ -186,7 +186,9 @@ def _parse(data):
     (lambda d: d["map"].update(unknown="maybe"), "map.unknown", "expected 'occupied' or 'free'"),
     (lambda d: d["robots"][0].update(start=[40.05, 50, 0]), "robots[0].start", "is in an obstacle"),
     (lambda d: d["robots"][0].update(start=[41.3, 50, 0]), "robots[0].start", "from an occupied cell"),
-    (lambda d: d["map"]["locations"].update(E={"center": [40.1, 45], "radius": 0.5}), "map.locations.E",
+    (lambda d: d["map"]["locations"].update(E={"center": [40.1, 45], "radius": 0.5}),
+     "map.locations.E.center", "from the occupied cells: a robot (radius 1.25) cannot stand at it"),
+    (lambda d: d["map"]["locations"].update(E={"center": [41.5, 45], "radius": 0.1}), "map.locations.E",
      "no point of it"),
 ])
 def test_grid_scenario_errors_are_located(change, where, words):
