@@ -64,3 +64,16 @@ def bool_msg(value: bool):
 
 def odom_msg(t_ns, x, y, yaw, v):
     return lambda ts, ros1: odometry(ts, t_ns, x, y, yaw, v, ros1=ros1)
+
+
+def mcap_records(data: bytes) -> list[tuple[int, int, int]]:
+    """(opcode, offset, length) of the top-level records of an MCAP file, read with struct
+    (independently of rvspec's reader)."""
+    import struct
+
+    out, pos = [], 8
+    while pos < len(data) - 8:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        out.append((op, pos, length))
+        pos += 9 + length
+    return out

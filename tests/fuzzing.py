@@ -58,6 +58,17 @@ class Mutation:
 # ---------------------------------------------------------------- binary mutations
 
 
+# specs the trace fuzzers check their traces with: signals and a clock, events, no clock
+SIGNAL_SPEC = ("property A = never (p and x > 3)\n"
+               "property B = at(a) -> once link(a, b)\n"
+               "property C = once[0s:2s] q or not p\n")
+EVENT_SPEC = ("property A = never (p and at(c))\n"
+              "property B = at(a) -> once link(a, b)\n"
+              "property C = once[0s:3s] q or not p\n")
+UNTIMED_SPEC = ("property A = never (p and at(c))\n"
+                "property B = at(a) -> once link(a, b)\n")
+
+
 def _flip(data: bytes, rng: random.Random):
     out = bytearray(data)
     touched = []

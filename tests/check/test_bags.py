@@ -9,7 +9,7 @@ import json
 import math
 
 import pytest
-from bagfiles import bool_msg, odom_msg, write_bag
+from bagfiles import bool_msg, mcap_records, odom_msg, write_bag
 from click.testing import CliRunner
 
 from rvspec.check.run import run_check
@@ -188,25 +188,13 @@ def _mcap_file(files, n=6):
     return next(bag.glob("*.mcap"))
 
 
-def _records(data):
-    """(opcode, offset, length) of the top-level records of an MCAP file."""
-    import struct
-
-    out, pos = [], 8
-    while pos < len(data) - 8:
-        op, length = struct.unpack_from("<BQ", data, pos)
-        out.append((op, pos, length))
-        pos += 9 + length
-    return out
-
-
 def _damage(files, edit):
     """Check a copy of a rosbags-written MCAP (no checksums) changed by ``edit``."""
     import struct
 
     path = _mcap_file(files)
     data = bytearray(path.read_bytes())
-    edit(data, _records(data), struct)
+    edit(data, mcap_records(data), struct)
     path.write_bytes(bytes(data))
     return path, check(files / "spec.rv", "--trace", path, "--map", files / "map.yaml")
 
@@ -328,7 +316,7 @@ def test_mcap_of_the_mcap_library_is_read(files, compression):
     assert {p["property"]: (p["holds"], p.get("step"), p.get("time"))
             for p in report["properties"]} == want
     data = bytearray(path.read_bytes())
-    chunk = next(pos for op, pos, _ in _records(data) if op == 0x06)
+    chunk = next(pos for op, pos, _ in mcap_records(data) if op == 0x06)
     data[chunk + 200] ^= 0x01
     path.write_bytes(bytes(data))
     code, out = check(files / "spec.rv", "--trace", path, "--map", files / "map.yaml")

@@ -30,6 +30,7 @@ import fuzzing
 import pytest
 from bagfiles import bool_msg, odom_msg, write_bag
 from click.testing import CliRunner
+from fuzzing import SIGNAL_SPEC
 
 from rvspec.cli import main
 
@@ -40,14 +41,6 @@ SCENARIO = ROOT / "scenarios" / "office.yaml"
 SAFETY = ROOT / "specs" / "safety.rv"
 DEEP_CASES = 400
 
-SIGNAL_SPEC = ("property A = never (p and x > 3)\n"
-               "property B = at(a) -> once link(a, b)\n"
-               "property C = once[0s:2s] q or not p\n")
-EVENT_SPEC = ("property A = never (p and at(c))\n"
-              "property B = at(a) -> once link(a, b)\n"
-              "property C = once[0s:3s] q or not p\n")
-UNTIMED_SPEC = ("property A = never (p and at(c))\n"
-                "property B = at(a) -> once link(a, b)\n")
 FIRST_ORDER_SPEC = ("property F = forall X. at(X) -> once visit(X)\n"
                     "mission M = (visit(a); visit(b))*\n")
 BAG_SPEC = ("property E = 75 < orientation < 105\n"

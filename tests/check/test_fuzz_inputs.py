@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from fuzzing import garbage, mutate_edit
+from fuzzing import EVENT_SPEC, SIGNAL_SPEC, UNTIMED_SPEC, garbage, mutate_edit
 
 from rvspec.check.run import run_check
 from rvspec.check.traces import Schema, parse_route, read_trace
@@ -27,14 +27,6 @@ from rvspec.nav.model.scenario import Scenario, ScenarioError, load_scenario
 
 OFFICE = Path(__file__).resolve().parents[2] / "scenarios" / "office.yaml"
 
-SIGNAL_SPEC = ("property A = never (p and x > 3)\n"
-               "property B = at(a) -> once link(a, b)\n"
-               "property C = once[0s:2s] q or not p\n")
-EVENT_SPEC = ("property A = never (p and at(c))\n"
-              "property B = at(a) -> once link(a, b)\n"
-              "property C = once[0s:3s] q or not p\n")
-UNTIMED_SPEC = ("property A = never (p and at(c))\n"
-                "property B = at(a) -> once link(a, b)\n")
 
 # file-level errors, which have no line to point at
 FILE_LEVEL = ("the trace has no steps", "the CSV trace is empty", "cannot read trace")

@@ -9,6 +9,7 @@ import json
 from pathlib import Path
 
 import pytest
+from bagfiles import mcap_records
 from click.testing import CliRunner
 
 from rvspec.check.bags import bag_steps, load_map
@@ -142,17 +143,6 @@ def test_mcap_holds_ros2_messages(run):
     assert not [p for p in out.iterdir() if p.name.startswith(".mcap-")]
 
 
-def _top_records(data):
-    import struct
-
-    out, pos = [], 8
-    while pos < len(data) - 8:
-        op, length = struct.unpack_from("<BQ", data, pos)
-        out.append((op, pos, length))
-        pos += 9 + length
-    return out
-
-
 def test_mcap_carries_crcs_that_mcap_validates(run):
     """Every chunk's CRC, the data section's and the summary's are filled in, and mcap's
     own reader, validating CRCs, reads every message."""
@@ -163,7 +153,7 @@ def test_mcap_carries_crcs_that_mcap_validates(run):
 
     out, records = run
     data = (out / "run.mcap").read_bytes()
-    top = _top_records(data)
+    top = mcap_records(data)
     chunks = [(pos, n) for op, pos, n in top if op == 0x06]
     assert chunks
     for pos, _ in chunks:
@@ -191,7 +181,7 @@ def test_mcap_carries_crcs_that_mcap_validates(run):
 def test_one_flipped_bit_is_damage(run, tmp_path, where, message):
     out, _ = run
     data = bytearray((out / "run.mcap").read_bytes())
-    top = _top_records(data)
+    top = mcap_records(data)
     if where == "chunk":
         pos, n = next((pos, n) for op, pos, n in top if op == 0x06)
         at = pos + 9 + n - 100  # inside the chunk's records, past its header
