@@ -439,11 +439,18 @@ def map_command(scenario, out_path, graph_path):
     from rvspec.nav.model.route_graph import graph_to_geojson_text
     from rvspec.nav.model.scenario import load_scenario
     from rvspec.nav.model.world import World
-    from rvspec.nav.sim.map_plot import plot_map, traffic_places
+    from rvspec.nav.monitors import RouteMonitor, load_spec_module
+    from rvspec.nav.navigator import NavMap
+    from rvspec.nav.sim.map_plot import plot_map
 
     sc = load_scenario(scenario)
     world = World.from_scenario(sc)
-    doors, passages = traffic_places(sc, world)
+    # the map the simulator's robots share: its doors and narrow passages, found as they
+    # are in a run, and the traffic schedule's assumptions checked as a run checks them
+    route = load_spec_module(sc.route_spec, "specs.route", "properties", str(scenario))
+    navmap = NavMap(sc, world, RouteMonitor(route, sc.route_spec.names))
+    doors = set(navmap.doors)
+    passages = set(navmap.narrow) | set(navmap.narrow_edges)
     if graph_path is not None:
         try:
             Path(graph_path).write_text(graph_to_geojson_text(sc.graph, sc.name), encoding="utf-8")

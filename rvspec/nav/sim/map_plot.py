@@ -56,24 +56,6 @@ def draw_grid(ax, occupancy) -> None:
               extent=(ox, ox + w * res, oy, oy + h * res), zorder=0)
 
 
-def traffic_places(scenario, world) -> tuple[set[str], set[frozenset]]:
-    """The doors and narrow passages the route layer finds in a scenario's graph: door nodes
-    (`World.doors`), and door-to-door edges and two-way edges too narrow for two robots to
-    pass (`rvspec.nav.route.traffic.narrow_edges`), as NavMap works them out."""
-    from rvspec.nav.route.traffic import narrow_edges
-
-    radius = max(r.radius for r in scenario.robots)
-    margin = scenario.planner.safety_margin
-    graph = scenario.graph
-    doors = world.doors(radius)
-    passages = {
-        frozenset((a, b)) for a, b in graph.edges
-        if a in doors and b in doors and world.narrowest(graph.nodes[a], graph.nodes[b]) < 2 * radius + 1.5 * margin
-    }
-    passages |= set(narrow_edges(world, graph.edges, doors, radius, margin))
-    return set(doors), passages
-
-
 def _view(scenario, world) -> tuple[float, float, float, float]:
     """What to show: a wall map's bounds; on a grid, the free cells' extent (a SLAM map is
     mostly unknown around the part that was mapped), with the graph and starts, padded."""
