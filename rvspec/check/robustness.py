@@ -15,6 +15,7 @@ import math
 from rvspec.check.run import (
     Report,
     _require_steps,
+    _time_of,
     _trace_error,
     new_report,
     record_step,
@@ -50,8 +51,7 @@ def run_robustness(module, steps, trace_name: str, properties=None, goals: bool 
             except module.MonitorInputError as e:
                 raise _trace_error(e, trace_name, lineno) from None
             record_step(verdicts, props, missions, step, lineno, state, mon, goals)
-            time = state.get("time")
-            time = time if isinstance(time, (int, float)) else None
+            time = _time_of(state)
             values = []
             for p in props:
                 r = mon.robustness(p.name)
