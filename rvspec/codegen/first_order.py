@@ -62,6 +62,7 @@ class Scope:
     nodes: list[ir.Node] = field(default_factory=list)  # the scope's own, in order
     ids: dict[ir.Node, int] = field(default_factory=dict)
     nested: dict[ir.Node, Scope] = field(default_factory=dict)
+    rel: object = False  # rel_plan's result once worked out (False: not yet)
 
     @property
     def var(self) -> str:
@@ -186,6 +187,8 @@ class ScopeWriter:
         else:
             w.line(f"_qidle{scope.key} = None  # no memo: see idle_memo_ok")
         w.line()
+        if not scope.env and scope.rel:
+            self._rel(scope)
         self._init(scope)
         self._touch(scope)
         self._body(scope)
@@ -193,6 +196,31 @@ class ScopeWriter:
             self._lazy(scope)
         if fast_ok(scope):
             self._fast(scope)
+
+    def _rel(self, scope: Scope) -> None:
+        """The plan of a ``_RelQuant`` (``rel_plan``), its step written out and
+        the class ``_QR`` that runs it."""
+        w = self.w
+        k = scope.key
+        plan, root, wit, arity = scope.rel
+        w.line(f"# {scope.node.kind} {comment_text(scope.var)} as relations "
+               "(first_order.rel_plan): (plan, root, witness)")
+        w.line(f"_qrel{k} = {(plan, root, wit)!r}")
+        w.line()
+        writer = RelStepWriter(k, plan, root)
+        for line in writer.finish(arity):
+            w.line(line)
+        w.line()
+        w.line()
+        w.line(f"class _QR{k}(_RelQuant):")
+        with w.indent():
+            w.line(f'"""{scope.node.kind} {comment_text(scope.var)} as relations, its step '
+                   'generated."""')
+            w.line("__slots__ = ()")
+            w.line(f"indexes = {tuple(writer.indexes)!r}")
+            w.line(f"step = _qrstep{k}")
+        w.line()
+        w.line()
 
     def _fast(self, scope: Scope) -> None:
         """The code of a ``_FastQuant`` for ``scope`` (see ``fast_ok``): per
@@ -1007,7 +1035,8 @@ class ScopeWriter:
         return f"{_float_literal(interval.lo)}, {hi}"
 
 
-def quant_constructor(scope: Scope, steps_index: int) -> str:
+def quant_constructor(scope: Scope, steps_index: int, pred_index: dict[str, int] | None = None
+                      ) -> str:
     """The expression that makes a fresh ``_Quant`` for ``scope``
     (``steps_index``: where the step count is in ``I``), or where ``fast_ok``
     a ``_MemoQuant`` (a ``_FastQuant`` with ``_MemoQuant.enabled`` off; the
@@ -1017,12 +1046,19 @@ def quant_constructor(scope: Scope, steps_index: int) -> str:
     generic = (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, "
                f"_qtouch{scope.key}, _qinit{scope.key}, _qidle{scope.key}, {lazy}, "
                f"{steps_index})")
-    if not fast_ok(scope):
-        return generic
-    scopes = "".join(f"_qsc{s.key}, " for s in scope.nested.values())
-    args = f"({scope.node.kind == 'forall'!r}, _qfbind{scope.key}, ({scopes}), {steps_index})"
-    return (f"((_QM{scope.key}{args} if _MemoQuant.enabled else _QF{scope.key}{args}) "
-            f"if _FastQuant.enabled and not _Quant.exhaustive else {generic})")
+    fast = fast_ok(scope)
+    if fast:
+        scopes = "".join(f"_qsc{s.key}, " for s in scope.nested.values())
+        args = f"({scope.node.kind == 'forall'!r}, _qfbind{scope.key}, ({scopes}), {steps_index})"
+        generic = (f"((_QM{scope.key}{args} if _MemoQuant.enabled else _QF{scope.key}{args}) "
+                   f"if _FastQuant.enabled and not _Quant.exhaustive else {generic})")
+    if not fast and pred_index is not None and rel_plan(scope, pred_index) is not None:
+        # the relational evaluation (``rel_plan``), unless switched off for tests;
+        # its step generated, or interpreted (``_RelQuant.generated`` off)
+        k = scope.key
+        generic = (f"((_QR{k} if _RelQuant.generated else _RelQuant)(*_qrel{k}) "
+                   f"if _RelQuant.enabled and not _Quant.exhaustive else {generic})")
+    return generic
 
 
 def fast_offset(j: int) -> int:
@@ -1224,3 +1260,514 @@ def witness_tree(scope: Scope, slot_of) -> tuple:
         if q in scope.nested:
             children.append((slot_of(scope, q), witness_tree(scope.nested[q], slot_of)))
     return (scope.var, tuple(children))
+
+
+class _NoPlan(Exception):
+    """The scope is outside ``rel_plan``'s fragment."""
+
+
+class RelPlanner:
+    """Builds the plan of a ``_RelQuant`` (see ``rel_plan``): nodes in
+    dependency order, each over its free variables sorted by name. A literal
+    is (node, negated); its node's set holds the literal's true tuples when
+    the literal's polarity (``lit_pol``) is True, its false ones when False."""
+
+    def __init__(self, scope: Scope, pred_index: dict[str, int]):
+        self.scope = scope
+        self.pred_index = pred_index
+        self.plan: list[tuple] = []
+        self.vars: list[tuple[str, ...]] = []
+        self.enum: list[bool] = []
+        self.memo: dict[ir.Node, tuple[int, bool]] = {}
+        self.made: dict[tuple, int] = {}
+
+    def _node(self, node: tuple, names: tuple[str, ...], enum: bool = True) -> int:
+        known = self.made.get((node, names))
+        if known is not None:  # the same computation on the same inputs: one node
+            return known
+        self.made[(node, names)] = len(self.plan)
+        self.plan.append(node)
+        self.vars.append(names)
+        self.enum.append(enum)
+        return len(self.plan) - 1
+
+    def lit_pol(self, lit: tuple[int, bool]) -> bool:
+        i, neg = lit
+        return self.plan[i][1] != neg
+
+    def _enumerable(self, lit) -> None:
+        if not self.enum[lit[0]]:
+            raise _NoPlan("a previously of a false-set literal read other than as a filter")
+
+    def _pos(self, sub: tuple[str, ...], names: tuple[str, ...]) -> tuple[int, ...]:
+        return tuple(names.index(n) for n in sub)
+
+    def lit(self, node: ir.Node) -> tuple[int, bool]:
+        known = self.memo.get(node)
+        if known is None:
+            known = self.memo[node] = self._lit(node)
+        return known
+
+    def _lit(self, node: ir.Node) -> tuple[int, bool]:
+        names = tuple(sorted(free_vars(node)))
+        if not names and node is not self.scope.node:  # the scope's own node is worked out
+            if node not in self.scope.hoisted:
+                raise _NoPlan("a closed subformula not handed in")
+            return self._node(("bool", True, self.scope.hoisted.index(node)), ()), False
+        match node:
+            case ir.Pred(name=name, args=args):
+                first: dict[str, int] = {}
+                consts, eqs = [], []
+                for j, a in enumerate(args):
+                    if isinstance(a, ir.Var):
+                        if a.name in first:
+                            eqs.append((j, first[a.name]))
+                        else:
+                            first[a.name] = j
+                    else:
+                        consts.append((j, a.value))
+                out = tuple(first[n] for n in names)
+                return self._node(("pred", True, self.pred_index[name], len(args), out,
+                                   tuple(consts), tuple(eqs)), names), False
+            case ir.Not(arg=a):
+                i, neg = self.lit(a)
+                return i, not neg
+            case ir.And(args=xs):
+                return self._conj([self.lit(x) for x in xs], names)
+            case ir.Or(args=xs):
+                i, neg = self._conj([self._neg(self.lit(x)) for x in xs], names)
+                return i, not neg
+            case ir.Implies(left=a, right=b):
+                i, neg = self._conj([self.lit(a), self._neg(self.lit(b))], names)
+                return i, not neg
+            case ir.Previously(arg=a):
+                la = self.lit(a)
+                self._enumerable(la)
+                la = self._literal_node(la)
+                pol = self.plan[la][1]
+                # at step 0 previously is false everywhere: an infinite false set
+                # unless the literal's set is its true set
+                return self._node(("prev", pol, la, pol), names, enum=pol), False
+            case ir.Once(arg=a, interval=None) | ir.Historically(arg=a, interval=None):
+                la = self.lit(a)
+                self._enumerable(la)
+                la = self._literal_node(la)
+                op = "once" if isinstance(node, ir.Once) else "hist"
+                return self._node((op, self.plan[la][1], la), names), False
+            case ir.Since(left=a, right=b, interval=None):
+                la, lb = self.lit(a), self.lit(b)
+                self._enumerable(la)
+                self._enumerable(lb)
+                vb = self.vars[lb[0]]
+                if not set(self.vars[la[0]]) <= set(vb):
+                    raise _NoPlan("since whose left side has variables its right side lacks")
+                lb = self._literal_node(lb)
+                return self._node(("since", self.plan[lb][1], la[0], self.lit_pol(la),
+                                   self._pos(self.vars[la[0]], vb), lb), vb), False
+            case ir.Quantifier(kind=kind, var=var, body=body, domain=None):
+                lb = self.lit(body)
+                inner = self.vars[lb[0]]
+                if var not in inner:
+                    return lb
+                self._enumerable(lb)
+                pol = self.lit_pol(lb)
+                if pol == (kind == "forall"):
+                    # forall over a finite true set, exists over a finite false set:
+                    # false (true) for every tuple, there being infinitely many values
+                    return self._node(("const", pol), names), False
+                # the projection of the literal's set: exists of a finite true set,
+                # forall of a finite false set (the tuples some value falsifies)
+                keep = tuple(j for j, n in enumerate(inner) if n != var)
+                return self._node(("count", pol, ((lb[0], keep),)), names), False
+        raise _NoPlan(f"{type(node).__name__} outside the relational fragment")
+
+    @staticmethod
+    def _neg(lit):
+        return lit[0], not lit[1]
+
+    def _literal_node(self, lit) -> int:
+        """A node whose set is the literal's set and whose polarity is the
+        literal's (a negated literal is its node read the other way): a
+        temporal operator keeps the literal, not its node."""
+        i, neg = lit
+        if not neg:
+            return i
+        node = self.plan[i]
+        # the same set, the opposite meaning: a 'count' over it with nothing cut
+        names = self.vars[i]
+        return self._node(("count", not node[1], ((i, tuple(range(len(names)))),)), names,
+                          self.enum[i])
+
+    def _conj(self, lits, names) -> tuple[int, bool]:
+        """The conjunction of ``lits``: a join when literals with finite true
+        sets cover the variables (the others filter), else a union of finite
+        false sets over the same variables (its node holds the false set)."""
+        gens = [lt for lt in lits if self.vars[lt[0]] and self.enum[lt[0]] and self.lit_pol(lt)]
+        covered = set().union(*(self.vars[g[0]] for g in gens)) if gens else set()
+        if covered == set(names):
+            filters = tuple((lt[0], self.lit_pol(lt), self._pos(self.vars[lt[0]], names))
+                            for lt in lits if lt not in gens)
+            return self._node(("join", True,
+                               tuple((g[0], self._pos(self.vars[g[0]], names)) for g in gens),
+                               filters, len(names)), names), False
+        for lt in lits:
+            if self.vars[lt[0]] != names or self.lit_pol(lt):
+                raise _NoPlan("a conjunction neither joined nor a union of false sets")
+            self._enumerable(lt)
+        return self._node(("count", False, tuple((lt[0], tuple(range(len(names))))
+                                                 for lt in lits)), names), False
+
+
+def rel_plan(scope: Scope, pred_index: dict[str, int]):
+    """The plan of a ``_RelQuant`` for a top-level scope: (plan, root, witness
+    description), or None when the scope is outside the fragment.
+
+    The fragment: no comparison of variables, no bounded operator, no iff of
+    open formulas, and every subformula over variables representable by a
+    finite set, of its true tuples or of its false ones, as the rules below
+    decide statically (the universe is infinite: every value not in an event
+    behaves alike, and there are always more of them).
+
+    - an atom: its true tuples are this step's events that fit it;
+    - a negation: the same set, read the other way;
+    - a conjunction: a join when literals with finite true sets (the
+      generators) cover its variables, every other literal being a filter
+      read at the joined tuples; else, when every literal has a finite false
+      set over the conjunction's own variables, the union of those (its false
+      set); or and -> by De Morgan;
+    - exists over a finite true set: its projection (finite); over a finite
+      false set: true for every tuple (infinitely many values are outside the
+      set); forall dually;
+    - previously: the literal's set one step late, with previously false
+      everywhere at step 0: fine for a finite true set; a finite false set
+      is only read as a join filter (at step 0 its false set is everything);
+    - once/historically: union or intersection of the literal's sets over
+      the steps (a union of finite sets is finite over finite steps,
+      an intersection of finite sets finite);
+    - a since b, where a's variables are among b's: T = T_b | (T' & a), or
+      F = F_b & (F' | not a): finite when b's set is.
+
+    Each step's work is driven by deltas: a node's set changes only at the
+    tuples where an input's set changed (or, for since, the tuples of its own
+    set, or of b's, whose values at a's places did), which is what a step of
+    an unchanged past-time operator on unchanged inputs amounts to (a fixed
+    point: prev of an unchanged set is it; once, historically and since of
+    unchanged inputs and an unchanged state give that state). The runtime
+    (``_RelQuant``) states each rule. Tested against the reference semantics
+    and the exhaustive binding-by-binding path at every step."""
+    if scope.rel is not False:
+        return scope.rel
+    scope.rel = _rel_plan(scope, pred_index)
+    return scope.rel
+
+
+def _rel_plan(scope: Scope, pred_index: dict[str, int]):
+    if scope.env or scope.node.domain is not None:
+        return None
+    for node in scope.all_nodes():
+        if isinstance(node, (ir.TermCompare, ir.Iff)) or getattr(node, "interval", None):
+            return None
+    planner = RelPlanner(scope, pred_index)
+    try:
+        root = planner.lit(scope.node)
+        wit = _rel_witness(planner, scope)
+    except _NoPlan:
+        return None
+    return (tuple(planner.plan), (root[0], planner.lit_pol(root)), wit,
+            [len(v) for v in planner.vars])
+
+
+def _rel_witness(planner: RelPlanner, scope: Scope) -> tuple:
+    """(variable, body node, polarity, body variables, {slot: ...}) for the
+    foralls a witness reads (``witness_tree``); a forall whose body has a
+    finite true set (false for every value, seen or not) is left out."""
+    if scope.node.kind != "forall":
+        return None
+    body = planner.lit(scope.node.body)
+    if planner.lit_pol(body) or scope.var not in planner.vars[body[0]]:
+        raise _NoPlan("a witness among values no event holds")
+    kids = {}
+    for q in positive_foralls(scope.node.body):
+        if q in scope.nested:
+            kids[slot_in_bits(scope, q)] = _rel_witness(planner, scope.nested[q])
+    return (scope.var, body[0], planner.lit_pol(body), planner.vars[body[0]], kids)
+
+
+def _key_expr(t: str, pos) -> str:
+    """Generated expression: the tuple ``t`` cut to the places ``pos``."""
+    if len(pos) == 0:
+        return "()"
+    return "(" + "".join(f"{t}[{p}], " for p in pos) + ")"
+
+
+class RelStepWriter:
+    """Writes ``_qrstep<key>``, the step of a ``_RelQuant`` plan as straight
+    code: each node's delta rule of ``_RelQuant`` (the interpreted step, its
+    oracle in the tests) with the node's places, indexes and enumeration
+    orders worked out here. A join's enumeration from a changed input binds
+    that input's places and then takes, each time, the generator with most
+    places bound (its index on those places), checking each generator as
+    soon as all of its places are bound."""
+
+    def __init__(self, key: str, plan: tuple, root: tuple):
+        self.key, self.plan, self.root = key, plan, root
+        self.indexes: list[tuple[int, tuple[int, ...]]] = []
+        self.lines: list[str] = []
+
+    def _ix(self, node: int, pos: tuple[int, ...]) -> str:
+        if (node, pos) not in self.indexes:
+            self.indexes.append((node, pos))
+        return f"x{node}_{'_'.join(map(str, pos)) or 'e'}"
+
+    def _memonly(self, c: int) -> bool:
+        node = self.plan[c]
+        return node[0] == "prev" and not node[3]
+
+    def _test(self, c: int, want: bool, key: str) -> str:
+        """Generated test: the literal over node ``c`` meaning ``want`` at ``key``."""
+        if self._memonly(c):
+            return f"(first or {key} in s{c})" if want else f"(not first and {key} not in s{c})"
+        return f"{key} in s{c}" if want else f"{key} not in s{c}"
+
+    def write(self) -> list[str]:
+        body: list[str] = []
+        for i, node in enumerate(self.plan):
+            body.append(f"# node {i}: {node[0]}")
+            body += getattr(self, "_" + node[0])(i, node)
+        head = [f"def _qrstep{self.key}(self, env, I, C):",
+                '    """One step of the relations (first_order.RelStepWriter)."""',
+                "    S, X, A = self.sets, self.ix, self.aux",
+                "    first = self.n == 0"]
+        head.append("    " + "".join(f"s{i}, " for i in range(len(self.plan))) + "= S")
+        for node, pos in self.indexes:
+            head.append(f"    {self._ix(node, pos)} = X[{node}][{pos!r}]")
+        head.append("    " + " = ".join(f"d{i}" for i in range(len(self.plan))) + " = None")
+        out = head + ["    " + line for line in body]
+        out.append("    self.n += 1")
+        out.append(f"    verdict = (() in s{self.root[0]}) == {self.root[1]!r}")
+        out.append("    changed = verdict != self.result")
+        out.append("    self.result = verdict")
+        out.append("    return verdict, changed")
+        return out
+
+    def _apply(self, i: int, add: str, rem: str) -> list[str]:
+        """Lines: node ``i`` gains ``add``, loses ``rem`` (both sets, maybe
+        empty), its indexes follow, and ``d<i>`` is the delta if any."""
+        out = [f"if {add} or {rem}:",
+               f"    s{i} -= {rem}",
+               f"    s{i} |= {add}"]
+        for node, pos in list(self.indexes):
+            if node != i:
+                continue
+            ix = self._ix(node, pos)
+            out += [f"    for t in {rem}:",
+                    f"        k = {_key_expr('t', pos)}",
+                    f"        b = {ix}[k]",
+                    "        b.discard(t)",
+                    "        if not b:",
+                    f"            del {ix}[k]",
+                    f"    for t in {add}:",
+                    f"        k = {_key_expr('t', pos)}",
+                    f"        b = {ix}.get(k)",
+                    "        if b is None:",
+                    f"            {ix}[k] = {{t}}",
+                    "        else:",
+                    "            b.add(t)"]
+        out.append(f"    d{i} = ({add}, {rem})")
+        return out
+
+    # The nodes. Each writes its lines; _apply is written last of all (once every
+    # index is known), so a node's lines hold a marker that ``finish`` expands.
+
+    def _pred(self, i, node):
+        _, _, p, arity, out, consts, eqs = node
+        conds = [f"t[{a}] == {c!r}" for a, c in consts] + [f"t[{a}] == t[{b}]" for a, b in eqs]
+        if arity == 1:
+            new = "{(t,) for t in e}"
+        else:
+            cond = (" if " + " and ".join(conds)) if conds else ""
+            new = f"{{{_key_expr('t', out)} for t in e{cond}}}"
+        return [f"e = I[{p}]",
+                f"if e or s{i}:",
+                f"    new = {new}",
+                f"    if new != s{i}:",
+                f"        add, rem = new - s{i}, s{i} - new",
+                f"        @apply {i} add rem 8"]
+
+    def _bool(self, i, node):
+        return [f"if bool(C[{node[2]}]) != (() in s{i}):",
+                f"    add, rem = ({{()}}, set()) if C[{node[2]}] else (set(), {{()}})",
+                f"    @apply {i} add rem 4"]
+
+    def _const(self, i, node):
+        return []
+
+    def _count(self, i, node):
+        kids = node[2]
+        cond = " or ".join(f"d{c} is not None" for c, _ in kids)
+        out = [f"if {cond}:",
+               f"    cnt, touched = A[{i}], set()"]
+        for c, keep in kids:
+            key = "t" if keep == tuple(range(len(keep))) and self._arity(c) == len(keep) \
+                else _key_expr("t", keep)
+            out += [f"    if d{c} is not None:",
+                    f"        for t in d{c}[1]:",
+                    f"            k = {key}",
+                    "            cnt[k] -= 1",
+                    "            touched.add(k)",
+                    f"        for t in d{c}[0]:",
+                    f"            k = {key}",
+                    "            cnt[k] = cnt.get(k, 0) + 1",
+                    "            touched.add(k)"]
+        out += ["    add, rem = set(), set()",
+                "    for k in touched:",
+                "        if cnt[k] <= 0:",
+                "            del cnt[k]",
+                f"            if k in s{i}:",
+                "                rem.add(k)",
+                f"        elif k not in s{i}:",
+                "            add.add(k)",
+                f"    @apply {i} add rem 4"]
+        return out
+
+    def _arity(self, c: int) -> int:
+        return self.arity[c]
+
+    def _prev(self, i, node):
+        c = node[2]
+        return [f"last = A[{i}]",
+                "if last is not None:",
+                "    add, rem = last",
+                f"    @apply {i} add rem 4",
+                f"A[{i}] = d{c}"]
+
+    def _once(self, i, node):
+        return self._accumulate(i, node, node[1])
+
+    def _hist(self, i, node):
+        return self._accumulate(i, node, not node[1])
+
+    def _accumulate(self, i, node, union):
+        c = node[2]
+        out = ["if first:",
+               f"    add, rem = set(s{c}), set()",
+               f"    @apply {i} add rem 4",
+               f"elif d{c} is not None:"]
+        if union:
+            out += [f"    add, rem = {{t for t in d{c}[0] if t not in s{i}}}, set()"]
+        else:
+            out += [f"    add, rem = set(), {{t for t in d{c}[1] if t in s{i}}}"]
+        return out + [f"    @apply {i} add rem 4"]
+
+    def _since(self, i, node):
+        _, pol, a, awant, apos, b = node
+        test = self._test(a, awant, _key_expr("t", apos))
+        ix = self._ix(i if pol else b, apos)
+        out = ["if first:",
+               f"    add, rem = set(s{b}), set()",
+               f"    @apply {i} add rem 4",
+               f"elif d{a} is not None or d{b} is not None:",
+               f"    cands = [t for u in (d{a}[0] | d{a}[1]) for t in {ix}.get(u, ())] "
+               f"if d{a} is not None else []"]
+        if pol:
+            out += [f"    if d{b} is not None:",
+                    f"        add = {{t for t in d{b}[0] if t not in s{i}}}",
+                    f"        cands += d{b}[1]",
+                    "    else:",
+                    "        add = set()",
+                    f"    rem = {{t for t in cands if t in s{i} and t not in s{b} and not {test}}}"]
+        else:
+            out += [f"    if d{b} is not None:",
+                    f"        rem = {{t for t in d{b}[1] if t in s{i}}}",
+                    f"        cands += d{b}[0]",
+                    "    else:",
+                    "        rem = set()",
+                    f"    add = {{t for t in cands if t not in s{i} and t in s{b} and not {test}}}"]
+        return out + [f"    @apply {i} add rem 4"]
+
+    def _enum(self, gens, filters, bound: dict[int, str], depth: int, sink: str) -> list[str]:
+        """Lines (at indent ``depth``) adding to ``sink`` every tuple that
+        extends the places in ``bound`` (place -> local name) and that the
+        generators hold; ``filters`` (in the full enumeration) are tested at
+        the end."""
+        pad = "    " * depth
+        bound = dict(bound)
+        out: list[str] = []
+        todo = list(gens)
+        while True:
+            # a generator with every place bound is a test, as early as can be
+            ready = [g for g in todo if all(p in bound for p in g[1])]
+            for c, pos in ready:
+                todo.remove((c, pos))
+                key = "(" + "".join(f"{bound[p]}, " for p in pos) + ")"
+                out.append(f"{pad}if {key} in s{c}:")
+                pad += "    "
+            if not todo:
+                break
+            c, pos = max(todo, key=lambda g: sum(p in bound for p in g[1]))
+            todo.remove((c, pos))
+            fixed = tuple(j for j, p in enumerate(pos) if p in bound)
+            u = f"u{depth}_{len(out)}"
+            if fixed:
+                key = "(" + "".join(f"{bound[pos[j]]}, " for j in fixed) + ")"
+                out.append(f"{pad}for {u} in {self._ix(c, fixed)}.get({key}, ()):")
+            else:
+                out.append(f"{pad}for {u} in s{c}:")
+            pad += "    "
+            for j, p in enumerate(pos):
+                if p not in bound:
+                    bound[p] = f"{u}[{j}]"
+        t = "(" + "".join(f"{bound[p]}, " for p in range(len(bound))) + ")"
+        tests = [self._test(c, want, "(" + "".join(f"{bound[p]}, " for p in pos) + ")")
+                 for c, want, pos in filters]
+        if tests:
+            out.append(f"{pad}if {' and '.join(tests)}:")
+            pad += "    "
+        out.append(f"{pad}{sink}.add({t})")
+        return out
+
+    def _join(self, i, node):
+        _, _, gens, filters, nvars = node
+        memonly = any(self._memonly(c) for c, _, _ in filters)
+        full = "first" + (" or self.n == 1" if memonly else "")
+        closed = [c for c, _, pos in filters if not pos]
+        if closed:
+            full += "".join(f" or d{c} is not None" for c in closed)
+        out = [f"if {full}:",
+               "    new = set()"]
+        out += self._enum(gens, filters, {}, 1, "new")
+        out += [f"    add, rem = new - s{i}, s{i} - new",
+                f"    @apply {i} add rem 4"]
+        inputs = [(c, pos) for c, pos in gens] + [(c, pos) for c, _, pos in filters if pos]
+        cond = " or ".join(f"d{c} is not None" for c, _ in inputs)
+        out += [f"elif {cond}:",
+                "    cands = set()"]
+        for c, pos in inputs:
+            names = {p: f"u[{j}]" for j, p in enumerate(pos)}
+            out += [f"    if d{c} is not None:",
+                    f"        for u in d{c}[0] | d{c}[1]:",
+                    f"            old = {self._ix(i, pos)}.get(u)",
+                    "            if old:",
+                    "                cands |= old"]
+            out += self._enum(gens, (), names, 3, "cands")
+        checks = [f"{_key_expr('t', pos)} in s{c}" for c, pos in gens]
+        checks += [self._test(c, want, _key_expr("t", pos)) for c, want, pos in filters]
+        out += [f"    new = {{t for t in cands if {' and '.join(checks)}}}",
+                f"    add, rem = new - s{i}, (cands - new) & s{i}",
+                f"    @apply {i} add rem 4"]
+        return out
+
+    def finish(self, arity: list[int]) -> list[str]:
+        """The whole function, the ``@apply`` markers expanded."""
+        self.arity = arity
+        lines = self.write()
+        out = []
+        for line in lines:
+            stripped = line.lstrip()
+            if stripped.startswith("@apply"):
+                _, i, add, rem, _ = stripped.split()
+                pad = line[:len(line) - len(stripped)]
+                out += [pad + x for x in self._apply(int(i), add, rem)]
+            else:
+                out.append(line)
+        return out

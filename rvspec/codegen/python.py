@@ -200,8 +200,10 @@ class ModuleGenerator:
                     self.windows.add(f"_s{k}")
             case ir.Quantifier():
                 scope = self.planner.scopes[node]
+                names = self._input_tuple()
+                preds = {n[5:]: i for i, n in enumerate(names) if n.startswith("pred:")}
                 self.slots.append((f"_s{k}", quant_constructor(
-                    scope, self._input_tuple().index("steps"))))
+                    scope, names.index("steps"), preds)))
                 self.windows.add(f"_s{k}")
 
     # ------------------------------------------------------------ module

@@ -1023,6 +1023,423 @@ class _MemoQuant(_FastQuant):
         return None
 
 
+#: An unbound place in ``_RelQuant``'s join enumeration.
+_RQ_FREE = object()
+_RQ_NONE = frozenset()
+
+
+def _rq_key(t, pos):
+    """The tuple ``t`` cut to the places ``pos``, in that order."""
+    return tuple([t[p] for p in pos])
+
+
+class _RelQuant:
+    """A closed quantifier over every value evaluated as relations: each node
+    of its body keeps the finite set of the tuples (over the node's free
+    variables, sorted by name) where it is true (polarity True) or false
+    (polarity False), and each step works out what changed in each set from
+    what changed in its inputs (``first_order.rel_plan`` builds the plan and
+    says why each node's set is finite and its delta rule right).
+
+    ``plan`` is a tuple of nodes in dependency order, each ``(op, pol, ...)``;
+    a literal is a node read with or without a negation, and the set a
+    literal names is its node's set (a negation flips what the set means, not
+    the set). The value of the closed ``root`` node is the quantifier's
+    verdict. ``wit`` describes the foralls a witness reads (``falsifier``).
+    A generated subclass (``_QR<key>``) has the same step written out
+    (``first_order.RelStepWriter``); this class's own ``step`` interprets the
+    plan (``generated`` off, for tests: the two are checked against each
+    other). ``enabled`` off (for tests) makes generated modules use the
+    binding by binding runtime instead."""
+
+    enabled = True
+    generated = True
+
+    indexes = ()  # (node, places) of the indexes a generated step reads (subclasses)
+
+    __slots__ = ("plan", "root", "wit", "n", "sets", "delta", "ix", "aux", "result")
+
+    def __init__(self, plan, root, wit):
+        self.plan, self.root, self.wit = plan, root, wit  # root: (node, want)
+        self.n = 0
+        self.sets = [set() for _ in plan]
+        self.delta = [None] * len(plan)
+        self.ix = [{} for _ in plan]  # node -> {places: {key: set of tuples}}
+        for i, pos in self.indexes:
+            self.ix[i][pos] = {}
+        self.aux = [None] * len(plan)  # counts (count), last delta (prev)
+        for i, node in enumerate(plan):
+            if node[0] == "count":
+                self.aux[i] = {}
+        self.result = None
+
+    def copy(self):
+        q = _RelQuant.__new__(_RelQuant)
+        q.plan, q.root, q.wit, q.n, q.result = self.plan, self.root, self.wit, self.n, self.result
+        q.sets = [set(s) for s in self.sets]
+        q.delta = list(self.delta)  # deltas are never changed once made
+        q.ix = [{p: {k: set(v) for k, v in ix.items()} for p, ix in d.items()}
+                for d in self.ix]
+        q.aux = [dict(a) if a.__class__ is dict else a for a in self.aux]
+        return q
+
+    # -- sets, indexes
+
+    def _index(self, i, pos):
+        """Node ``i``'s tuples by their values at ``pos``, kept up to date."""
+        d = self.ix[i]
+        ix = d.get(pos)
+        if ix is None:
+            ix = d[pos] = {}
+            for t in self.sets[i]:
+                k = _rq_key(t, pos)
+                s = ix.get(k)
+                if s is None:
+                    ix[k] = {t}
+                else:
+                    s.add(t)
+        return ix
+
+    def _apply(self, i, add, rem):
+        """Node ``i``'s set gains ``add`` and loses ``rem`` (disjoint, ``add``
+        new, ``rem`` present); its indexes follow; they are its delta."""
+        s = self.sets[i]
+        if rem:
+            s -= rem
+        if add:
+            s |= add
+        for pos, ix in self.ix[i].items():
+            for t in rem:
+                k = _rq_key(t, pos)
+                b = ix[k]
+                b.discard(t)
+                if not b:
+                    del ix[k]
+            for t in add:
+                k = _rq_key(t, pos)
+                b = ix.get(k)
+                if b is None:
+                    ix[k] = {t}
+                else:
+                    b.add(t)
+        self.delta[i] = (add, rem) if add or rem else None
+
+    def _holds(self, child, want, u):
+        """A literal over node ``child`` whose set means its true tuples when
+        ``want`` (else its false ones), at tuple ``u``."""
+        if self.n == 0 and self.plan[child][0] == "prev" and not self.plan[child][3]:
+            # previously of a polarity-False literal, false everywhere at step 0: the
+            # literal (the node, or its negation when ``want``) is ``want`` there
+            return want
+        return (u in self.sets[child]) == want
+
+    # -- a step
+
+    def step(self, env, inputs, ctx):
+        """One step: (verdict, changed) as ``_Quant.step``."""
+        plan, sets, delta = self.plan, self.sets, self.delta
+        first = self.n == 0
+        for i, node in enumerate(plan):
+            op = node[0]
+            if op == "pred":
+                self._pred(i, node, inputs)
+            elif op == "bool":
+                now = {()} if ctx[node[2]] else _RQ_NONE
+                had = bool(sets[i])
+                if bool(now) != had:
+                    self._apply(i, set(now), set() if now else {()})
+                else:
+                    delta[i] = None
+            elif op == "const":
+                delta[i] = None
+            elif op == "join":
+                self._join(i, node, first)
+            elif op == "count":
+                self._count(i, node)
+            elif op == "prev":
+                last = self.aux[i]
+                if last is not None:
+                    self._apply(i, last[0], last[1])
+                else:
+                    delta[i] = None
+                self.aux[i] = delta[node[2]]
+            elif op == "once" or op == "hist":
+                self._accumulate(i, node, first)
+            elif op == "since":
+                self._since(i, node, first)
+        self.n += 1
+        verdict = (() in sets[self.root[0]]) == self.root[1]
+        changed = verdict != self.result
+        self.result = verdict
+        return verdict, changed
+
+    def _pred(self, i, node, inputs):
+        """The tuples of this step's events of the predicate that fit the
+        atom (its constants, its repeated variables), cut to its variables."""
+        _, _, p, arity, out, consts, eqs = node
+        events = inputs[p]
+        s = self.sets[i]
+        if not events and not s:
+            self.delta[i] = None
+            return
+        new = set()
+        if arity == 1:
+            for v in events:
+                new.add((v,))
+        else:
+            for t in events:
+                if consts and any(t[a] != c for a, c in consts):
+                    continue
+                if eqs and any(t[a] != t[b] for a, b in eqs):
+                    continue
+                new.add(_rq_key(t, out))
+        if new == s:
+            self.delta[i] = None
+        else:
+            self._apply(i, new - s, s - new)
+
+    def _count(self, i, node):
+        """Union or projection: a tuple is in the set while at least one
+        child tuple cuts to it (counted per tuple)."""
+        counts = self.aux[i]
+        touched = set()
+        for child, keep in node[2]:
+            d = self.delta[child]
+            if d is None:
+                continue
+            add, rem = d
+            for t in rem:
+                k = _rq_key(t, keep)
+                counts[k] -= 1
+                touched.add(k)
+            for t in add:
+                k = _rq_key(t, keep)
+                counts[k] = counts.get(k, 0) + 1
+                touched.add(k)
+        if not touched:
+            self.delta[i] = None
+            return
+        s = self.sets[i]
+        add, rem = set(), set()
+        for k in touched:
+            c = counts[k]
+            if c <= 0:
+                del counts[k]
+                if k in s:
+                    rem.add(k)
+            elif k not in s:
+                add.add(k)
+        self._apply(i, add, rem)
+
+    def _accumulate(self, i, node, first):
+        """once/historically of a literal: the set grows by the literal's new
+        tuples (once with polarity True, historically with polarity False) or
+        keeps the tuples the literal keeps (the other two), from the
+        literal's whole set at step 0."""
+        op, pol, child = node[0], node[1], node[2]
+        if first:
+            self._apply(i, set(self.sets[child]), set())
+            return
+        d = self.delta[child]
+        if d is None:
+            self.delta[i] = None
+            return
+        s = self.sets[i]
+        if (op == "once") == pol:  # union of the literal's sets
+            add = {t for t in d[0] if t not in s}
+            self._apply(i, add, set())
+        else:  # intersection of the literal's sets
+            rem = {t for t in d[1] if t in s}
+            self._apply(i, set(), rem)
+
+    def _since(self, i, node, first):
+        """``a since b`` over ``b``'s variables (``a``'s are among them).
+        Polarity True: S = T_b | {t in S' : a(t)}; polarity False (the false
+        tuples): F = {t in F_b : t in F' or not a(t)}; S = the set of b at
+        step 0."""
+        _, pol, a, awant, apos, b = node
+        s = self.sets[i]
+        bset = self.sets[b]
+        if first:
+            self._apply(i, set(bset), set())
+            return
+        da, db = self.delta[a], self.delta[b]
+        if da is None and db is None:
+            self.delta[i] = None
+            return
+        add, rem = set(), set()
+        # where a's value changed: the tuples of the set (polarity True) or of b's
+        # (polarity False) with those values at a's places
+        moved = ()
+        if da is not None:
+            ix = self._index(i if pol else b, apos)
+            moved = [t for u in (da[0] | da[1]) for t in ix.get(u, ())]
+        if pol:
+            cands = set(moved)
+            if db is not None:
+                add = {t for t in db[0] if t not in s}
+                cands |= db[1]
+            for t in cands:
+                if t in s and t not in bset and not self._holds(a, awant, _rq_key(t, apos)):
+                    rem.add(t)
+        else:
+            cands = set(moved)
+            if db is not None:
+                cands |= db[0]
+                rem = {t for t in db[1] if t in s}
+            for t in cands:
+                if t not in s and t in bset and not self._holds(a, awant, _rq_key(t, apos)):
+                    add.add(t)
+        self._apply(i, add, rem)
+
+    def _join(self, i, node, first):
+        """The tuples over the node's variables that every generator holds
+        (polarity-True literals with finite sets, covering the variables) and
+        every filter (any literal over some of them) lets through. Each step
+        re-checks the tuples at the values where some input changed: those
+        the set had there, and those the generators make there now."""
+        _, _, gens, filters, nvars = node
+        delta = self.delta
+        full = first or (self.n == 1 and any(
+            self.plan[c][0] == "prev" and not self.plan[c][3] for c, _, _ in filters))
+        if not full:
+            for c, _, pos in filters:
+                if not pos and delta[c] is not None:
+                    full = True  # a closed filter changed: every tuple may
+                    break
+        s = self.sets[i]
+        if full:
+            new = set()
+            self._enum(gens, filters, [_RQ_FREE] * nvars, new)
+            self._apply(i, new - s, s - new)
+            return
+        cands = set()
+        for c, pos in gens:
+            d = delta[c]
+            if d is not None:
+                self._seek(i, gens, filters, nvars, pos, d, cands)
+        for c, _, pos in filters:
+            d = delta[c]
+            if d is not None:
+                self._seek(i, gens, filters, nvars, pos, d, cands)
+        if not cands:
+            self.delta[i] = None
+            return
+        add, rem = set(), set()
+        for t in cands:
+            now = self._passes(gens, filters, t)
+            if now and t not in s:
+                add.add(t)
+            elif not now and t in s:
+                rem.add(t)
+        self._apply(i, add, rem)
+
+    def _seek(self, i, gens, filters, nvars, pos, d, cands):
+        """Into ``cands``: the tuples of node ``i``'s set, and those the
+        generators make now, with the values of a changed input tuple at its
+        places ``pos``."""
+        ix = self._index(i, pos)
+        for u in d[0] | d[1]:
+            old = ix.get(u)
+            if old:
+                cands |= old
+            b = [_RQ_FREE] * nvars
+            for p, v in zip(pos, u):
+                b[p] = v
+            self._enum(gens, (), b, cands)
+
+    def _passes(self, gens, filters, t):
+        sets = self.sets
+        for c, pos in gens:
+            if _rq_key(t, pos) not in sets[c]:
+                return False
+        for c, want, pos in filters:
+            if not self._holds(c, want, _rq_key(t, pos)):
+                return False
+        return True
+
+    def _enum(self, gens, filters, b, out):
+        """Into ``out``: every tuple extending the partial binding ``b`` that
+        all generators hold and the filters let through."""
+        best, bound = None, -1
+        for g in gens:  # the generator with the most places bound, unbound ones left
+            pos = g[1]
+            k = sum(1 for p in pos if b[p] is not _RQ_FREE)
+            if k < len(pos) and k > bound:
+                best, bound = g, k
+        if best is None:
+            t = tuple(b)
+            if self._passes(gens, filters, t):
+                out.add(t)
+            return
+        c, pos = best
+        fixed = tuple(j for j, p in enumerate(pos) if b[p] is not _RQ_FREE)
+        if fixed:
+            rows = self._index(c, fixed).get(tuple([b[pos[j]] for j in fixed]), ())
+        else:
+            rows = self.sets[c]
+        free = [j for j in range(len(pos)) if b[pos[j]] is _RQ_FREE]
+        for u in rows:
+            for j in free:
+                b[pos[j]] = u[j]
+            self._enum(gens, filters, b, out)
+        for j in free:
+            b[pos[j]] = _RQ_FREE
+
+    def seen(self):
+        """How many tuples the relations keep (their memory)."""
+        return sum(len(s) for s in self.sets)
+
+    seen_nested = seen
+
+    # -- witnesses
+
+    def falsifier(self):
+        """As ``_Quant.falsifier``: (value, bits) of the least falsifying value."""
+        return _RelView(self, self.wit, {}).falsifier()
+
+
+class _RelView:
+    """A forall of a ``_RelQuant`` under the values of the foralls around it:
+    ``result`` and ``falsifier`` as a ``_Quant``'s, for ``_witness``.
+    ``wit`` is (variable, body node, its polarity, its variables, {slot: wit})."""
+
+    __slots__ = ("q", "wit", "env")
+
+    def __init__(self, q, wit, env):
+        self.q, self.wit, self.env = q, wit, env
+
+    def _values(self):
+        var, body, _, names, _ = self.wit
+        env = self.env
+        at = [(j, env[n]) for j, n in enumerate(names) if n in env]
+        me = names.index(var)
+        return {t[me] for t in self.q.sets[body] if all(t[j] == v for j, v in at)}
+
+    @property
+    def result(self):
+        return not self._values()
+
+    def falsifier(self):
+        values = self._values()
+        if not values:
+            return None
+        v = min(values, key=_value_order)
+        return v, _RelBits(self.q, self.wit[4], {**self.env, self.wit[0]: v})
+
+
+class _RelBits:
+    """The nested foralls of a falsifying binding, by their slots."""
+
+    __slots__ = ("q", "kids", "env")
+
+    def __init__(self, q, kids, env):
+        self.q, self.kids, self.env = q, kids, env
+
+    def __getitem__(self, slot):
+        return _RelView(self.q, self.kids[slot], self.env)
+
+
 def _batch_by_stepping(monitor, inputs, time, names):
     """Batch verdicts by stepping a copy of the monitor through each candidate
     (specs whose quantifiers range over every value are not vectorised)."""

@@ -263,6 +263,7 @@ def generic_module(text: str):
     every quantifier a generic ``_Quant``, the skipping rule still on."""
     module = load_source(compile_source(text, "fo.rv"))
     _set(module, "_FastQuant", enabled=False)
+    _set(module, "_RelQuant", enabled=False)
     return module
 
 
@@ -271,6 +272,7 @@ def fast_module(text: str):
     bindings (``_MemoQuant``): each binding's step worked out every time."""
     module = load_source(compile_source(text, "fo.rv"))
     _set(module, "_MemoQuant", enabled=False)
+    _set(module, "_RelQuant", enabled=False)
     return module
 
 
@@ -462,11 +464,18 @@ def test_fast_path_is_taken_where_it_applies():
         assert kind(fast_module(text)) == "_QF0"
         assert kind(generic_module(text)) == "_Quant"
         assert kind(exhaustive_module(text)) == "_Quant"
-    for formula in ("forall x. previously p(x) -> exists y. q(x, y)",
-                    "forall x. p(x) -> exists y. once[0:2] q(x, y)",
-                    "forall x. q(x, c) -> exists y. previously (p(y) or q(x, y))",
-                    "forall x. p(x) -> previously q(x)"):
-        assert kind(load_spec_text(f"property P = {formula}\n", "fo.rv")) == "_Quant"
+    # outside the fragment: relations where first_order.rel_plan takes them, else _Quant
+    for formula, want in (("forall x. previously p(x) -> exists y. q(x, y)", "_QR0"),
+                          ("forall x. p(x) -> exists y. once[0:2] q(x, y)", "_Quant"),
+                          # an or over different variables: neither set finite
+                          ("forall x. q(x, c) -> exists y. previously (p(y) or q(x, y))",
+                           "_Quant"),
+                          ("forall x. p(x) -> previously q(x)", "_QR0"),
+                          ("forall x. p(x) -> exists y. (q(x, y) and x != y)", "_Quant"),
+                          ("forall x. p(x) -> (q(x) <-> previously q(x))", "_Quant")):
+        text = f"property P = {formula}\n"
+        assert kind(load_spec_text(text, "fo.rv")) == want, formula
+        assert kind(generic_module(text)) == "_Quant"
 
 
 def _steps_and_witnesses(module, trace, copy_at=None, suffix=()):
