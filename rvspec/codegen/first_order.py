@@ -1268,52 +1268,62 @@ class _NoPlan(Exception):
 
 class RelPlanner:
     """Builds the plan of a ``_RelQuant`` (see ``rel_plan``): nodes in
-    dependency order, each over its free variables sorted by name. A literal
-    is (node, negated); its node's set holds the literal's true tuples when
-    the literal's polarity (``lit_pol``) is True, its false ones when False."""
+    dependency order. A literal is (node, negated, names): its node's set
+    holds the literal's true tuples when the literal's polarity
+    (``lit_pol``) is True, its false ones when False, and ``names`` are the
+    variables at the tuples' places for this occurrence. A node's places are
+    its variables in order of first occurrence, and a node says nothing of
+    names: subformulas equal up to renaming their free variables (``held(t1,
+    l1)``, ``held(t2, l2)``) are one node, computed once."""
 
     def __init__(self, scope: Scope, pred_index: dict[str, int]):
         self.scope = scope
         self.pred_index = pred_index
         self.plan: list[tuple] = []
-        self.vars: list[tuple[str, ...]] = []
+        self.arity: list[int] = []
         self.enum: list[bool] = []
-        self.memo: dict[ir.Node, tuple[int, bool]] = {}
+        self.memo: dict[ir.Node, tuple[int, bool, tuple[str, ...]]] = {}
         self.made: dict[tuple, int] = {}
 
-    def _node(self, node: tuple, names: tuple[str, ...], enum: bool = True) -> int:
-        known = self.made.get((node, names))
+    def _node(self, node: tuple, arity: int, enum: bool = True) -> int:
+        known = self.made.get(node)
         if known is not None:  # the same computation on the same inputs: one node
             return known
-        self.made[(node, names)] = len(self.plan)
+        self.made[node] = len(self.plan)
         self.plan.append(node)
-        self.vars.append(names)
+        self.arity.append(arity)
         self.enum.append(enum)
         return len(self.plan) - 1
 
-    def lit_pol(self, lit: tuple[int, bool]) -> bool:
-        i, neg = lit
-        return self.plan[i][1] != neg
+    def lit_pol(self, lit) -> bool:
+        return self.plan[lit[0]][1] != lit[1]
 
     def _enumerable(self, lit) -> None:
         if not self.enum[lit[0]]:
             raise _NoPlan("a previously of a false-set literal read other than as a filter")
 
-    def _pos(self, sub: tuple[str, ...], names: tuple[str, ...]) -> tuple[int, ...]:
+    @staticmethod
+    def _pos(sub, names) -> tuple[int, ...]:
         return tuple(names.index(n) for n in sub)
 
-    def lit(self, node: ir.Node) -> tuple[int, bool]:
+    @staticmethod
+    def _names(lits) -> tuple[str, ...]:
+        out: list[str] = []
+        for lt in lits:
+            out += [n for n in lt[2] if n not in out]
+        return tuple(out)
+
+    def lit(self, node: ir.Node):
         known = self.memo.get(node)
         if known is None:
             known = self.memo[node] = self._lit(node)
         return known
 
-    def _lit(self, node: ir.Node) -> tuple[int, bool]:
-        names = tuple(sorted(free_vars(node)))
-        if not names and node is not self.scope.node:  # the scope's own node is worked out
+    def _lit(self, node: ir.Node):
+        if not free_vars(node) and node is not self.scope.node:  # the scope's own: worked out
             if node not in self.scope.hoisted:
                 raise _NoPlan("a closed subformula not handed in")
-            return self._node(("bool", True, self.scope.hoisted.index(node)), ()), False
+            return self._node(("bool", True, self.scope.hoisted.index(node)), 0), False, ()
         match node:
             case ir.Pred(name=name, args=args):
                 first: dict[str, int] = {}
@@ -1326,96 +1336,104 @@ class RelPlanner:
                             first[a.name] = j
                     else:
                         consts.append((j, a.value))
+                names = tuple(first)
                 out = tuple(first[n] for n in names)
                 return self._node(("pred", True, self.pred_index[name], len(args), out,
-                                   tuple(consts), tuple(eqs)), names), False
+                                   tuple(consts), tuple(eqs)), len(names)), False, names
             case ir.Not(arg=a):
-                i, neg = self.lit(a)
-                return i, not neg
+                i, neg, names = self.lit(a)
+                return i, not neg, names
             case ir.And(args=xs):
-                return self._conj([self.lit(x) for x in xs], names)
+                return self._conj([self.lit(x) for x in xs])
             case ir.Or(args=xs):
-                i, neg = self._conj([self._neg(self.lit(x)) for x in xs], names)
-                return i, not neg
+                return self._neg(self._conj([self._neg(self.lit(x)) for x in xs]))
             case ir.Implies(left=a, right=b):
-                i, neg = self._conj([self.lit(a), self._neg(self.lit(b))], names)
-                return i, not neg
+                return self._neg(self._conj([self.lit(a), self._neg(self.lit(b))]))
             case ir.Previously(arg=a):
                 la = self.lit(a)
                 self._enumerable(la)
-                la = self._literal_node(la)
-                pol = self.plan[la][1]
+                c = self._literal_node(la)
+                pol = self.plan[c][1]
                 # at step 0 previously is false everywhere: an infinite false set
                 # unless the literal's set is its true set
-                return self._node(("prev", pol, la, pol), names, enum=pol), False
+                return self._node(("prev", pol, c, pol), len(la[2]), enum=pol), False, la[2]
             case ir.Once(arg=a, interval=None) | ir.Historically(arg=a, interval=None):
                 la = self.lit(a)
                 self._enumerable(la)
-                la = self._literal_node(la)
+                c = self._literal_node(la)
                 op = "once" if isinstance(node, ir.Once) else "hist"
-                return self._node((op, self.plan[la][1], la), names), False
+                return self._node((op, self.plan[c][1], c), len(la[2])), False, la[2]
             case ir.Since(left=a, right=b, interval=None):
                 la, lb = self.lit(a), self.lit(b)
                 self._enumerable(la)
                 self._enumerable(lb)
-                vb = self.vars[lb[0]]
-                if not set(self.vars[la[0]]) <= set(vb):
+                if not set(la[2]) <= set(lb[2]):
                     raise _NoPlan("since whose left side has variables its right side lacks")
-                lb = self._literal_node(lb)
-                return self._node(("since", self.plan[lb][1], la[0], self.lit_pol(la),
-                                   self._pos(self.vars[la[0]], vb), lb), vb), False
+                c = self._literal_node(lb)
+                return self._node(("since", self.plan[c][1], la[0], self.lit_pol(la),
+                                   self._pos(la[2], lb[2]), c), len(lb[2])), False, lb[2]
             case ir.Quantifier(kind=kind, var=var, body=body, domain=None):
                 lb = self.lit(body)
-                inner = self.vars[lb[0]]
-                if var not in inner:
+                if var not in lb[2]:
                     return lb
                 self._enumerable(lb)
                 pol = self.lit_pol(lb)
+                names = tuple(n for n in lb[2] if n != var)
                 if pol == (kind == "forall"):
                     # forall over a finite true set, exists over a finite false set:
                     # false (true) for every tuple, there being infinitely many values
-                    return self._node(("const", pol), names), False
+                    return self._node(("const", pol), len(names)), False, names
                 # the projection of the literal's set: exists of a finite true set,
                 # forall of a finite false set (the tuples some value falsifies)
-                keep = tuple(j for j, n in enumerate(inner) if n != var)
-                return self._node(("count", pol, ((lb[0], keep),)), names), False
+                return self._project(lb[0], self._pos(names, lb[2]), pol), False, names
         raise _NoPlan(f"{type(node).__name__} outside the relational fragment")
+
+    def _project(self, child: int, keep: tuple[int, ...], pol: bool) -> int:
+        """A count node: ``child``'s set cut to ``keep``; a projection of a
+        projection is one (the tuples of the inner one are cuts of its
+        child's: cutting those again is cutting the child's once)."""
+        inner = self.plan[child]
+        if inner[0] == "count" and len(inner[2]) == 1 and inner[1] == self.plan[inner[2][0][0]][1]:
+            grand, keep0 = inner[2][0]
+            child, keep = grand, tuple(keep0[j] for j in keep)
+        return self._node(("count", pol, ((child, keep),)), len(keep))
 
     @staticmethod
     def _neg(lit):
-        return lit[0], not lit[1]
+        return lit[0], not lit[1], lit[2]
 
     def _literal_node(self, lit) -> int:
         """A node whose set is the literal's set and whose polarity is the
         literal's (a negated literal is its node read the other way): a
         temporal operator keeps the literal, not its node."""
-        i, neg = lit
+        i, neg, names = lit
         if not neg:
             return i
-        node = self.plan[i]
         # the same set, the opposite meaning: a 'count' over it with nothing cut
-        names = self.vars[i]
-        return self._node(("count", not node[1], ((i, tuple(range(len(names)))),)), names,
-                          self.enum[i])
+        return self._node(("count", not self.plan[i][1], ((i, tuple(range(len(names)))),)),
+                          len(names), self.enum[i])
 
-    def _conj(self, lits, names) -> tuple[int, bool]:
+    def _conj(self, lits):
         """The conjunction of ``lits``: a join when literals with finite true
         sets cover the variables (the others filter), else a union of finite
         false sets over the same variables (its node holds the false set)."""
-        gens = [lt for lt in lits if self.vars[lt[0]] and self.enum[lt[0]] and self.lit_pol(lt)]
-        covered = set().union(*(self.vars[g[0]] for g in gens)) if gens else set()
+        names = self._names(lits)
+        gens = [lt for lt in lits if lt[2] and self.enum[lt[0]] and self.lit_pol(lt)]
+        covered = {n for g in gens for n in g[2]}
         if covered == set(names):
-            filters = tuple((lt[0], self.lit_pol(lt), self._pos(self.vars[lt[0]], names))
+            # the node's places: the generators' variables first (first occurrence)
+            names = self._names(gens)
+            filters = tuple((lt[0], self.lit_pol(lt), self._pos(lt[2], names))
                             for lt in lits if lt not in gens)
             return self._node(("join", True,
-                               tuple((g[0], self._pos(self.vars[g[0]], names)) for g in gens),
-                               filters, len(names)), names), False
+                               tuple((g[0], self._pos(g[2], names)) for g in gens),
+                               filters, len(names)), len(names)), False, names
         for lt in lits:
-            if self.vars[lt[0]] != names or self.lit_pol(lt):
+            if set(lt[2]) != set(names) or self.lit_pol(lt):
                 raise _NoPlan("a conjunction neither joined nor a union of false sets")
             self._enumerable(lt)
-        return self._node(("count", False, tuple((lt[0], tuple(range(len(names))))
-                                                 for lt in lits)), names), False
+        return self._node(("count", False, tuple((lt[0], self._pos(names, lt[2]))
+                                                 for lt in lits)), len(names)), False, names
 
 
 def rel_plan(scope: Scope, pred_index: dict[str, int]):
@@ -1473,8 +1491,65 @@ def _rel_plan(scope: Scope, pred_index: dict[str, int]):
         wit = _rel_witness(planner, scope)
     except _NoPlan:
         return None
-    return (tuple(planner.plan), (root[0], planner.lit_pol(root)), wit,
-            [len(v) for v in planner.vars])
+    plan, renumber = _live_nodes(planner.plan, [root[0]] + list(_witness_nodes(wit)))
+    arity = [planner.arity[i] for i in sorted(renumber)]
+    return plan, (renumber[root[0]], planner.lit_pol(root)), _renumbered(wit, renumber), arity
+
+
+def _children(node: tuple) -> list[int]:
+    """The nodes a plan node reads."""
+    match node[0]:
+        case "count":
+            return [c for c, _ in node[2]]
+        case "join":
+            return [c for c, _ in node[2]] + [c for c, _, _ in node[3]]
+        case "prev" | "once" | "hist":
+            return [node[2]]
+        case "since":
+            return [node[2], node[5]]
+    return []
+
+
+def _live_nodes(plan: list[tuple], roots) -> tuple[tuple, dict[int, int]]:
+    """The plan without the nodes nothing reads (left behind where a
+    projection of a projection was made one), renumbered: (plan, old -> new)."""
+    live = set(roots)
+    for i in range(len(plan) - 1, -1, -1):
+        if i in live:
+            live.update(_children(plan[i]))
+    renumber = {old: new for new, old in enumerate(sorted(live))}
+
+    def moved(node):
+        r = renumber.__getitem__
+        match node[0]:
+            case "count":
+                return node[:2] + (tuple((r(c), k) for c, k in node[2]),)
+            case "join":
+                return node[:2] + (tuple((r(c), p) for c, p in node[2]),
+                                   tuple((r(c), w, p) for c, w, p in node[3]), node[4])
+            case "prev" | "once" | "hist":
+                return node[:2] + (r(node[2]),) + node[3:]
+            case "since":
+                return node[:2] + (r(node[2]),) + node[3:5] + (r(node[5]),)
+        return node
+
+    return tuple(moved(plan[i]) for i in sorted(live)), renumber
+
+
+def _witness_nodes(wit):
+    if wit is None:
+        return
+    yield wit[1]
+    for kid in wit[4].values():
+        yield from _witness_nodes(kid)
+
+
+def _renumbered(wit, renumber):
+    if wit is None:
+        return None
+    var, node, pol, names, kids = wit
+    return (var, renumber[node], pol, names,
+            {slot: _renumbered(k, renumber) for slot, k in kids.items()})
 
 
 def _rel_witness(planner: RelPlanner, scope: Scope) -> tuple:
@@ -1483,14 +1558,24 @@ def _rel_witness(planner: RelPlanner, scope: Scope) -> tuple:
     finite true set (false for every value, seen or not) is left out."""
     if scope.node.kind != "forall":
         return None
-    body = planner.lit(scope.node.body)
-    if planner.lit_pol(body) or scope.var not in planner.vars[body[0]]:
+    lit = planner.lit(scope.node.body)
+    body, names = lit[0], lit[2]
+    if planner.lit_pol(lit) or scope.var not in names:
         raise _NoPlan("a witness among values no event holds")
+    # a projection's false tuples are cuts of its child's: read the child's
+    node = planner.plan[body]
+    while node[0] == "count" and len(node[2]) == 1 and node[1] == planner.plan[node[2][0][0]][1]:
+        child, keep = node[2][0]
+        wider = [None] * planner.arity[child]
+        for j, n in zip(keep, names, strict=True):
+            wider[j] = n
+        body, names = child, tuple(n if n is not None else f"#{j}" for j, n in enumerate(wider))
+        node = planner.plan[body]
     kids = {}
     for q in positive_foralls(scope.node.body):
         if q in scope.nested:
             kids[slot_in_bits(scope, q)] = _rel_witness(planner, scope.nested[q])
-    return (scope.var, body[0], planner.lit_pol(body), planner.vars[body[0]], kids)
+    return (scope.var, body, False, names, kids)
 
 
 def _key_expr(t: str, pos) -> str:

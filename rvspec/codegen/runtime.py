@@ -1344,7 +1344,7 @@ class _RelQuant:
             if old:
                 cands |= old
             b = [_RQ_FREE] * nvars
-            for p, v in zip(pos, u):
+            for p, v in zip(pos, u, strict=True):
                 b[p] = v
             self._enum(gens, (), b, cands)
 
