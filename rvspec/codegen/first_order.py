@@ -1298,6 +1298,14 @@ class RelPlanner:
     def lit_pol(self, lit) -> bool:
         return self.plan[lit[0]][1] != lit[1]
 
+    def want(self, lit) -> bool:
+        """What a filter tests the literal's node for: its polarity for a set
+        of true or false tuples; for a guarded ('G') or pointwise ('P') node,
+        whether the literal is the node itself (True) or its negation."""
+        if self.plan[lit[0]][1] in ("G", "P"):
+            return not lit[1]
+        return self.lit_pol(lit)
+
     def _enumerable(self, lit) -> None:
         if not self.enum[lit[0]]:
             raise _NoPlan("a previously of a false-set literal read other than as a filter")
@@ -1316,10 +1324,29 @@ class RelPlanner:
     def lit(self, node: ir.Node):
         known = self.memo.get(node)
         if known is None:
-            known = self.memo[node] = self._lit(node)
+            try:
+                known = self._lit(node)
+            except _NoPlan as e:
+                known = e
+            self.memo[node] = known
+        if isinstance(known, _NoPlan):  # a failure is remembered: no retrying the subtree
+            raise _NoPlan(*known.args) from None
         return known
 
     def _lit(self, node: ir.Node):
+        try:
+            return self._lit_set(node)
+        except _NoPlan:
+            pass  # not as a set: as a guarded or a pointwise node, if it is one
+        if node is self.scope.node:
+            raise _NoPlan("the quantifier's body has no finite set")
+        if isinstance(node, (ir.And, ir.Or, ir.Implies, ir.Quantifier)):
+            return self._pointwise(node)
+        if isinstance(node, ir.Historically) and node.interval is None:
+            return self._guarded_hist(node.arg)
+        raise _NoPlan(f"{type(node).__name__} outside the relational fragment")
+
+    def _lit_set(self, node: ir.Node):
         if not free_vars(node) and node is not self.scope.node:  # the scope's own: worked out
             if node not in self.scope.hoisted:
                 raise _NoPlan("a closed subformula not handed in")
@@ -1388,6 +1415,76 @@ class RelPlanner:
                 return self._project(lb[0], self._pos(names, lb[2]), pol), False, names
         raise _NoPlan(f"{type(node).__name__} outside the relational fragment")
 
+    def _guarded_hist(self, arg: ir.Node):
+        """``historically (A -> B)`` (or ``not A or B``), A and B with finite
+        true sets: a guarded node ('G'). Its value is ``not G or t in S``
+        where G is ``once A`` (a node of its own) over A's places and S, the
+        finite part, holds the tuples of G where it is true: outside G, A was
+        never true and the formula holds (whatever B); at the step a value
+        enters G (A true for the first time) its tuples are B's now, and
+        after that a tuple leaves S when A holds and B does not."""
+        match arg:
+            case ir.Implies(left=a, right=b):
+                pass
+            case ir.Or(args=(ir.Not(arg=a), b)) | ir.Or(args=(b, ir.Not(arg=a))):
+                pass
+            case _:
+                raise _NoPlan("historically of something other than A -> B")
+        la, lb = self.lit(a), self.lit(b)
+        for lt in (la, lb):
+            self._enumerable(lt)
+            if not self.lit_pol(lt):
+                raise _NoPlan("a guarded historically of a false-set literal")
+        na, nb = self._literal_node(la), self._literal_node(lb)
+        names = self._names([la, lb])
+        g = self._node(("once", True, na), len(la[2]))
+        return self._node(("ghist", "G", na, self._pos(la[2], names), nb,
+                           self._pos(lb[2], names), g), len(names), enum=False), False, names
+
+    def _pointwise(self, node: ir.Node):
+        """A Boolean combination and quantifiers over set, guarded and closed
+        literals, none of whose sets is finite: a pointwise node ('P'), kept
+        as an expression and evaluated at the tuples a join filters (a
+        quantified variable ranges over the values in its literals' sets at
+        the other places, and one value in none of them, for all the rest)."""
+        names = tuple(sorted(free_vars(node)))
+        slots = {n: j for j, n in enumerate(names)}
+        self._slots = len(names)
+        expr = self._pw(node, slots)
+        return self._node(("pw", "P", expr, self._slots), len(names), enum=False), False, names
+
+    def _pw(self, node: ir.Node, slots: dict[str, int]):
+        match node:
+            case ir.Not(arg=a):
+                return ("not", self._pw(a, slots))
+            case ir.And(args=xs) | ir.Or(args=xs):
+                return ("and" if isinstance(node, ir.And) else "or",
+                        tuple(self._pw(x, slots) for x in xs))
+            case ir.Implies(left=a, right=b):
+                return ("or", (("not", self._pw(a, slots)), self._pw(b, slots)))
+            case ir.Quantifier(kind=kind, var=var, body=body, domain=None) if free_vars(node):
+                slot = self._slots
+                self._slots += 1
+                sub = self._pw(body, {**slots, var: slot})
+                bound = set(slots.values())
+                cands = []
+                leaves = []
+                for c, sl in _pw_leaves(sub):
+                    leaves.append((c, sl))
+                    if self.plan[c][0] == "ghist":  # its guard's values too: not G there
+                        leaves.append((self.plan[c][6], tuple(sl[p] for p in self.plan[c][3])))
+                for c, sl in leaves:
+                    if slot in sl:
+                        bpos = tuple(j for j, x in enumerate(sl) if x in bound)
+                        cands.append((c, sl.index(slot), bpos, tuple(sl[j] for j in bpos)))
+                return ("ex" if kind == "exists" else "all", slot, sub, tuple(cands))
+        i, neg, names = self.lit(node)
+        if self.plan[i][1] == "P":
+            raise _NoPlan("a pointwise node inside another")
+        if self.plan[i][1] != "G":
+            self._enumerable((i, neg, names))
+        return ("lit", i, self.want((i, neg, names)), tuple(slots[n] for n in names))
+
     def _project(self, child: int, keep: tuple[int, ...], pol: bool) -> int:
         """A count node: ``child``'s set cut to ``keep``; a projection of a
         projection is one (the tuples of the inner one are cuts of its
@@ -1423,13 +1520,13 @@ class RelPlanner:
         if covered == set(names):
             # the node's places: the generators' variables first (first occurrence)
             names = self._names(gens)
-            filters = tuple((lt[0], self.lit_pol(lt), self._pos(lt[2], names))
+            filters = tuple((lt[0], self.want(lt), self._pos(lt[2], names))
                             for lt in lits if lt not in gens)
             return self._node(("join", True,
                                tuple((g[0], self._pos(g[2], names)) for g in gens),
                                filters, len(names)), len(names)), False, names
         for lt in lits:
-            if set(lt[2]) != set(names) or self.lit_pol(lt):
+            if not self.enum[lt[0]] or set(lt[2]) != set(names) or self.lit_pol(lt):
                 raise _NoPlan("a conjunction neither joined nor a union of false sets")
             self._enumerable(lt)
         return self._node(("count", False, tuple((lt[0], self._pos(names, lt[2]))
@@ -1496,9 +1593,54 @@ def _rel_plan(scope: Scope, pred_index: dict[str, int]):
     return plan, (renumber[root[0]], planner.lit_pol(root)), _renumbered(wit, renumber), arity
 
 
+def _pw_leaves(expr):
+    """(node, slots) of the literals of a pointwise expression."""
+    match expr[0]:
+        case "lit":
+            yield expr[1], expr[3]
+        case "not":
+            yield from _pw_leaves(expr[1])
+        case "and" | "or":
+            for e in expr[1]:
+                yield from _pw_leaves(e)
+        case "ex" | "all":
+            yield from _pw_leaves(expr[2])
+
+
+def _pw_moved(expr, r):
+    match expr[0]:
+        case "lit":
+            return ("lit", r(expr[1])) + expr[2:]
+        case "not":
+            return ("not", _pw_moved(expr[1], r))
+        case "and" | "or":
+            return (expr[0], tuple(_pw_moved(e, r) for e in expr[1]))
+        case "ex" | "all":
+            return (expr[0], expr[1], _pw_moved(expr[2], r),
+                    tuple((r(c),) + tuple(rest) for c, *rest in expr[3]))
+    raise AssertionError(expr)
+
+
+def _pw_cands(expr):
+    """The candidate sources of a pointwise expression's quantifiers."""
+    match expr[0]:
+        case "not":
+            yield from _pw_cands(expr[1])
+        case "and" | "or":
+            for e in expr[1]:
+                yield from _pw_cands(e)
+        case "ex" | "all":
+            yield from expr[3]
+            yield from _pw_cands(expr[2])
+
+
 def _children(node: tuple) -> list[int]:
     """The nodes a plan node reads."""
     match node[0]:
+        case "ghist":
+            return [node[2], node[4], node[6]]
+        case "pw":
+            return [c for c, _ in _pw_leaves(node[2])] + [c[0] for c in _pw_cands(node[2])]
         case "count":
             return [c for c, _ in node[2]]
         case "join":
@@ -1531,6 +1673,10 @@ def _live_nodes(plan: list[tuple], roots) -> tuple[tuple, dict[int, int]]:
                 return node[:2] + (r(node[2]),) + node[3:]
             case "since":
                 return node[:2] + (r(node[2]),) + node[3:5] + (r(node[5]),)
+            case "ghist":
+                return node[:2] + (r(node[2]), node[3], r(node[4]), node[5], r(node[6]))
+            case "pw":
+                return node[:2] + (_pw_moved(node[2], r), node[3])
         return node
 
     return tuple(moved(plan[i]) for i in sorted(live)), renumber
@@ -1610,6 +1756,8 @@ class RelStepWriter:
 
     def _test(self, c: int, want: bool, key: str) -> str:
         """Generated test: the literal over node ``c`` meaning ``want`` at ``key``."""
+        if self.plan[c][1] in ("G", "P"):
+            return f"self._holds({c}, {want!r}, {key})"
         if self._memonly(c):
             return f"(first or {key} in s{c})" if want else f"(not first and {key} not in s{c})"
         return f"{key} in s{c}" if want else f"{key} not in s{c}"
@@ -1621,7 +1769,7 @@ class RelStepWriter:
             body += getattr(self, "_" + node[0])(i, node)
         head = [f"def _qrstep{self.key}(self, env, I, C):",
                 '    """One step of the relations (first_order.RelStepWriter)."""',
-                "    S, X, A = self.sets, self.ix, self.aux",
+                "    S, X, A, D = self.sets, self.ix, self.aux, self.delta",
                 "    first = self.n == 0"]
         head.append("    " + "".join(f"s{i}, " for i in range(len(self.plan))) + "= S")
         for node, pos in self.indexes:
@@ -1770,6 +1918,44 @@ class RelStepWriter:
                     f"    add = {{t for t in cands if t not in s{i} and t in s{b} and not {test}}}"]
         return out + [f"    @apply {i} add rem 4"]
 
+    def _ghist(self, i, node):
+        """The runtime's rule (``_RelQuant._ghist``) on this step's deltas; the
+        indexes it reads are made here, so that the generated code keeps them."""
+        _, _, a, apos, b, bpos, g = node
+        shared = tuple(j for j, p in enumerate(bpos) if p in apos)
+        if shared:
+            self._ix(b, shared)
+        self._ix(i, apos)
+        self._ix(i, bpos)
+        return [f"D[{a}], D[{b}], D[{g}] = d{a}, d{b}, d{g}",
+                f"self._ghist({i}, self.plan[{i}], first)",
+                f"d{i} = D[{i}]"]
+
+    def _pw(self, i, node):
+        for c, _, bpos, _ in _pw_cands(node[2]):
+            if bpos:
+                self._ix(c, bpos)
+        return []
+
+    def _sources(self, c: int):
+        """Where a guarded or pointwise node's value may have changed: (node,
+        ((place in that node's tuples, place in ``c``'s), ...)) for each
+        input whose delta shows it; an empty tuple of places means anywhere."""
+        node = self.plan[c]
+        if node[0] == "ghist":
+            n = len(set(node[3]) | set(node[5]))
+            return [(c, tuple((j, j) for j in range(n))),
+                    (node[6], tuple((j, p) for j, p in enumerate(node[3])))]
+        out = []
+        nfree = self.arity[c]
+        for lc, slots in _pw_leaves(node[2]):
+            out.append((lc, tuple((j, x) for j, x in enumerate(slots) if x < nfree)))
+            inner = self.plan[lc]
+            if inner[0] == "ghist":
+                out.append((inner[6], tuple((j, slots[p]) for j, p in enumerate(inner[3])
+                                            if slots[p] < nfree)))
+        return out
+
     def _enum(self, gens, filters, bound: dict[int, str], depth: int, sink: str) -> list[str]:
         """Lines (at indent ``depth``) adding to ``sink`` every tuple that
         extends the places in ``bound`` (place -> local name) and that the
@@ -1816,24 +2002,44 @@ class RelStepWriter:
         memonly = any(self._memonly(c) for c, _, _ in filters)
         full = "first" + (" or self.n == 1" if memonly else "")
         closed = [c for c, _, pos in filters if not pos]
+        # where a guarded or pointwise filter changed: (node, its places, the join's)
+        partial = []
+        for c, _, pos in filters:
+            if self.plan[c][1] in ("G", "P") and pos:
+                for src, places in self._sources(c):
+                    if places:
+                        partial.append((src, tuple(j for j, _ in places),
+                                        tuple(pos[x] for _, x in places)))
+                    else:
+                        closed.append(src)
         if closed:
-            full += "".join(f" or d{c} is not None" for c in closed)
+            full += "".join(f" or d{c} is not None" for c in dict.fromkeys(closed))
         out = [f"if {full}:",
                "    new = set()"]
         out += self._enum(gens, filters, {}, 1, "new")
         out += [f"    add, rem = new - s{i}, s{i} - new",
                 f"    @apply {i} add rem 4"]
-        inputs = [(c, pos) for c, pos in gens] + [(c, pos) for c, _, pos in filters if pos]
-        cond = " or ".join(f"d{c} is not None" for c, _ in inputs)
+        inputs = [(c, tuple(range(len(pos))), pos) for c, pos in gens]
+        inputs += [(c, tuple(range(len(pos))), pos) for c, _, pos in filters
+                   if pos and self.plan[c][1] not in ("G", "P")]
+        inputs += partial
+        cond = " or ".join(dict.fromkeys(f"d{c} is not None" for c, _, _ in inputs)) or "False"
         out += [f"elif {cond}:",
                 "    cands = set()"]
-        for c, pos in inputs:
-            names = {p: f"u[{j}]" for j, p in enumerate(pos)}
+        for c, js, pos in inputs:
+            names = {p: f"u[{j}]" for j, p in zip(js, pos, strict=True)}
+            key = "u" if js == tuple(range(self.arity[c])) else \
+                "(" + "".join(f"u[{j}], " for j in js) + ")"
             out += [f"    if d{c} is not None:",
-                    f"        for u in d{c}[0] | d{c}[1]:",
-                    f"            old = {self._ix(i, pos)}.get(u)",
-                    "            if old:",
-                    "                cands |= old"]
+                    f"        for u in d{c}[0] | d{c}[1]:"]
+            if sorted(pos) == list(range(nvars)):  # the tuple itself: no index
+                t = "(" + "".join(f"{names[p]}, " for p in range(nvars)) + ")"
+                out += [f"            if {t} in s{i}:",
+                        f"                cands.add({t})"]
+            else:
+                out += [f"            old = {self._ix(i, pos)}.get({key})",
+                        "            if old:",
+                        "                cands |= old"]
             out += self._enum(gens, (), names, 3, "cands")
         checks = [f"{_key_expr('t', pos)} in s{c}" for c, pos in gens]
         checks += [self._test(c, want, _key_expr("t", pos)) for c, want, pos in filters]

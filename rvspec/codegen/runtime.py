@@ -1126,12 +1126,61 @@ class _RelQuant:
 
     def _holds(self, child, want, u):
         """A literal over node ``child`` whose set means its true tuples when
-        ``want`` (else its false ones), at tuple ``u``."""
+        ``want`` (else its false ones), at tuple ``u``; for a guarded or a
+        pointwise node, the node's value (``want``) or its negation."""
+        node = self.plan[child]
+        if node[1] == "G":
+            return (_rq_key(u, node[3]) not in self.sets[node[6]]
+                    or u in self.sets[child]) == want
+        if node[1] == "P":
+            return self._pwv(child, u) == want
         if self.n == 0 and self.plan[child][0] == "prev" and not self.plan[child][3]:
             # previously of a polarity-False literal, false everywhere at step 0: the
             # literal (the node, or its negation when ``want``) is ``want`` there
             return want
         return (u in self.sets[child]) == want
+
+    def _pwv(self, i, u):
+        """The value of pointwise node ``i`` at tuple ``u``."""
+        env = list(u) + [None] * (self.plan[i][3] - len(u))
+        return self._pw(self.plan[i][2], env)
+
+    def _pw(self, e, env):
+        op = e[0]
+        if op == "lit":
+            _, c, want, slots = e
+            key = tuple([env[j] for j in slots])
+            if _RQ_FREE in key:  # a value in no set: each set's default there
+                node = self.plan[c]
+                if node[1] == "G":
+                    g = tuple([key[j] for j in node[3]])
+                    v = _RQ_FREE in g or g not in self.sets[node[6]]
+                else:
+                    v = not node[1]
+                return v == want
+            return self._holds(c, want, key)
+        if op == "not":
+            return not self._pw(e[1], env)
+        if op == "and":
+            return all(self._pw(x, env) for x in e[1])
+        if op == "or":
+            return any(self._pw(x, env) for x in e[1])
+        _, slot, sub, cands = e
+        values = {_RQ_FREE}
+        for c, at, bpos, bslots in cands:
+            key = tuple([env[j] for j in bslots])
+            if _RQ_FREE in key:
+                continue  # no tuple of a set holds a value in no set
+            rows = self._index(c, bpos).get(key, ()) if bpos else self.sets[c]
+            values.update(t[at] for t in rows)
+        want = op == "ex"
+        for v in values:
+            env[slot] = v
+            if self._pw(sub, env) == want:
+                env[slot] = None
+                return want
+        env[slot] = None
+        return not want
 
     # -- a step
 
@@ -1167,6 +1216,10 @@ class _RelQuant:
                 self._accumulate(i, node, first)
             elif op == "since":
                 self._since(i, node, first)
+            elif op == "ghist":
+                self._ghist(i, node, first)
+            elif op == "pw":
+                delta[i] = None  # evaluated where read
         self.n += 1
         verdict = (() in sets[self.root[0]]) == self.root[1]
         changed = verdict != self.result
@@ -1292,6 +1345,50 @@ class _RelQuant:
                     add.add(t)
         self._apply(i, add, rem)
 
+    def _ghist(self, i, node, first):
+        """historically (A -> B) as ``not G or t in S`` (``first_order.
+        RelPlanner._guarded_hist``): new values of G (``once A``) bring B's
+        tuples there; a tuple of S goes when A holds and B does not."""
+        _, _, a, apos, b, bpos, g = node
+        s, bset, aset = self.sets[i], self.sets[b], self.sets[a]
+        dg = self.delta[g]
+        fresh = dg[0] if dg is not None else ()
+        add, rem = set(), set()
+        n = self.arity(i)
+        shared = tuple(j for j, p in enumerate(bpos) if p in apos)
+        for u in fresh:
+            t0 = [None] * n
+            for j, p in enumerate(apos):
+                t0[p] = u[j]
+            key = tuple([t0[bpos[j]] for j in shared])
+            rows = self._index(b, shared).get(key, ()) if shared else bset
+            for w in rows:
+                t = list(t0)
+                for j, p in enumerate(bpos):
+                    t[p] = w[j]
+                add.add(tuple(t))
+        if not first:
+            da, db = self.delta[a], self.delta[b]
+            cands = set()
+            if da is not None:
+                ix = self._index(i, apos)
+                for u in da[0]:
+                    if u not in fresh:
+                        cands.update(ix.get(u, ()))
+            if db is not None:
+                ix = self._index(i, bpos)
+                for w in db[1]:
+                    cands.update(ix.get(w, ()))
+            for t in cands:
+                if _rq_key(t, apos) in aset and _rq_key(t, bpos) not in bset:
+                    rem.add(t)
+        self._apply(i, add - s, rem)
+
+    def arity(self, i):
+        """How many places the tuples of guarded node ``i`` have."""
+        node = self.plan[i]
+        return len(set(node[3]) | set(node[5]))
+
     def _join(self, i, node, first):
         """The tuples over the node's variables that every generator holds
         (polarity-True literals with finite sets, covering the variables) and
@@ -1304,6 +1401,9 @@ class _RelQuant:
             self.plan[c][0] == "prev" and not self.plan[c][3] for c, _, _ in filters))
         if not full:
             for c, _, pos in filters:
+                if self.plan[c][1] in ("G", "P"):
+                    full = True  # interpreted: no deltas kept for these
+                    break
                 if not pos and delta[c] is not None:
                     full = True  # a closed filter changed: every tuple may
                     break
