@@ -207,7 +207,7 @@ class ScopeWriter:
                "(first_order.rel_plan): (plan, root, witness)")
         w.line(f"_qrel{k} = {(plan, root, wit)!r}")
         w.line()
-        writer = RelStepWriter(k, plan, root)
+        writer = RelStepWriter(k, plan, root, wit)
         for line in writer.finish(arity):
             w.line(line)
         w.line()
@@ -1380,7 +1380,7 @@ class RelPlanner:
                 la = self.lit(a)
                 self._enumerable(la)
                 c = self._literal_node(la)
-                pol = self.plan[c][1]
+                pol = self.lit_pol(la)
                 # at step 0 previously is false everywhere: an infinite false set
                 # unless the literal's set is its true set
                 return self._node(("prev", pol, c, pol), len(la[2]), enum=pol), False, la[2]
@@ -1389,7 +1389,7 @@ class RelPlanner:
                 self._enumerable(la)
                 c = self._literal_node(la)
                 op = "once" if isinstance(node, ir.Once) else "hist"
-                return self._node((op, self.plan[c][1], c), len(la[2])), False, la[2]
+                return self._node((op, self.lit_pol(la), c), len(la[2])), False, la[2]
             case ir.Since(left=a, right=b, interval=None):
                 la, lb = self.lit(a), self.lit(b)
                 self._enumerable(la)
@@ -1397,7 +1397,7 @@ class RelPlanner:
                 if not set(la[2]) <= set(lb[2]):
                     raise _NoPlan("since whose left side has variables its right side lacks")
                 c = self._literal_node(lb)
-                return self._node(("since", self.plan[c][1], la[0], self.lit_pol(la),
+                return self._node(("since", self.lit_pol(lb), la[0], self.lit_pol(la),
                                    self._pos(la[2], lb[2]), c), len(lb[2])), False, lb[2]
             case ir.Quantifier(kind=kind, var=var, body=body, domain=None):
                 lb = self.lit(body)
@@ -1500,15 +1500,10 @@ class RelPlanner:
         return lit[0], not lit[1], lit[2]
 
     def _literal_node(self, lit) -> int:
-        """A node whose set is the literal's set and whose polarity is the
-        literal's (a negated literal is its node read the other way): a
-        temporal operator keeps the literal, not its node."""
-        i, neg, names = lit
-        if not neg:
-            return i
-        # the same set, the opposite meaning: a 'count' over it with nothing cut
-        return self._node(("count", not self.plan[i][1], ((i, tuple(range(len(names)))),)),
-                          len(names), self.enum[i])
+        """The node whose set is the literal's set (a negated literal is its
+        node read the other way): a temporal operator reading it is told the
+        literal's polarity (``lit_pol``), which is what its set means."""
+        return lit[0]
 
     def _conj(self, lits):
         """The conjunction of ``lits``: a join when literals with finite true
@@ -1740,10 +1735,20 @@ class RelStepWriter:
     places bound (its index on those places), checking each generator as
     soon as all of its places are bound."""
 
-    def __init__(self, key: str, plan: tuple, root: tuple):
+    def __init__(self, key: str, plan: tuple, root: tuple, wit=None):
         self.key, self.plan, self.root = key, plan, root
         self.indexes: list[tuple[int, tuple[int, ...]]] = []
         self.lines: list[str] = []
+        # joins read by one once node alone (and not a witness's): the once does
+        # their work, their sets are not kept (see _join)
+        readers: dict[int, list[int]] = {}
+        for i, node in enumerate(plan):
+            for c in _children(node):
+                readers.setdefault(c, []).append(i)
+        kept = {root[0], *_witness_nodes(wit)}
+        self.fused = {c: r[0] for c, r in readers.items()
+                      if plan[c][0] == "join" and c not in kept and len(r) == 1
+                      and plan[r[0]][0] == "once" and plan[r[0]][1]}
 
     def _ix(self, node: int, pos: tuple[int, ...]) -> str:
         if (node, pos) not in self.indexes:
@@ -1875,6 +1880,8 @@ class RelStepWriter:
                 f"A[{i}] = d{c}"]
 
     def _once(self, i, node):
+        if node[2] in self.fused:
+            return self._join(node[2], self.plan[node[2]], into=i)
         return self._accumulate(i, node, node[1])
 
     def _hist(self, i, node):
@@ -1927,9 +1934,11 @@ class RelStepWriter:
             self._ix(b, shared)
         self._ix(i, apos)
         self._ix(i, bpos)
-        return [f"D[{a}], D[{b}], D[{g}] = d{a}, d{b}, d{g}",
-                f"self._ghist({i}, self.plan[{i}], first)",
-                f"d{i} = D[{i}]"]
+        # an unchanged A, B and G leave S as it is (the rule reads only their deltas)
+        return [f"if first or d{a} is not None or d{b} is not None or d{g} is not None:",
+                f"    D[{a}], D[{b}], D[{g}] = d{a}, d{b}, d{g}",
+                f"    self._ghist({i}, self.plan[{i}], first)",
+                f"    d{i} = D[{i}]"]
 
     def _pw(self, i, node):
         for c, _, bpos, _ in _pw_cands(node[2]):
@@ -1997,7 +2006,15 @@ class RelStepWriter:
         out.append(f"{pad}{sink}.add({t})")
         return out
 
-    def _join(self, i, node):
+    def _join(self, i, node, into=None):
+        """A join's lines; with ``into`` (a once node, the join's only
+        reader), the once's lines instead, the join kept nowhere: a tuple
+        enters ``once J`` when it enters J, so only the inputs' changes that
+        can make a tuple of J (a generator's new tuples, a filter turned true,
+        anything for a guarded or pointwise filter) are sought, and the new
+        tuples of J that once holds already are left."""
+        if i in self.fused and into is None:
+            return [f"# read by node {self.fused[i]} alone, which does its work"]
         _, _, gens, filters, nvars = node
         memonly = any(self._memonly(c) for c, _, _ in filters)
         full = "first" + (" or self.n == 1" if memonly else "")
@@ -2014,25 +2031,33 @@ class RelStepWriter:
                         closed.append(src)
         if closed:
             full += "".join(f" or d{c} is not None" for c in dict.fromkeys(closed))
+        o = i if into is None else into
         out = [f"if {full}:",
                "    new = set()"]
         out += self._enum(gens, filters, {}, 1, "new")
-        out += [f"    add, rem = new - s{i}, s{i} - new",
-                f"    @apply {i} add rem 4"]
-        inputs = [(c, tuple(range(len(pos))), pos) for c, pos in gens]
-        inputs += [(c, tuple(range(len(pos))), pos) for c, _, pos in filters
-                   if pos and self.plan[c][1] not in ("G", "P")]
-        inputs += partial
-        cond = " or ".join(dict.fromkeys(f"d{c} is not None" for c, _, _ in inputs)) or "False"
+        out += [f"    add, rem = new - s{o}, {'set()' if into is not None else f's{i} - new'}",
+                f"    @apply {o} add rem 4"]
+        # (node, its places, the join's places, which side of its delta)
+        inputs = [(c, tuple(range(len(pos))), pos, "[0]" if into is not None else None)
+                  for c, pos in gens]
+        inputs += [(c, tuple(range(len(pos))), pos,
+                    None if into is None else ("[0]" if want else "[1]"))
+                   for c, want, pos in filters if pos and self.plan[c][1] not in ("G", "P")]
+        inputs += [(c, js, pos, None) for c, js, pos in partial]
+        cond = " or ".join(dict.fromkeys(f"d{c} is not None" for c, _, _, _ in inputs)) \
+            or "False"
         out += [f"elif {cond}:",
                 "    cands = set()"]
-        for c, js, pos in inputs:
+        for c, js, pos, side in inputs:
             names = {p: f"u[{j}]" for j, p in zip(js, pos, strict=True)}
             key = "u" if js == tuple(range(self.arity[c])) else \
                 "(" + "".join(f"u[{j}], " for j in js) + ")"
+            changed = f"d{c}[0] | d{c}[1]" if side is None else f"d{c}{side}"
             out += [f"    if d{c} is not None:",
-                    f"        for u in d{c}[0] | d{c}[1]:"]
-            if sorted(pos) == list(range(nvars)):  # the tuple itself: no index
+                    f"        for u in {changed}:"]
+            if into is not None:
+                pass  # no set of its own to look in
+            elif sorted(pos) == list(range(nvars)):  # the tuple itself: no index
                 t = "(" + "".join(f"{names[p]}, " for p in range(nvars)) + ")"
                 out += [f"            if {t} in s{i}:",
                         f"                cands.add({t})"]
@@ -2043,6 +2068,11 @@ class RelStepWriter:
             out += self._enum(gens, (), names, 3, "cands")
         checks = [f"{_key_expr('t', pos)} in s{c}" for c, pos in gens]
         checks += [self._test(c, want, _key_expr("t", pos)) for c, want, pos in filters]
+        if into is not None:
+            out += [f"    add = {{t for t in cands if t not in s{o} and {' and '.join(checks)}}}",
+                    "    rem = set()",
+                    f"    @apply {o} add rem 4"]
+            return out
         out += [f"    new = {{t for t in cands if {' and '.join(checks)}}}",
                 f"    add, rem = new - s{i}, (cands - new) & s{i}",
                 f"    @apply {i} add rem 4"]

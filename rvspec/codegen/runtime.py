@@ -1155,9 +1155,8 @@ class _RelQuant:
                 if node[1] == "G":
                     g = tuple([key[j] for j in node[3]])
                     v = _RQ_FREE in g or g not in self.sets[node[6]]
-                else:
-                    v = not node[1]
-                return v == want
+                    return v == want
+                return not want  # a set holds no tuple with it: (False == want)
             return self._holds(c, want, key)
         if op == "not":
             return not self._pw(e[1], env)
