@@ -1052,7 +1052,10 @@ def quant_constructor(scope: Scope, steps_index: int, pred_index: dict[str, int]
         args = f"({scope.node.kind == 'forall'!r}, _qfbind{scope.key}, ({scopes}), {steps_index})"
         generic = (f"((_QM{scope.key}{args} if _MemoQuant.enabled else _QF{scope.key}{args}) "
                    f"if _FastQuant.enabled and not _Quant.exhaustive else {generic})")
-    if not fast and pred_index is not None and rel_plan(scope, pred_index) is not None:
+    # Relations where bindings nest: a scope of one variable is cheaper binding by
+    # binding (a step touches the values its events name, each a few lookups)
+    if not fast and scope.nested and pred_index is not None \
+            and rel_plan(scope, pred_index) is not None:
         # the relational evaluation (``rel_plan``), unless switched off for tests;
         # its step generated, or interpreted (``_RelQuant.generated`` off)
         k = scope.key
@@ -1926,19 +1929,43 @@ class RelStepWriter:
         return out + [f"    @apply {i} add rem 4"]
 
     def _ghist(self, i, node):
-        """The runtime's rule (``_RelQuant._ghist``) on this step's deltas; the
-        indexes it reads are made here, so that the generated code keeps them."""
+        """The runtime's rule (``_RelQuant._ghist``) written out: new values
+        of the guard bring B's tuples there, a tuple of S goes where A turned
+        true (and was in G before) or B turned false, if A holds and B not."""
         _, _, a, apos, b, bpos, g = node
+        n = len(set(apos) | set(bpos))
         shared = tuple(j for j, p in enumerate(bpos) if p in apos)
+        parts = [f"u[{apos.index(p)}]" if p in apos else f"w[{bpos.index(p)}]" for p in range(n)]
+        t = "(" + "".join(x + ", " for x in parts) + ")"
         if shared:
-            self._ix(b, shared)
-        self._ix(i, apos)
-        self._ix(i, bpos)
+            key = "(" + "".join(f"u[{apos.index(bpos[j])}], " for j in shared) + ")"
+            rows = f"{self._ix(b, shared)}.get({key}, ())"
+        else:
+            rows = f"s{b}"
         # an unchanged A, B and G leave S as it is (the rule reads only their deltas)
         return [f"if first or d{a} is not None or d{b} is not None or d{g} is not None:",
-                f"    D[{a}], D[{b}], D[{g}] = d{a}, d{b}, d{g}",
-                f"    self._ghist({i}, self.plan[{i}], first)",
-                f"    d{i} = D[{i}]"]
+                f"    fresh = d{g}[0] if d{g} is not None else ()",
+                f"    add = {{{t} for u in fresh for w in {rows}}}",
+                "    rem = set()",
+                "    if not first:",
+                "        cands = set()",
+                f"        if d{a} is not None:",
+                f"            for u in d{a}[0]:",
+                "                if u not in fresh:",
+                f"                    old = {self._ix(i, apos)}.get(u)",
+                "                    if old:",
+                "                        cands |= old",
+                f"        if d{b} is not None:",
+                f"            for w in d{b}[1]:",
+                f"                old = {self._ix(i, bpos)}.get(w)",
+                "                if old:",
+                "                    cands |= old",
+                "        for t in cands:",
+                f"            if {_key_expr('t', apos)} in s{a} and "
+                f"{_key_expr('t', bpos)} not in s{b}:",
+                "                rem.add(t)",
+                f"    add -= s{i}",
+                f"    @apply {i} add rem 4"]
 
     def _pw(self, i, node):
         for c, _, bpos, _ in _pw_cands(node[2]):

@@ -470,7 +470,9 @@ def test_fast_path_is_taken_where_it_applies():
                           # an or over different variables: neither set finite
                           ("forall x. q(x, c) -> exists y. previously (p(y) or q(x, y))",
                            "_Quant"),
-                          ("forall x. p(x) -> previously q(x)", "_QR0"),
+                          # one variable: binding by binding is cheaper
+                          ("forall x. p(x) -> previously q(x)", "_Quant"),
+                          ("forall x. forall y. q(x, y) -> previously q(y, x)", "_QR0"),
                           ("forall x. p(x) -> exists y. (q(x, y) and x != y)", "_Quant"),
                           ("forall x. p(x) -> (q(x) <-> previously q(x))", "_Quant")):
         text = f"property P = {formula}\n"
