@@ -3,6 +3,7 @@ long logs of the shape each property is about, with the quantifier runtime's
 shortcuts on and off, in the same run.
 
     python -m bench.dejavu [--events 5000] [--repeat 3] [--only locks_deadlocks,...]
+                           [--modes default,bindings,generic,interpreted,exhaustive]
 
 Logs (one event per step, made here, seeded):
 - locks (``locks_basic``, ``locks_deadlocks``, ``locks_dataraces``): 4 threads,
@@ -13,17 +14,27 @@ Logs (one event per step, made here, seeded):
 - ``unsafe_map_iterator``: 4 maps, collections and iterators made from them
   with fresh names, ``next`` on live iterators, ``update`` of maps whose
   iterators are then dropped (so the property holds);
-- ``file`` and ``gc``: files opened and closed (DejaVu's own file examples).
-The properties hold on these logs (each run checks that every tool finds the
-same verdicts at every step).
+- ``file`` and ``gc``: files opened (with a mode for ``file``) and closed
+  (DejaVu's own file examples).
+The properties hold on these logs but gc's OPEN_CLOSED, false from the first
+open (previously is false at step 0); each run checks that every mode finds
+the same verdicts at every step.
 
-Modes, each a fresh monitor in this process, best of ``--repeat`` by CPU time
-(``time.process_time``, which a loaded machine disturbs less than wall time):
-``default`` (as generated), ``no-memo`` (``_MemoQuant.enabled = False``),
-``generic`` (``_FastQuant.enabled = False`` too: the generic ``_Quant`` for
-every scope) and ``exhaustive`` (``_Quant.exhaustive = True``: every seen value
-and the unseen state evaluated at every step, nothing skipped; only on the
-first 500 events, the rate is per event).
+Modes, each a fresh monitor in this process, ``--repeat`` runs each, timed by
+CPU time (``time.process_time``, which a loaded machine disturbs less than
+wall time); each figure is the best run's events/s with the range over the
+runs in brackets:
+``default`` (as generated: closed quantifiers with nested ones as relations,
+``_RelQuant``; FILE's shape memoised, ``_MemoQuant``), ``bindings`` (the
+baseline: ``_RelQuant.enabled = False``, every quantifier binding by binding
+with its shortcuts), ``generic`` (``_FastQuant.enabled = False`` too: the
+generic ``_Quant`` for every scope), ``interpreted`` (``_RelQuant.generated =
+False``: the relations' plan read node by node; not run unless named) and
+``exhaustive`` (``_Quant.exhaustive = True``: every seen value and the unseen
+state evaluated at every step, nothing skipped; only on the first 500
+events, the rate is per event). ``x bindings`` is default over bindings,
+best run over best run. Every mode must give the first mode's verdicts at
+every step.
 """
 
 from __future__ import annotations
@@ -83,7 +94,7 @@ def iterator_log(n: int, seed: int = 0) -> list[dict]:
     return out[:n]
 
 
-def file_log(n: int, seed: int = 0, files: int = 200) -> list[dict]:
+def file_log(n: int, seed: int = 0, files: int = 200, modes: bool = True) -> list[dict]:
     rng = random.Random(seed)
     out: list[dict] = []
     open_: set[str] = set()
@@ -93,7 +104,8 @@ def file_log(n: int, seed: int = 0, files: int = 200) -> list[dict]:
             out.append({"close": {f}})
             open_.discard(f)
         else:
-            out.append({"open": {(f, rng.choice("rw"))}})
+            mode = rng.choice("rw")  # drawn either way: the same files for both shapes
+            out.append({"open": {(f, mode) if modes else f}})
             open_.add(f)
     return out[:n]
 
@@ -103,7 +115,10 @@ def log_for(name: str, n: int) -> list[dict]:
         return lock_log(n)
     if name == "unsafe_map_iterator":
         return iterator_log(n)
-    return file_log(n)
+    return file_log(n, modes=name == "file")  # gc's open has no mode
+
+
+MODES = ("default", "bindings", "generic", "interpreted", "exhaustive")
 
 
 def module_for(name: str, mode: str):
@@ -112,12 +127,15 @@ def module_for(name: str, mode: str):
     sys.path.insert(0, str(ROOT))
     from rvspec.codegen.compile import compile_source, load_source, read_spec_text
 
+    if mode not in MODES:
+        raise SystemExit(f"unknown mode {mode!r} (modes: {', '.join(MODES)})")
     path = SPECS / f"{name}.rv"
     module = load_source(compile_source(read_spec_text(path), str(path)))
-    if hasattr(module, "_MemoQuant"):
-        module._MemoQuant.enabled = mode == "default"
+    if hasattr(module, "_RelQuant"):
+        module._RelQuant.enabled = mode in ("default", "interpreted")
+        module._RelQuant.generated = mode != "interpreted"
     if hasattr(module, "_FastQuant"):
-        module._FastQuant.enabled = mode in ("default", "no-memo")
+        module._FastQuant.enabled = mode != "generic"
     if hasattr(module, "_Quant"):
         module._Quant.exhaustive = mode == "exhaustive"
     return module
@@ -132,33 +150,47 @@ def measure(name: str, mode: str, log: list[dict]) -> tuple[float, list]:
     return time.process_time() - t0, verdicts
 
 
+def _k(x: float) -> str:
+    return f"{x / 1000:.1f}" if x < 100_000 else f"{x / 1000:.0f}"
+
+
+def _rate(best: float, runs: list[float]) -> str:
+    return f"{best:,.0f} [{_k(min(runs))}-{_k(max(runs))}k]"
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--events", type=int, default=5000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only", help="comma-separated property files (default: all)")
-    ap.add_argument("--modes", default="default,no-memo,generic,exhaustive")
+    ap.add_argument("--modes", default="default,bindings,generic,exhaustive",
+                    help=f"comma-separated, first is the reference (of {', '.join(MODES)})")
     args = ap.parse_args(argv)
     names = args.only.split(",") if args.only else PROPERTIES
     modes = args.modes.split(",")
-    print(f"{args.events} events a log; events/s by best CPU time of {args.repeat} "
-          "(exhaustive: on the first 500 events)")
-    print(f"{'property':22}" + "".join(f"{m:>14}" for m in modes))
+    print(f"{args.events} events a log; events/s of the best of {args.repeat} runs by CPU "
+          "time [range over the runs] (exhaustive: on the first 500 events)")
+    ratio = "default" in modes and "bindings" in modes
+    print(f"{'property':22}" + "".join(f"{m:>22}" for m in modes)
+          + (f"{'x bindings':>12}" if ratio else ""))
     for name in names:
         log = log_for(name, args.events)
-        rates, want = {}, None
+        rates, best, want = {}, {}, None
         for mode in modes:
             part = log[:500] if mode == "exhaustive" else log
-            best = None
+            runs = []
             for _ in range(args.repeat):
                 secs, verdicts = measure(name, mode, part)
-                best = secs if best is None else min(best, secs)
-            if want is None:
-                want = verdicts
-            if verdicts != want[:len(verdicts)]:
-                raise SystemExit(f"{name}: {mode} gives other verdicts than {modes[0]}")
-            rates[mode] = len(part) / best
-        print(f"{name:22}" + "".join(f"{rates[m]:>14,.0f}" for m in modes), flush=True)
+                runs.append(len(part) / max(secs, 1e-9))
+                if want is None:
+                    want = verdicts
+                if verdicts != want[:len(verdicts)]:
+                    raise SystemExit(f"{name}: {mode} gives other verdicts than {modes[0]}")
+            rates[mode], best[mode] = runs, max(runs)
+        line = f"{name:22}" + "".join(f"{_rate(best[m], rates[m]):>22}" for m in modes)
+        if ratio:
+            line += f"{best['default'] / best['bindings']:>11.1f}x"
+        print(line, flush=True)
         if not all(want):
             print(f"  (the property fails on this log, from step {want.index(False)})")
 

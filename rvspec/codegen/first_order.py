@@ -1992,11 +1992,12 @@ class RelStepWriter:
                                             if slots[p] < nfree)))
         return out
 
-    def _enum(self, gens, filters, bound: dict[int, str], depth: int, sink: str) -> list[str]:
+    def _enum(self, gens, filters, bound: dict[int, str], depth: int, sink: str,
+              unless: str | None = None) -> list[str]:
         """Lines (at indent ``depth``) adding to ``sink`` every tuple that
         extends the places in ``bound`` (place -> local name) and that the
-        generators hold; ``filters`` (in the full enumeration) are tested at
-        the end."""
+        generators hold; ``filters`` are tested at the end, and so is
+        ``unless`` (a set the tuple must not be in)."""
         pad = "    " * depth
         bound = dict(bound)
         out: list[str] = []
@@ -2027,6 +2028,8 @@ class RelStepWriter:
         t = "(" + "".join(f"{bound[p]}, " for p in range(len(bound))) + ")"
         tests = [self._test(c, want, "(" + "".join(f"{bound[p]}, " for p in pos) + ")")
                  for c, want, pos in filters]
+        if unless is not None:
+            tests.insert(0, f"{t} not in {unless}")
         if tests:
             out.append(f"{pad}if {' and '.join(tests)}:")
             pad += "    "
@@ -2092,12 +2095,14 @@ class RelStepWriter:
                 out += [f"            old = {self._ix(i, pos)}.get({key})",
                         "            if old:",
                         "                cands |= old"]
-            out += self._enum(gens, (), names, 3, "cands")
+            if into is not None:  # the tuples made here are J's now: checked as made
+                out += self._enum(gens, filters, names, 3, "cands", unless=f"s{o}")
+            else:
+                out += self._enum(gens, (), names, 3, "cands")
         checks = [f"{_key_expr('t', pos)} in s{c}" for c, pos in gens]
         checks += [self._test(c, want, _key_expr("t", pos)) for c, want, pos in filters]
         if into is not None:
-            out += [f"    add = {{t for t in cands if t not in s{o} and {' and '.join(checks)}}}",
-                    "    rem = set()",
+            out += ["    add, rem = cands, set()",
                     f"    @apply {o} add rem 4"]
             return out
         out += [f"    new = {{t for t in cands if {' and '.join(checks)}}}",
