@@ -208,7 +208,8 @@ class ScopeWriter:
         w.line(f"_qrel{k} = {(plan, root, wit)!r}")
         w.line()
         writer = RelStepWriter(k, plan, root, wit)
-        for line in writer.finish(arity):
+        step = writer.finish(arity)
+        for line in writer.pw_functions() + step:
             w.line(line)
         w.line()
         w.line()
@@ -1722,6 +1723,15 @@ def _rel_witness(planner: RelPlanner, scope: Scope) -> tuple:
     return (scope.var, body, False, names, kids)
 
 
+def key_places(key: str, pos) -> str:
+    """Generated expression: the tuple expression ``key`` cut to ``pos``:
+    its items where ``key`` is a tuple display, else subscripts."""
+    if key.startswith("(") and key.endswith(", )"):
+        items = key[1:-3].split(", ")
+        return "(" + "".join(items[p] + ", " for p in pos) + ")"
+    return _key_expr(key, pos)
+
+
 def _key_expr(t: str, pos) -> str:
     """Generated expression: the tuple ``t`` cut to the places ``pos``."""
     if len(pos) == 0:
@@ -1764,8 +1774,13 @@ class RelStepWriter:
 
     def _test(self, c: int, want: bool, key: str) -> str:
         """Generated test: the literal over node ``c`` meaning ``want`` at ``key``."""
-        if self.plan[c][1] in ("G", "P"):
-            return f"self._holds({c}, {want!r}, {key})"
+        if self.plan[c][1] == "P":
+            return f"_qrpw{self.key}_{c}(S, X, {key}) == {want!r}"
+        if self.plan[c][1] == "G":
+            node = self.plan[c]
+            g = key_places(key, node[3])
+            v = f"({g} not in s{node[6]} or {key} in s{c})"
+            return v if want else f"(not {v})"
         if self._memonly(c):
             return f"(first or {key} in s{c})" if want else f"(not first and {key} not in s{c})"
         return f"{key} in s{c}" if want else f"{key} not in s{c}"
@@ -1927,6 +1942,82 @@ class RelStepWriter:
                     "        rem = set()",
                     f"    add = {{t for t in cands if t not in s{i} and t in s{b} and not {test}}}"]
         return out + [f"    @apply {i} add rem 4"]
+
+    def pw_functions(self) -> list[str]:
+        """``_qrpw<key>_<node>(S, X, u)`` for each pointwise node: its value
+        at ``u``, the runtime's ``_RelQuant._pw`` written out. A quantified
+        variable takes the values its literals' sets hold at its place
+        (given the places bound) and a value in no set (``_RQ_FREE``), at
+        which every set test is false, as for every value outside the sets."""
+        out = []
+        for i, node in enumerate(self.plan):
+            if node[0] != "pw":
+                continue
+            nfree = self.arity[i]
+            lines = [f"def _qrpw{self.key}_{i}(S, X, u):",
+                     f'    """Pointwise node {i} at u."""']
+            used = sorted({c for c, _ in _pw_leaves(node[2])} |
+                          {self.plan[c][6] for c, _ in _pw_leaves(node[2])
+                           if self.plan[c][0] == "ghist"} |
+                          {c[0] for c in _pw_cands(node[2])})
+            for c in used:
+                lines.append(f"    s{c} = S[{c}]")
+            for c, _, bpos, _ in _pw_cands(node[2]):
+                if bpos:
+                    lines.append(f"    {self._ix(c, bpos)} = X[{c}][{bpos!r}]")
+            lines.append("    " + "".join(f"v{j}, " for j in range(nfree)) + "= u")
+            body, result = self._pw_expr(node[2], 1)
+            lines += body
+            lines.append(f"    return {result}")
+            out += lines + ["", ""]
+        return out
+
+    def _pw_expr(self, e, depth) -> tuple[list[str], str]:
+        """(lines, expression) of a pointwise expression; a quantifier is a
+        loop (lines) leaving its value in a local."""
+        pad = "    " * depth
+        match e[0]:
+            case "lit":
+                _, c, want, slots = e
+                key = "(" + "".join(f"v{j}, " for j in slots) + ")"
+                if self.plan[c][1] == "G":
+                    node = self.plan[c]
+                    g = "(" + "".join(f"v{slots[p]}, " for p in node[3]) + ")"
+                    v = f"({g} not in s{node[6]} or {key} in s{c})"
+                    return [], v if want else f"(not {v})"
+                return [], (f"({key} in s{c})" if want else f"({key} not in s{c})")
+            case "not":
+                lines, v = self._pw_expr(e[1], depth)
+                return lines, f"(not {v})"
+            case "and" | "or":
+                lines, vs = [], []
+                for x in e[1]:
+                    more, v = self._pw_expr(x, depth)
+                    if more:  # a quantifier inside: evaluated first, in order (no side effects)
+                        lines += more
+                    vs.append(v)
+                return lines, "(" + f" {e[0]} ".join(vs) + ")"
+            case "ex" | "all":
+                _, slot, sub, cands = e
+                name = f"q{slot}"
+                lines = [f"{pad}c{slot} = {{_RQ_FREE}}"]
+                for c, at, bpos, bslots in cands:
+                    if bpos:
+                        key = "(" + "".join(f"v{j}, " for j in bslots) + ")"
+                        rows = f"{self._ix(c, bpos)}.get({key}, ())"
+                    else:
+                        rows = f"s{c}"
+                    lines.append(f"{pad}c{slot}.update(t[{at}] for t in {rows})")
+                want = e[0] == "ex"
+                lines.append(f"{pad}{name} = {not want!r}")
+                lines.append(f"{pad}for v{slot} in c{slot}:")
+                more, v = self._pw_expr(sub, depth + 1)
+                lines += more
+                lines += [f"{pad}    if {v} == {want!r}:",
+                          f"{pad}        {name} = {want!r}",
+                          f"{pad}        break"]
+                return lines, name
+        raise AssertionError(e)
 
     def _ghist(self, i, node):
         """The runtime's rule (``_RelQuant._ghist``) written out: new values
