@@ -219,6 +219,7 @@ class ScopeWriter:
                    'generated."""')
             w.line("__slots__ = ()")
             w.line(f"indexes = {tuple(writer.indexes)!r}")
+            w.line(f"dicts = {tuple(sorted(writer.seminaive))!r}")
             w.line(f"step = _qrstep{k}")
         w.line()
         w.line()
@@ -1762,6 +1763,19 @@ class RelStepWriter:
         self.fused = {c: r[0] for c, r in readers.items()
                       if plan[c][0] == "join" and c not in kept and len(r) == 1
                       and plan[r[0]][0] == "once" and plan[r[0]][1]}
+        # once (G and M), M a once of true sets (it only grows), no filter: a tuple u
+        # of G needs only the tuples M gained since u was last joined (those before
+        # made tuples the once holds already); M keeps, per key, its tuples in order
+        self.seminaive: dict[int, tuple] = {}
+        for c, o in self.fused.items():
+            _, _, gens, filters, _ = plan[c]
+            if len(gens) != 2 or filters:
+                continue
+            for (m, pm), (g, pg) in (gens, gens[::-1]):
+                if plan[m][0] == "once" and plan[m][1] and m != g:
+                    fixed = tuple(j for j, p in enumerate(pm) if p in pg)
+                    self.seminaive[o] = (g, pg, m, pm, fixed)
+                    break
 
     def _ix(self, node: int, pos: tuple[int, ...]) -> str:
         if (node, pos) not in self.indexes:
@@ -1816,6 +1830,15 @@ class RelStepWriter:
             if node != i:
                 continue
             ix = self._ix(node, pos)
+            if pos[:1] == ("log",):  # a growing node's tuples per key, in order
+                out += [f"    for t in {add}:",
+                        f"        k = {_key_expr('t', pos[1:])}",
+                        f"        b = {ix}.get(k)",
+                        "        if b is None:",
+                        f"            {ix}[k] = [t]",
+                        "        else:",
+                        "            b.append(t)"]
+                continue
             out += [f"    for t in {rem}:",
                     f"        k = {_key_expr('t', pos)}",
                     f"        b = {ix}[k]",
@@ -2174,6 +2197,9 @@ class RelStepWriter:
             key = "u" if js == tuple(range(self.arity[c])) else \
                 "(" + "".join(f"u[{j}], " for j in js) + ")"
             changed = f"d{c}[0] | d{c}[1]" if side is None else f"d{c}{side}"
+            if into is not None and into in self.seminaive and c == self.seminaive[into][0]:
+                out += self._seminaive(into, nvars)
+                continue
             out += [f"    if d{c} is not None:",
                     f"        for u in {changed}:"]
             if into is not None:
@@ -2200,6 +2226,24 @@ class RelStepWriter:
                 f"    add, rem = new - s{i}, (cands - new) & s{i}",
                 f"    @apply {i} add rem 4"]
         return out
+
+    def _seminaive(self, o: int, nvars: int) -> list[str]:
+        """Lines: G's new tuples joined with what M gained since each was
+        last joined (``seminaive``), into ``cands`` unless once holds them."""
+        g, pg, m, pm, fixed = self.seminaive[o]
+        log = self._ix(m, ("log",) + fixed)
+        key = "(" + "".join(f"u[{pg.index(pm[j])}], " for j in fixed) + ")"
+        t = "(" + "".join(f"u[{pg.index(p)}], " if p in pg else f"w[{pm.index(p)}], "
+                          for p in range(nvars)) + ")"
+        return [f"    if d{g} is not None:",
+                f"        done = A[{o}]",
+                f"        for u in d{g}[0]:",
+                f"            b = {log}.get({key}, ())",
+                "            for w in b[done.get(u, 0):]:",
+                f"                t = {t}",
+                f"                if t not in s{o}:",
+                "                    cands.add(t)",
+                "            done[u] = len(b)"]
 
     def finish(self, arity: list[int]) -> list[str]:
         """The whole function, the ``@apply`` markers expanded."""

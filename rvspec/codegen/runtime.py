@@ -1056,6 +1056,7 @@ class _RelQuant:
     generated = True
 
     indexes = ()  # (node, places) of the indexes a generated step reads (subclasses)
+    dicts = ()  # nodes whose ``aux`` is a dict for a generated step (subclasses)
 
     __slots__ = ("plan", "root", "wit", "n", "sets", "delta", "ix", "aux", "result")
 
@@ -1069,7 +1070,7 @@ class _RelQuant:
             self.ix[i][pos] = {}
         self.aux = [None] * len(plan)  # counts (count), last delta (prev)
         for i, node in enumerate(plan):
-            if node[0] == "count":
+            if node[0] == "count" or i in self.dicts:
                 self.aux[i] = {}
         self.result = None
 
@@ -1078,7 +1079,7 @@ class _RelQuant:
         q.plan, q.root, q.wit, q.n, q.result = self.plan, self.root, self.wit, self.n, self.result
         q.sets = [set(s) for s in self.sets]
         q.delta = list(self.delta)  # deltas are never changed once made
-        q.ix = [{p: {k: set(v) for k, v in ix.items()} for p, ix in d.items()}
+        q.ix = [{p: {k: v.copy() for k, v in ix.items()} for p, ix in d.items()}
                 for d in self.ix]
         q.aux = [dict(a) if a.__class__ is dict else a for a in self.aux]
         return q

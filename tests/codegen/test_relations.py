@@ -8,6 +8,8 @@ under forall) and random sparse traces."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
@@ -131,10 +133,10 @@ def test_relations_match_reference_exhaustive_and_interpreted(formula, trace, co
 
 def test_generator_reaches_every_node_kind():
     """The formulas above reach joins, unions, projections, the temporal
-    nodes, guarded historically and pointwise filters (a fixed sample)."""
+    nodes, guarded historically, pointwise filters, joins kept by their once
+    alone and the once of an atom and a growing node (``RelStepWriter``'s
+    ``fused`` and ``seminaive``)."""
     from hypothesis import find
-
-    from rvspec.codegen import first_order
 
     kinds = set()
 
@@ -144,10 +146,15 @@ def test_generator_reaches_every_node_kind():
         if "_qrel0 = " in source:
             line = source.split("_qrel0 = ", 1)[1].split("\n", 1)[0]
             kinds.update(node[0] for node in eval(line)[0])  # noqa: S307 - our own repr
-        return {"join", "count", "once", "prev", "since", "ghist", "pw", "hist"} <= kinds
+            if "read by node" in source:
+                kinds.add("fused")
+            if re.search(r"\n    dicts = \(\d", source):
+                kinds.add("seminaive")
+        return {"join", "count", "once", "prev", "since", "ghist", "pw", "hist", "fused",
+                "seminaive"} <= kinds
 
-    find(fo_relational(), plan_kinds, settings=settings(max_examples=2000, database=None))
-    assert first_order.rel_plan  # the planner these kinds come from
+    find(fo_relational(), plan_kinds,
+         settings=settings(max_examples=3000, database=None, deadline=None))
 
 
 DEJAVU_SHAPES = [
