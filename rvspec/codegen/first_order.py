@@ -22,6 +22,12 @@ it, each binding's step is memoised whole (``_MemoQuant``: a binding is an
 interned frozen state, its step a lookup keyed by that state and by the
 step's events that mention its value, grouped by ``_qsig``); a miss runs the
 generated binding step.
+
+Any other closed scope with nested quantifiers is evaluated as relations
+where ``rel_plan`` can (``_RelQuant``; its step written by ``RelStepWriter``):
+every subformula keeps the finite set of its true or of its false tuples,
+updated from what changed in its inputs; docs/first-order.md says which
+scopes and why each rule is sound.
 """
 
 from __future__ import annotations
@@ -1043,7 +1049,11 @@ def quant_constructor(scope: Scope, steps_index: int, pred_index: dict[str, int]
     (``steps_index``: where the step count is in ``I``), or where ``fast_ok``
     a ``_MemoQuant`` (a ``_FastQuant`` with ``_MemoQuant.enabled`` off; the
     generic path with ``_Quant.exhaustive`` on or ``_FastQuant.enabled`` off:
-    switches for tests)."""
+    switches for tests), or, for a scope with nested ones that ``rel_plan``
+    takes (``pred_index``: where each predicate's events are in ``I``), a
+    ``_RelQuant`` (its plan interpreted with ``_RelQuant.generated`` off; the
+    binding-by-binding path with ``_RelQuant.enabled`` off or
+    ``_Quant.exhaustive`` on)."""
     lazy = f"_qlazy{scope.key}" if lazy_ok(scope) else "None"
     generic = (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, "
                f"_qtouch{scope.key}, _qinit{scope.key}, _qidle{scope.key}, {lazy}, "
@@ -1560,7 +1570,12 @@ def rel_plan(scope: Scope, pred_index: dict[str, int]):
       the steps (a union of finite sets is finite over finite steps,
       an intersection of finite sets finite);
     - a since b, where a's variables are among b's: T = T_b | (T' & a), or
-      F = F_b & (F' | not a): finite when b's set is.
+      F = F_b & (F' | not a): finite when b's set is;
+    - historically (A -> B), A and B with finite true sets: a guarded node,
+      ``not once A or t in S`` with S finite (``RelPlanner._guarded_hist``);
+    - a Boolean combination and quantifiers over literals none of whose sets
+      is finite: a pointwise node, only read as a join's filter
+      (``RelPlanner._pointwise``).
 
     Each step's work is driven by deltas: a node's set changes only at the
     tuples where an input's set changed (or, for since, the tuples of its own

@@ -1075,7 +1075,7 @@ class _RelQuant:
         self.result = None
 
     def copy(self):
-        q = _RelQuant.__new__(_RelQuant)
+        q = self.__class__.__new__(self.__class__)  # a generated subclass stays one
         q.plan, q.root, q.wit, q.n, q.result = self.plan, self.root, self.wit, self.n, self.result
         q.sets = [set(s) for s in self.sets]
         q.delta = list(self.delta)  # deltas are never changed once made

@@ -196,3 +196,22 @@ def test_relations_deep(formula, trace, copy_at, suffix):
     """The same on many more formulas and longer traces (deep: minutes)."""
     test_relations_match_reference_exhaustive_and_interpreted.hypothesis.inner_test(
         formula, trace, copy_at, suffix)
+
+
+def test_a_copy_keeps_the_generated_step_and_its_indexes():
+    """A copy is of the generated class (its step keeps the indexes it reads,
+    the ordered ones of ``seminaive`` included) and goes on apart from the
+    original."""
+    text = f"property P = {DEJAVU_SHAPES[2]}\n"
+    log = [{"create": {("m", f"c{k}")}, "iterator": {(f"c{k}", f"i{k}")}} for k in range(3)]
+    log += [{"update": {"m"}}, {"create": {("m", "c9")}}, {"iterator": {("c9", "i9")}},
+            {"update": {"m"}}, {"next": {"i9"}}]
+    mon = _module(text).Monitor()
+    for step in log[:4]:
+        mon.step(step)
+    other = mon.copy()
+    assert type(other._s0) is type(mon._s0) and type(mon._s0).__name__ == "_QR0"
+    assert [other.step(s)["P"] for s in log[4:]] == [True, True, True, False]
+    assert [mon.step(s)["P"] for s in [{"next": {"i1"}}]] == [False]
+    slow = _module(text, _Quant__exhaustive=True).Monitor()
+    assert [slow.step(s)["P"] for s in log] == [True] * 7 + [False]
