@@ -3,6 +3,7 @@ long logs of the shape each property is about, with the quantifier runtime's
 shortcuts on and off, in the same run.
 
     python -m bench.dejavu [--events 5000] [--repeat 3] [--only locks_deadlocks,...]
+                           [--seed 0] [--threads 4] [--locks 4] [--variables 4]
                            [--modes default,bindings,generic,interpreted,exhaustive]
 
 Logs (one event per step, made here, seeded):
@@ -110,12 +111,13 @@ def file_log(n: int, seed: int = 0, files: int = 200, modes: bool = True) -> lis
     return out[:n]
 
 
-def log_for(name: str, n: int) -> list[dict]:
+def log_for(name: str, n: int, seed: int = 0, threads: int = 4, locks: int = 4,
+            variables: int = 4) -> list[dict]:
     if name.startswith("locks"):
-        return lock_log(n)
+        return lock_log(n, seed, threads, locks, variables)
     if name == "unsafe_map_iterator":
-        return iterator_log(n)
-    return file_log(n, modes=name == "file")  # gc's open has no mode
+        return iterator_log(n, seed)
+    return file_log(n, seed, modes=name == "file")  # gc's open has no mode
 
 
 MODES = ("default", "bindings", "generic", "interpreted", "exhaustive")
@@ -163,6 +165,10 @@ def main(argv=None) -> None:
     ap.add_argument("--events", type=int, default=5000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only", help="comma-separated property files (default: all)")
+    ap.add_argument("--seed", type=int, default=0, help="the logs' seed")
+    ap.add_argument("--threads", type=int, default=4, help="threads of the lock logs")
+    ap.add_argument("--locks", type=int, default=4, help="locks of the lock logs")
+    ap.add_argument("--variables", type=int, default=4, help="variables of the lock logs")
     ap.add_argument("--modes", default="default,bindings,generic,exhaustive",
                     help=f"comma-separated, first is the reference (of {', '.join(MODES)})")
     args = ap.parse_args(argv)
@@ -174,7 +180,7 @@ def main(argv=None) -> None:
     print(f"{'property':22}" + "".join(f"{m:>22}" for m in modes)
           + (f"{'x bindings':>12}" if ratio else ""))
     for name in names:
-        log = log_for(name, args.events)
+        log = log_for(name, args.events, args.seed, args.threads, args.locks, args.variables)
         rates, best, want = {}, {}, None
         for mode in modes:
             part = log[:500] if mode == "exhaustive" else log
