@@ -1838,6 +1838,8 @@ class RelStepWriter:
     def _apply(self, i: int, add: str, rem: str) -> list[str]:
         """Lines: node ``i`` gains ``add``, loses ``rem`` (both sets, maybe
         empty), its indexes follow, and ``d<i>`` is the delta if any."""
+        if rem == "-":  # nothing can leave: only what comes is applied
+            return self._apply_adds(i, add)
         out = [f"if {add} or {rem}:",
                f"    s{i} -= {rem}",
                f"    s{i} |= {add}"]
@@ -1870,6 +1872,25 @@ class RelStepWriter:
         out.append(f"    d{i} = ({add}, {rem})")
         return out
 
+    def _apply_adds(self, i: int, add: str) -> list[str]:
+        """``_apply`` where nothing leaves the set (``rem`` is empty)."""
+        out = [f"if {add}:",
+               f"    s{i} |= {add}"]
+        for node, pos in list(self.indexes):
+            if node != i:
+                continue
+            ix = self._ix(node, pos)
+            log = pos[:1] == ("log",)
+            out += [f"    for t in {add}:",
+                    f"        k = {_key_expr('t', pos[1:] if log else pos)}",
+                    f"        b = {ix}.get(k)",
+                    "        if b is None:",
+                    f"            {ix}[k] = {'[t]' if log else '{t}'}",
+                    "        else:",
+                    f"            b.{'append' if log else 'add'}(t)"]
+        out.append(f"    d{i} = ({add}, _RQ_NONE)")
+        return out
+
     # The nodes. Each writes its lines; _apply is written last of all (once every
     # index is known), so a node's lines hold a marker that ``finish`` expands.
 
@@ -1878,6 +1899,8 @@ class RelStepWriter:
         conds = [f"t[{a}] == {c!r}" for a, c in consts] + [f"t[{a}] == t[{b}]" for a, b in eqs]
         if arity == 1:
             new = "{(t,) for t in e}"
+        elif not conds and out == tuple(range(arity)):
+            new = "set(e)"  # the events are tuples of the atom's arity (checked on input)
         else:
             cond = (" if " + " and ".join(conds)) if conds else ""
             new = f"{{{_key_expr('t', out)} for t in e{cond}}}"
@@ -1946,14 +1969,14 @@ class RelStepWriter:
     def _accumulate(self, i, node, union):
         c = node[2]
         out = ["if first:",
-               f"    add, rem = set(s{c}), set()",
-               f"    @apply {i} add rem 4",
+               f"    add = set(s{c})",
+               f"    @apply {i} add - 4",
                f"elif d{c} is not None:"]
         if union:
-            out += [f"    add, rem = {{t for t in d{c}[0] if t not in s{i}}}, set()"]
-        else:
-            out += [f"    add, rem = set(), {{t for t in d{c}[1] if t in s{i}}}"]
-        return out + [f"    @apply {i} add rem 4"]
+            return out + [f"    add = {{t for t in d{c}[0] if t not in s{i}}}",
+                          f"    @apply {i} add - 4"]
+        return out + [f"    add, rem = set(), {{t for t in d{c}[1] if t in s{i}}}",
+                      f"    @apply {i} add rem 4"]
 
     def _since(self, i, node):
         _, pol, a, awant, apos, b = node
@@ -2194,8 +2217,12 @@ class RelStepWriter:
         out = [f"if {full}:",
                "    new = set()"]
         out += self._enum(gens, filters, {}, 1, "new")
-        out += [f"    add, rem = new - s{o}, {'set()' if into is not None else f's{i} - new'}",
-                f"    @apply {o} add rem 4"]
+        if into is not None:
+            out += [f"    add = new - s{o}",
+                    f"    @apply {o} add - 4"]
+        else:
+            out += [f"    add, rem = new - s{i}, s{i} - new",
+                    f"    @apply {i} add rem 4"]
         # (node, its places, the join's places, which side of its delta)
         inputs = [(c, tuple(range(len(pos))), pos, "[0]" if into is not None else None)
                   for c, pos in gens]
@@ -2234,8 +2261,8 @@ class RelStepWriter:
         checks = [f"{_key_expr('t', pos)} in s{c}" for c, pos in gens]
         checks += [self._test(c, want, _key_expr("t", pos)) for c, want, pos in filters]
         if into is not None:
-            out += ["    add, rem = cands, set()",
-                    f"    @apply {o} add rem 4"]
+            out += ["    add = cands",
+                    f"    @apply {o} add - 4"]
             return out
         out += [f"    new = {{t for t in cands if {' and '.join(checks)}}}",
                 f"    add, rem = new - s{i}, (cands - new) & s{i}",
