@@ -1597,6 +1597,8 @@ def _rel_plan(scope: Scope, pred_index: dict[str, int]):
     for node in scope.all_nodes():
         if isinstance(node, (ir.TermCompare, ir.Iff)) or getattr(node, "interval", None):
             return None
+        if isinstance(node, ir.Quantifier) and node.domain is not None:
+            return None  # over a finite domain: its unseen values are not infinitely many
     planner = RelPlanner(scope, pred_index)
     try:
         root = planner.lit(scope.node)
