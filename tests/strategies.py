@@ -448,7 +448,9 @@ def fo_nested(draw, min_quantifiers: int = 2, max_quantifiers: int = 4,
         if i == k:
             return draw(fo_plain(bound, 0, seconds))
         q = draw(_pick(("forall", "exists")))
-        domain = draw(st.sampled_from(["", "", "", "", "", " in {a, c}", " in {b}"]))
+        # {a, d}: d occurs in no trace, so a domain value stays unseen for ever
+        domain = draw(st.sampled_from(["", "", "", "", "", " in {a, c}", " in {b}",
+                                       " in {a, d}"]))
         body = level(i + 1)
         return draw(fo_wrap(f"{q} {variables[i]}{domain}. ({body})", bound, seconds))
 
@@ -609,5 +611,5 @@ def fo_formula(draw, bound: tuple[str, ...] = (), depth: int = 0):
         return draw(leaf)
     var = draw(st.sampled_from(free))
     q = draw(st.sampled_from(["forall", "exists"]))
-    domain = draw(st.sampled_from(["", "", "", " in {a, c}"]))
+    domain = draw(st.sampled_from(["", "", "", " in {a, c}", " in {b, d}"]))
     return f"{q} {var}{domain}. ({draw(fo_formula(bound + (var,), depth + 1))})"

@@ -67,6 +67,13 @@ class Scope:
     def var(self) -> str:
         return self.node.var
 
+    @property
+    def domain(self) -> tuple | None:
+        """The values a quantifier over a finite domain ranges over (one too
+        large to expand, see ``desugar.expand_domains``), None over every value."""
+        d = self.node.domain
+        return None if d is None else tuple(v.value for v in d)
+
     def all_nodes(self):
         """Every node this scope and its nested scopes evaluate."""
         yield from self.nodes
@@ -102,9 +109,6 @@ class ScopePlanner:
                 scope.hoisted.append(node)
             return
         if isinstance(node, ir.Quantifier):
-            if node.domain is not None:  # pragma: no cover - expanded by the passes
-                raise SpecError.at(node.span, "a domain quantifier reached code generation",
-                                   self.source_text)
             inner = self.build(node, scope.env + (scope.var,))
             scope.nested[node] = inner
             for h in inner.hoisted:
@@ -815,9 +819,16 @@ class ScopeWriter:
         with it (``X != Y``) makes the values at its places count too, so the
         set may be larger than needed, never smaller."""
         w = self.w
+        if scope.domain is not None:
+            # A quantifier over a finite domain binds only its values: the unseen
+            # values' state stands for the domain's values not seen yet.
+            w.line(f"_qdom{scope.key} = frozenset({scope.domain!r})")
+            w.line()
         w.line(f"def _qtouch{scope.key}(env, I):")
         with w.indent():
             self._touch_lines(scope)
+            if scope.domain is not None:
+                w.line(f"{self.out_name} &= _qdom{scope.key}")
             w.line("return out")
         w.line()
 
@@ -856,6 +867,11 @@ class ScopeWriter:
                         if line not in emitted:
                             emitted.add(line)
                             w.line(line)
+        for inner in descendants(scope):
+            if inner.domain is not None and inner.var in linked:
+                # compared with the variable, directly or not: the domain's values
+                # single out values of it, as constants do
+                w.line(f"{out}.update(_qdom{inner.key})")
         first = f"{' ' * 4 * w.level}{out}.update("
         if len(w.lines) > start and w.lines[start].startswith(first):
             # ``set()`` then ``update(s)``: one ``set(s)``
@@ -1014,9 +1030,10 @@ def quant_constructor(scope: Scope, steps_index: int) -> str:
     generic path with ``_Quant.exhaustive`` on or ``_FastQuant.enabled`` off:
     switches for tests)."""
     lazy = f"_qlazy{scope.key}" if lazy_ok(scope) else "None"
+    size = "" if scope.domain is None else f", {len(scope.domain)}"
     generic = (f"_Quant({scope.node.kind == 'forall'!r}, _qbody{scope.key}, "
                f"_qtouch{scope.key}, _qinit{scope.key}, _qidle{scope.key}, {lazy}, "
-               f"{steps_index})")
+               f"{steps_index}{size})")
     if not fast_ok(scope):
         return generic
     scopes = "".join(f"_qsc{s.key}, " for s in scope.nested.values())
@@ -1110,6 +1127,8 @@ def lazy_ok(scope: Scope) -> bool:
     lookups in its idle table, under the context it had."""
     if scope.env or not scope.nested:
         return False
+    if any(s.domain is not None for s in (scope, *descendants(scope))):
+        return False  # the generic path alone counts a domain's unseen values
     for n in scope.nodes:
         if is_temporal(n) or isinstance(n, ir.TermCompare):
             return False

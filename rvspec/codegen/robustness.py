@@ -12,6 +12,7 @@ from __future__ import annotations
 from rvspec.codegen.writer import float_literal
 from rvspec.errors import SpecError
 from rvspec.lang import ir
+from rvspec.lang.passes import desugar
 
 _NUMERIC = (ir.Number, ir.NumSignal, ir.Arith, ir.Neg, ir.Abs)
 _BOOLEAN_LEAVES = (ir.BoolSignal, ir.Pred, ir.TermCompare)
@@ -19,8 +20,14 @@ _BOOLEAN_LEAVES = (ir.BoolSignal, ir.Pred, ir.TermCompare)
 
 def refuse_unsupported(g) -> None:
     """A compile-time error for what has no generated robustness: quantifiers over every
-    value (over a finite domain they are expanded to and/or, which has)."""
+    value or over a domain too large to expand (a smaller domain is expanded to and/or,
+    which has)."""
     for node in g.dag.nodes:
+        if isinstance(node, ir.Quantifier) and node.domain is not None:
+            raise SpecError.at(node.span, f"robustness is not generated for a quantifier over "
+                               f"a domain of more than {desugar.DOMAIN_EXPANSION_LIMIT} values "
+                               f"(this one has {len(node.domain)}); check this property "
+                               "without robustness", g.source_text)
         if isinstance(node, ir.Quantifier):
             raise SpecError.at(node.span, "robustness is not generated for quantifiers over "
                                "every value (quantify over a finite domain, `forall X in D`, "

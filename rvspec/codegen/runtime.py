@@ -213,15 +213,20 @@ class _Quant:
     steps are theirs until an event mentions it. ``exhaustive`` (for tests)
     turns both shortcuts off: every seen value and the unseen state are
     evaluated every step, and nothing is forgotten.
+
+    ``size``: over a finite domain of that many values (``touch`` names only
+    them), the unseen values' state counts while fewer than ``size`` values
+    have a state of their own; over every value (None) it always counts.
     """
 
     exhaustive = False
 
     __slots__ = ("forall", "body", "touch", "init", "idle", "lazy", "clock", "at", "unseen",
                  "default", "dverdict", "dlive", "states", "nbad", "active", "ctx", "result",
-                 "nested")
+                 "nested", "size")
 
-    def __init__(self, forall, body, touch, init, idle=None, lazy=None, clock=None):
+    def __init__(self, forall, body, touch, init, idle=None, lazy=None, clock=None, size=None):
+        self.size = size
         self.forall = forall
         self.body = body
         self.touch = touch
@@ -244,6 +249,7 @@ class _Quant:
     def copy(self):
         q = _Quant.__new__(_Quant)
         q.forall, q.body, q.touch, q.init = self.forall, self.body, self.touch, self.init
+        q.size = self.size
         q.idle, q.unseen, q.nested = self.idle, self.unseen, self.nested
         q.lazy, q.clock, q.at = self.lazy, self.clock, self.at
         q.default = _copy_bits(self.default) if self.nested else self.default
@@ -456,6 +462,8 @@ class _Quant:
                 active.add(v)
         self.active = active
         self.nbad = nbad
+        if self.size is not None and len(states) >= self.size:
+            ndv = self.forall  # every value of the domain has a state: none is unseen
         self.result = (ndv and nbad == 0) if self.forall else (ndv or nbad > 0)
         # Not whether the result changed: a parent that reads it now does not
         # need to read it again while no binding here would change.
@@ -464,10 +472,13 @@ class _Quant:
     def _conclude(self, changed):
         """The quantifier's verdict from its bindings'; (verdict, whether the
         step changed anything: the verdict included)."""
+        dverdict = self.dverdict
+        if self.size is not None and len(self.states) >= self.size:
+            dverdict = self.forall  # every value of the domain has a state: none is unseen
         if self.forall:
-            result = self.dverdict and self.nbad == 0
+            result = dverdict and self.nbad == 0
         else:
-            result = self.dverdict or self.nbad > 0
+            result = dverdict or self.nbad > 0
         changed = changed or result != self.result
         self.result = result
         return result, changed
@@ -1672,6 +1683,8 @@ class _Explainer:
             if kind in ("forall", "exists") and f[5] is None:
                 d += 1
                 depth[0] = max(depth[0], d)
+            elif kind in ("forall", "exists"):
+                consts.update(f[5])  # a domain's values are the spec's
             free = set()
             if kind == "pred":
                 free = {t[1] for t in f[5] if t[0] == "v"}

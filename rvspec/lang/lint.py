@@ -33,6 +33,7 @@ MAX_STATES states.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 from rvspec.lang import ir
@@ -206,7 +207,7 @@ class Undecided(Exception):
 
 
 def _property_findings(prop: ir.Property, text: str) -> tuple[list[Finding], str | None]:
-    formula = desugar.fold_constants(desugar.expand_domains(prop.formula))
+    formula = desugar.fold_constants(desugar.expand_domains(prop.formula, limit=math.inf))
     try:
         universe = _universe(formula)
         formula = _expand_all(formula, universe)

@@ -307,6 +307,8 @@ def _spec_constants(node) -> set:
         out.update(a.value for a in node.args if isinstance(a, ir.Value))
     elif isinstance(node, ir.TermCompare):
         out.update(t.value for t in (node.left, node.right) if isinstance(t, ir.Value))
+    elif isinstance(node, ir.Quantifier) and node.domain is not None:
+        out.update(d.value for d in node.domain)
     for c in ir.children(node):
         out |= _spec_constants(c)
     return out

@@ -173,6 +173,8 @@ def _constants(node) -> set:
             out.update(a.value for a in args if isinstance(a, ir.Value))
         case ir.TermCompare(left=a, right=b):
             out.update(t.value for t in (a, b) if isinstance(t, ir.Value))
+        case ir.Quantifier(domain=tuple() as domain):  # values of the spec, as written
+            out.update(d.value for d in domain)
     for c in ir.children(node):
         out |= _constants(c)
     return out

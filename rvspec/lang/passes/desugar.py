@@ -1,8 +1,12 @@
 """Rewrites that shrink the language code generation has to know.
 
 Each pass is one function from a formula (or regex) to an equivalent one:
-- ``expand_domains``: quantifiers over a finite domain become conjunctions
-  and disjunctions of the body with the variable replaced by each value;
+- ``expand_domains``: quantifiers over a finite domain of at most
+  ``DOMAIN_EXPANSION_LIMIT`` values become conjunctions and disjunctions of
+  the body with the variable replaced by each value (larger ones stay
+  quantifiers, with a state per value seen, like those over every value: an
+  expansion is as long as the domain times the body, and Python compiles a
+  10,000-value one in minutes and gigabytes);
 - ``lower_implies``: ``a -> b`` becomes ``not a or b``;
 - ``fold_constants``: constant comparisons and Boolean identities fold, and/or
   flatten, double negations cancel.
@@ -55,9 +59,15 @@ def substitute(node: ir.Node, var: str, value: ir.Value) -> ir.Node:
     return map_children(node, lambda c: substitute(c, var, value))
 
 
-def expand_domains(node: ir.Node) -> ir.Node:
-    node = map_children(node, expand_domains)
-    if isinstance(node, ir.Quantifier) and node.domain is not None:
+DOMAIN_EXPANSION_LIMIT = 64
+
+
+def expand_domains(node: ir.Node, limit: int | None = None) -> ir.Node:
+    """Expand the domain quantifiers of at most ``limit`` values (by default
+    ``DOMAIN_EXPANSION_LIMIT``, read at call time so that tests can move it)."""
+    limit = DOMAIN_EXPANSION_LIMIT if limit is None else limit
+    node = map_children(node, lambda c: expand_domains(c, limit))
+    if isinstance(node, ir.Quantifier) and node.domain is not None and len(node.domain) <= limit:
         cases = tuple(substitute(node.body, node.var, v) for v in node.domain)
         if not cases:
             return ir.BoolConst(node.kind == "forall", span=node.span)

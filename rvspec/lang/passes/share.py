@@ -2,8 +2,9 @@
 
 Nodes compare equal regardless of spans, so a dictionary keyed by node is all
 hash-consing needs. The DAG lists nodes children first, which is the order
-code generation evaluates them in. A quantifier over every value is a leaf:
-its body is evaluated per binding in a scope of its own, and ``on_quantifier``
+code generation evaluates them in. A quantifier (over every value, or over a
+domain too large to expand) is a leaf: its body is evaluated per binding in a
+scope of its own, and ``on_quantifier``
 returns the nodes of the body that do not depend on the quantified variable,
 which this DAG evaluates first and hands to the quantifier.
 """
@@ -27,7 +28,7 @@ class Dag:
         known = self.ids.get(node)
         if known is not None:
             return known
-        if isinstance(node, ir.Quantifier) and node.domain is None and self.on_quantifier:
+        if isinstance(node, ir.Quantifier) and self.on_quantifier:
             for prerequisite in self.on_quantifier(node):
                 self.add(prerequisite)
         else:
