@@ -159,15 +159,14 @@ def prove_mission_death(regex, states, lines, step: int, spec_text: str | None =
     aut = automaton(regex)
     explainers = [Explainer(f, states, lines, spec_text=spec_text) for f in aut.atoms]
     values = [ex.runtime.values(ex.runtime.formula) for ex in explainers]
-    live: set[int] = set()
-    for k in range(step):
-        nexts = aut.first if k == 0 else set().union(*(aut.follow[p] for p in live))
-        live = {p for p in nexts if values[p][k]}
-    nexts = aut.first if step == 0 else set().union(*(aut.follow[p] for p in live))
-    return {"formula": f"mission {name}", "location": str(regex.span) if regex.span else None,
-            "step": step, "value": False, "line": None if lines is None else lines[step],
-            "note": "no run goes on: every atom that could come next is false",
-            "children": [explainers[p].prove(step) for p in sorted(nexts)], "_node": regex}
+    died, nexts = runtime._xp_mission_runs(aut.first, aut.follow, values, step)
+    if died != step:
+        raise ValueError(f"mission {name} does not die at step {step}")
+    proof = runtime._xp_mission_proof(
+        name, str(regex.span) if regex.span else None, step,
+        None if lines is None else lines[step], [explainers[p].prove(step) for p in sorted(nexts)])
+    proof["_node"] = regex
+    return proof
 
 
 def explain_at(formula, states, step: int, lines=None, spec_text: str | None = None,

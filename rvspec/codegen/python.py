@@ -96,19 +96,37 @@ class ModuleGenerator:
             self.slots.extend(c.slots())
         # Monitor.explain: the properties as written (not optimised), as the runtime's
         # proof rules read them (rvspec/codegen/explain.py, runtime ``_xp_*``)
-        self.explained = self._explained_formulas()
+        self.explained, self.explained_missions = self._explained_formulas()
 
-    def _explained_formulas(self) -> dict:
-        if not self.explain or not self.spec.properties or self.source_text is None:
-            return {}
+    def _explained_formulas(self) -> tuple[dict, dict]:
+        """The properties as written, encoded, and per mission (its position automaton's
+        atoms as written, encoded; first; follow; location)."""
+        if not self.explain or self.source_text is None:
+            return {}, {}
         from rvspec.codegen.explain import encode
         from rvspec.lang.build import build
         from rvspec.lang.passes.resolve import resolve
+        from rvspec.semantics.glushkov import automaton
 
         written = resolve(build(self.source_text, self.spec.path), self.source_text)
         wanted = {p.name for p in self.spec.properties}
-        return {p.name: encode(p.formula, self.source_text)[0] for p in written.properties
-                if p.name in wanted}
+        properties = {p.name: encode(p.formula, self.source_text)[0]
+                      for p in written.properties if p.name in wanted}
+        wanted = {m.name for m in self.spec.missions}
+        missions = {}
+        for m in written.missions:
+            if m.name in wanted:
+                aut = automaton(m.regex)
+                missions[m.name] = (tuple(encode(a, self.source_text)[0] for a in aut.atoms),
+                                    tuple(sorted(aut.first)),
+                                    tuple(tuple(sorted(f)) for f in aut.follow),
+                                    str(m.regex.span) if m.regex.span else None)
+        return properties, missions
+
+    @property
+    def keeps_history(self) -> bool:
+        """Whether Monitor.step keeps the last steps, to explain (Monitor.explain)."""
+        return bool(self.explained or self.explained_missions)
 
     def _explain_rules(self) -> str:
         """The runtime's proof rules the explained formulas use, as a dict display."""
@@ -116,6 +134,7 @@ class ModuleGenerator:
 
         kinds: set[str] = set()
         todo = list(self.explained.values())
+        todo.extend(a for atoms, *_ in self.explained_missions.values() for a in atoms)
         while todo:
             f = todo.pop()
             kinds.add(f[0])
@@ -269,10 +288,11 @@ class ModuleGenerator:
         batch_names = sorted(set(inputs.booleans) | set(inputs.numbers) | set(inputs.predicates))
         w.line(f"_BATCH_NAMES = {tuple(batch_names)!r}")
         w.line(f"_WITNESS = {self._witness_table()!r}")
-        if self.explained:
+        if self.keeps_history:
             w.line("# The steps Monitor.step keeps to explain a verdict (Monitor.explain).")
             w.line("EXPLAIN_HISTORY = 1000")
             w.line(f"_XP_FORMULAS = {self.explained!r}")
+            w.line(f"_XP_MISSIONS = {self.explained_missions!r}")
 
     def _witness_table(self) -> dict:
         """For each property: (slot, witness tree) of the foralls that name a
@@ -351,7 +371,7 @@ class ModuleGenerator:
     def _monitor_class(self) -> None:
         w = self.w
         slot_names = ["_n", "_t"] + [s for s, _ in self.slots]
-        if self.explained:
+        if self.keeps_history:
             slot_names.append("_h")
         w.line("class Monitor:")
         with w.indent():
@@ -370,7 +390,7 @@ class ModuleGenerator:
                 w.line("self._t = None")
                 for name, init in self.slots:
                     w.line(f"self.{name} = {init}")
-                if self.explained:
+                if self.keeps_history:
                     w.line("self._h = _deque(maxlen=EXPLAIN_HISTORY)")
                 for c in self.components:
                     c.emit_reset(w)
@@ -397,7 +417,7 @@ class ModuleGenerator:
                 w.line('holds or has no such forall."""')
                 w.line("return _monitor_witness(self, _WITNESS, PROPERTIES, name)")
             w.line()
-            if self.explained:
+            if self.keeps_history:
                 w.line("def explain(self, name):")
                 with w.indent():
                     w.line('"""A proof of property ``name``\'s verdict at the last step: a tree')
@@ -405,9 +425,10 @@ class ModuleGenerator:
                     w.line("leaves ``atom`` with the ``values`` read from the trace. Worked out")
                     w.line("from the last EXPLAIN_HISTORY steps given to ``step`` (``run`` and")
                     w.line("``run_columns`` keep none); {\"unavailable\": why} when the verdict")
-                    w.line('depends on more."""')
+                    w.line("depends on more. For a mission, the proof of its death (it needs every")
+                    w.line('step since the start); {"unavailable": why} while it is alive."""')
                     w.line("return _monitor_explain(self._h, self._n, _XP_FORMULAS, "
-                           f"{self._explain_rules()}, name)")
+                           f"{self._explain_rules()}, name, _XP_MISSIONS)")
                 w.line()
             w.line("@property")
             w.line("def steps(self):")
@@ -437,7 +458,7 @@ class ModuleGenerator:
             results = self._step_body()
             if self.robust:
                 _robustness.emit_store(self, self.rresults)
-            if self.explained:
+            if self.keeps_history:
                 w.line("self._h.append(state)")
             w.line("self._n = n + 1")
             items = ", ".join(f"{name!r}: {expr}" for name, expr in results.items())
@@ -481,7 +502,7 @@ class ModuleGenerator:
                 w.line("return first")
                 return
             slot_names = ["_t"] + [name for name, _ in self.slots]
-            if self.explained:
+            if self.keeps_history:
                 w.line("self._h.clear()  # the steps kept to explain follow the last one")
             w.line("n = self._n")
             # locals are read faster than globals in the loop
@@ -949,7 +970,7 @@ class ModuleGenerator:
             if self.inputs.uses_time:
                 w.line("self._t = float(time[0, -1])")
             w.line("self._n = n0 + shape[1]")
-            if self.explained:
+            if self.keeps_history:
                 w.line("self._h.clear()")
             w.line("if verdicts is not None:")
             with w.indent():

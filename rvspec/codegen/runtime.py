@@ -1909,11 +1909,58 @@ def _xp_public(proof):
     return out
 
 
-def _monitor_explain(history, steps, formulas, rules, name):
+def _xp_mission_runs(first, follow, values, upto):
+    """A mission's runs over steps 0..``upto`` of its atoms' ``values`` (one list per
+    position): (the first step at which no run is alive, or None; the positions that
+    could come next at that step, or after ``upto``). A run is alive after step k at
+    position p when p could come next (the first positions at step 0, else those
+    following a position alive after k-1) and p's atom holds at k."""
+    live = set()
+    for k in range(upto + 1):
+        nexts = set(first) if k == 0 else set().union(*(follow[p] for p in live))
+        live = {p for p in nexts if values[p][k]}
+        if not live:
+            return k, nexts
+    return None, set().union(*(follow[p] for p in live))
+
+
+def _xp_mission_proof(name, location, step, line, children):
+    """The root of a proof that mission ``name`` dies at ``step``: ``children`` are the
+    proofs that each atom that could come next is false there."""
+    return {"formula": f"mission {name}", "location": location, "step": step,
+            "value": False, "line": line,
+            "note": "no run goes on: every atom that could come next is false",
+            "children": children}
+
+
+def _monitor_explain_mission(history, steps, mission, rules, name):
+    """Monitor.explain for a mission: the proof of its death from the steps kept
+    (every step since the start: a run's life depends on the whole history)."""
+    atoms, first, follow, location = mission
+    if steps > len(history):
+        return {"unavailable": f"mission {name}'s runs depend on every step since the "
+                f"start, more than the {len(history)} kept"}
+    states = list(history)
+    explainers = [_Explainer(a, states, rules=rules) for a in atoms]
+    values = [ex.values(ex.formula) for ex in explainers]
+    died, nexts = _xp_mission_runs(first, follow, values, steps - 1)
+    if died is None:
+        return {"unavailable": f"mission {name} is alive at step {steps - 1}: only a "
+                "mission's death is explained"}
+    return _xp_public(_xp_mission_proof(
+        name, location, died, None, [explainers[p].prove(died) for p in sorted(nexts)]))
+
+
+def _monitor_explain(history, steps, formulas, rules, name, missions=None):
     """Monitor.explain: the proof of property ``name``'s verdict at the last step, from
-    the last ``len(history)`` steps kept (``steps``: all the monitor has seen)."""
+    the last ``len(history)`` steps kept (``steps``: all the monitor has seen); for a
+    mission, the proof of its death."""
+    if missions and name in missions:
+        if steps == 0:
+            raise ValueError("explain needs a step first")
+        return _monitor_explain_mission(history, steps, missions[name], rules, name)
     if name not in formulas:
-        raise KeyError(f"no property named {name!r}")
+        raise KeyError(f"no property or mission named {name!r}")
     if steps == 0:
         raise ValueError("explain needs a step first")
     f = formulas[name]
