@@ -576,6 +576,9 @@ class FieldGrid:
         return seeds
 
 
+_PLAIN_NUMBERS = (float, int)
+
+
 class DistanceField:
     """Geodesic (shortest path around walls) distance to one goal point, on a grid.
 
@@ -627,6 +630,40 @@ class DistanceField:
         norm[flat] = 1.0
         gx[flat] = gy[flat] = 0.0
         self.way = np.stack([-gx / norm, -gy / norm, self.grid])  # (3, ny, nx)
+        # the grid as Python floats by flat index, for readings of one point (`_read_point`)
+        self._grid_cells = memoryview(self.grid.reshape(-1))
+        self._lane_cells = memoryview(np.ascontiguousarray(self._lane_code_flat))
+        self._last_x, self._last_y = nx - 1.000001, ny - 1.000001
+
+    def _read_point(self, x: float, y: float, lane=None) -> float:
+        """`_interpolate` of the distance grid at one point, on Python floats: the same IEEE
+        operations in the same order (the four corners' products summed left to right, as
+        numpy's reduction over the corner axis adds them), without numpy's per-call cost;
+        the route layer reads the fields point by point."""
+        fx = (x - self.x0) / self.res
+        fy = (y - self.y0) / self.res
+        # np.maximum/np.minimum keep the first operand unless it is below/above the bound
+        fx = fx if fx >= 0.0 else 0.0
+        fy = fy if fy >= 0.0 else 0.0
+        fx = fx if fx <= self._last_x else self._last_x
+        fy = fy if fy <= self._last_y else self._last_y
+        jx, jy = int(fx), int(fy)
+        tx, ty = fx - jx, fy - jy
+        sx, sy = 1 - tx, 1 - ty
+        w0, w1, w2, w3 = sx * sy, tx * sy, sx * ty, tx * ty
+        c = jy * self.nx + jx
+        c2 = c + self.nx
+        g = self._grid_cells
+        if lane is not None:
+            lanes = self._lane_cells
+            m0 = w0 * (lanes[c] == lane)
+            m1 = w1 * (lanes[c + 1] == lane)
+            m2 = w2 * (lanes[c2] == lane)
+            m3 = w3 * (lanes[c2 + 1] == lane)
+            total = m0 + m1 + m2 + m3
+            if total > 0:
+                w0, w1, w2, w3 = m0 / total, m1 / total, m2 / total, m3 / total
+        return g[c] * w0 + g[c + 1] * w1 + g[c2] * w2 + g[c2 + 1] * w3
 
     def _interpolate(self, grids: np.ndarray, x, y, lane=None) -> np.ndarray:
         # x and y side by side, so that each step below is one array operation for both
@@ -662,7 +699,12 @@ class DistanceField:
 
     def __call__(self, x: np.ndarray, y: np.ndarray, lane=None) -> np.ndarray:
         """Bilinear interpolation of the field at points (any shape); `lane` as from
-        `World.lane_code` keeps the reading on the points' side of lane edges."""
+        `World.lane_code` keeps the reading on the points' side of lane edges. One point
+        given as Python numbers is read without numpy (`_read_point`, the same number) and
+        comes back as a numpy float."""
+        if x.__class__ in _PLAIN_NUMBERS and y.__class__ in _PLAIN_NUMBERS and (
+                lane is None or lane.__class__ is int) and math.isfinite(x) and math.isfinite(y):
+            return np.float64(self._read_point(x, y, lane))
         return self._interpolate(self.grid, x, y, lane)
 
     def way_and_distance(self, x: np.ndarray, y: np.ndarray, lane=None) -> np.ndarray:

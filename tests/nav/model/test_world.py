@@ -323,3 +323,25 @@ def test_one_point_wall_distance_is_the_array_distance_bit_for_bit(world, points
     assert world.walls.subset(np.array([], dtype=int)).distance_to(1.0, 2.0) == math.inf
     monkeypatch.setattr(type(segs), "SCALAR_LIMIT", 0)  # the numpy path of large maps
     assert [segs.distance_to(float(a), float(b)) for a, b in zip(px[:50], py[:50], strict=True)] == want[:50].tolist()
+
+
+@pytest.mark.parametrize("goal", [(31.75, 25.15), (80.0, 10.0), (7.5, 22.5)])
+def test_field_reading_of_one_point_is_the_array_reading_bit_for_bit(world, goal):
+    # one point given as Python numbers is read on Python floats (`_read_point`): the same
+    # number as the array path, with and without a lane, on and off the grid, near lane edges
+    field = DistanceField(world, goal, 0.5, 0.6)
+    rng = np.random.default_rng(11)
+    x = np.concatenate([rng.uniform(-3, 107, 400), rng.uniform(8, 36, 400), np.arange(0, 102.5, 0.5)])
+    y = np.concatenate([rng.uniform(-3, 62, 400), rng.uniform(20, 37, 400), np.full(205, 28.8)])
+    lanes = world.lane_code(x, y)
+    grid = field._interpolate(field.grid, x, y)
+    by_lane = field._interpolate(field.grid, x, y, lanes)
+    for k in range(x.size):
+        px, py = float(x[k]), float(y[k])
+        one = field(px, py)
+        assert one.__class__ is np.float64 and one == grid[k] and np.signbit(one) == np.signbit(grid[k])
+        for lane in (int(lanes[k]), 1, 2):
+            expected = by_lane[k] if lane == lanes[k] else field._interpolate(field.grid, x[k:k + 1], y[k:k + 1],
+                                                                              np.array([lane]))[0]
+            assert field(px, py, lane) == expected
+    assert field(int(40), int(30)) == field._interpolate(field.grid, np.array([40.0]), np.array([30.0]))[0]
