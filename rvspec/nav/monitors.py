@@ -112,6 +112,20 @@ class SafetyMonitor:
             first = np.minimum(first, np.asarray(result[name], dtype=np.int64).view(np.uint64))
         return first.view(np.int64)
 
+    def holds_throughout(self, inputs: dict) -> np.ndarray:
+        """Whether every property holds at every step of each candidate (N,): exactly
+        `first_failures(inputs) < 0` (a row has no earliest failure iff no property fails at
+        any of its steps), from the verdicts' conjunction in one reduction rather than an
+        earliest step per property."""
+        verdicts = getattr(self.monitor, "batch_verdicts", None)
+        if verdicts is None:
+            return self.first_failures(inputs) < 0
+        result = verdicts(inputs)
+        every = result[self.properties[0]]
+        for name in self.properties[1:]:
+            every = every & result[name]
+        return np.logical_and.reduce(every, axis=1)
+
     def min_robustness(self, inputs: dict) -> np.ndarray:
         """The least robustness of any property at any step of each candidate (N,), from the
         current state (the module must be compiled with robustness)."""

@@ -586,6 +586,9 @@ class DistanceField:
     so that a sub-goal behind a wall (a door seen from the wrong room) does not trap the robot.
     """
 
+    # False: one point is read through the array path too (the reference of `_read_point`)
+    point_reads = True
+
     def __init__(self, world: World, goal: tuple[float, float], resolution: float, clearance: float):
         grid = world.field_grid(resolution, clearance)
         self.x0, self.y0, self.res = grid.x0, grid.y0, resolution
@@ -702,7 +705,7 @@ class DistanceField:
         `World.lane_code` keeps the reading on the points' side of lane edges. One point
         given as Python numbers is read without numpy (`_read_point`, the same number) and
         comes back as a numpy float."""
-        if x.__class__ in _PLAIN_NUMBERS and y.__class__ in _PLAIN_NUMBERS and (
+        if self.point_reads and x.__class__ in _PLAIN_NUMBERS and y.__class__ in _PLAIN_NUMBERS and (
                 lane is None or lane.__class__ is int) and math.isfinite(x) and math.isfinite(y):
             return np.float64(self._read_point(x, y, lane))
         return self._interpolate(self.grid, x, y, lane)

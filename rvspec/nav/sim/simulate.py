@@ -23,10 +23,11 @@ import numpy as np
 
 from rvspec.nav.model.dynamics import advance_all, compass_degrees
 from rvspec.nav.model.scenario import RobotSpec, Scenario, load_scenario
-from rvspec.nav.model.world import World
+from rvspec.nav.model.world import DistanceField, World
 from rvspec.nav.monitors import RouteMonitor, load_spec_module
 from rvspec.nav.navigator import Navigator, NavMap, Pose
-from rvspec.nav.trajectory.labelling import OtherRobot
+from rvspec.nav.trajectory.dwa import TrajectoryPlanner
+from rvspec.nav.trajectory.labelling import Labeller, OtherRobot
 
 
 class StepRecord(NamedTuple):
@@ -98,6 +99,16 @@ class Robot:
             self.name, self.x, self.y, self.heading, self.v, self.omega, s.radius, s.max_accel,
             math.radians(s.max_turn_accel), s.max_speed, decided, self.navigator.yield_until > now,
         )
+
+
+def use_reference_path(reference: bool = True) -> None:
+    """Run the stack's reference code from now on (or, with False, its fast path again): the
+    trajectory layer's rollouts, labels, monitor check and scores and the distance fields'
+    one-point readings as they are tested against (the same decisions; bench/simulate.py
+    times one against the other)."""
+    TrajectoryPlanner.fast = not reference
+    Labeller.fast = not reference
+    DistanceField.point_reads = not reference
 
 
 START_DRAWS = 200  # draws per robot before its start is taken as given

@@ -85,6 +85,9 @@ class _FutureRows:
 class TrajectoryPlanner:
     """DWA for one robot; `plan` is the hot path."""
 
+    # False: the reference code the fast path is tested against (the same decisions)
+    fast = True
+
     def __init__(
         self, world: World, robot: RobotSpec, planner: PlannerSpec, dt: float,
         observed: set[str] | None = None,
@@ -129,6 +132,7 @@ class TrajectoryPlanner:
         self._dw_list = self.dw_steps.tolist()
         self._speeds_memo: dict[tuple[float, float], tuple] = {}
         self._turns_memo: dict[tuple[float, float], tuple] = {}
+        self._pairs_memo: dict[tuple[float, float, float, float], tuple] = {}
         # per step of a rollout: its time, and how much a full brake has taken off the speed
         # and the turn rate by then (`dynamics.brake_ramp`'s, made once)
         k = np.arange(self.steps)[None, :]
@@ -261,6 +265,124 @@ class TrajectoryPlanner:
         np.take(end, turn, axis=0, out=hs[n:])
         return v0[rows.first_speed], w0[rows.first_turn], xs, ys, hs, degrees[rows.orientation]
 
+    def _pair_part(self, v: float, omega: float) -> tuple:
+        """What the rollouts and the scores take from the speed and the turn rate together
+        (kept per pair, see `_memo`): the first-step speeds and turn rates of the 3N + 1
+        futures, the chords per step of the held commands (speeds, turn rates, steps) and of
+        the profile futures (2N + 1, steps), and the speed term of the 2N scores. The same
+        operations on the same operands as `rollouts` and `score`."""
+        key = (v, math.copysign(1.0, v), omega, math.copysign(1.0, omega))
+        part = self._pairs_memo.get(key)
+        if part is None:
+            speeds, v0, profiles_dt, speeds_t = self._speed_part(v)
+            turn_rates, w0, half, sinc, fade_start, fade_turn, held_turn = self._turn_part(omega)
+            n_v, n_w = speeds.size, turn_rates.size
+            rows = self._rows(n_v, n_w)
+            vs = v0[rows.first_speed]
+            held_chord = speeds_t[:, None, :] * sinc[:n_w]
+            profile_chord = profiles_dt[rows.profile_speed] * sinc[n_w:][rows.profile_turn]
+            speed_term = self.w_speed * (vs[: 2 * n_v * n_w] / self.v_max)
+            part = _memo(self._pairs_memo, key, (vs, w0[rows.first_turn], held_chord, profile_chord, speed_term))
+        return part
+
+    def _rollouts_fast(self, x, y, heading, v, omega):
+        """`rollouts`' numbers without its headings array: (vs, ws, xs, ys, headings, rows,
+        orientation, speed_term), where row i's headings are headings[rows.orientation[i]]
+        (which is how `rollouts` fills them: constant turns, fading from now, fading from
+        each turn), orientation their compass degrees per row (3N + 1, steps)."""
+        vs, ws, held_chord, profile_chord, speed_term = self._pair_part(v, omega)
+        turn_rates, w0, half, sinc, fade_start, fade_turn, held_turn = self._turn_part(omega)
+        n_w = turn_rates.size
+        n_v = held_chord.shape[0]
+        n = n_v * n_w
+        rows = self._rows(n_v, n_w)
+        steps = self.steps
+        fade_half = half[n_w:]
+        start = heading + fade_start
+        mid = np.empty_like(half)
+        np.add(heading, half[:n_w], out=mid[:n_w])
+        np.add(start, fade_half, out=mid[n_w:])
+        sin, cos = np.sin(mid), np.cos(mid)
+        headings = np.empty((2 * n_w + 1, steps))
+        np.add(heading, held_turn, out=headings[:n_w])
+        np.add(start[n_w], fade_turn[n_w], out=headings[n_w])
+        np.add(start[:n_w], fade_turn[:n_w], out=headings[n_w + 1 :])
+        degrees = compass_degrees(headings)
+        xs = np.empty((3 * n + 1, steps))
+        ys = np.empty_like(xs)
+        np.add(x, held_chord * sin[:n_w], out=xs[:n].reshape(held_chord.shape))
+        np.add(y, held_chord * cos[:n_w], out=ys[:n].reshape(held_chord.shape))
+        turn = rows.profile_turn
+        np.add.accumulate(profile_chord * sin[n_w:][turn], axis=1, out=xs[n:])
+        np.add.accumulate(profile_chord * cos[n_w:][turn], axis=1, out=ys[n:])
+        np.add(x, xs[n:], out=xs[n:])
+        np.add(y, ys[n:], out=ys[n:])
+        return vs, ws, xs, ys, headings, rows, degrees[rows.orientation], speed_term
+
+    def _evaluate_fast(self, x, y, heading, v, omega, obstacles: MovingObstacles, safety):
+        """`evaluate` for `plan`'s fast path (the clearance score): (vs, ws, xs, ys,
+        headings, rows, speed_term, labels, ok, can_stop, safe), see `_rollouts_fast`."""
+        vs, ws, xs, ys, headings, rows, orientation, speed_term = self._rollouts_fast(x, y, heading, v, omega)
+        n = (vs.size - 1) // 3
+        travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
+        labeller = self.rollout_labeller(safety)
+        labels = labeller.label_rollouts(xs, ys, None, obstacles, travel + self.reach_beyond_travel, orientation=orientation)
+        inputs = batch_inputs(labels, labeller.batch_region_names, getattr(safety, "reads", None), self.margin)
+        holds = safety.holds_throughout(inputs)  # `first_failures(inputs) < 0`
+        ok = holds[: 2 * n]
+        can_stop = holds[2 * n : 3 * n]
+        return vs, ws, xs, ys, headings, rows, speed_term, labels, ok, can_stop, (ok[:n] | ok[n:]) & can_stop
+
+    def _plan_fast(self, x, y, heading, v, omega, goal: DistanceField, obstacles, safety, stop, lane) -> Decision:
+        """`plan`'s decision, the same numbers (see `plan` for what it decides)."""
+        ev = self._evaluate_fast(x, y, heading, v, omega, obstacles, safety)
+        safe = ev[-1]
+        n = safe.size
+        n_safe = int(np.count_nonzero(safe))
+        if not n_safe:
+            binding = obstacles.binding_only()
+            if binding is not None:
+                ev = self._evaluate_fast(x, y, heading, v, omega, binding, safety)
+                safe = ev[-1]
+                n_safe = int(np.count_nonzero(safe))
+        vs, ws, xs, ys, headings, rows, speed_term, labels, ok, can_stop, safe = ev
+        orientation_rows = rows.orientation
+        if n_safe:
+            k = 2 * n
+            lanes = np.zeros(k, dtype=np.uint8)
+            for j, name in enumerate(self.world.lane_names):
+                inside = labels.inside.get(name)
+                if inside is not None:
+                    lanes[inside[:k, -1]] = j + 1
+            score, here = self._score_fast(
+                speed_term, xs[:k, -1], ys[:k, -1], headings[:, -1][orientation_rows[:k]],
+                labels.clearance[:k], goal, x, y, lanes, lane)
+            if stop:
+                score = -vs[:k] + 1e-3 * score
+            score = np.where((ok.reshape(2, n) & can_stop).ravel(), score, -np.inf)
+            i = int(np.argmax(score)) % n
+            braked = False
+        else:
+            i = 3 * n
+            braked = True
+            here = float(goal(float(x), float(y), int(lane)))
+        return Decision(
+            float(vs[i]), float(ws[i]), float(xs[i, 0]), float(ys[i, 0]), float(headings[orientation_rows[i], 0]),
+            braked, n, n_safe, here,
+        )
+
+    def _score_fast(self, speed_term, x_end, y_end, h_end, clearance, goal: DistanceField, x, y, lanes, lane):
+        """`score` with the speed term from `_pair_part` and the distance from (x, y) read
+        as one point: the same numbers."""
+        here = float(goal(float(x), float(y), int(lane)))
+        way = goal.way_and_distance(x_end, y_end, lanes)
+        progress = (here - way[2]) / self.horizon_length
+        clear = np.minimum(np.minimum.reduce(clearance, axis=1), self.clearance_cap) / self.clearance_cap
+        score = speed_term + self.w_goal * progress + self.w_clear * clear
+        if self.w_heading:
+            score += self.w_heading * (np.sin(h_end) * way[0] + np.cos(h_end) * way[1])
+        return score, here
+
     def evaluate(self, x, y, heading, v, omega, obstacles: MovingObstacles, safety):
         """The window's futures labelled and checked: (vs, ws, xs, ys, hs, labels, ok,
         can_stop, safe); see `rollouts` for the rows, `plan` for what `safe` (N,) means."""
@@ -270,11 +392,14 @@ class TrajectoryPlanner:
         labeller = self.rollout_labeller(safety)
         labels = labeller.label_rollouts(xs, ys, hs, obstacles, travel + self.reach_beyond_travel, orientation=orientation)
         inputs = batch_inputs(labels, labeller.batch_region_names, getattr(safety, "reads", None), self.margin)
-        first_fail = safety.first_failures(inputs)
+        if self.fast and hasattr(safety, "holds_throughout"):
+            holds = safety.holds_throughout(inputs)  # `first_failures(inputs) < 0`
+        else:
+            holds = safety.first_failures(inputs) < 0
         if self.score_by_robustness:
             labels.robustness = safety.min_robustness(inputs)
-        ok = first_fail[: 2 * n] < 0
-        can_stop = first_fail[2 * n : 3 * n] < 0
+        ok = holds[: 2 * n]
+        can_stop = holds[2 * n : 3 * n]
         return vs, ws, xs, ys, hs, labels, ok, can_stop, (ok[:n] | ok[n:]) & can_stop
 
     def rollout_labeller(self, safety) -> Labeller:
@@ -325,6 +450,8 @@ class TrajectoryPlanner:
         ones that chose later checked theirs against it. A full brake ends at rest within the
         horizon (the scenario checks the horizon is long enough), after which nothing moves.
         """
+        if self.fast and not self.score_by_robustness and hasattr(safety, "holds_throughout"):
+            return self._plan_fast(x, y, heading, v, omega, goal, obstacles, safety, stop, lane)
         vs, ws, xs, ys, hs, labels, ok, can_stop, safe = self.evaluate(x, y, heading, v, omega, obstacles, safety)
         n = safe.size
         n_safe = int(np.count_nonzero(safe))

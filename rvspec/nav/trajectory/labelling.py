@@ -182,6 +182,16 @@ class Labeller:
         self.batch_region_names = (
             world.region_names if observed is None else tuple(n for n in world.region_names if n in self.observed)
         )
+        # per map-index cell (`MapIndex.cells`, the off-grid entry last): the wall gap
+        # `label` starts from and whether the exact distance is needed there, the same
+        # operations as `label` does per point, done once per cell
+        index = world.index
+        self._cell_gap = index.wall_distance - radius
+        self._cell_near = ~(index.wall_distance - index.slack > radius + margin)
+
+    # False: `label_rollouts` runs the reference code (`label`), the one the fast path is
+    # tested against
+    fast = True
 
     def label(
         self,
@@ -243,9 +253,53 @@ class Labeller:
     def label_rollouts(self, x, y, heading, obstacles: MovingObstacles, reach: float, orientation=None) -> Labels:
         """Label rollouts starting near (x[0, 0], y[0, 0]), using only map parts within reach."""
         x0, y0 = float(x[0, 0]), float(y[0, 0])
-        walls = self.world.walls_near(x0, y0, reach)
         regions = self.world.regions_near(x0, y0, reach, self.rollout_regions)
+        if self.fast:
+            return self._label_rollouts_fast(x, y, heading, x0, y0, reach, regions, obstacles, orientation)
+        walls = self.world.walls_near(x0, y0, reach)
         return self.label(x, y, heading, walls, regions, obstacles, orientation)
+
+    def _label_rollouts_fast(self, x, y, heading, x0, y0, reach, regions, obstacles, orientation) -> Labels:
+        """`label` of rollouts, the same numbers: the wall gap and nearness read from the
+        per-cell tables (the same subtraction and comparison, made once per cell), the walls
+        near the rollouts found only when some point needs the exact distance (`label`
+        takes them whether or not), the regions' statuses in one gather, an orientation
+        given is used as it is."""
+        index = self.world.index
+        cells = index.cells(x, y)
+        wall_gap = self._cell_gap[cells]
+        near = self._cell_near[cells]
+        if np.logical_or.reduce(near, axis=None):
+            walls = self.world.walls_near(x0, y0, reach)
+            wall_gap[near] = walls.distance(x[near], y[near]) - self.radius
+        close = wall_gap <= self.margin
+        if obstacles.radius.size:
+            dx = x - obstacles.x[:, None, :]
+            dy = y - obstacles.y[:, None, :]
+            reach_m = (self.radius + obstacles.radius)[:, None, None]
+            robot_gap = np.minimum.reduce(np.sqrt(dx * dx + dy * dy) - reach_m, axis=0)
+            close |= robot_gap <= self.margin
+            clearance = np.minimum(wall_gap, robot_gap)
+        else:
+            clearance = wall_gap
+        inside = {}
+        if regions:
+            key = tuple(r.name for r in regions)
+            rows = self._region_rows.get(key)
+            if rows is None:
+                rows = self._region_rows[key] = np.array([index.region_row[r.name] for r in regions])
+            status = index.region_status[rows[:, None], cells.ravel()]
+            shape = (len(regions),) + cells.shape
+            unsure = status == 2
+            for reg, a, doubt, any_doubt in zip(
+                regions, (status == 1).reshape(shape), unsure.reshape(shape), np.logical_or.reduce(unsure, axis=1), strict=True
+            ):
+                if any_doubt:
+                    a[doubt] = reg.contains(x[doubt], y[doubt])
+                inside[reg.name] = a
+        if orientation is None:
+            orientation = compass_degrees(heading)
+        return Labels(orientation, inside, close, clearance)
 
     def observe(self, x: float, y: float, heading: float, others, clearance: bool = True) -> dict:
         """The monitor state of one real pose; `others` are (x, y, radius) of other robots;
