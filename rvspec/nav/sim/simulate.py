@@ -26,7 +26,7 @@ from rvspec.nav.model.scenario import RobotSpec, Scenario, load_scenario
 from rvspec.nav.model.world import DistanceField, World
 from rvspec.nav.monitors import RouteMonitor, load_spec_module
 from rvspec.nav.navigator import Navigator, NavMap, Pose
-from rvspec.nav.trajectory.dwa import TrajectoryPlanner
+from rvspec.nav.trajectory.dwa import TrajectoryPlanner, prepare_plans
 from rvspec.nav.trajectory.labelling import Labeller, OtherRobot
 
 
@@ -209,6 +209,9 @@ class Simulation:
         # what each robot is told of the others: built once per robot and step, and again
         # after it decides (only its own decision changes what it looks like to the others)
         told = [o.as_other(None, self.time) for o in self.robots]
+        # every robot's rollouts and their map labels in one pass (they depend on its own pose only)
+        prepare_plans([(r.navigator.trajectory, r.navigator.safety, r.x, r.y, r.heading, r.v, r.omega)
+                       for r in self.robots])
         for k, r in enumerate(self.robots):
             others = [o for j, o in enumerate(told) if j != k]
             r.decision = r.navigator.decide(r.pose, others, self.time)

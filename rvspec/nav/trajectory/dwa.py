@@ -17,7 +17,7 @@ import numpy as np
 from rvspec.nav.model.dynamics import compass_degrees
 from rvspec.nav.model.scenario import PlannerSpec, RobotSpec
 from rvspec.nav.model.world import DistanceField, World
-from rvspec.nav.trajectory.labelling import Labeller, MovingObstacles, batch_inputs
+from rvspec.nav.trajectory.labelling import Labeller, MovingObstacles, batch_inputs, label_map
 
 
 @dataclass
@@ -133,6 +133,7 @@ class TrajectoryPlanner:
         self._speeds_memo: dict[tuple[float, float], tuple] = {}
         self._turns_memo: dict[tuple[float, float], tuple] = {}
         self._pairs_memo: dict[tuple[float, float, float, float], tuple] = {}
+        self._prepared: tuple | None = None  # (pose and monitor, rollouts, MapLabels), see `_mapped`
         # per step of a rollout: its time, and how much a full brake has taken off the speed
         # and the turn rate by then (`dynamics.brake_ramp`'s, made once)
         k = np.arange(self.steps)[None, :]
@@ -319,14 +320,43 @@ class TrajectoryPlanner:
         np.add(y, ys[n:], out=ys[n:])
         return vs, ws, xs, ys, headings, rows, degrees[rows.orientation], speed_term
 
+    def uses_fast_path(self, safety) -> bool:
+        """Whether `plan` takes the fast path with this monitor (`fast`, the clearance score,
+        a `SafetyMonitor` with `holds_throughout`)."""
+        return self.fast and not self.score_by_robustness and hasattr(safety, "holds_throughout")
+
+    def _job(self, x, y, heading, v, omega, safety) -> tuple:
+        """The rollouts of the window at a pose (`_rollouts_fast`) and what `label_map`
+        needs to label them (`label_rollouts`' walls and regions)."""
+        rolled = self._rollouts_fast(x, y, heading, v, omega)
+        xs, ys, orientation = rolled[2], rolled[3], rolled[6]
+        travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
+        reach = travel + self.reach_beyond_travel
+        labeller = self.rollout_labeller(safety)
+        x0, y0 = float(xs[0, 0]), float(ys[0, 0])
+        regions = self.world.regions_near(x0, y0, reach, labeller.rollout_regions)
+        return rolled, (labeller, xs, ys, orientation, x0, y0, reach, regions)
+
+    def _mapped(self, x, y, heading, v, omega, safety) -> tuple:
+        """The rollouts at a pose and their `MapLabels`: those `prepare_plans` made for
+        exactly this pose and monitor, or made now."""
+        key = (x, y, heading, v, omega, math.copysign(1.0, x), math.copysign(1.0, y),
+               math.copysign(1.0, heading), math.copysign(1.0, v), math.copysign(1.0, omega), id(safety))
+        prepared = self._prepared
+        if prepared is not None and prepared[0] == key:
+            return prepared[1], prepared[2]
+        rolled, job = self._job(x, y, heading, v, omega, safety)
+        (mapped,) = label_map([job])
+        self._prepared = (key, rolled, mapped)
+        return rolled, mapped
+
     def _evaluate_fast(self, x, y, heading, v, omega, obstacles: MovingObstacles, safety):
         """`evaluate` for `plan`'s fast path (the clearance score): (vs, ws, xs, ys,
         headings, rows, speed_term, labels, ok, can_stop, safe), see `_rollouts_fast`."""
-        vs, ws, xs, ys, headings, rows, orientation, speed_term = self._rollouts_fast(x, y, heading, v, omega)
+        (vs, ws, xs, ys, headings, rows, _, speed_term), mapped = self._mapped(x, y, heading, v, omega, safety)
         n = (vs.size - 1) // 3
-        travel = min(self.v_max, v + self.a_max * self.dt) * self.steps * self.dt
         labeller = self.rollout_labeller(safety)
-        labels = labeller.label_rollouts(xs, ys, None, obstacles, travel + self.reach_beyond_travel, orientation=orientation)
+        labels = labeller.with_obstacles(mapped, obstacles)
         inputs = batch_inputs(labels, labeller.batch_region_names, getattr(safety, "reads", None), self.margin)
         holds = safety.holds_throughout(inputs)  # `first_failures(inputs) < 0`
         ok = holds[: 2 * n]
@@ -450,7 +480,7 @@ class TrajectoryPlanner:
         ones that chose later checked theirs against it. A full brake ends at rest within the
         horizon (the scenario checks the horizon is long enough), after which nothing moves.
         """
-        if self.fast and not self.score_by_robustness and hasattr(safety, "holds_throughout"):
+        if self.uses_fast_path(safety):
             return self._plan_fast(x, y, heading, v, omega, goal, obstacles, safety, stop, lane)
         vs, ws, xs, ys, hs, labels, ok, can_stop, safe = self.evaluate(x, y, heading, v, omega, obstacles, safety)
         n = safe.size
@@ -521,3 +551,25 @@ class TrajectoryPlanner:
         if self.w_heading:
             score += self.w_heading * (np.sin(h_end) * way[0] + np.cos(h_end) * way[1])
         return score, here
+
+
+def prepare_plans(requests) -> None:
+    """Roll out and label (walls and regions, `label_map`) the windows of several robots in
+    one pass, ahead of their `plan` calls of one control step; each request is (planner,
+    safety monitor, x, y, heading, v, omega). What the robots decide in turn depends on the
+    others' choices only through the other robots (`MovingObstacles`), which `plan` adds;
+    the rollouts and their map labels depend on each robot's own pose alone. A `plan` call
+    at exactly a prepared pose with that monitor uses what was made here (the same numbers
+    it would make), any other makes its own."""
+    planners, rolled, jobs = [], [], []
+    for planner, safety, x, y, heading, v, omega in requests:
+        if not planner.uses_fast_path(safety):
+            continue
+        r, job = planner._job(x, y, heading, v, omega, safety)
+        key = (x, y, heading, v, omega, math.copysign(1.0, x), math.copysign(1.0, y),
+               math.copysign(1.0, heading), math.copysign(1.0, v), math.copysign(1.0, omega), id(safety))
+        planners.append((planner, key))
+        rolled.append(r)
+        jobs.append(job)
+    for (planner, key), r, mapped in zip(planners, rolled, label_map(jobs), strict=True):
+        planner._prepared = (key, r, mapped)

@@ -260,46 +260,27 @@ class Labeller:
         return self.label(x, y, heading, walls, regions, obstacles, orientation)
 
     def _label_rollouts_fast(self, x, y, heading, x0, y0, reach, regions, obstacles, orientation) -> Labels:
-        """`label` of rollouts, the same numbers: the wall gap and nearness read from the
-        per-cell tables (the same subtraction and comparison, made once per cell), the walls
-        near the rollouts found only when some point needs the exact distance (`label`
-        takes them whether or not), the regions' statuses in one gather, an orientation
-        given is used as it is."""
-        index = self.world.index
-        cells = index.cells(x, y)
-        wall_gap = self._cell_gap[cells]
-        near = self._cell_near[cells]
-        if np.logical_or.reduce(near, axis=None):
-            walls = self.world.walls_near(x0, y0, reach)
-            wall_gap[near] = walls.distance(x[near], y[near]) - self.radius
-        close = wall_gap <= self.margin
-        if obstacles.radius.size:
-            dx = x - obstacles.x[:, None, :]
-            dy = y - obstacles.y[:, None, :]
-            reach_m = (self.radius + obstacles.radius)[:, None, None]
-            robot_gap = np.minimum.reduce(np.sqrt(dx * dx + dy * dy) - reach_m, axis=0)
-            close |= robot_gap <= self.margin
-            clearance = np.minimum(wall_gap, robot_gap)
-        else:
-            clearance = wall_gap
-        inside = {}
-        if regions:
-            key = tuple(r.name for r in regions)
-            rows = self._region_rows.get(key)
-            if rows is None:
-                rows = self._region_rows[key] = np.array([index.region_row[r.name] for r in regions])
-            status = index.region_status[rows[:, None], cells.ravel()]
-            shape = (len(regions),) + cells.shape
-            unsure = status == 2
-            for reg, a, doubt, any_doubt in zip(
-                regions, (status == 1).reshape(shape), unsure.reshape(shape), np.logical_or.reduce(unsure, axis=1), strict=True
-            ):
-                if any_doubt:
-                    a[doubt] = reg.contains(x[doubt], y[doubt])
-                inside[reg.name] = a
+        """`label` of rollouts, the same numbers, as `label_map` and `with_obstacles` work
+        it out."""
         if orientation is None:
             orientation = compass_degrees(heading)
-        return Labels(orientation, inside, close, clearance)
+        (mapped,) = label_map([(self, x, y, orientation, x0, y0, reach, regions)])
+        return self.with_obstacles(mapped, obstacles)
+
+    def with_obstacles(self, mapped: MapLabels, obstacles: MovingObstacles) -> Labels:
+        """The rollouts' labels: `mapped` (walls and regions) with the other robots added,
+        the same operations as `label`."""
+        if obstacles.radius.size:
+            # obstacles as the outermost axis: (M, N, T), the few obstacles make a poor innermost one
+            dx = mapped.x - obstacles.x[:, None, :]
+            dy = mapped.y - obstacles.y[:, None, :]
+            reach = (self.radius + obstacles.radius)[:, None, None]
+            robot_gap = np.minimum.reduce(np.sqrt(dx * dx + dy * dy) - reach, axis=0)
+            close = mapped.close | (robot_gap <= self.margin)
+            clearance = np.minimum(mapped.wall_gap, robot_gap)
+        else:
+            close, clearance = mapped.close, mapped.wall_gap
+        return Labels(mapped.orientation, mapped.inside, close, clearance)
 
     def observe(self, x: float, y: float, heading: float, others, clearance: bool = True) -> dict:
         """The monitor state of one real pose; `others` are (x, y, radius) of other robots;
@@ -331,6 +312,90 @@ class Labeller:
                       + [math.hypot(x - ox, y - oy) - (self.radius + orad) for ox, oy, orad in others])
             state["clearance"] = float(gap - self.margin)
         return state
+
+
+@dataclass
+class MapLabels:
+    """What `Labeller.label` finds of rollouts from the map alone: the walls and the
+    regions, before other robots are added (`Labeller.with_obstacles`). Read-only: the
+    planner may combine them with two sets of obstacles."""
+
+    x: np.ndarray
+    y: np.ndarray
+    orientation: np.ndarray
+    inside: dict[str, np.ndarray]
+    close: np.ndarray  # dangerously close to a wall
+    wall_gap: np.ndarray
+
+
+def label_map(jobs: list[tuple]) -> list[MapLabels]:
+    """`MapLabels` of several robots' rollouts at once; each job is (labeller, x, y,
+    orientation, x0, y0, reach, regions): rollouts x, y (N, T) starting near (x0, y0), the
+    walls within `reach` of it and the `regions` (`World.regions_near`) as `label_rollouts`
+    takes them. The numbers are `Labeller.label`'s, each point's worked out by the same
+    operations: robots with the same labelling tables (world, radius and margin) share one
+    pass over their points (map cells, the tables' wall gap and nearness, the regions'
+    statuses, the exact point-in-region tests of the cells near a boundary), each robot's
+    points near a wall get the exact distance to the walls near that robot, as in `label`.
+    The numpy calls are then per step rather than per robot."""
+    out: list[MapLabels | None] = [None] * len(jobs)
+    groups: dict[tuple, list[int]] = {}
+    for k, job in enumerate(jobs):
+        lab = job[0]
+        groups.setdefault((id(lab.world), lab.radius, lab.margin), []).append(k)
+    for members in groups.values():
+        lab = jobs[members[0]][0]
+        world, index = lab.world, lab.world.index
+        if len(members) == 1:
+            xs, ys = jobs[members[0]][1], jobs[members[0]][2]
+            bounds = [(0, xs.size)]
+        else:
+            xs = np.concatenate([jobs[k][1].reshape(-1) for k in members])
+            ys = np.concatenate([jobs[k][2].reshape(-1) for k in members])
+            ends = np.cumsum([jobs[k][1].size for k in members]).tolist()
+            bounds = list(zip([0, *ends[:-1]], ends, strict=True))
+        cells = index.cells(xs, ys)
+        wall_gap = lab._cell_gap[cells]
+        near = lab._cell_near[cells]
+        if len(members) == 1:
+            any_near = [bool(np.logical_or.reduce(near, axis=None))]
+        else:
+            any_near = np.logical_or.reduceat(near, [a for a, _ in bounds]).tolist()
+        for k, (a, b), needed in zip(members, bounds, any_near, strict=True):
+            if needed:
+                _, jx, jy, _, x0, y0, reach, _ = jobs[k]
+                walls = world.walls_near(x0, y0, reach)
+                if len(members) == 1:
+                    wall_gap[near] = walls.distance(jx[near], jy[near]) - lab.radius
+                else:
+                    part, part_near = wall_gap[a:b], near[a:b]
+                    part[part_near] = walls.distance(xs[a:b][part_near], ys[a:b][part_near]) - lab.radius
+        close = wall_gap <= lab.margin
+        # the regions any member labels, in the map's order
+        wanted = {r.name: r for k in members for r in jobs[k][7]}
+        regions = sorted(wanted.values(), key=lambda r: index.region_row[r.name])
+        if regions:
+            key = tuple(r.name for r in regions)
+            rows = lab._region_rows.get(key)
+            if rows is None:
+                rows = lab._region_rows[key] = np.array([index.region_row[name] for name in key])
+            flat_cells = cells.reshape(-1)
+            status = index.region_status[rows[:, None], flat_cells]  # (regions, points)
+            unsure = status == 2
+            inside_all = status == 1
+            flat_x, flat_y = xs.reshape(-1), ys.reshape(-1)
+            for reg, a, doubt, any_doubt in zip(regions, inside_all, unsure, np.logical_or.reduce(unsure, axis=1),
+                                                strict=True):
+                if any_doubt:
+                    a[doubt] = reg.contains(flat_x[doubt], flat_y[doubt])
+            row_of = {r.name: j for j, r in enumerate(regions)}
+        for k, (a, b) in zip(members, bounds, strict=True):
+            _, jx, jy, orientation, _, _, _, own = jobs[k]
+            shape = jx.shape
+            inside = {r.name: inside_all[row_of[r.name], a:b].reshape(shape) for r in own}
+            out[k] = MapLabels(jx, jy, orientation, inside, close.reshape(-1)[a:b].reshape(shape),
+                               wall_gap.reshape(-1)[a:b].reshape(shape))
+    return out
 
 
 def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None, margin: float = 0.0) -> dict:
