@@ -27,7 +27,7 @@ from rvspec.nav.model.world import DistanceField, World
 from rvspec.nav.monitors import RouteMonitor, load_spec_module
 from rvspec.nav.navigator import Navigator, NavMap, Pose
 from rvspec.nav.trajectory.dwa import TrajectoryPlanner, prepare_plans
-from rvspec.nav.trajectory.labelling import Labeller, OtherRobot
+from rvspec.nav.trajectory.labelling import Labeller, OtherRobot, compass_degrees_of
 
 
 class StepRecord(NamedTuple):
@@ -246,7 +246,7 @@ class Simulation:
             if not nav.mission.finished:
                 robot.longest_without_progress = max(robot.longest_without_progress,
                                                      self.time - nav.last_reached_time)
-            heading = float(compass_degrees(robot.heading))
+            heading = compass_degrees_of(robot.heading) if Labeller.fast else float(compass_degrees(robot.heading))
             omega = math.degrees(robot.omega)
             self.rows.append((round(self.time, 6), robot.name, robot.x, robot.y, heading, robot.v, omega))
             if self.recorders:

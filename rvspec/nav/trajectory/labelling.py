@@ -282,6 +282,38 @@ class Labeller:
             close, clearance = mapped.close, mapped.wall_gap
         return Labels(mapped.orientation, mapped.inside, close, clearance)
 
+    def _observe_fast(self, x: float, y: float, heading: float, others, clearance: bool) -> dict:
+        """`observe` with the compass heading on Python floats (`compass_degrees_of`) and the
+        exact region test's arrays made only for a cell near a boundary: the same state."""
+        world = self.world
+        self.last_wall_distance = wall = world.walls.distance_to(float(x), float(y))
+        close = wall - self.radius <= self.margin
+        if not close:
+            reach = self.radius + self.margin
+            close = any(math.hypot(x - ox, y - oy) - (reach + orad) <= 0.0 for ox, oy, orad in others)
+        status = world.index.region_status[:, world.index.cell(x, y)].tolist()  # rows in world.regions order
+        inside = set()
+        point = None
+        for (name, reg), known in zip(world.regions.items(), status, strict=True):
+            if known == 1:
+                inside.add(name)
+            elif known == 2:
+                if point is None:
+                    point = (np.array([x]), np.array([y]))
+                if reg.contains(*point)[0]:
+                    inside.add(name)
+        state = {
+            "orientation": compass_degrees_of(heading),
+            "inside": inside,
+            "outside": set(world.region_names) - inside,
+            "dangerously_close": {OBSTACLES} if close else set(),
+        }
+        if clearance:  # as `label` computes it: the smallest gap, less the margin
+            gap = min([wall - self.radius]
+                      + [math.hypot(x - ox, y - oy) - (self.radius + orad) for ox, oy, orad in others])
+            state["clearance"] = float(gap - self.margin)
+        return state
+
     def observe(self, x: float, y: float, heading: float, others, clearance: bool = True) -> dict:
         """The monitor state of one real pose; `others` are (x, y, radius) of other robots;
         with `clearance`, the numeric `clearance` signal too.
@@ -289,6 +321,8 @@ class Labeller:
         Same tests as `label`, written for a single point (this runs once per robot and step).
         """
         world = self.world
+        if self.fast:
+            return self._observe_fast(x, y, heading, others, clearance)
         px = np.array([x])
         py = np.array([y])
         self.last_wall_distance = world.walls.distance_to(float(x), float(y))
@@ -396,6 +430,13 @@ def label_map(jobs: list[tuple]) -> list[MapLabels]:
             out[k] = MapLabels(jx, jy, orientation, inside, close.reshape(-1)[a:b].reshape(shape),
                                wall_gap.reshape(-1)[a:b].reshape(shape))
     return out
+
+
+def compass_degrees_of(heading: float) -> float:
+    """`compass_degrees` of one heading on Python floats: `math.degrees` multiplies by the
+    same 180 / pi as numpy's `degrees`, and a float's `%` is numpy's `mod` (fmod, then the
+    sign of the divisor), so the same number (tested)."""
+    return math.degrees(heading) % 360.0
 
 
 def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None, margin: float = 0.0) -> dict:

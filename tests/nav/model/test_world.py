@@ -344,4 +344,4 @@ def test_field_reading_of_one_point_is_the_array_reading_bit_for_bit(world, goal
             expected = by_lane[k] if lane == lanes[k] else field._interpolate(field.grid, x[k:k + 1], y[k:k + 1],
                                                                               np.array([lane]))[0]
             assert field(px, py, lane) == expected
-    assert field(int(40), int(30)) == field._interpolate(field.grid, np.array([40.0]), np.array([30.0]))[0]
+    assert field(40, 30) == field._interpolate(field.grid, np.array([40.0]), np.array([30.0]))[0]
