@@ -672,26 +672,28 @@ class DistanceField:
         # x and y side by side, so that each step below is one array operation for both
         x = np.asarray(x, dtype=float)
         shape = x.shape
-        xy = np.empty((2, x.size))
-        xy[0] = x.ravel()
-        xy[1] = np.ravel(y)
+        k = x.size
+        xy = np.empty((2, k))
+        xy[0] = x.reshape(-1)
+        xy[1] = np.reshape(y, -1)
         np.subtract(xy, self._origin, out=xy)
         np.divide(xy, self.res, out=xy)
         np.maximum(xy, 0.0, out=xy)
         np.minimum(xy, self._last_cell, out=xy)
         ji = xy.astype(np.intp)
-        t = xy - ji  # (tx, ty)
-        s = 1 - t  # (sx, sy)
+        # st[1] = t = (tx, ty), st[0] = s = 1 - t = (sx, sy); the corners' weights are the
+        # products of a y weight and an x weight, all four in one multiplication:
+        # (sy sx, sy tx, ty sx, ty tx), which are sx sy, tx sy, sx ty, tx ty (the product
+        # commutes exactly)
+        st = np.empty((2, 2, k))
+        np.subtract(xy, ji, out=st[1])
+        np.subtract(1, st[1], out=st[0])
+        w = (st[:, 1, None, :] * st[None, :, 0, :]).reshape(4, k)
         corners = (ji[1] * self.nx + ji[0]) + self._corner_offsets  # (4, K)
-        w = np.empty((4, x.size))
-        np.multiply(s[0], s[1], out=w[0])
-        np.multiply(t[0], s[1], out=w[1])
-        np.multiply(s[0], t[1], out=w[2])
-        np.multiply(t[0], t[1], out=w[3])
         if lane is not None:
             # the field jumps across a lane's edge (crossing it is not allowed): read it only
             # from grid points on the query point's own side
-            same = self._lane_code_flat[corners] == np.ravel(lane)
+            same = self._lane_code_flat[corners] == np.reshape(lane, -1)
             masked = w * same
             total = np.add.reduce(masked, axis=0)
             ok = total > 0
