@@ -362,6 +362,42 @@ class MapLabels:
     wall_gap: np.ndarray
 
 
+# up to this many wall segments, the exact wall distances of several robots' points are
+# one (segments, points) pass, each point's minimum over its own robot's walls; beyond it,
+# each robot's points against its own subset of the walls
+_SHARED_WALLS_LIMIT = 96
+
+
+def _exact_wall_gaps(lab, jobs, members, bounds, needing, xs, ys, near, wall_gap) -> None:
+    """`label`'s exact wall gap of the points `near` a wall of the robots `needing` it (indices
+    into `members`), in one pass: per (segment, robot) `World.walls_near`'s test (the same
+    distance of the robot's start to the segment against its reach), per (segment, point)
+    `SegmentSet.distance`'s squared distance, and per point the least over the segments near
+    its robot (the same values as the robot's own subset gives: the minimum is exact, and a
+    segment left out counts as infinitely far, as an empty subset's distance is)."""
+    walls = lab.world.walls
+    x0 = np.array([jobs[members[j]][4] for j in needing])
+    y0 = np.array([jobs[members[j]][5] for j in needing])
+    reach = np.array([jobs[members[j]][6] for j in needing])
+    rx = x0 - walls.ax[:, None]
+    ry = y0 - walls.ay[:, None]
+    dx, dy = walls.dx[:, None], walls.dy[:, None]
+    t = np.minimum(np.maximum((rx * dx + ry * dy) * walls.inv_length2[:, None], 0.0), 1.0)
+    own = np.hypot(rx - t * dx, ry - t * dy) <= reach  # (segments, robots)
+    points = [np.flatnonzero(near[bounds[j][0]:bounds[j][1]]) + bounds[j][0] for j in needing]
+    owner = np.repeat(np.arange(len(needing)), [p.size for p in points])
+    points = np.concatenate(points)
+    px = xs[points][None, :]
+    py = ys[points][None, :]
+    rx = px - walls.ax[:, None]
+    ry = py - walls.ay[:, None]
+    t = np.minimum(np.maximum((rx * dx + ry * dy) * walls.inv_length2[:, None], 0.0), 1.0)
+    ex = rx - t * dx
+    ey = ry - t * dy
+    d2 = np.where(own[:, owner], ex * ex + ey * ey, np.inf)
+    wall_gap[points] = np.sqrt(np.minimum.reduce(d2, axis=0)) - lab.radius
+
+
 def label_map(jobs: list[tuple]) -> list[MapLabels]:
     """`MapLabels` of several robots' rollouts at once; each job is (labeller, x, y,
     orientation, x0, y0, reach, regions): rollouts x, y (N, T) starting near (x0, y0), the
@@ -395,6 +431,10 @@ def label_map(jobs: list[tuple]) -> list[MapLabels]:
             any_near = [bool(np.logical_or.reduce(near, axis=None))]
         else:
             any_near = np.logical_or.reduceat(near, [a for a, _ in bounds]).tolist()
+        needing = [j for j, needed in enumerate(any_near) if needed]
+        if len(needing) > 1 and isinstance(world.walls, SegmentSet) and len(world.walls) <= _SHARED_WALLS_LIMIT:
+            _exact_wall_gaps(lab, jobs, members, bounds, needing, xs, ys, near, wall_gap)
+            any_near = [False] * len(members)
         for k, (a, b), needed in zip(members, bounds, any_near, strict=True):
             if needed:
                 _, jx, jy, _, x0, y0, reach, _ = jobs[k]
