@@ -6,9 +6,12 @@ read this tree's scenario files. `trajectories.csv` and `events.jsonl` must be b
 Prints one line per case with both wall and CPU times (set-up and loop, not the writing),
 exits 1 on any difference.
 
-    PYTHONPATH=. python bench/same_decisions.py [--rev 4105c20] [--cases office,office8,...]
+    PYTHONPATH=. python bench/same_decisions.py [--rev 7e5b454] [--cases office,office8,...]
 
-A speed-up of the stack (issue 9) must not change a single decision: this is its check.
+A speed-up of the stack must not change a single decision: this is its check. The cases: the
+office's own run (seed 7, 600 s, the one the speed-ups were tuned on), the office with starts
+drawn round the given ones (seeds 1 and 3), in metres, on its occupancy grid, and the other
+scenarios and bench maps, none of them tuned on.
 """
 
 from __future__ import annotations
@@ -23,25 +26,42 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# name: (scenario file, simulated seconds, length scale)
+JITTER = {"simulation.start_jitter": {"position": 3, "heading": 30}}
+
+# name: (scenario file, simulated seconds (None: the scenario's), length scale, overrides:
+# dotted keys of the scenario's YAML)
 CASES = {
-    "office": ("scenarios/office.yaml", 600.0, 1.0),
-    "office8": ("scenarios/office8.yaml", 120.0, 1.0),
-    "warehouse": ("scenarios/warehouse.yaml", 120.0, 1.0),
-    "corridor_swap": ("scenarios/corridor_swap.yaml", None, 1.0),
-    "delivery": ("scenarios/delivery.yaml", None, 1.0),
-    "office_metres": ("scenarios/office.yaml", 120.0, 0.1),
+    "office": ("scenarios/office.yaml", 600.0, 1.0, {}),
+    "office_seed1": ("scenarios/office.yaml", 300.0, 1.0, {**JITTER, "simulation.seed": 1}),
+    "office_seed3": ("scenarios/office.yaml", 300.0, 1.0, {**JITTER, "simulation.seed": 3}),
+    "office8": ("scenarios/office8.yaml", 120.0, 1.0, {}),
+    "warehouse": ("scenarios/warehouse.yaml", 120.0, 1.0, {}),
+    "corridor_swap": ("scenarios/corridor_swap.yaml", None, 1.0, {}),
+    "delivery": ("scenarios/delivery.yaml", None, 1.0, {}),
+    "office_metres": ("scenarios/office.yaml", 120.0, 0.1, {}),
+    "office_grid": ("scenarios/office_grid.yaml", 120.0, 1.0, {}),
+    "ring": ("scenarios/ring.yaml", 120.0, 1.0, {}),
+    "tjunction": ("scenarios/tjunction.yaml", 120.0, 1.0, {}),
+    "cross": ("bench/maps/cross.yaml", 120.0, 1.0, {}),
+    "rooms": ("bench/maps/rooms.yaml", 120.0, 1.0, {}),
 }
 
-# run in a fresh interpreter: argv = scenario, duration ("" = the scenario's), scale, out dir
+# run in a fresh interpreter: argv = scenario, duration ("" = the scenario's), scale, out dir,
+# overrides (JSON)
 _RUN = """
 import json, sys, time
 from pathlib import Path
 import yaml
 from rvspec.nav.model.scenario import parse_scenario, scale_lengths
 from rvspec.nav.sim.simulate import Simulation
-path, duration, scale, out = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4]
+path, duration, scale, out, overrides = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4], sys.argv[5]
 data = yaml.safe_load(Path(path).read_text())
+for key, value in json.loads(overrides).items():
+    *parents, last = key.split(".")
+    node = data
+    for part in parents:
+        node = node.setdefault(part, {})
+    node[last] = value
 if scale != 1.0:
     data = scale_lengths(data, scale)
 scenario = parse_scenario(data, file=path, base_dir=Path(path).parent)
@@ -58,11 +78,11 @@ COMPARED = ("trajectories.csv", "events.jsonl")
 
 def simulate(code_dir: Path, case: tuple, out: Path) -> dict:
     """Run one case with the `rvspec` package found in `code_dir`; returns wall/simulated s."""
-    path, duration, scale = case
+    path, duration, scale, overrides = case
     env = dict(os.environ, PYTHONPATH=str(code_dir), MPLBACKEND="Agg")
     done = subprocess.run(
         [sys.executable, "-c", _RUN, str(ROOT / path), "" if duration is None else repr(duration),
-         repr(scale), str(out)],
+         repr(scale), str(out), json.dumps(overrides)],
         env=env, cwd=str(code_dir), capture_output=True, text=True,
     )
     if done.returncode != 0:
@@ -83,7 +103,7 @@ def first_difference(a: Path, b: Path) -> str | None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--rev", default="4105c20", help="the git revision to compare with (default: the code before the last speed-up)")
+    ap.add_argument("--rev", default="7e5b454", help="the git revision to compare with (default: the code before the last speed-up)")
     ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {', '.join(CASES)}")
     args = ap.parse_args()
     names = [n for n in args.cases.split(",") if n]
