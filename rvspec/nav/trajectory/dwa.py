@@ -339,7 +339,8 @@ class TrajectoryPlanner:
 
     def _mapped(self, x, y, heading, v, omega, safety) -> tuple:
         """The rollouts at a pose and their `MapLabels`: those `prepare_plans` made for
-        exactly this pose and monitor, or made now."""
+        exactly this pose and monitor, or made now (kept for the rest of this `plan` call,
+        which may label them again against fewer obstacles)."""
         key = (x, y, heading, v, omega, math.copysign(1.0, x), math.copysign(1.0, y),
                math.copysign(1.0, heading), math.copysign(1.0, v), math.copysign(1.0, omega), id(safety))
         prepared = self._prepared
@@ -365,6 +366,12 @@ class TrajectoryPlanner:
 
     def _plan_fast(self, x, y, heading, v, omega, goal: DistanceField, obstacles, safety, stop, lane) -> Decision:
         """`plan`'s decision, the same numbers (see `plan` for what it decides)."""
+        try:
+            return self._decide_fast(x, y, heading, v, omega, goal, obstacles, safety, stop, lane)
+        finally:
+            self._prepared = None  # what was prepared serves one call
+
+    def _decide_fast(self, x, y, heading, v, omega, goal: DistanceField, obstacles, safety, stop, lane) -> Decision:
         ev = self._evaluate_fast(x, y, heading, v, omega, obstacles, safety)
         safe = ev[-1]
         n = safe.size
