@@ -54,9 +54,14 @@ def _window_values(base: float, steps: list[float], lo: float, hi: float) -> np.
 _MEMO_SIZE = 4096
 
 
-def _memo(store: dict, key: tuple, part: tuple) -> tuple:
+# the memo of (speed, turn rate) pairs: a pair's part is about 14 kB with the paper's window,
+# and pairs repeat less often (at rest, at full speed straight on), so it is kept small
+_PAIR_MEMO_SIZE = 256
+
+
+def _memo(store: dict, key: tuple, part: tuple, size: int = _MEMO_SIZE) -> tuple:
     """Keep `part` (arrays made read-only: they are shared by every later call) under `key`."""
-    if len(store) >= _MEMO_SIZE:
+    if len(store) >= size:
         store.clear()
     for a in part:
         a.flags.writeable = False
@@ -283,7 +288,8 @@ class TrajectoryPlanner:
             held_chord = speeds_t[:, None, :] * sinc[:n_w]
             profile_chord = profiles_dt[rows.profile_speed] * sinc[n_w:][rows.profile_turn]
             speed_term = self.w_speed * (vs[: 2 * n_v * n_w] / self.v_max)
-            part = _memo(self._pairs_memo, key, (vs, w0[rows.first_turn], held_chord, profile_chord, speed_term))
+            part = _memo(self._pairs_memo, key, (vs, w0[rows.first_turn], held_chord, profile_chord, speed_term),
+                         _PAIR_MEMO_SIZE)
         return part
 
     def _rollouts_fast(self, x, y, heading, v, omega):

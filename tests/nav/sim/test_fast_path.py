@@ -122,3 +122,54 @@ def test_label_map_of_several_robots_is_label_of_each(office_parts):
             assert list(got.inside) == list(ref.inside)
             for name, a in ref.inside.items():
                 assert np.array_equal(got.inside[name], a), name
+
+
+def test_fast_rollouts_are_the_rollouts(office_parts):
+    scenario, world, _ = office_parts
+    rng = np.random.default_rng(12)
+    planner = TrajectoryPlanner(world, scenario.robots[0], scenario.planner, scenario.simulation.time_step)
+    v_max, w_max = planner.v_max, planner.w_max
+    for _ in range(60):
+        pose = (float(rng.uniform(1, 101)), float(rng.uniform(1, 56)), float(rng.uniform(-9, 9)),
+                float(rng.choice([0.0, -0.0, v_max, rng.uniform(0, v_max)])),
+                float(rng.choice([0.0, -0.0, w_max, -w_max, rng.uniform(-w_max, w_max)])))
+        vs, ws, xs, ys, hs, orientation = planner.rollouts(*pose)
+        fvs, fws, fxs, fys, headings, rows, forientation, speed_term = planner._rollouts_fast(*pose)
+        for a, b in ((vs, fvs), (ws, fws), (xs, fxs), (ys, fys), (hs, headings[rows.orientation]),
+                     (orientation, forientation)):
+            assert a.shape == b.shape and np.array_equal(a, b)
+        n = (vs.size - 1) // 3
+        assert np.array_equal(speed_term, planner.w_speed * (vs[: 2 * n] / v_max))
+
+
+def test_fast_plan_decides_as_the_reference_plan(office_parts, reference_afterwards):
+    # single plan calls (no prepare_plans) at random poses, with other robots near or not,
+    # stopping or not, in and out of the lanes, against the reference path's decision
+    scenario, world, module = office_parts
+    from rvspec.nav.model.world import DistanceField
+    from rvspec.nav.trajectory.labelling import OtherRobot
+
+    rng = np.random.default_rng(13)
+    robot = scenario.robots[0]
+    dt = scenario.simulation.time_step
+    planner = TrajectoryPlanner(world, robot, scenario.planner, dt)
+    nodes = scenario.graph.nodes
+    fields = [DistanceField(world, nodes[n], 0.5, 0.6) for n in ("N13", "D6A", "B", "N10")]
+    for trial in range(40):
+        x, y = float(rng.uniform(3, 99)), float(rng.uniform(3, 54))
+        if trial % 4 == 0:  # in the left eastway
+            x, y = float(rng.uniform(14, 30)), float(rng.uniform(23.5, 28))
+        pose = (x, y, float(rng.uniform(-7, 7)), float(rng.uniform(0, planner.v_max)), float(rng.uniform(-1, 1)))
+        others = [OtherRobot(f"O{k}", x + float(rng.uniform(-4, 4)), y + float(rng.uniform(-4, 4)),
+                             float(rng.uniform(-3, 3)), float(rng.uniform(0, 8)), 0.0, robot.radius,
+                             robot.max_accel, math.radians(robot.max_turn_accel), robot.max_speed,
+                             None if k % 2 else (2.0, 0.1))
+                  for k in range(int(rng.integers(0, 3)))]
+        obstacles = MovingObstacles.predicted(others, dt, planner.steps)
+        lane = int(world.lane_code(np.array([x]), np.array([y]))[0])
+        decisions = []
+        for reference in (False, True):
+            use_reference_path(reference)
+            safety = SafetyMonitor(module, scenario.trajectory_spec.names)
+            decisions.append(planner.plan(*pose, fields[trial % 4], obstacles, safety, stop=trial % 5 == 0, lane=lane))
+        assert decisions[0] == decisions[1]
