@@ -432,7 +432,8 @@ def label_map(jobs: list[tuple]) -> list[MapLabels]:
         else:
             any_near = np.logical_or.reduceat(near, [a for a, _ in bounds]).tolist()
         needing = [j for j, needed in enumerate(any_near) if needed]
-        if len(needing) > 1 and isinstance(world.walls, SegmentSet) and len(world.walls) <= _SHARED_WALLS_LIMIT:
+        walls = world.walls
+        if len(needing) > 1 and isinstance(walls, SegmentSet) and 0 < len(walls) <= _SHARED_WALLS_LIMIT:
             _exact_wall_gaps(lab, jobs, members, bounds, needing, xs, ys, near, wall_gap)
             any_near = [False] * len(members)
         for k, (a, b), needed in zip(members, bounds, any_near, strict=True):
