@@ -347,8 +347,7 @@ class TrajectoryPlanner:
         """The rollouts at a pose and their `MapLabels`: those `prepare_plans` made for
         exactly this pose and monitor, or made now (kept for the rest of this `plan` call,
         which may label them again against fewer obstacles)."""
-        key = (x, y, heading, v, omega, math.copysign(1.0, x), math.copysign(1.0, y),
-               math.copysign(1.0, heading), math.copysign(1.0, v), math.copysign(1.0, omega), id(safety))
+        key = _pose_key(x, y, heading, v, omega, safety)
         prepared = self._prepared
         if prepared is not None and prepared[0] == key:
             return prepared[1], prepared[2]
@@ -566,6 +565,13 @@ class TrajectoryPlanner:
         return score, here
 
 
+def _pose_key(x, y, heading, v, omega, safety) -> tuple:
+    """What a window's rollouts and labels are made from: the pose (0.0 and -0.0 told apart,
+    as inputs they differ) and the monitor (whose regions the labeller labels)."""
+    return (x, y, heading, v, omega, math.copysign(1.0, x), math.copysign(1.0, y), math.copysign(1.0, heading),
+            math.copysign(1.0, v), math.copysign(1.0, omega), id(safety))
+
+
 def prepare_plans(requests) -> None:
     """Roll out and label (walls and regions, `label_map`) the windows of several robots in
     one pass, ahead of their `plan` calls of one control step; each request is (planner,
@@ -579,9 +585,7 @@ def prepare_plans(requests) -> None:
         if not planner.uses_fast_path(safety):
             continue
         r, job = planner._job(x, y, heading, v, omega, safety)
-        key = (x, y, heading, v, omega, math.copysign(1.0, x), math.copysign(1.0, y),
-               math.copysign(1.0, heading), math.copysign(1.0, v), math.copysign(1.0, omega), id(safety))
-        planners.append((planner, key))
+        planners.append((planner, _pose_key(x, y, heading, v, omega, safety)))
         rolled.append(r)
         jobs.append(job)
     for (planner, key), r, mapped in zip(planners, rolled, label_map(jobs), strict=True):
