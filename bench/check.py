@@ -172,19 +172,42 @@ def baseline(path: Path, fmt: str) -> tuple[float, dict]:
     return time.perf_counter() - t0, first
 
 
-def bag_baseline(path: Path) -> float:
-    """A plain rosbags loop: every message of the bag read and deserialised, nothing
-    monitored (the floor under any checker of the bag written with rosbags)."""
+def bag_baseline(path: Path, topics=None) -> float:
+    """A plain rosbags loop: every message of the bag (of ``topics`` if given) read and
+    deserialised, nothing monitored (the floor under any checker of the bag written with
+    rosbags)."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
     t0 = time.perf_counter()
     count = 0
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
-        for conn, _, raw in reader.messages(connections=reader.connections):
+        connections = [c for c in reader.connections if topics is None or c.topic in topics]
+        for conn, _, raw in reader.messages(connections=connections):
             reader.deserialize(raw, conn.msgtype)
             count += 1
     return time.perf_counter() - t0
+
+
+# bag_baseline as a command of its own: Python, rosbags' import and the loop
+BAG_LOOP = f"""
+import sys
+sys.path.insert(0, {str(ROOT)!r})
+from pathlib import Path
+from bench.check import bag_baseline
+bag_baseline(Path(sys.argv[1]), set(sys.argv[2:]))
+"""
+
+
+def run_timed(args: list[str]) -> float:
+    """Wall seconds of a command (through RUNNER, as run_cli times rvspec)."""
+    with tempfile.NamedTemporaryFile() as out:
+        proc = subprocess.run([sys.executable, "-c", RUNNER, out.name, *args],
+                              capture_output=True, cwd=ROOT)
+    secs, _, status = proc.stdout.split()
+    if int(status) != 0:
+        raise SystemExit(f"{' '.join(args)} failed: {proc.stderr.decode()[-500:]}")
+    return float(secs)
 
 
 def span(xs, fmt="{:.0f}"):
@@ -207,6 +230,10 @@ def main(argv=None):
     ap.add_argument("--compare", metavar="DIR", type=Path,
                     help="another checkout of rvspec: time its check of the trace and of a "
                     "trace that holds in the same rounds, and print this one's ratio to it")
+    ap.add_argument("--no-bag", action="store_true",
+                    help="with --shapes: leave out the office MCAP run")
+    ap.add_argument("--office-mcap", type=Path, metavar="FILE",
+                    help="with --shapes: the office run as MCAP (default: simulated here)")
     ap.add_argument("--shapes", nargs="?", const=",".join(SHAPES), metavar="S1,S2",
                     help=f"time these trace shapes instead (default all: {', '.join(SHAPES)})")
     args = ap.parse_args(argv)
@@ -325,28 +352,38 @@ property HOLD = historically[0:20] (speed < 13) and not inside(westway)
 """
 def shapes_main(args) -> None:
     """``--shapes``: each shape as JSON Lines and CSV, rvspec check against the
-    Python loop of json/csv and reelay, ``--repeat`` rounds; ranges printed."""
+    Python loop of json/csv and reelay, ``--repeat`` rounds; ranges printed. Then the
+    office run as MCAP, checked with ``--scenario`` labelling, against rosbags' loop."""
     shapes = args.shapes.split(",")
     unknown = set(shapes) - set(SHAPES)
     if unknown:
         raise SystemExit(f"unknown shapes {sorted(unknown)}; known: {', '.join(SHAPES)}")
     steps = args.steps if args.steps != 1_000_000 else 300_000
+    compile_package()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         os.environ["RVSPEC_CACHE_DIR"] = str(tmp / "monitor-cache")
         cols = make_columns(steps, args.seed)
         files = {shape: write_shape(shape, cols, tmp) for shape in shapes}
+        (tmp / "small").mkdir()
+        small = {shape: write_shape(shape, make_columns(10, args.seed), tmp / "small")[0]
+                 for shape in shapes}
         results: dict[tuple[str, str], dict[str, list]] = {}
         read: dict[tuple[str, str], str] = {}
         for shape, (paths, spec) in files.items():  # warms the cache and the page cache
             run_cli(["check", str(spec), "--trace", str(paths["csv"])])
             for fmt, path in paths.items():
                 read[shape, fmt] = stats_of(spec, path)
+        office = None if args.no_bag else office_mcap(args.office_mcap, tmp)
+        bag: dict[str, list] = {"check": [], "loop": [], "check_in": [], "loop_in": []}
         for _ in range(args.repeat):
             for shape, (paths, spec) in files.items():
                 for fmt, path in paths.items():
-                    r = results.setdefault((shape, fmt), {"fast": [], "base": []})
+                    r = results.setdefault((shape, fmt), {"fast": [], "base": [], "start": [],
+                                                          "net": []})
                     secs, _, firsts = run_cli(["check", str(spec), "--trace", str(path)])
+                    start, _, _ = run_cli(["check", str(spec), "--trace",
+                                           str(small[shape][fmt])])
                     b_secs, b_first = baseline(path, fmt)
                     for name, step in b_first.items():
                         if firsts[name] != step:
@@ -354,15 +391,94 @@ def shapes_main(args) -> None:
                                              f"is at {firsts[name]}, reelay's at {step}")
                     r["fast"].append(steps / secs)
                     r["base"].append(steps / b_secs)
+                    r["start"].append(start)
+                    r["net"].append(steps / max(secs - start, 1e-3))
+            if office is not None:
+                office_round(office, bag)
         print(f"{steps} steps a shape, {args.repeat} rounds; steps/s end to end (rvspec check "
               "as a command, start-up included, monitor cache warm; the baseline, json/csv + "
-              "reelay, in-process, same round)")
-        print(f"{'shape':10} {'format':6} {'rvspec check':>18} {'baseline':>16} {'ratio':>12}"
-              "  read by")
+              "reelay, in-process, same round); start-up: the same check of a 10-step trace "
+              "of the shape; 'less start-up': steps / (time - start-up)")
+        print(f"{'shape':10} {'format':6} {'rvspec check':>16} {'baseline':>14} {'ratio':>11}"
+              f" {'start-up s':>11} {'less start-up':>14}  read by")
         for (shape, fmt), r in results.items():
             ratios = [f / b for f, b in zip(r["fast"], r["base"], strict=True)]
-            print(f"{shape:10} {fmt:6} {span(r['fast']):>18} {span(r['base']):>16} "
-                  f"{span(ratios, '{:.1f}x'):>12}  {read[shape, fmt]}")
+            net = [f / b for f, b in zip(r["net"], r["base"], strict=True)]
+            print(f"{shape:10} {fmt:6} {span(r['fast']):>16} {span(r['base']):>14} "
+                  f"{span(ratios, '{:.1f}x'):>11} {span(r['start'], '{:.2f}'):>11} "
+                  f"{span(net, '{:.1f}x'):>14}  {read[shape, fmt]}")
+        if office is not None:
+            n = office["steps"]
+            print(f"\noffice run as MCAP ({n} steps, {office['messages']} messages on the "
+                  f"mapped topics), rvspec check --scenario against a rosbags loop reading and "
+                  f"deserialising the mapped topics' messages, steps/s:")
+            for label, a, b in (("as commands (start-up included)", "check", "loop"),
+                                ("in-process (no start-up, scenario loaded)", "check_in",
+                                 "loop_in")):
+                ours = [n / x for x in bag[a]]
+                theirs = [n / x for x in bag[b]]
+                ratio = [x / y for x, y in zip(ours, theirs, strict=True)]
+                print(f"  {label:44} rvspec {span(ours):>12}  rosbags loop {span(theirs):>12}"
+                      f"  ratio {span(ratio, '{:.2f}x')}")
+
+
+def compile_package() -> None:
+    """Byte-compile rvspec, as installing it does: with PYTHONDONTWRITEBYTECODE set
+    (as here) every command would otherwise compile its sources at start-up."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "rvspec")],
+                   check=True, stdout=subprocess.DEVNULL)
+
+
+OFFICE_MAP = "robot: G1\nnamespace: /G1\npose: {topic: odom, field: pose.pose}\n"
+
+
+def office_mcap(path: Path | None, tmp: Path) -> dict:
+    """The office run as MCAP (``path``, or simulated here: ``rvspec simulate
+    scenarios/office.yaml --mcap``, about 20 s), its mapping and its mapped topics."""
+    if path is None:
+        path = tmp / "office.mcap"
+        subprocess.run([sys.executable, "-m", "rvspec.cli", "simulate",
+                        str(ROOT / "scenarios" / "office.yaml"), "--out", str(tmp / "sim"),
+                        "--quiet", "--mcap", str(path)], check=True, cwd=ROOT,
+                       stdout=subprocess.DEVNULL)
+    mapping = tmp / "office-map.yaml"
+    mapping.write_text(OFFICE_MAP)
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from rvspec.check.bags import bag_steps, load_map
+
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        topics = {c.topic for c in reader.connections if c.topic.endswith("/odom")}
+        messages = sum(c.msgcount for c in reader.connections if c.topic in topics)
+    scenario = ROOT / "scenarios" / "office.yaml"
+    n = sum(1 for _ in bag_steps(str(path), load_map(str(mapping)), str(scenario)))
+    return {"path": path, "map": mapping, "scenario": scenario, "topics": topics,
+            "steps": n, "messages": messages}
+
+
+def office_round(office: dict, out: dict) -> None:
+    """One round of the office bag: rvspec check and the rosbags loop, each as a command
+    and in-process."""
+    from rvspec.check.bags import bag_steps, load_map
+    from rvspec.check.cache import load_spec_cached
+    from rvspec.check.run import run_check
+
+    spec = ROOT / "specs" / "safety.rv"
+    args = ["check", str(spec), "--trace", str(office["path"]), "--map", str(office["map"]),
+            "--scenario", str(office["scenario"])]
+    secs, _, firsts = run_cli(args)
+    out["check"].append(secs)
+    out["loop"].append(run_timed([sys.executable, "-c", BAG_LOOP, str(office["path"]),
+                                  *sorted(office["topics"])]))
+    module = load_spec_cached(str(spec))
+    t0 = time.perf_counter()
+    report = run_check(module, bag_steps(str(office["path"]), load_map(str(office["map"])),
+                                         str(office["scenario"])), str(office["path"]))
+    out["check_in"].append(time.perf_counter() - t0)
+    assert report.steps == office["steps"] and {
+        p.name: (p.step if not p.holds else -1) for p in report.properties} == firsts, firsts
+    out["loop_in"].append(bag_baseline(office["path"], office["topics"]))
 
 
 def stats_of(spec: Path, path: Path) -> str:

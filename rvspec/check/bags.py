@@ -42,6 +42,7 @@ is read as the values it spells (docs/security.md).
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -218,6 +219,60 @@ def _pose(msg):
     return x, y, heading
 
 
+# Odometry's layout in little-endian CDR (ROS 2), read without building the message
+ODOMETRY = "nav_msgs/msg/Odometry"
+_U32 = struct.Struct("<I")
+_POSE7 = struct.Struct("<7d")
+# after the two strings (8-aligned): pose 7 doubles and a 36-double covariance, twist 6
+# doubles and a 36-double covariance
+_ODOMETRY_TAIL = 8 * (7 + 36 + 6 + 36)
+
+
+def odometry_pose(raw) -> tuple[float, float, float] | None:
+    """``_pose`` of the ``pose.pose`` of a standard nav_msgs/Odometry message in
+    little-endian CDR, read from its bytes; None whenever rosbags' deserialiser might
+    refuse the message or read it differently (big-endian, a string length out of range
+    or without its terminator, a string not UTF-8, bytes missing or more than CDR's 3 of
+    padding after it, a coordinate not finite): the caller then deserialises it with
+    rosbags, which says what is wrong.
+
+    Sound because it makes exactly the reads and checks of rosbags' generated
+    deserialiser for that type (rosbags/serde/cdr.py): the header's stamp (two 4-byte
+    ints), frame_id and child_frame_id (a uint32 length counting the NUL, which must be
+    there, UTF-8 text), 8-byte alignment (from the end of the 4-byte encapsulation
+    header), then the doubles in order, and at the end at most 3 bytes left over. The
+    caller uses it only for connections whose type definition is the standard one
+    (the same definition digest), so the offsets are those of the type rosbags reads."""
+    n = len(raw) - 4  # the data after the encapsulation header
+    if n < 16 or raw[0] != 0 or raw[1] != 1:
+        return None
+    p = 8  # header.stamp: sec, nanosec
+    for _ in range(2):  # header.frame_id, child_frame_id
+        p = (p + 3) & -4
+        if p + 4 > n:
+            return None
+        size = _U32.unpack_from(raw, 4 + p)[0]
+        end = p + 4 + size
+        if size < 1 or end > n or raw[4 + end - 1] != 0:
+            return None
+        text = bytes(raw[4 + p + 4:4 + end - 1])
+        if not text.isascii():
+            try:
+                bytes(text).decode()
+            except UnicodeDecodeError:
+                return None
+        p = end
+    p = (p + 7) & -8
+    if p + _ODOMETRY_TAIL > n or p + _ODOMETRY_TAIL + 3 < n:
+        return None
+    x, y, _, qx, qy, qz, qw = _POSE7.unpack_from(raw, 4 + p)
+    heading = math.pi / 2 - math.atan2(2.0 * (qw * qz + qx * qy),
+                                       1.0 - 2.0 * (qy * qy + qz * qz))
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(heading)):
+        return None
+    return x, y, heading
+
+
 # ---------------------------------------------------------------- reading
 
 
@@ -340,6 +395,27 @@ def _labelling(bag_map: BagMap, scenario_path: str):
     return labeller, others
 
 
+def _direct_pose_connections(reader, connections, by_topic, bag_map, labeller,
+                             others_topics) -> set:
+    """The ids of the connections whose messages give only a pose (no mapped signal on
+    their topic) at ``pose.pose`` or ``pose`` of a ROS 2 nav_msgs/Odometry of the
+    standard definition (the bag's definition, with its nested types, has the
+    digest of the ROS 2 Humble one): their poses are read by ``odometry_pose``."""
+    if labeller is None or bag_map.pose.field not in (("pose", "pose"), ("pose",)) or \
+            not getattr(reader, "is2", False):
+        return set()
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        standard = get_typestore(Stores.ROS2_HUMBLE).generate_msgdef(ODOMETRY)[1]
+        if reader.typestore.generate_msgdef(ODOMETRY)[1] != standard:
+            return set()
+    except Exception:  # noqa: BLE001 - a bag without the type, or a definition rosbags refuses
+        return set()
+    return {c.id for c in connections if c.msgtype == ODOMETRY and not by_topic.get(c.topic)
+            and (c.topic == bag_map.pose.topic or c.topic in others_topics)}
+
+
 def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path, clearance=False):
     values: dict[str, object] = {}  # signal -> last value
     preds: dict[str, dict] = {}  # predicate -> {value: holds}
@@ -363,12 +439,23 @@ def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path
     def ready():
         return needed <= values.keys() and (labeller is None or pose is not None)
 
+    # connections whose poses are read from the message's bytes (odometry_pose)
+    direct = _direct_pose_connections(reader, connections, by_topic, bag_map, labeller,
+                                      others_topics)
     for conn, t_ns, raw in _guarded(reader.messages(connections=connections), path, counts):
         topic = conn.topic
         index = counts[topic] = counts.get(topic, 0) + 1
         if pending_time is not None and t_ns != pending_time and ready():
             yield None, state_at(pending_time)
         pending_time = t_ns
+        if conn.id in direct:
+            p = odometry_pose(raw)
+            if p is not None:
+                if topic == bag_map.pose.topic:
+                    pose = p
+                else:
+                    other_poses[topic] = p
+                continue
 
         def bad(message, topic=topic, index=index, t_ns=t_ns):
             return TraceError(f"topic {topic}, message {index} (log time {t_ns / 1e9:g} s): "

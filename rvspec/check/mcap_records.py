@@ -37,6 +37,8 @@ _HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK = 0x01, 0x02, 0x03, 0x04, 
 _CHUNK_INDEX, _STATISTICS, _DATA_END = 0x08, 0x0B, 0x0F
 _IN_CHUNKS = (_SCHEMA, _CHANNEL, _MESSAGE)
 _BLOCK = 1 << 20
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQ")
 
 
 class _NotMcap(Exception):
@@ -268,21 +270,28 @@ class _Walk:
         self.chunks[where] = (9 + len(body), start, end, compression, clen, usize)
         pos = 0
         data_at = where + 9 + i + 8  # the file offset of the records, for the messages
+        head, message_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+        channels, counts = self.channels, self.messages
         while pos < usize:
             if usize - pos < 9:
                 raise _Damage(f"{usize - pos} stray bytes at the end of the chunk", data_at + pos)
-            op, length = struct.unpack_from("<BQ", raw, pos)
+            op, length = head(raw, pos)
             if length > usize - pos - 9:
                 raise _Damage(f"a record (opcode 0x{op:02x}) of {length} bytes runs past the "
                               f"end of its chunk", data_at + pos)
-            if op not in _IN_CHUNKS:
+            if op == _MESSAGE:
+                # self.message's checks, inline (without a copy of the message: one chunk
+                # holds thousands)
+                channel, _, log_time = message_head(raw, pos + 9) if length >= 22 else \
+                    (None, None, None)
+                if channel not in channels or not start <= log_time <= end:
+                    self.message(raw[pos + 9:pos + 9 + length], data_at + pos, (start, end))
+                counts[channel] = counts.get(channel, 0) + 1
+            elif op in _IN_CHUNKS:
+                self.definition(op, raw[pos + 9:pos + 9 + length], data_at + pos, False)
+            else:
                 raise _Damage(f"a chunk holds a record of opcode 0x{op:02x} (chunks hold "
                               "schemas, channels and messages)", data_at + pos)
-            inner = raw[pos + 9:pos + 9 + length]
-            if op == _MESSAGE:
-                self.message(inner, data_at + pos, (start, end))
-            else:
-                self.definition(op, inner, data_at + pos, False)
             pos += 9 + length
 
     def message(self, body: bytes, where: int, times: tuple[int, int] | None) -> None:

@@ -178,14 +178,42 @@ def validate_declared(module, state: dict, trace_name: str, line: int | None,
                                      trace_name, line)
 
 
+_UNSEEN = object()
+
+
 def _validated(module, steps, trace_name: str, strict: bool, ignored: set | None):
     route = trace_name == "route"  # its "line" is the node's position
+    allowed = _declared_values(module)
+    # What validate_declared already passed: key -> None where its outcome depends on the
+    # key alone (an undeclared key, which it only ever adds to ``ignored``, a no-op the
+    # second time; a declared signal; the time), or the set of a predicate's values found
+    # in their domains. A step whose every key passes by this is one validate_declared
+    # would pass unchanged, so it is not called for it.
+    passed: dict = {}
     for line, state in steps:
+        for key, value in state.items():
+            seen = passed.get(key, _UNSEEN)
+            if seen is None or (seen is not _UNSEEN and isinstance(value, (set, frozenset))
+                                and value <= seen):
+                continue
+            break
+        else:
+            yield line, state
+            continue
         if route:
             validate_declared(module, state, "--route", None, f"node {line} of the route",
                               strict, ignored)
         else:
             validate_declared(module, state, trace_name, line, None, strict, ignored)
+        for key, value in state.items():
+            types = allowed.get(key)
+            if not types:  # undeclared (None), or a declared signal (())
+                passed[key] = None
+            elif isinstance(value, (set, frozenset)):
+                try:
+                    passed.setdefault(key, set()).update(value)
+                except TypeError:  # unhashable values: validated at every step
+                    pass
         yield line, state
 
 
