@@ -219,30 +219,87 @@ def _pose(msg):
     return x, y, heading
 
 
-# Odometry's layout in little-endian CDR (ROS 2), read without building the message
-ODOMETRY = "nav_msgs/msg/Odometry"
+# Messages read from their CDR bytes without rosbags' deserialiser, into stand-ins that
+# have the fields of the real message that are read here (floats, Booleans) and no other
+ODOMETRY, BOOL = "nav_msgs/msg/Odometry", "std_msgs/msg/Bool"
 _U32 = struct.Struct("<I")
-_POSE7 = struct.Struct("<7d")
+_POSE_TWIST = struct.Struct("<7d288x6d")  # pose, its covariance (skipped), twist
 # after the two strings (8-aligned): pose 7 doubles and a 36-double covariance, twist 6
 # doubles and a 36-double covariance
 _ODOMETRY_TAIL = 8 * (7 + 36 + 6 + 36)
 
 
-def odometry_pose(raw) -> tuple[float, float, float] | None:
-    """``_pose`` of the ``pose.pose`` of a standard nav_msgs/Odometry message in
-    little-endian CDR, read from its bytes; None whenever rosbags' deserialiser might
-    refuse the message or read it differently (big-endian, a string length out of range
-    or without its terminator, a string not UTF-8, bytes missing or more than CDR's 3 of
-    padding after it, a coordinate not finite): the caller then deserialises it with
-    rosbags, which says what is wrong.
+class _Vector:
+    __slots__ = ("x", "y", "z")
+
+    def __init__(self, x, y, z):
+        self.x, self.y, self.z = x, y, z
+
+
+class _Quaternion:
+    __slots__ = ("x", "y", "z", "w")
+
+    def __init__(self, x, y, z, w):
+        self.x, self.y, self.z, self.w = x, y, z, w
+
+
+class _Pose:
+    __slots__ = ("position", "orientation")
+
+    def __init__(self, position, orientation):
+        self.position, self.orientation = position, orientation
+
+
+class _Twist:
+    __slots__ = ("linear", "angular")
+
+    def __init__(self, linear, angular):
+        self.linear, self.angular = linear, angular
+
+
+class _PoseWithCovariance:  # its covariance is not read from bytes: a path to it fails here
+    __slots__ = ("pose",)
+
+    def __init__(self, pose):
+        self.pose = pose
+
+
+class _TwistWithCovariance:
+    __slots__ = ("twist",)
+
+    def __init__(self, twist):
+        self.twist = twist
+
+
+class _Odometry:  # no header, child_frame_id: a path to them fails here
+    __slots__ = ("pose", "twist")
+
+    def __init__(self, pose, twist):
+        self.pose, self.twist = pose, twist
+
+
+class _Bool:
+    __slots__ = ("data",)
+
+    def __init__(self, data):
+        self.data = data
+
+
+def odometry_message(raw) -> _Odometry | None:
+    """A standard nav_msgs/Odometry message in little-endian CDR as a stand-in with its
+    pose and twist (floats), read from its bytes; None whenever rosbags' deserialiser
+    might refuse the message or read it differently (big-endian, a string length out of
+    range or without its terminator, a string not UTF-8, bytes missing, or more than
+    CDR's 3 of padding after it): the caller then deserialises it with rosbags.
 
     Sound because it makes exactly the reads and checks of rosbags' generated
     deserialiser for that type (rosbags/serde/cdr.py): the header's stamp (two 4-byte
     ints), frame_id and child_frame_id (a uint32 length counting the NUL, which must be
     there, UTF-8 text), 8-byte alignment (from the end of the 4-byte encapsulation
-    header), then the doubles in order, and at the end at most 3 bytes left over. The
-    caller uses it only for connections whose type definition is the standard one
-    (the same definition digest), so the offsets are those of the type rosbags reads."""
+    header), then the doubles in order (the covariances' too: their bytes must be
+    there), and at the end at most 3 bytes left over. The caller uses it only for
+    connections whose type definition is the standard one (the same definition
+    digest), so the offsets are those of the type rosbags reads."""
     n = len(raw) - 4  # the data after the encapsulation header
     if n < 16 or raw[0] != 0 or raw[1] != 1:
         return None
@@ -258,19 +315,44 @@ def odometry_pose(raw) -> tuple[float, float, float] | None:
         text = bytes(raw[4 + p + 4:4 + end - 1])
         if not text.isascii():
             try:
-                bytes(text).decode()
+                text.decode()
             except UnicodeDecodeError:
                 return None
         p = end
     p = (p + 7) & -8
     if p + _ODOMETRY_TAIL > n or p + _ODOMETRY_TAIL + 3 < n:
         return None
-    x, y, _, qx, qy, qz, qw = _POSE7.unpack_from(raw, 4 + p)
-    heading = math.pi / 2 - math.atan2(2.0 * (qw * qz + qx * qy),
-                                       1.0 - 2.0 * (qy * qy + qz * qz))
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(heading)):
+    x, y, z, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz = _POSE_TWIST.unpack_from(raw, 4 + p)
+    return _Odometry(
+        _PoseWithCovariance(_Pose(_Vector(x, y, z), _Quaternion(qx, qy, qz, qw))),
+        _TwistWithCovariance(_Twist(_Vector(vx, vy, vz), _Vector(wx, wy, wz))))
+
+
+def bool_message(raw) -> _Bool | None:
+    """A std_msgs/Bool in little-endian CDR, as rosbags reads it (one byte, any byte but
+    0 true; at most 3 bytes after it), or None (the caller deserialises it)."""
+    if not 5 <= len(raw) <= 8 or raw[0] != 0 or raw[1] != 1:
         return None
-    return x, y, heading
+    return _Bool(raw[4] != 0)
+
+
+_STAND_INS = {ODOMETRY: odometry_message, BOOL: bool_message}
+
+
+def _stand_in_values(msg, sources, pose_field):
+    """What the exact path reads from a message, from its stand-in: each source's
+    converted value and the pose (``pose_field`` None: not read); None when any read
+    fails there (the exact path then reads the real message, and says what is wrong)."""
+    try:
+        out = []
+        for s in sources:
+            x = _convert(_field(msg, s.field), s.convert)
+            if s.value is not None and not isinstance(x, bool):
+                return None
+            out.append(x)
+        return out, (None if pose_field is None else _pose(_field(msg, pose_field)))
+    except Exception:  # noqa: BLE001 - whatever it is, the exact path says it
+        return None
 
 
 # ---------------------------------------------------------------- reading
@@ -395,25 +477,24 @@ def _labelling(bag_map: BagMap, scenario_path: str):
     return labeller, others
 
 
-def _direct_pose_connections(reader, connections, by_topic, bag_map, labeller,
-                             others_topics) -> set:
-    """The ids of the connections whose messages give only a pose (no mapped signal on
-    their topic) at ``pose.pose`` or ``pose`` of a ROS 2 nav_msgs/Odometry of the
-    standard definition (the bag's definition, with its nested types, has the
-    digest of the ROS 2 Humble one): their poses are read by ``odometry_pose``."""
-    if labeller is None or bag_map.pose.field not in (("pose", "pose"), ("pose",)) or \
-            not getattr(reader, "is2", False):
-        return set()
+def _stand_in_connections(reader, connections) -> dict:
+    """Connection id -> the reader of its messages' stand-ins (``_STAND_INS``), for the
+    ROS 2 connections of a type there whose definition in the bag (with its nested
+    types) has the digest of the ROS 2 Humble one."""
+    if not getattr(reader, "is2", False):
+        return {}
     from rosbags.typesys import Stores, get_typestore
 
-    try:
-        standard = get_typestore(Stores.ROS2_HUMBLE).generate_msgdef(ODOMETRY)[1]
-        if reader.typestore.generate_msgdef(ODOMETRY)[1] != standard:
-            return set()
-    except Exception:  # noqa: BLE001 - a bag without the type, or a definition rosbags refuses
-        return set()
-    return {c.id for c in connections if c.msgtype == ODOMETRY and not by_topic.get(c.topic)
-            and (c.topic == bag_map.pose.topic or c.topic in others_topics)}
+    standard = get_typestore(Stores.ROS2_HUMBLE)
+    out = {}
+    for name, read in _STAND_INS.items():
+        try:
+            if reader.typestore.generate_msgdef(name)[1] != standard.generate_msgdef(name)[1]:
+                continue
+        except Exception:  # noqa: BLE001, S112 - a bag without the type, or a definition rosbags refuses
+            continue
+        out.update({c.id: read for c in connections if c.msgtype == name})
+    return out
 
 
 def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path, clearance=False):
@@ -439,22 +520,33 @@ def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path
     def ready():
         return needed <= values.keys() and (labeller is None or pose is not None)
 
-    # connections whose poses are read from the message's bytes (odometry_pose)
-    direct = _direct_pose_connections(reader, connections, by_topic, bag_map, labeller,
-                                      others_topics)
+    # connections whose messages are read from their bytes, into stand-ins
+    stand_ins = _stand_in_connections(reader, connections)
     for conn, t_ns, raw in _guarded(reader.messages(connections=connections), path, counts):
         topic = conn.topic
         index = counts[topic] = counts.get(topic, 0) + 1
         if pending_time is not None and t_ns != pending_time and ready():
             yield None, state_at(pending_time)
         pending_time = t_ns
-        if conn.id in direct:
-            p = odometry_pose(raw)
-            if p is not None:
-                if topic == bag_map.pose.topic:
-                    pose = p
-                else:
-                    other_poses[topic] = p
+        read = stand_ins.get(conn.id)
+        if read is not None:
+            msg = read(raw)
+            sources = by_topic.get(topic, ())
+            posed = labeller is not None and (topic == bag_map.pose.topic
+                                             or topic in others_topics)
+            got = None if msg is None else _stand_in_values(
+                msg, sources, bag_map.pose.field if posed else None)
+            if got is not None:
+                for s, x in zip(sources, got[0], strict=True):
+                    if s.value is None:
+                        values[s.name] = x
+                    else:
+                        preds.setdefault(s.name, {})[s.value] = x
+                if posed:
+                    if topic == bag_map.pose.topic:
+                        pose = got[1]
+                    else:
+                        other_poses[topic] = got[1]
                 continue
 
         def bad(message, topic=topic, index=index, t_ns=t_ns):

@@ -405,7 +405,7 @@ class _Checker:
                         "pred_list": pa.string()}[kind]
         try:
             return pcsv.read_csv(
-                io.BytesIO(block),
+                _arrow_input(block),
                 read_options=pcsv.ReadOptions(column_names=self.csv_names),
                 parse_options=pcsv.ParseOptions(quote_char=False),
                 convert_options=pcsv.ConvertOptions(
@@ -491,19 +491,27 @@ class _Checker:
         import pyarrow as pa
         import pyarrow.csv as pcsv
 
-        if b"\\" in block:
+        if b"\\" in block or _MASK.encode() in block or _KEPT.encode() in block:
+            # (the mask's bytes: raw control characters, which no JSON line holds; a
+            # pattern below takes the first for a masked colon)
             return None
         first = block[:block.find(b"\n") + 1] or block
         template = json_template(first.decode("utf-8"))
         if template is None:
             return None
+        reads = [self._reads_key(key) for _, _, key in template.cells]
+        if template.after_quotes and sum(
+                start is not None and not r for (start, _, _), r in
+                zip(template.cells, reads, strict=True)) >= _WHOLE_LINE_SLOTS:
+            read = self._read_whole_lines(block, template, reads, lines)
+            if read is not None:
+                return read
         if block.count(b":") != lines * len(template.cells):  # a colon inside a string
             if not template.after_quotes:
                 return None
             block = _mask_string_colons(block)
             if block is None:
                 return None
-        reads = [self._reads_key(key) for _, _, key in template.cells]
         names = [f"\x00{j}" for j in range(len(template.cells) + 1)]
         # With many values no property reads, one pattern over whole lines checks the
         # template's text and all those values at once; pyarrow then converts only the cells
@@ -515,7 +523,7 @@ class _Checker:
                    if r and template.cells[j][0] is not None] if whole else names
         try:
             table = pcsv.read_csv(
-                io.BytesIO(block),
+                _arrow_input(block),
                 read_options=pcsv.ReadOptions(column_names=names),
                 parse_options=pcsv.ParseOptions(delimiter=":", quote_char=False,
                                                 ignore_empty_lines=False),
@@ -581,6 +589,108 @@ class _Checker:
             keys.append(h)
             columns.append(col)
         return pa.table(columns, names=keys), resolved, time_text, vouched
+
+    def _read_whole_lines(self, block: bytes, template, reads, lines: int):
+        """``_read_template``'s result for a block whose every line is the template's
+        text with, at each colon, a value (``_JSON_FLAT_COLONS`` where no property
+        reads it, any text without a colon where one does), checked by one pattern over
+        whole lines; None when a line is not, or a value read is not what the schema
+        reads there.
+
+        Such a line has exactly the template's colons after a quote (``":``) and they
+        are its colons, in order: the template's text has no colon and each of its
+        colons follows its key's closing quote (``after_quotes``); a value read has no
+        colon; in a value no property reads, a quote is a string's (strings hold no
+        quote: the block has no backslash), and a string's colon never follows its
+        opening quote (the pattern refuses a string that starts with one) nor can its
+        closing quote be followed by a colon (what follows a value is the template's
+        text, or a comma, a bracket or blanks inside a list). So each value read lies
+        between two known colons, less the template's text around it; its cells are cut
+        there without a parse of the rest (the values no property reads are the
+        pattern's, ``_unread_values_ok`` says why those are JSON the exact reader
+        decodes)."""
+        import pyarrow as pa
+
+        a = np.frombuffer(block, np.uint8)
+        ends = np.flatnonzero(a == 10)
+        starts = np.concatenate(([0], ends + 1))[:lines]
+        stops = np.concatenate((ends, [len(a)]))[:lines]  # each line's end, without its \n
+        offsets = np.concatenate((starts, [len(a)])).astype(np.int32)
+        if len(starts) != lines or int(np.diff(offsets).max()) > _MAX_VOUCHED_CELL:
+            return None
+        texts = pa.StringArray.from_buffers(lines, pa.py_buffer(offsets), pa.py_buffer(block))
+        if not _all(_arrow("match_substring_regex", texts, options=_compute().
+                           MatchSubstringOptions(self._whole_pattern(template, reads)))):
+            return None
+        colons = np.flatnonzero(a == 58)
+        colons = colons[a[colons - 1] == 34]  # a line starts with "{": colons[0] > 0
+        k = len(template.cells)
+        if len(colons) != lines * k:
+            return None  # cannot be, once every line matched: a guard
+        colons = colons.reshape(lines, k)
+        s = self.schema
+        keys, columns, resolved, time_text, vouched = [], [], {}, None, set()
+        placeholder = None
+        for j, ((start, end, key), read) in enumerate(zip(template.cells, reads, strict=True)):
+            if not (read and start is not None):
+                if read:  # a key read by a property, holding an object
+                    return None
+                if key is not None:  # checked by the pattern
+                    if placeholder is None:
+                        placeholder = pa.chunked_array([pa.nulls(lines)])
+                    keys.append(key)
+                    columns.append(placeholder)
+                    vouched.add(key)
+                continue
+            first = colons[:, j] + 1 + len(start.encode())
+            last = (colons[:, j + 1] if j + 1 < k else stops) - len(end.encode())
+            data, value_offsets = _gather(a, first, last)
+            h = key
+            pred = traces.split_pred_key(h) if "(" in h else None
+            if h in s.numbers or h == "time":
+                if not floats_are_json(data, value_offsets):
+                    return None
+                binary = pa.Array.from_buffers(pa.binary(), lines, [
+                    None, pa.py_buffer(value_offsets.astype(np.int32)), pa.py_buffer(data)])
+                try:
+                    col = _cast(binary, pa.float64())
+                except pa.ArrowInvalid:
+                    return None
+                if h == "time":
+                    time_text = binary
+            else:
+                cells = pa.chunked_array([pa.StringArray.from_buffers(
+                    lines, pa.py_buffer(value_offsets.astype(np.int32)), pa.py_buffer(data))])
+                col = cells
+                if h in s.booleans or pred is not None:
+                    col = _arrow("equal", cells, "true")
+                    if not _all(_arrow("or", col, _arrow("equal", cells, "false"))):
+                        return None
+                elif h in s.predicates:
+                    values = self._template_list(h, cells, "", "")
+                    if values is None:
+                        return None
+                    resolved[h] = values
+            keys.append(h)
+            columns.append(col)
+        return pa.table(columns, names=keys), resolved, time_text, vouched
+
+    def _whole_pattern(self, template, reads) -> str:
+        """The pattern of ``_read_whole_lines``: the template's text, at each colon a
+        value (``_JSON_FLAT_COLONS`` where no property reads it, text without a colon
+        where one does), and the line's newline if it has one."""
+        cache_key = ("colons", template.head, tuple(template.cells), tuple(reads))
+        pattern = self.whole_patterns.get(cache_key)
+        if pattern is None:
+            parts = [re.escape(template.head)]
+            for (start, end, _), read in zip(template.cells, reads, strict=True):
+                if start is None:
+                    parts.append(":" + re.escape(end))
+                else:
+                    value = "[^:\n]*" if read else _JSON_FLAT_COLONS
+                    parts.append(f":{re.escape(start)}{value}{re.escape(end)}")
+            pattern = self.whole_patterns[cache_key] = "^" + "".join(parts) + "\n?$"
+        return pattern
 
     def _reads_key(self, key) -> bool:
         """Whether the value of a template's cell is read by the check (a
@@ -651,7 +761,7 @@ class _Checker:
         import pyarrow.json as pjson
 
         try:
-            return pjson.read_json(io.BytesIO(block))
+            return pjson.read_json(_arrow_input(block))
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
             raise _Exact("JSON pyarrow's reader refuses") from None
 
@@ -934,6 +1044,12 @@ _JSON_NUMBER = r"-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?"
 _JSON_SCALAR = rf'(?:{_JSON_NUMBER}|"[^"\\:\x00\x02-\x1f]*"|true|false|null)'
 _JSON_FLAT = rf"(?:{_JSON_SCALAR}|\[[ \t]*(?:{_JSON_SCALAR}(?:[ \t]*,[ \t]*{_JSON_SCALAR})*)?[ \t]*\])"
 
+# The same, unmasked: a string may hold colons, but not first (``_read_whole_lines``)
+_JSON_SCALAR_COLONS = (rf'(?:{_JSON_NUMBER}|"(?:[^"\\:\x00-\x1f][^"\\\x00-\x1f]*)?"'
+                       r'|true|false|null)')
+_JSON_FLAT_COLONS = (rf"(?:{_JSON_SCALAR_COLONS}|\[[ \t]*(?:{_JSON_SCALAR_COLONS}"
+                     rf"(?:[ \t]*,[ \t]*{_JSON_SCALAR_COLONS})*)?[ \t]*\])")
+
 _MAX_VOUCHED_CELL = traces.MAX_INT_DIGITS
 # Values no property reads from which on a block's lines are checked whole (_whole_lines_ok)
 _WHOLE_LINE_SLOTS = 4
@@ -1018,6 +1134,26 @@ def _refuse_deep_nesting(block: bytes) -> None:
     # within a line, the depth reached is at most the spread of the running sum
     if len(depth) and int(depth.max()) - min(int(depth.min()), 0) > MAX_FAST_DEPTH:
         raise _Exact(f"values nested deeper than {MAX_FAST_DEPTH} levels")
+
+
+def _gather(a: np.ndarray, first: np.ndarray, last: np.ndarray):
+    """The bytes ``a[first[i]:last[i]]`` for every i, one after the other, and their
+    offsets (None-free: a span with last < first is empty)."""
+    lengths = np.maximum(last - first, 0)
+    offsets = np.zeros(len(first) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=offsets[1:])
+    index = np.repeat(first - offsets[:-1], lengths) + np.arange(offsets[-1])
+    return a[index], offsets
+
+
+def _arrow_input(block: bytes):
+    """The block as an Arrow input stream of its own. A Python file object (BytesIO)
+    would be read through Python calls from Arrow's reader threads, and a check then
+    ended, now and then, in ``terminate called without an active exception`` (exit
+    status 134) as the interpreter shut down."""
+    import pyarrow as pa
+
+    return pa.BufferReader(block)
 
 
 def _count_lines(block: bytes) -> int:

@@ -171,11 +171,18 @@ def validate_declared(module, state: dict, trace_name: str, line: int | None,
         for v in value:
             args = v if isinstance(v, tuple) else (v,)
             for i, (arg, domain) in enumerate(zip(args, types, strict=False)):
-                if domain is not None and arg not in domain:
+                if domain is not None and not _in_domain(arg, domain):
                     raise TraceError(f"{arg!r} is not in the domain of argument {i + 1} of "
                                      f"{key!r}{at}"
                                      f"{did_you_mean(str(arg), [str(d) for d in domain])}",
                                      trace_name, line)
+
+
+def _in_domain(value, domain: frozenset) -> bool:
+    try:
+        return value in domain
+    except TypeError:  # unhashable (a JSON list or object): in no finite domain
+        return False
 
 
 _UNSEEN = object()

@@ -1,7 +1,8 @@
-"""The poses of Odometry messages read from their CDR bytes (``bags.odometry_pose``)
-against rosbags' deserialiser and ``bags._pose`` (the path without it): equal wherever
-it gives a pose, and None wherever rosbags refuses the message or the pose is not
-finite; on whole bags, the steps are those of the exact path."""
+"""Odometry and Bool messages read from their CDR bytes into stand-ins
+(``bags.odometry_message``, ``bags.bool_message``) against rosbags' deserialiser and the
+exact path's reads (``_field``, ``_convert``, ``_pose``): the same values wherever the
+stand-in gives them, and None (the exact path) wherever rosbags refuses the message or
+the exact path refuses a read; on whole bags, the steps and errors of the exact path."""
 
 from __future__ import annotations
 
@@ -38,36 +39,66 @@ def _message(t_ns, x, y, qz, qw, frame, child):
     return msg
 
 
-def _exact(raw):
-    """What the path without odometry_pose gives: the pose, or None where rosbags
-    refuses the message or _pose refuses the pose."""
+def _source(field, convert=None, value=None):
+    return bags.Source("k", "k", value, "/odom", tuple(field.split(".")), convert)
+
+
+# fields and conversions a mapping may name on an Odometry (some of them refused by the
+# exact path: a sub-message as a number, a Boolean of a float, the header, a covariance)
+SOURCES = [_source("pose.pose.orientation", "compass_deg"), _source("twist.twist.linear", "norm"),
+           _source("pose.pose.position.x"), _source("twist.twist.angular.z", "deg"),
+           _source("pose.pose.orientation", "yaw_deg"), _source("pose.pose.position"),
+           _source("twist.twist.linear.x", "bool"), _source("header.stamp.sec"),
+           _source("pose.covariance.0"), _source("pose.pose.position.x", value="a"),
+           _source("pose.pose.position.0"), _source("pose.pose.__class__")]
+POSES = [None, ("pose", "pose"), ("pose",), ("twist", "twist"), ("pose", "pose", "position")]
+
+
+def _exact(raw, sources, pose_field, msgtype=ODOM):
+    """What the path without stand-ins reads: each source's value and the pose, or None
+    where rosbags refuses the message or the exact path refuses a read."""
     try:
-        msg = TS.deserialize_cdr(raw, ODOM)
+        msg = TS.deserialize_cdr(raw, msgtype)
     except Exception:  # noqa: BLE001 - any refusal
         return None
     try:
-        return bags._pose(bags._field(msg, ("pose", "pose")))
-    except ValueError:
+        out = []
+        for s in sources:
+            x = bags._convert(bags._field(msg, s.field), s.convert)
+            if s.value is not None and not isinstance(x, bool):
+                return None
+            out.append(x)
+        return out, (None if pose_field is None else bags._pose(bags._field(msg, pose_field)))
+    except (AttributeError, IndexError, TypeError, ValueError):
         return None
+
+
+def _fast(raw, sources, pose_field, read=bags.odometry_message):
+    msg = read(raw)
+    return None if msg is None else bags._stand_in_values(msg, sources, pose_field)
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(t=st.integers(0, 2**31 - 1), x=floats, y=floats, qz=floats, qw=floats, frame=texts,
-       child=texts)
-def test_a_pose_read_from_bytes_is_rosbags_pose(t, x, y, qz, qw, frame, child):
+       child=texts, sources=st.lists(st.sampled_from(SOURCES), max_size=3),
+       pose_field=st.sampled_from(POSES))
+def test_a_stand_in_reads_what_rosbags_message_gives(t, x, y, qz, qw, frame, child, sources,
+                                                     pose_field):
     raw = TS.serialize_cdr(_message(t * 1000, x, y, qz, qw, frame, child), ODOM)
-    want = _exact(raw)
-    got = bags.odometry_pose(raw)
-    assert got == want or (got is None and want is None)
-    if want is not None:
-        assert got is not None  # no refusal of a message rosbags reads (with a finite pose)
+    want = _exact(raw, sources, pose_field)
+    got = _fast(raw, sources, pose_field)
+    if got is not None:
+        assert repr(got) == repr(want)  # (NaN equal to NaN)
+    headless = not any(s.field[0] == "header" or "covariance" in s.field for s in sources)
+    if want is not None and headless:
+        assert got is not None  # a read rosbags' message gives, the stand-in gives too
 
 
 @settings(max_examples=500, deadline=None)
 @given(data=st.data(), frame=texts, child=texts)
 def test_damaged_bytes_are_read_as_rosbags_reads_them_or_left_to_it(data, frame, child):
     """Cuts, extensions, overwritten bytes (string lengths, terminators, the
-    encapsulation header): odometry_pose gives rosbags' pose or None, never another."""
+    encapsulation header): the stand-in gives rosbags' values or None, never others."""
     raw = bytearray(TS.serialize_cdr(_message(5, 1.5, -2.0, 0.3, 0.95, frame, child), ODOM))
     edit = data.draw(st.sampled_from(["cut", "extend", "poke", "poke-length"]))
     if edit == "cut":
@@ -82,16 +113,28 @@ def test_damaged_bytes_are_read_as_rosbags_reads_them_or_left_to_it(data, frame,
         if at + 4 <= len(raw):
             raw[at:at + 4] = data.draw(st.integers(0, 2**32 - 1)).to_bytes(4, "little")
     raw = bytes(raw)
-    got = bags.odometry_pose(raw)
+    sources = SOURCES[:4]
+    got = _fast(raw, sources, ("pose", "pose"))
     if got is not None:
-        assert got == _exact(raw)
+        assert repr(got) == repr(_exact(raw, sources, ("pose", "pose")))
+
+
+@pytest.mark.parametrize("raw", [b"\x00\x01\x00\x00" + bytes([v]) + pad
+                                 for v in (0, 1, 2, 255) for pad in (b"", b"\0" * 3, b"\0" * 4)]
+                         + [b"\x00\x01\x00\x00", b"\x00\x00\x00\x00\x01",
+                            b"\x01\x01\x00\x00\x01"])
+def test_a_bool_stand_in_is_rosbags_bool(raw):
+    sources = [_source("data", value="a"), _source("data")]
+    got = _fast(raw, sources, None, bags.bool_message)
+    want = _exact(raw, sources, None, "std_msgs/msg/Bool")
+    assert got == want or (got is None and raw[:2] != b"\x00\x01")
 
 
 def test_big_endian_and_nonstandard_definitions_take_the_exact_path(tmp_path):
     msg = _message(5, 1.0, 2.0, 0.0, 1.0, "map", "base")
     raw = bytearray(TS.serialize_cdr(msg, ODOM))
     raw[1] = 0  # big-endian encapsulation: rosbags reads it (as other values)
-    assert bags.odometry_pose(bytes(raw)) is None
+    assert bags.odometry_message(bytes(raw)) is None
 
     # a bag whose nav_msgs/msg/Odometry is another type of that name
     from rosbags.highlevel import AnyReader
@@ -104,27 +147,21 @@ def test_big_endian_and_nonstandard_definitions_take_the_exact_path(tmp_path):
         c = w.add_connection("/G1/odom", ODOM, typestore=own)
         w.write(c, 1, own.serialize_cdr(own.types[ODOM](x=1.0, y=2.0), ODOM))
     with AnyReader([tmp_path / "own"], default_typestore=TS) as reader:
-        args = (reader, reader.connections, {}, _MapStub(), object(), {})
-        assert bags._direct_pose_connections(*args) == set()
-
-
-class _MapStub:
-    class pose:  # noqa: N801 - the shape of BagMap.pose
-        topic, field = "/G1/odom", ("pose", "pose")
+        assert bags._stand_in_connections(reader, reader.connections) == {}
 
 
 def _steps(path, mapping, scenario, direct: bool, monkeypatch, read=None):
     """The bag's steps, with poses read from bytes (``direct``; ``read`` counts the
     poses so read) or all through rosbags' deserialiser."""
-    real = bags.odometry_pose
+    real = bags._stand_in_values
 
-    def counted(raw):
-        p = real(raw)
-        if read is not None and p is not None:
+    def counted(*args):
+        got = real(*args)
+        if read is not None and got is not None:
             read.append(1)
-        return p
+        return got
 
-    monkeypatch.setattr(bags, "odometry_pose", counted if direct else lambda raw: None)
+    monkeypatch.setattr(bags, "_stand_in_values", counted if direct else lambda *a: None)
     try:
         return list(bags.bag_steps(str(path), bags.load_map(str(mapping)), str(scenario)))
     finally:

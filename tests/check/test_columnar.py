@@ -486,6 +486,7 @@ UNREAD_VALUES = st.one_of(
     st.fixed_dictionaries({"x": st.integers(0, 9), "y": st.text(st.sampled_from("a:"),
                                                                max_size=2)}))
 UNREAD_TEXTS = ["01", "NaN", "-Infinity", '"a\tb"', '"a\x01b"', "[1,]", '{"a": 1, "a": 2}',
+                '":a:b"', '[":", "b"]', '"a\x02"', '"a"', '"a":"', "[1, 2]",
                 "[" * 3000 + "]" * 3000, "1" * 4400, "1." + "1" * 4400, '"x:y"', '": y"',
                 '":"', "tru", "1 2", '{"a": {"b": 1}}', "-", "1e5", '"é"', "[]", "{}",
                 '"a", "p": true', '1, "q": 2', '[{"a": 1}]', '"\\u0061"', " 3", "3 ", "-0",
@@ -498,7 +499,7 @@ UNREAD_KEYS = ["seq", "stamp", "pose", "tme", "at2"]  # "tme": one edit from "ti
        st.fixed_dictionaries({k: st.sampled_from(["same", "vary", "mixed"]) for k in
                               UNREAD_KEYS}),
        st.data(), st.sampled_from([None] + UNREAD_TEXTS), st.integers(0, 1000),
-       st.integers(30, 3000), st.booleans(), st.booleans())
+       st.integers(30, 3000), st.booleans(), st.sampled_from(["colons", "masked", "columns"]))
 def test_unread_keys_equal_exact_reader(tmp_path_factory, module, trace, kinds, data, bad, at,
                                         block, declared, whole):
     """Lines with keys no property reads (present in every line, as loggers write them), one
@@ -532,15 +533,55 @@ def test_unread_keys_equal_exact_reader(tmp_path_factory, module, trace, kinds, 
     warned = ([], [])
     exact = outcome(lambda: run_check(mod, read_trace(str(path), Schema.of_module(mod),
                                                       warn=warned[0].append), str(path)))
-    slots = columnar._WHOLE_LINE_SLOTS
-    columnar._WHOLE_LINE_SLOTS = slots if whole else 1000  # else checked column by column
-    try:
-        fast = outcome(lambda: columnar.check_file(mod, str(path), "jsonl", str(path),
-                                                   block_bytes=block, warn=warned[1].append))
-    finally:
-        columnar._WHOLE_LINE_SLOTS = slots
+    fast = outcome(lambda: _check_whole(whole, mod, path, block, warned[1].append))
     assert fast == exact
     assert warned[1] == warned[0]
+
+
+def _check_whole(whole: str, mod, path, block, warn=None):
+    """check_file with the lines of many values no property reads checked whole and cut
+    at their key's colons (``colons``), checked whole and parsed as cells between masked
+    colons (``masked``), or checked column by column (``columns``)."""
+    slots, cut = columnar._WHOLE_LINE_SLOTS, columnar._Checker._read_whole_lines
+    if whole == "columns":
+        columnar._WHOLE_LINE_SLOTS = 1000
+    elif whole == "masked":
+        columnar._Checker._read_whole_lines = lambda *a: None
+    try:
+        return columnar.check_file(mod, str(path), "jsonl", str(path), block_bytes=block,
+                                   warn=warn)
+    finally:
+        columnar._WHOLE_LINE_SLOTS, columnar._Checker._read_whole_lines = slots, cut
+
+
+UNREAD_FILLER = {"seq": 17, "stamp": "2026-12-22T10:00:01.200Z", "frame": "map",
+                 "cov": [0.5, 0.0, -1], "pose": {"x": 1.5, "y": "a:b"}, "err": None,
+                 "z": 0.0}
+
+
+@settings(max_examples=examples(1 / 3))
+@given(traces(SIG, min_size=2, max_size=25), st.sampled_from(TEMPLATE_MUTATIONS),
+       st.integers(0, 1000), st.integers(200, 4000), st.booleans(),
+       st.sampled_from(["colons", "masked"]))
+def test_template_reader_with_unread_keys_equals_exact_reader(
+        tmp_path_factory, module, trace, mutation, at, block, ints, whole):
+    """The template mutations in lines that also carry values no property reads (enough
+    for the lines to be checked whole): the read values cut at the colons are what the
+    exact reader reads, or the block goes to it."""
+    lines = []
+    for s in trace:
+        d = {"time": s["time"], "p": s["p"], "x": s["x"], "at": sorted(s["at"], key=repr)}
+        if ints and d["x"] == int(d["x"]):
+            d["x"] = int(d["x"])
+        lines.append(json.dumps(dict(d, **UNREAD_FILLER)))
+    i = at % len(lines)
+    lines[i] = mutate(lines[i], mutation)
+    path = tmp_path_factory.mktemp("t") / "trace.jsonl"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    note(path.read_text())
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    assert outcome(lambda: _check_whole(whole, module, path, block)) == exact
 
 
 DECLARED = SPEC + """
@@ -577,12 +618,13 @@ def test_unread_keys_take_the_fast_path(tmp_path, module, monkeypatch):
         if not whole:
             monkeypatch.setattr(columnar, "_WHOLE_LINE_SLOTS", 1000)
         wholes = []
-        original = columnar._Checker._whole_lines_ok
+        original = columnar._Checker._read_whole_lines
         def spy(self, *a, wholes=wholes, original=original):
-            wholes.append(original(self, *a))
-            return wholes[-1]
+            got = original(self, *a)
+            wholes.append(got is not None)
+            return got
 
-        monkeypatch.setattr(columnar._Checker, "_whole_lines_ok", spy)
+        monkeypatch.setattr(columnar._Checker, "_read_whole_lines", spy)
         stats = columnar.Stats()
         got = columnar.check_file(module, str(path), "jsonl", "t", block_bytes=2000,
                                   stats=stats)
@@ -651,3 +693,37 @@ def test_stats_say_how_the_trace_was_read(tmp_path):
     assert "to the exact reader for JSON pyarrow's reader refuses: 1 block" in r.stderr
     r = CliRunner().invoke(main, ["check", str(spec), "--trace", str(trace), "--stats", "--exact"])
     assert r.stderr == "read: the exact reader, line by line (50 steps)\n"
+
+
+@pytest.mark.parametrize("value", ['[{"a": 1}]', '[[1, 2]]'])
+def test_an_unhashable_value_of_a_declared_predicate_is_a_located_error(tmp_path, value):
+    """A JSON object or list among a declared predicate's values is in no domain: the
+    exact reader and the fast path report it at its line (not an internal error)."""
+    mod = declared_module()
+    path = tmp_path / "t.jsonl"
+    path.write_text('{"time": 0.0, "p": false, "x": 1, "at": [], "at2": []}\n'
+                    f'{{"time": 0.5, "p": false, "x": 1, "at": [], "at2": {value}}}\n')
+    exact = outcome(lambda: run_check(mod, read_trace(str(path), Schema.of_module(mod)),
+                                      str(path)))
+    assert exact[0] == "error" and ":2: error:" in exact[1] and "not in the domain" in exact[1]
+    assert outcome(lambda: columnar.check_file(mod, str(path), "jsonl", str(path))) == exact
+
+
+@pytest.mark.parametrize("whole", ["colons", "masked", "columns"])
+@pytest.mark.parametrize("text", ['"a\x01b"', '"a\x02b"', '"a:\x01"', '[1, "\x01"]'])
+@pytest.mark.parametrize("colons", [True, False])
+def test_a_raw_mask_byte_in_a_value_no_property_reads_is_an_error(tmp_path, module, whole,
+                                                                   text, colons):
+    """The control bytes the template reader masks colons with, raw in a string no property
+    reads (which json refuses), with and without colons in other strings of the block: the
+    exact reader's error at that line, whichever way the lines are checked."""
+    filler = UNREAD_FILLER if colons else dict(UNREAD_FILLER, stamp="t", pose={"x": 1})
+    lines = [json.dumps(dict({"time": i / 4, "p": True, "x": 0.5, "at": ["a"]}, **filler))
+             for i in range(8)]
+    lines[5] = lines[5].replace('"frame": "map"', f'"frame": {text}')
+    path = tmp_path / "t.jsonl"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    exact = outcome(lambda: run_check(module, read_trace(str(path), Schema.of_module(module)),
+                                      str(path)))
+    assert exact[0] == "error" and ":6:" in exact[1]
+    assert outcome(lambda: _check_whole(whole, module, path, 10_000)) == exact
