@@ -41,7 +41,9 @@ is read as the values it spells (docs/security.md).
 
 from __future__ import annotations
 
+import functools
 import math
+import operator
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -342,17 +344,24 @@ _STAND_INS = {ODOMETRY: odometry_message, BOOL: bool_message}
 def _stand_in_values(msg, sources, pose_field):
     """What the exact path reads from a message, from its stand-in: each source's
     converted value and the pose (``pose_field`` None: not read); None when any read
-    fails there (the exact path then reads the real message, and says what is wrong)."""
+    fails there (the exact path then reads the real message, and says what is wrong).
+    A field is read with ``attrgetter`` (the stand-ins have attributes only: a path
+    with an index fails on them as ``_field`` fails there)."""
     try:
         out = []
         for s in sources:
-            x = _convert(_field(msg, s.field), s.convert)
+            x = _convert(_getter(s.field)(msg), s.convert)
             if s.value is not None and not isinstance(x, bool):
                 return None
             out.append(x)
-        return out, (None if pose_field is None else _pose(_field(msg, pose_field)))
+        return out, (None if pose_field is None else _pose(_getter(pose_field)(msg)))
     except Exception:  # noqa: BLE001 - whatever it is, the exact path says it
         return None
+
+
+@functools.cache
+def _getter(field: tuple[str, ...]):
+    return operator.attrgetter(".".join(field))
 
 
 # ---------------------------------------------------------------- reading
@@ -478,9 +487,9 @@ def _labelling(bag_map: BagMap, scenario_path: str):
 
 
 def _stand_in_connections(reader, connections) -> dict:
-    """Connection id -> the reader of its messages' stand-ins (``_STAND_INS``), for the
-    ROS 2 connections of a type there whose definition in the bag (with its nested
-    types) has the digest of the ROS 2 Humble one."""
+    """Connection id -> (the reader of its messages' stand-ins (``_STAND_INS``), its
+    topic), for the ROS 2 connections of a type there whose definition in the bag (with
+    its nested types) has the digest of the ROS 2 Humble one."""
     if not getattr(reader, "is2", False):
         return {}
     from rosbags.typesys import Stores, get_typestore
@@ -493,7 +502,7 @@ def _stand_in_connections(reader, connections) -> dict:
                 continue
         except Exception:  # noqa: BLE001, S112 - a bag without the type, or a definition rosbags refuses
             continue
-        out.update({c.id: read for c in connections if c.msgtype == name})
+        out.update({c.id: (read, c.topic) for c in connections if c.msgtype == name})
     return out
 
 
@@ -520,29 +529,30 @@ def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path
     def ready():
         return needed <= values.keys() and (labeller is None or pose is not None)
 
-    # connections whose messages are read from their bytes, into stand-ins
-    stand_ins = _stand_in_connections(reader, connections)
+    # connections whose messages are read from their bytes, into stand-ins: the reader,
+    # the sources on the topic, the pose's field if the topic gives a labelled pose
+    stand_ins = {
+        ident: (read, tuple(by_topic.get(topic, ())), bag_map.pose.field if labeller is not None
+                and (topic == bag_map.pose.topic or topic in others_topics) else None)
+        for ident, (read, topic) in _stand_in_connections(reader, connections).items()}
     for conn, t_ns, raw in _guarded(reader.messages(connections=connections), path, counts):
         topic = conn.topic
         index = counts[topic] = counts.get(topic, 0) + 1
         if pending_time is not None and t_ns != pending_time and ready():
             yield None, state_at(pending_time)
         pending_time = t_ns
-        read = stand_ins.get(conn.id)
-        if read is not None:
+        plan = stand_ins.get(conn.id)
+        if plan is not None:
+            read, sources, pose_field = plan
             msg = read(raw)
-            sources = by_topic.get(topic, ())
-            posed = labeller is not None and (topic == bag_map.pose.topic
-                                             or topic in others_topics)
-            got = None if msg is None else _stand_in_values(
-                msg, sources, bag_map.pose.field if posed else None)
+            got = None if msg is None else _stand_in_values(msg, sources, pose_field)
             if got is not None:
                 for s, x in zip(sources, got[0], strict=True):
                     if s.value is None:
                         values[s.name] = x
                     else:
                         preds.setdefault(s.name, {})[s.value] = x
-                if posed:
+                if pose_field is not None:
                     if topic == bag_map.pose.topic:
                         pose = got[1]
                     else:

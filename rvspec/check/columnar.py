@@ -1147,10 +1147,8 @@ def _gather(a: np.ndarray, first: np.ndarray, last: np.ndarray):
 
 
 def _arrow_input(block: bytes):
-    """The block as an Arrow input stream of its own. A Python file object (BytesIO)
-    would be read through Python calls from Arrow's reader threads, and a check then
-    ended, now and then, in ``terminate called without an active exception`` (exit
-    status 134) as the interpreter shut down."""
+    """The block as an Arrow input stream over its own buffer: a Python file object
+    (BytesIO) is read through calls into Python from Arrow's reader threads."""
     import pyarrow as pa
 
     return pa.BufferReader(block)
