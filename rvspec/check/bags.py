@@ -302,19 +302,18 @@ def odometry_message(raw) -> _Odometry | None:
     there), and at the end at most 3 bytes left over. The caller uses it only for
     connections whose type definition is the standard one (the same definition
     digest), so the offsets are those of the type rosbags reads."""
-    n = len(raw) - 4  # the data after the encapsulation header
+    n = len(raw) - 4  # the data after the encapsulation header (offsets below are in it)
     if n < 16 or raw[0] != 0 or raw[1] != 1:
         return None
-    p = 8  # header.stamp: sec, nanosec
-    for _ in range(2):  # header.frame_id, child_frame_id
+    p = 8  # after header.stamp: sec, nanosec
+    for _ in range(2):  # header.frame_id, child_frame_id: 4-aligned, length, text, NUL
         p = (p + 3) & -4
         if p + 4 > n:
             return None
-        size = _U32.unpack_from(raw, 4 + p)[0]
-        end = p + 4 + size
-        if size < 1 or end > n or raw[4 + end - 1] != 0:
+        end = p + 4 + _U32.unpack_from(raw, 4 + p)[0]
+        if end <= p + 4 or end > n or raw[3 + end] != 0:
             return None
-        text = bytes(raw[4 + p + 4:4 + end - 1])
+        text = bytes(raw[8 + p:3 + end])
         if not text.isascii():
             try:
                 text.decode()
