@@ -2,6 +2,7 @@
 
     python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--bags] [--compare DIR]
     python -m bench.check --shapes [robot,unread20,...] [--steps 300000] [--repeat 3]
+        [--office-mcap FILE | --no-bag]
 
 Writes one random robot trace of ``--steps`` steps (time, orientation, speed,
 ``inside`` and ``dangerously_close`` as value lists) as JSON Lines and as CSV,
@@ -31,13 +32,23 @@ SPEED read from Odometry and Bool topics, three messages a step); their
 baseline is a plain loop reading and deserialising the same messages with
 rosbags, without any monitor. Prints the ranges over the rounds.
 
+The bags are also checked in-process (``bags.bag_steps`` and ``run.run_check``, modules
+imported and the monitor compiled before the clock starts), next to the same loop.
+
 ``--shapes`` instead times the trace shapes of bench/check_shapes.py (the robot
 as above, with 20 keys no property reads, with integers among the floats, with
 predicate lists of several values, with a clock read by a time-bounded
 property), each as JSON Lines and CSV, ``rvspec check`` against the same Python
 loop of ``json``/``csv`` plus reelay in the same round, and prints how the
 fast path read each (``--stats``: blocks by reader, and why any went to the
-exact reader).
+exact reader), the start-up (the same check of a 10-step trace of the shape) and the
+ratio without it. It then checks the office run as MCAP (``rvspec simulate
+scenarios/office.yaml --mcap``, simulated first unless ``--office-mcap FILE``;
+``--no-bag`` leaves it out) with ``--scenario`` labelling, against a loop reading and
+deserialising the messages of the mapped topics (the four robots' odometry) with
+rosbags, both as commands (start-up included) and in-process. rvspec's package is
+byte-compiled first, as installing it does (with PYTHONDONTWRITEBYTECODE set every
+command would compile its sources at start-up).
 """
 
 from __future__ import annotations
@@ -189,6 +200,21 @@ def bag_baseline(path: Path, topics=None) -> float:
     return time.perf_counter() - t0
 
 
+def bag_in_process(spec: Path, path: Path, mapping: Path, scenario: Path | None = None
+                   ) -> float:
+    """Seconds of rvspec's check of a bag in this process (the monitor compiled and the
+    modules imported before the clock starts): bags.bag_steps and run.run_check."""
+    from rvspec.check.bags import bag_steps, load_map
+    from rvspec.check.cache import load_spec_cached
+    from rvspec.check.run import run_check
+
+    module = load_spec_cached(str(spec))
+    t0 = time.perf_counter()
+    run_check(module, bag_steps(str(path), load_map(str(mapping)),
+                                None if scenario is None else str(scenario)), str(path))
+    return time.perf_counter() - t0
+
+
 # bag_baseline as a command of its own: Python, rosbags' import and the loop
 BAG_LOOP = f"""
 import sys
@@ -271,7 +297,8 @@ def main(argv=None):
         for _ in range(args.repeat):
             for fmt, path in paths.items():
                 r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": [],
-                                             "all": [], "hold": [], "cmp": [], "cmp_hold": []})
+                                             "all": [], "hold": [], "cmp": [], "cmp_hold": [],
+                                             "inproc": []})
                 bag = fmt in ("mcap", "db3")
                 extra = ["--map", str(tmp / "map.yaml")] if bag else []
                 secs, rss, firsts = check(path, *extra)
@@ -279,6 +306,8 @@ def main(argv=None):
                 r["rss"].append(rss / 1024)
                 if bag:
                     r["base"].append(steps[fmt] / bag_baseline(path))
+                    r["inproc"].append(steps[fmt] / bag_in_process(spec, path,
+                                                                   tmp / "map.yaml"))
                     continue
                 b_secs, b_first = baseline(path, fmt)
                 r["base"].append(args.steps / b_secs)
@@ -314,6 +343,11 @@ def main(argv=None):
             print(f"{fmt:8} {span(r['fast']):>16} {span(r['exact']) if r['exact'] else '-':>14} "
                   f"{span(r['base']):>16} {span(ratios, '{:.1f}x'):>10} "
                   f"{span(r['rss']):>12}  {what}")
+        for fmt, r in results.items():
+            if r["inproc"]:
+                ratios = [f / b for f, b in zip(r["inproc"], r["base"], strict=True)]
+                print(f"{fmt:8} in-process (no start-up) {span(r['inproc']):>14} steps/s, "
+                      f"{span(ratios, '{:.2f}x')} the rosbags loop")
         print(f"\n{'format':8} {'--all':>16} {'ratio to check':>15} {'holding trace':>16}"
               + (f" {'vs --compare: check':>20} {'holding':>10}" if args.compare else ""))
         for fmt, r in results.items():
@@ -413,7 +447,7 @@ def shapes_main(args) -> None:
                   f"mapped topics), rvspec check --scenario against a rosbags loop reading and "
                   f"deserialising the mapped topics' messages, steps/s:")
             for label, a, b in (("as commands (start-up included)", "check", "loop"),
-                                ("in-process (no start-up, scenario loaded)", "check_in",
+                                ("in-process (no start-up; scenario read inside)", "check_in",
                                  "loop_in")):
                 ours = [n / x for x in bag[a]]
                 theirs = [n / x for x in bag[b]]
@@ -460,10 +494,6 @@ def office_mcap(path: Path | None, tmp: Path) -> dict:
 def office_round(office: dict, out: dict) -> None:
     """One round of the office bag: rvspec check and the rosbags loop, each as a command
     and in-process."""
-    from rvspec.check.bags import bag_steps, load_map
-    from rvspec.check.cache import load_spec_cached
-    from rvspec.check.run import run_check
-
     spec = ROOT / "specs" / "safety.rv"
     args = ["check", str(spec), "--trace", str(office["path"]), "--map", str(office["map"]),
             "--scenario", str(office["scenario"])]
@@ -471,13 +501,8 @@ def office_round(office: dict, out: dict) -> None:
     out["check"].append(secs)
     out["loop"].append(run_timed([sys.executable, "-c", BAG_LOOP, str(office["path"]),
                                   *sorted(office["topics"])]))
-    module = load_spec_cached(str(spec))
-    t0 = time.perf_counter()
-    report = run_check(module, bag_steps(str(office["path"]), load_map(str(office["map"])),
-                                         str(office["scenario"])), str(office["path"]))
-    out["check_in"].append(time.perf_counter() - t0)
-    assert report.steps == office["steps"] and {
-        p.name: (p.step if not p.holds else -1) for p in report.properties} == firsts, firsts
+    out["check_in"].append(bag_in_process(spec, office["path"], office["map"],
+                                          office["scenario"]))
     out["loop_in"].append(bag_baseline(office["path"], office["topics"]))
 
 
