@@ -414,7 +414,7 @@ def shapes_main(args) -> None:
             for shape, (paths, spec) in files.items():
                 for fmt, path in paths.items():
                     r = results.setdefault((shape, fmt), {"fast": [], "base": [], "start": [],
-                                                          "net": []})
+                                                          "inproc": []})
                     secs, _, firsts = run_cli(["check", str(spec), "--trace", str(path)])
                     start, _, _ = run_cli(["check", str(spec), "--trace",
                                            str(small[shape][fmt])])
@@ -426,21 +426,24 @@ def shapes_main(args) -> None:
                     r["fast"].append(steps / secs)
                     r["base"].append(steps / b_secs)
                     r["start"].append(start)
-                    r["net"].append(steps / max(secs - start, 1e-3))
+                    i_secs, i_first = check_in_process(spec, path, fmt)
+                    assert i_first == firsts, (shape, fmt, i_first, firsts)
+                    r["inproc"].append(steps / i_secs)
             if office is not None:
                 office_round(office, bag)
         print(f"{steps} steps a shape, {args.repeat} rounds; steps/s end to end (rvspec check "
               "as a command, start-up included, monitor cache warm; the baseline, json/csv + "
-              "reelay, in-process, same round); start-up: the same check of a 10-step trace "
-              "of the shape; 'less start-up': steps / (time - start-up)")
+              "reelay, in-process, same round); start-up: seconds of the same command on a "
+              "10-step trace of the shape; in-process: columnar.check_file in this process "
+              "(modules imported, monitor loaded), and its ratio to the baseline")
         print(f"{'shape':10} {'format':6} {'rvspec check':>16} {'baseline':>14} {'ratio':>11}"
-              f" {'start-up s':>11} {'less start-up':>14}  read by")
+              f" {'start-up s':>11} {'in-process':>18} {'ratio':>12}  read by")
         for (shape, fmt), r in results.items():
             ratios = [f / b for f, b in zip(r["fast"], r["base"], strict=True)]
-            net = [f / b for f, b in zip(r["net"], r["base"], strict=True)]
+            inproc = [f / b for f, b in zip(r["inproc"], r["base"], strict=True)]
             print(f"{shape:10} {fmt:6} {span(r['fast']):>16} {span(r['base']):>14} "
                   f"{span(ratios, '{:.1f}x'):>11} {span(r['start'], '{:.2f}'):>11} "
-                  f"{span(net, '{:.1f}x'):>14}  {read[shape, fmt]}")
+                  f"{span(r['inproc']):>18} {span(inproc, '{:.1f}x'):>12}  {read[shape, fmt]}")
         if office is not None:
             n = office["steps"]
             print(f"\noffice run as MCAP ({n} steps, {office['messages']} messages on the "
@@ -454,6 +457,19 @@ def shapes_main(args) -> None:
                 ratio = [x / y for x, y in zip(ours, theirs, strict=True)]
                 print(f"  {label:44} rvspec {span(ours):>12}  rosbags loop {span(theirs):>12}"
                       f"  ratio {span(ratio, '{:.2f}x')}")
+
+
+def check_in_process(spec: Path, path: Path, fmt: str) -> tuple[float, dict]:
+    """Seconds of the fast path's check of a trace file in this process (modules imported,
+    the monitor loaded from the cache before the clock starts), and its first violations."""
+    from rvspec.check.cache import load_spec_cached
+    from rvspec.check.columnar import check_file
+
+    module = load_spec_cached(str(spec))
+    t0 = time.perf_counter()
+    report = check_file(module, str(path), fmt, str(path))
+    secs = time.perf_counter() - t0
+    return secs, {p.name: (-1 if p.holds else p.step) for p in report.properties}
 
 
 def compile_package() -> None:
