@@ -1147,11 +1147,17 @@ def _gather(a: np.ndarray, first: np.ndarray, last: np.ndarray):
 
 
 def _arrow_input(block: bytes):
-    """The block as an Arrow input stream over its own buffer: a Python file object
-    (BytesIO) is read through calls into Python from Arrow's reader threads."""
+    """The block as an Arrow input stream over a copy in Arrow's own memory. Arrow's
+    reader threads may let go of their slices of the input after the read has returned;
+    a buffer backed by a Python object (``py_buffer``, a file object) must take the GIL
+    to be released, which a thread cannot do while the interpreter shuts down: the
+    process then aborts at exit ("terminate called without an active exception", exit
+    status 134). The copy costs about a millisecond a block."""
     import pyarrow as pa
 
-    return pa.BufferReader(block)
+    own = pa.allocate_buffer(len(block))
+    np.frombuffer(own, np.uint8)[:] = np.frombuffer(block, np.uint8)
+    return pa.BufferReader(own)
 
 
 def _count_lines(block: bytes) -> int:
