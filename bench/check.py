@@ -408,6 +408,7 @@ def shapes_main(args) -> None:
             run_cli(["check", str(spec), "--trace", str(paths["csv"])])
             for fmt, path in paths.items():
                 read[shape, fmt] = stats_of(spec, path)
+                check_in_process(spec, small[shape][fmt], fmt)  # imports pyarrow here
         office = None if args.no_bag else office_mcap(args.office_mcap, tmp)
         bag: dict[str, list] = {"check": [], "loop": [], "check_in": [], "loop_in": []}
         for _ in range(args.repeat):
