@@ -1152,7 +1152,8 @@ def _arrow_input(block: bytes):
     a buffer backed by a Python object (``py_buffer``, a file object) must take the GIL
     to be released, which a thread cannot do while the interpreter shuts down: the
     process then aborts at exit ("terminate called without an active exception", exit
-    status 134). The copy costs about a millisecond a block."""
+    status 134). The copy costs a few milliseconds a 4 MB block (7 ms on the loaded
+    machine here, where pyarrow's parse of it takes about 30)."""
     import pyarrow as pa
 
     own = pa.allocate_buffer(len(block))
