@@ -41,7 +41,10 @@ is read as the values it spells (docs/security.md).
 
 from __future__ import annotations
 
+import functools
 import math
+import operator
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -218,6 +221,148 @@ def _pose(msg):
     return x, y, heading
 
 
+# Messages read from their CDR bytes without rosbags' deserialiser, into stand-ins that
+# have the fields of the real message that are read here (floats, Booleans) and no other
+ODOMETRY, BOOL = "nav_msgs/msg/Odometry", "std_msgs/msg/Bool"
+_U32 = struct.Struct("<I")
+_POSE_TWIST = struct.Struct("<7d288x6d")  # pose, its covariance (skipped), twist
+# after the two strings (8-aligned): pose 7 doubles and a 36-double covariance, twist 6
+# doubles and a 36-double covariance
+_ODOMETRY_TAIL = 8 * (7 + 36 + 6 + 36)
+
+
+class _Vector:
+    __slots__ = ("x", "y", "z")
+
+    def __init__(self, x, y, z):
+        self.x, self.y, self.z = x, y, z
+
+
+class _Quaternion:
+    __slots__ = ("x", "y", "z", "w")
+
+    def __init__(self, x, y, z, w):
+        self.x, self.y, self.z, self.w = x, y, z, w
+
+
+class _Pose:
+    __slots__ = ("position", "orientation")
+
+    def __init__(self, position, orientation):
+        self.position, self.orientation = position, orientation
+
+
+class _Twist:
+    __slots__ = ("linear", "angular")
+
+    def __init__(self, linear, angular):
+        self.linear, self.angular = linear, angular
+
+
+class _PoseWithCovariance:  # its covariance is not read from bytes: a path to it fails here
+    __slots__ = ("pose",)
+
+    def __init__(self, pose):
+        self.pose = pose
+
+
+class _TwistWithCovariance:
+    __slots__ = ("twist",)
+
+    def __init__(self, twist):
+        self.twist = twist
+
+
+class _Odometry:  # no header, child_frame_id: a path to them fails here
+    __slots__ = ("pose", "twist")
+
+    def __init__(self, pose, twist):
+        self.pose, self.twist = pose, twist
+
+
+class _Bool:
+    __slots__ = ("data",)
+
+    def __init__(self, data):
+        self.data = data
+
+
+def odometry_message(raw) -> _Odometry | None:
+    """A standard nav_msgs/Odometry message in little-endian CDR as a stand-in with its
+    pose and twist (floats), read from its bytes; None whenever rosbags' deserialiser
+    might refuse the message or read it differently (big-endian, a string length out of
+    range or without its terminator, a string not UTF-8, bytes missing, or more than
+    CDR's 3 of padding after it): the caller then deserialises it with rosbags.
+
+    Sound because it makes exactly the reads and checks of rosbags' generated
+    deserialiser for that type (rosbags/serde/cdr.py): the header's stamp (two 4-byte
+    ints), frame_id and child_frame_id (a uint32 length counting the NUL, which must be
+    there, UTF-8 text), 8-byte alignment (from the end of the 4-byte encapsulation
+    header), then the doubles in order (the covariances' too: their bytes must be
+    there), and at the end at most 3 bytes left over. The caller uses it only for
+    connections whose type definition is the standard one (the same definition
+    digest), so the offsets are those of the type rosbags reads."""
+    n = len(raw) - 4  # the data after the encapsulation header (offsets below are in it)
+    if n < 16 or raw[0] != 0 or raw[1] != 1:
+        return None
+    p = 8  # after header.stamp: sec, nanosec
+    for _ in range(2):  # header.frame_id, child_frame_id: 4-aligned, length, text, NUL
+        p = (p + 3) & -4
+        if p + 4 > n:
+            return None
+        end = p + 4 + _U32.unpack_from(raw, 4 + p)[0]
+        if end <= p + 4 or end > n or raw[3 + end] != 0:
+            return None
+        text = bytes(raw[8 + p:3 + end])
+        if not text.isascii():
+            try:
+                text.decode()
+            except UnicodeDecodeError:
+                return None
+        p = end
+    p = (p + 7) & -8
+    if p + _ODOMETRY_TAIL > n or p + _ODOMETRY_TAIL + 3 < n:
+        return None
+    x, y, z, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz = _POSE_TWIST.unpack_from(raw, 4 + p)
+    return _Odometry(
+        _PoseWithCovariance(_Pose(_Vector(x, y, z), _Quaternion(qx, qy, qz, qw))),
+        _TwistWithCovariance(_Twist(_Vector(vx, vy, vz), _Vector(wx, wy, wz))))
+
+
+def bool_message(raw) -> _Bool | None:
+    """A std_msgs/Bool in little-endian CDR, as rosbags reads it (one byte, any byte but
+    0 true; at most 3 bytes after it), or None (the caller deserialises it)."""
+    if not 5 <= len(raw) <= 8 or raw[0] != 0 or raw[1] != 1:
+        return None
+    return _Bool(raw[4] != 0)
+
+
+_STAND_INS = {ODOMETRY: odometry_message, BOOL: bool_message}
+
+
+def _stand_in_values(msg, sources, pose_field):
+    """What the exact path reads from a message, from its stand-in: each source's
+    converted value and the pose (``pose_field`` None: not read); None when any read
+    fails there (the exact path then reads the real message, and says what is wrong).
+    A field is read with ``attrgetter`` (the stand-ins have attributes only: a path
+    with an index fails on them as ``_field`` fails there)."""
+    try:
+        out = []
+        for s in sources:
+            x = _convert(_getter(s.field)(msg), s.convert)
+            if s.value is not None and not isinstance(x, bool):
+                return None
+            out.append(x)
+        return out, (None if pose_field is None else _pose(_getter(pose_field)(msg)))
+    except Exception:  # noqa: BLE001 - whatever it is, the exact path says it
+        return None
+
+
+@functools.cache
+def _getter(field: tuple[str, ...]):
+    return operator.attrgetter(".".join(field))
+
+
 # ---------------------------------------------------------------- reading
 
 
@@ -340,6 +485,26 @@ def _labelling(bag_map: BagMap, scenario_path: str):
     return labeller, others
 
 
+def _stand_in_connections(reader, connections) -> dict:
+    """Connection id -> (the reader of its messages' stand-ins (``_STAND_INS``), its
+    topic), for the ROS 2 connections of a type there whose definition in the bag (with
+    its nested types) has the digest of the ROS 2 Humble one."""
+    if not getattr(reader, "is2", False):
+        return {}
+    from rosbags.typesys import Stores, get_typestore
+
+    standard = get_typestore(Stores.ROS2_HUMBLE)
+    out = {}
+    for name, read in _STAND_INS.items():
+        try:
+            if reader.typestore.generate_msgdef(name)[1] != standard.generate_msgdef(name)[1]:
+                continue
+        except Exception:  # noqa: BLE001, S112 - a bag without the type, or a definition rosbags refuses
+            continue
+        out.update({c.id: (read, c.topic) for c in connections if c.msgtype == name})
+    return out
+
+
 def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path, clearance=False):
     values: dict[str, object] = {}  # signal -> last value
     preds: dict[str, dict] = {}  # predicate -> {value: holds}
@@ -363,12 +528,35 @@ def _merge(reader, connections, by_topic, bag_map, labeller, others_topics, path
     def ready():
         return needed <= values.keys() and (labeller is None or pose is not None)
 
+    # connections whose messages are read from their bytes, into stand-ins: the reader,
+    # the sources on the topic, the pose's field if the topic gives a labelled pose
+    stand_ins = {
+        ident: (read, tuple(by_topic.get(topic, ())), bag_map.pose.field if labeller is not None
+                and (topic == bag_map.pose.topic or topic in others_topics) else None)
+        for ident, (read, topic) in _stand_in_connections(reader, connections).items()}
     for conn, t_ns, raw in _guarded(reader.messages(connections=connections), path, counts):
         topic = conn.topic
         index = counts[topic] = counts.get(topic, 0) + 1
         if pending_time is not None and t_ns != pending_time and ready():
             yield None, state_at(pending_time)
         pending_time = t_ns
+        plan = stand_ins.get(conn.id)
+        if plan is not None:
+            read, sources, pose_field = plan
+            msg = read(raw)
+            got = None if msg is None else _stand_in_values(msg, sources, pose_field)
+            if got is not None:
+                for s, x in zip(sources, got[0], strict=True):
+                    if s.value is None:
+                        values[s.name] = x
+                    else:
+                        preds.setdefault(s.name, {})[s.value] = x
+                if pose_field is not None:
+                    if topic == bag_map.pose.topic:
+                        pose = got[1]
+                    else:
+                        other_poses[topic] = got[1]
+                continue
 
         def bad(message, topic=topic, index=index, t_ns=t_ns):
             return TraceError(f"topic {topic}, message {index} (log time {t_ns / 1e9:g} s): "
