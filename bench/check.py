@@ -2,6 +2,7 @@
 
     python -m bench.check [--steps 1000000] [--repeat 3] [--big] [--bags] [--compare DIR]
     python -m bench.check --shapes [robot,unread20,...] [--steps 300000] [--repeat 3]
+        [--office-mcap FILE | --no-bag]
 
 Writes one random robot trace of ``--steps`` steps (time, orientation, speed,
 ``inside`` and ``dangerously_close`` as value lists) as JSON Lines and as CSV,
@@ -31,13 +32,23 @@ SPEED read from Odometry and Bool topics, three messages a step); their
 baseline is a plain loop reading and deserialising the same messages with
 rosbags, without any monitor. Prints the ranges over the rounds.
 
+The bags are also checked in-process (``bags.bag_steps`` and ``run.run_check``, modules
+imported and the monitor compiled before the clock starts), next to the same loop.
+
 ``--shapes`` instead times the trace shapes of bench/check_shapes.py (the robot
 as above, with 20 keys no property reads, with integers among the floats, with
 predicate lists of several values, with a clock read by a time-bounded
 property), each as JSON Lines and CSV, ``rvspec check`` against the same Python
 loop of ``json``/``csv`` plus reelay in the same round, and prints how the
 fast path read each (``--stats``: blocks by reader, and why any went to the
-exact reader).
+exact reader), the start-up (the same check of a 10-step trace of the shape) and the
+ratio without it. It then checks the office run as MCAP (``rvspec simulate
+scenarios/office.yaml --mcap``, simulated first unless ``--office-mcap FILE``;
+``--no-bag`` leaves it out) with ``--scenario`` labelling, against a loop reading and
+deserialising the messages of the mapped topics (the four robots' odometry) with
+rosbags, both as commands (start-up included) and in-process. rvspec's package is
+byte-compiled first, as installing it does (with PYTHONDONTWRITEBYTECODE set every
+command would compile its sources at start-up).
 """
 
 from __future__ import annotations
@@ -172,19 +183,57 @@ def baseline(path: Path, fmt: str) -> tuple[float, dict]:
     return time.perf_counter() - t0, first
 
 
-def bag_baseline(path: Path) -> float:
-    """A plain rosbags loop: every message of the bag read and deserialised, nothing
-    monitored (the floor under any checker of the bag written with rosbags)."""
+def bag_baseline(path: Path, topics=None) -> float:
+    """A plain rosbags loop: every message of the bag (of ``topics`` if given) read and
+    deserialised, nothing monitored (the floor under any checker of the bag written with
+    rosbags)."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
     t0 = time.perf_counter()
     count = 0
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
-        for conn, _, raw in reader.messages(connections=reader.connections):
+        connections = [c for c in reader.connections if topics is None or c.topic in topics]
+        for conn, _, raw in reader.messages(connections=connections):
             reader.deserialize(raw, conn.msgtype)
             count += 1
     return time.perf_counter() - t0
+
+
+def bag_in_process(spec: Path, path: Path, mapping: Path, scenario: Path | None = None
+                   ) -> float:
+    """Seconds of rvspec's check of a bag in this process (the monitor compiled and the
+    modules imported before the clock starts): bags.bag_steps and run.run_check."""
+    from rvspec.check.bags import bag_steps, load_map
+    from rvspec.check.cache import load_spec_cached
+    from rvspec.check.run import run_check
+
+    module = load_spec_cached(str(spec))
+    t0 = time.perf_counter()
+    run_check(module, bag_steps(str(path), load_map(str(mapping)),
+                                None if scenario is None else str(scenario)), str(path))
+    return time.perf_counter() - t0
+
+
+# bag_baseline as a command of its own: Python, rosbags' import and the loop
+BAG_LOOP = f"""
+import sys
+sys.path.insert(0, {str(ROOT)!r})
+from pathlib import Path
+from bench.check import bag_baseline
+bag_baseline(Path(sys.argv[1]), set(sys.argv[2:]))
+"""
+
+
+def run_timed(args: list[str]) -> float:
+    """Wall seconds of a command (through RUNNER, as run_cli times rvspec)."""
+    with tempfile.NamedTemporaryFile() as out:
+        proc = subprocess.run([sys.executable, "-c", RUNNER, out.name, *args],
+                              capture_output=True, cwd=ROOT)
+    secs, _, status = proc.stdout.split()
+    if int(status) != 0:
+        raise SystemExit(f"{' '.join(args)} failed: {proc.stderr.decode()[-500:]}")
+    return float(secs)
 
 
 def span(xs, fmt="{:.0f}"):
@@ -207,6 +256,10 @@ def main(argv=None):
     ap.add_argument("--compare", metavar="DIR", type=Path,
                     help="another checkout of rvspec: time its check of the trace and of a "
                     "trace that holds in the same rounds, and print this one's ratio to it")
+    ap.add_argument("--no-bag", action="store_true",
+                    help="with --shapes: leave out the office MCAP run")
+    ap.add_argument("--office-mcap", type=Path, metavar="FILE",
+                    help="with --shapes: the office run as MCAP (default: simulated here)")
     ap.add_argument("--shapes", nargs="?", const=",".join(SHAPES), metavar="S1,S2",
                     help=f"time these trace shapes instead (default all: {', '.join(SHAPES)})")
     args = ap.parse_args(argv)
@@ -244,7 +297,8 @@ def main(argv=None):
         for _ in range(args.repeat):
             for fmt, path in paths.items():
                 r = results.setdefault(fmt, {"fast": [], "exact": [], "base": [], "rss": [],
-                                             "all": [], "hold": [], "cmp": [], "cmp_hold": []})
+                                             "all": [], "hold": [], "cmp": [], "cmp_hold": [],
+                                             "inproc": []})
                 bag = fmt in ("mcap", "db3")
                 extra = ["--map", str(tmp / "map.yaml")] if bag else []
                 secs, rss, firsts = check(path, *extra)
@@ -252,6 +306,8 @@ def main(argv=None):
                 r["rss"].append(rss / 1024)
                 if bag:
                     r["base"].append(steps[fmt] / bag_baseline(path))
+                    r["inproc"].append(steps[fmt] / bag_in_process(spec, path,
+                                                                   tmp / "map.yaml"))
                     continue
                 b_secs, b_first = baseline(path, fmt)
                 r["base"].append(args.steps / b_secs)
@@ -287,6 +343,11 @@ def main(argv=None):
             print(f"{fmt:8} {span(r['fast']):>16} {span(r['exact']) if r['exact'] else '-':>14} "
                   f"{span(r['base']):>16} {span(ratios, '{:.1f}x'):>10} "
                   f"{span(r['rss']):>12}  {what}")
+        for fmt, r in results.items():
+            if r["inproc"]:
+                ratios = [f / b for f, b in zip(r["inproc"], r["base"], strict=True)]
+                print(f"{fmt:8} in-process (no start-up) {span(r['inproc']):>14} steps/s, "
+                      f"{span(ratios, '{:.2f}x')} the rosbags loop")
         print(f"\n{'format':8} {'--all':>16} {'ratio to check':>15} {'holding trace':>16}"
               + (f" {'vs --compare: check':>20} {'holding':>10}" if args.compare else ""))
         for fmt, r in results.items():
@@ -325,28 +386,39 @@ property HOLD = historically[0:20] (speed < 13) and not inside(westway)
 """
 def shapes_main(args) -> None:
     """``--shapes``: each shape as JSON Lines and CSV, rvspec check against the
-    Python loop of json/csv and reelay, ``--repeat`` rounds; ranges printed."""
+    Python loop of json/csv and reelay, ``--repeat`` rounds; ranges printed. Then the
+    office run as MCAP, checked with ``--scenario`` labelling, against rosbags' loop."""
     shapes = args.shapes.split(",")
     unknown = set(shapes) - set(SHAPES)
     if unknown:
         raise SystemExit(f"unknown shapes {sorted(unknown)}; known: {', '.join(SHAPES)}")
     steps = args.steps if args.steps != 1_000_000 else 300_000
+    compile_package()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         os.environ["RVSPEC_CACHE_DIR"] = str(tmp / "monitor-cache")
         cols = make_columns(steps, args.seed)
         files = {shape: write_shape(shape, cols, tmp) for shape in shapes}
+        (tmp / "small").mkdir()
+        small = {shape: write_shape(shape, make_columns(10, args.seed), tmp / "small")[0]
+                 for shape in shapes}
         results: dict[tuple[str, str], dict[str, list]] = {}
         read: dict[tuple[str, str], str] = {}
         for shape, (paths, spec) in files.items():  # warms the cache and the page cache
             run_cli(["check", str(spec), "--trace", str(paths["csv"])])
             for fmt, path in paths.items():
                 read[shape, fmt] = stats_of(spec, path)
+                check_in_process(spec, small[shape][fmt], fmt)  # imports pyarrow here
+        office = None if args.no_bag else office_mcap(args.office_mcap, tmp)
+        bag: dict[str, list] = {"check": [], "loop": [], "check_in": [], "loop_in": []}
         for _ in range(args.repeat):
             for shape, (paths, spec) in files.items():
                 for fmt, path in paths.items():
-                    r = results.setdefault((shape, fmt), {"fast": [], "base": []})
+                    r = results.setdefault((shape, fmt), {"fast": [], "base": [], "start": [],
+                                                          "inproc": []})
                     secs, _, firsts = run_cli(["check", str(spec), "--trace", str(path)])
+                    start, _, _ = run_cli(["check", str(spec), "--trace",
+                                           str(small[shape][fmt])])
                     b_secs, b_first = baseline(path, fmt)
                     for name, step in b_first.items():
                         if firsts[name] != step:
@@ -354,15 +426,101 @@ def shapes_main(args) -> None:
                                              f"is at {firsts[name]}, reelay's at {step}")
                     r["fast"].append(steps / secs)
                     r["base"].append(steps / b_secs)
+                    r["start"].append(start)
+                    i_secs, i_first = check_in_process(spec, path, fmt)
+                    assert i_first == firsts, (shape, fmt, i_first, firsts)
+                    r["inproc"].append(steps / i_secs)
+            if office is not None:
+                office_round(office, bag)
         print(f"{steps} steps a shape, {args.repeat} rounds; steps/s end to end (rvspec check "
               "as a command, start-up included, monitor cache warm; the baseline, json/csv + "
-              "reelay, in-process, same round)")
-        print(f"{'shape':10} {'format':6} {'rvspec check':>18} {'baseline':>16} {'ratio':>12}"
-              "  read by")
+              "reelay, in-process, same round); start-up: seconds of the same command on a "
+              "10-step trace of the shape; in-process: columnar.check_file in this process "
+              "(modules imported, monitor loaded), and its ratio to the baseline")
+        print(f"{'shape':10} {'format':6} {'rvspec check':>16} {'baseline':>14} {'ratio':>11}"
+              f" {'start-up s':>11} {'in-process':>18} {'ratio':>12}  read by")
         for (shape, fmt), r in results.items():
             ratios = [f / b for f, b in zip(r["fast"], r["base"], strict=True)]
-            print(f"{shape:10} {fmt:6} {span(r['fast']):>18} {span(r['base']):>16} "
-                  f"{span(ratios, '{:.1f}x'):>12}  {read[shape, fmt]}")
+            inproc = [f / b for f, b in zip(r["inproc"], r["base"], strict=True)]
+            print(f"{shape:10} {fmt:6} {span(r['fast']):>16} {span(r['base']):>14} "
+                  f"{span(ratios, '{:.1f}x'):>11} {span(r['start'], '{:.2f}'):>11} "
+                  f"{span(r['inproc']):>18} {span(inproc, '{:.1f}x'):>12}  {read[shape, fmt]}")
+        if office is not None:
+            n = office["steps"]
+            print(f"\noffice run as MCAP ({n} steps, {office['messages']} messages on the "
+                  f"mapped topics), rvspec check --scenario against a rosbags loop reading and "
+                  f"deserialising the mapped topics' messages, steps/s:")
+            for label, a, b in (("as commands (start-up included)", "check", "loop"),
+                                ("in-process (no start-up; scenario read inside)", "check_in",
+                                 "loop_in")):
+                ours = [n / x for x in bag[a]]
+                theirs = [n / x for x in bag[b]]
+                ratio = [x / y for x, y in zip(ours, theirs, strict=True)]
+                print(f"  {label:44} rvspec {span(ours):>12}  rosbags loop {span(theirs):>12}"
+                      f"  ratio {span(ratio, '{:.2f}x')}")
+
+
+def check_in_process(spec: Path, path: Path, fmt: str) -> tuple[float, dict]:
+    """Seconds of the fast path's check of a trace file in this process (modules imported,
+    the monitor loaded from the cache before the clock starts), and its first violations."""
+    from rvspec.check.cache import load_spec_cached
+    from rvspec.check.columnar import check_file
+
+    module = load_spec_cached(str(spec))
+    t0 = time.perf_counter()
+    report = check_file(module, str(path), fmt, str(path))
+    secs = time.perf_counter() - t0
+    return secs, {p.name: (-1 if p.holds else p.step) for p in report.properties}
+
+
+def compile_package() -> None:
+    """Byte-compile rvspec, as installing it does: with PYTHONDONTWRITEBYTECODE set
+    (as here) every command would otherwise compile its sources at start-up."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "rvspec")],
+                   check=True, stdout=subprocess.DEVNULL)
+
+
+OFFICE_MAP = "robot: G1\nnamespace: /G1\npose: {topic: odom, field: pose.pose}\n"
+
+
+def office_mcap(path: Path | None, tmp: Path) -> dict:
+    """The office run as MCAP (``path``, or simulated here: ``rvspec simulate
+    scenarios/office.yaml --mcap``, about 20 s), its mapping and its mapped topics."""
+    if path is None:
+        path = tmp / "office.mcap"
+        subprocess.run([sys.executable, "-m", "rvspec.cli", "simulate",
+                        str(ROOT / "scenarios" / "office.yaml"), "--out", str(tmp / "sim"),
+                        "--quiet", "--mcap", str(path)], check=True, cwd=ROOT,
+                       stdout=subprocess.DEVNULL)
+    mapping = tmp / "office-map.yaml"
+    mapping.write_text(OFFICE_MAP)
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from rvspec.check.bags import bag_steps, load_map
+
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        topics = {c.topic for c in reader.connections if c.topic.endswith("/odom")}
+        messages = sum(c.msgcount for c in reader.connections if c.topic in topics)
+    scenario = ROOT / "scenarios" / "office.yaml"
+    n = sum(1 for _ in bag_steps(str(path), load_map(str(mapping)), str(scenario)))
+    return {"path": path, "map": mapping, "scenario": scenario, "topics": topics,
+            "steps": n, "messages": messages}
+
+
+def office_round(office: dict, out: dict) -> None:
+    """One round of the office bag: rvspec check and the rosbags loop, each as a command
+    and in-process."""
+    spec = ROOT / "specs" / "safety.rv"
+    args = ["check", str(spec), "--trace", str(office["path"]), "--map", str(office["map"]),
+            "--scenario", str(office["scenario"])]
+    secs, _, firsts = run_cli(args)
+    out["check"].append(secs)
+    out["loop"].append(run_timed([sys.executable, "-c", BAG_LOOP, str(office["path"]),
+                                  *sorted(office["topics"])]))
+    out["check_in"].append(bag_in_process(spec, office["path"], office["map"],
+                                          office["scenario"]))
+    out["loop_in"].append(bag_baseline(office["path"], office["topics"]))
 
 
 def stats_of(spec: Path, path: Path) -> str:

@@ -213,15 +213,20 @@ class _Quant:
     steps are theirs until an event mentions it. ``exhaustive`` (for tests)
     turns both shortcuts off: every seen value and the unseen state are
     evaluated every step, and nothing is forgotten.
+
+    ``size``: over a finite domain of that many values (``touch`` names only
+    them), the unseen values' state counts while fewer than ``size`` values
+    have a state of their own; over every value (None) it always counts.
     """
 
     exhaustive = False
 
     __slots__ = ("forall", "body", "touch", "init", "idle", "lazy", "clock", "at", "unseen",
                  "default", "dverdict", "dlive", "states", "nbad", "active", "ctx", "result",
-                 "nested")
+                 "nested", "size")
 
-    def __init__(self, forall, body, touch, init, idle=None, lazy=None, clock=None):
+    def __init__(self, forall, body, touch, init, idle=None, lazy=None, clock=None, size=None):
+        self.size = size
         self.forall = forall
         self.body = body
         self.touch = touch
@@ -244,6 +249,7 @@ class _Quant:
     def copy(self):
         q = _Quant.__new__(_Quant)
         q.forall, q.body, q.touch, q.init = self.forall, self.body, self.touch, self.init
+        q.size = self.size
         q.idle, q.unseen, q.nested = self.idle, self.unseen, self.nested
         q.lazy, q.clock, q.at = self.lazy, self.clock, self.at
         q.default = _copy_bits(self.default) if self.nested else self.default
@@ -456,6 +462,8 @@ class _Quant:
                 active.add(v)
         self.active = active
         self.nbad = nbad
+        if self.size is not None and len(states) >= self.size:
+            ndv = self.forall  # every value of the domain has a state: none is unseen
         self.result = (ndv and nbad == 0) if self.forall else (ndv or nbad > 0)
         # Not whether the result changed: a parent that reads it now does not
         # need to read it again while no binding here would change.
@@ -464,10 +472,13 @@ class _Quant:
     def _conclude(self, changed):
         """The quantifier's verdict from its bindings'; (verdict, whether the
         step changed anything: the verdict included)."""
+        dverdict = self.dverdict
+        if self.size is not None and len(self.states) >= self.size:
+            dverdict = self.forall  # every value of the domain has a state: none is unseen
         if self.forall:
-            result = self.dverdict and self.nbad == 0
+            result = dverdict and self.nbad == 0
         else:
-            result = self.dverdict or self.nbad > 0
+            result = dverdict or self.nbad > 0
         changed = changed or result != self.result
         self.result = result
         return result, changed
@@ -2189,6 +2200,8 @@ class _Explainer:
             if kind in ("forall", "exists") and f[5] is None:
                 d += 1
                 depth[0] = max(depth[0], d)
+            elif kind in ("forall", "exists"):
+                consts.update(f[5])  # a domain's values are the spec's
             free = set()
             if kind == "pred":
                 free = {t[1] for t in f[5] if t[0] == "v"}
@@ -2413,11 +2426,58 @@ def _xp_public(proof):
     return out
 
 
-def _monitor_explain(history, steps, formulas, rules, name):
+def _xp_mission_runs(first, follow, values, upto):
+    """A mission's runs over steps 0..``upto`` of its atoms' ``values`` (one list per
+    position): (the first step at which no run is alive, or None; the positions that
+    could come next at that step, or after ``upto``). A run is alive after step k at
+    position p when p could come next (the first positions at step 0, else those
+    following a position alive after k-1) and p's atom holds at k."""
+    live = set()
+    for k in range(upto + 1):
+        nexts = set(first) if k == 0 else set().union(*(follow[p] for p in live))
+        live = {p for p in nexts if values[p][k]}
+        if not live:
+            return k, nexts
+    return None, set().union(*(follow[p] for p in live))
+
+
+def _xp_mission_proof(name, location, step, line, children):
+    """The root of a proof that mission ``name`` dies at ``step``: ``children`` are the
+    proofs that each atom that could come next is false there."""
+    return {"formula": f"mission {name}", "location": location, "step": step,
+            "value": False, "line": line,
+            "note": "no run goes on: every atom that could come next is false",
+            "children": children}
+
+
+def _monitor_explain_mission(history, steps, mission, rules, name):
+    """Monitor.explain for a mission: the proof of its death from the steps kept
+    (every step since the start: a run's life depends on the whole history)."""
+    atoms, first, follow, location = mission
+    if steps > len(history):
+        return {"unavailable": f"mission {name}'s runs depend on every step since the "
+                f"start, more than the {len(history)} kept"}
+    states = list(history)
+    explainers = [_Explainer(a, states, rules=rules) for a in atoms]
+    values = [ex.values(ex.formula) for ex in explainers]
+    died, nexts = _xp_mission_runs(first, follow, values, steps - 1)
+    if died is None:
+        return {"unavailable": f"mission {name} is alive at step {steps - 1}: only a "
+                "mission's death is explained"}
+    return _xp_public(_xp_mission_proof(
+        name, location, died, None, [explainers[p].prove(died) for p in sorted(nexts)]))
+
+
+def _monitor_explain(history, steps, formulas, rules, name, missions=None):
     """Monitor.explain: the proof of property ``name``'s verdict at the last step, from
-    the last ``len(history)`` steps kept (``steps``: all the monitor has seen)."""
+    the last ``len(history)`` steps kept (``steps``: all the monitor has seen); for a
+    mission, the proof of its death."""
+    if missions and name in missions:
+        if steps == 0:
+            raise ValueError("explain needs a step first")
+        return _monitor_explain_mission(history, steps, missions[name], rules, name)
     if name not in formulas:
-        raise KeyError(f"no property named {name!r}")
+        raise KeyError(f"no property or mission named {name!r}")
     if steps == 0:
         raise ValueError("explain needs a step first")
     f = formulas[name]

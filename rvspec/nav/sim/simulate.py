@@ -23,10 +23,11 @@ import numpy as np
 
 from rvspec.nav.model.dynamics import advance_all, compass_degrees
 from rvspec.nav.model.scenario import RobotSpec, Scenario, load_scenario
-from rvspec.nav.model.world import World
+from rvspec.nav.model.world import DistanceField, World
 from rvspec.nav.monitors import RouteMonitor, load_spec_module
 from rvspec.nav.navigator import Navigator, NavMap, Pose
-from rvspec.nav.trajectory.labelling import OtherRobot
+from rvspec.nav.trajectory.dwa import TrajectoryPlanner, prepare_plans
+from rvspec.nav.trajectory.labelling import Labeller, OtherRobot, compass_degrees_of
 
 
 class StepRecord(NamedTuple):
@@ -98,6 +99,16 @@ class Robot:
             self.name, self.x, self.y, self.heading, self.v, self.omega, s.radius, s.max_accel,
             math.radians(s.max_turn_accel), s.max_speed, decided, self.navigator.yield_until > now,
         )
+
+
+def use_reference_path(reference: bool = True) -> None:
+    """Run the stack's reference code from now on (or, with False, its fast path again): the
+    trajectory layer's rollouts, labels, monitor check and scores and the distance fields'
+    one-point readings as they are tested against (the same decisions; bench/simulate.py
+    times one against the other)."""
+    TrajectoryPlanner.fast = not reference
+    Labeller.fast = not reference
+    DistanceField.point_reads = not reference
 
 
 START_DRAWS = 200  # draws per robot before its start is taken as given
@@ -198,6 +209,9 @@ class Simulation:
         # what each robot is told of the others: built once per robot and step, and again
         # after it decides (only its own decision changes what it looks like to the others)
         told = [o.as_other(None, self.time) for o in self.robots]
+        # every robot's rollouts and their map labels in one pass (they depend on its own pose only)
+        prepare_plans([(r.navigator.trajectory, r.navigator.safety, r.x, r.y, r.heading, r.v, r.omega)
+                       for r in self.robots])
         for k, r in enumerate(self.robots):
             others = [o for j, o in enumerate(told) if j != k]
             r.decision = r.navigator.decide(r.pose, others, self.time)
@@ -232,7 +246,7 @@ class Simulation:
             if not nav.mission.finished:
                 robot.longest_without_progress = max(robot.longest_without_progress,
                                                      self.time - nav.last_reached_time)
-            heading = float(compass_degrees(robot.heading))
+            heading = compass_degrees_of(robot.heading) if Labeller.fast else float(compass_degrees(robot.heading))
             omega = math.degrees(robot.omega)
             self.rows.append((round(self.time, 6), robot.name, robot.x, robot.y, heading, robot.v, omega))
             if self.recorders:

@@ -182,6 +182,16 @@ class Labeller:
         self.batch_region_names = (
             world.region_names if observed is None else tuple(n for n in world.region_names if n in self.observed)
         )
+        # per map-index cell (`MapIndex.cells`, the off-grid entry last): the wall gap
+        # `label` starts from and whether the exact distance is needed there, the same
+        # operations as `label` does per point, done once per cell
+        index = world.index
+        self._cell_gap = index.wall_distance - radius
+        self._cell_near = ~(index.wall_distance - index.slack > radius + margin)
+
+    # False: `label_rollouts` runs the reference code (`label`), the one the fast path is
+    # tested against
+    fast = True
 
     def label(
         self,
@@ -243,9 +253,66 @@ class Labeller:
     def label_rollouts(self, x, y, heading, obstacles: MovingObstacles, reach: float, orientation=None) -> Labels:
         """Label rollouts starting near (x[0, 0], y[0, 0]), using only map parts within reach."""
         x0, y0 = float(x[0, 0]), float(y[0, 0])
-        walls = self.world.walls_near(x0, y0, reach)
         regions = self.world.regions_near(x0, y0, reach, self.rollout_regions)
+        if self.fast:
+            return self._label_rollouts_fast(x, y, heading, x0, y0, reach, regions, obstacles, orientation)
+        walls = self.world.walls_near(x0, y0, reach)
         return self.label(x, y, heading, walls, regions, obstacles, orientation)
+
+    def _label_rollouts_fast(self, x, y, heading, x0, y0, reach, regions, obstacles, orientation) -> Labels:
+        """`label` of rollouts, the same numbers, as `label_map` and `with_obstacles` work
+        it out."""
+        if orientation is None:
+            orientation = compass_degrees(heading)
+        (mapped,) = label_map([(self, x, y, orientation, x0, y0, reach, regions)])
+        return self.with_obstacles(mapped, obstacles)
+
+    def with_obstacles(self, mapped: MapLabels, obstacles: MovingObstacles) -> Labels:
+        """The rollouts' labels: `mapped` (walls and regions) with the other robots added,
+        the same operations as `label`."""
+        if obstacles.radius.size:
+            # obstacles as the outermost axis: (M, N, T), the few obstacles make a poor innermost one
+            dx = mapped.x - obstacles.x[:, None, :]
+            dy = mapped.y - obstacles.y[:, None, :]
+            reach = (self.radius + obstacles.radius)[:, None, None]
+            robot_gap = np.minimum.reduce(np.sqrt(dx * dx + dy * dy) - reach, axis=0)
+            close = mapped.close | (robot_gap <= self.margin)
+            clearance = np.minimum(mapped.wall_gap, robot_gap)
+        else:
+            close, clearance = mapped.close, mapped.wall_gap
+        return Labels(mapped.orientation, mapped.inside, close, clearance)
+
+    def _observe_fast(self, x: float, y: float, heading: float, others, clearance: bool) -> dict:
+        """`observe` with the compass heading on Python floats (`compass_degrees_of`) and the
+        exact region test's arrays made only for a cell near a boundary: the same state."""
+        world = self.world
+        self.last_wall_distance = wall = world.walls.distance_to(float(x), float(y))
+        close = wall - self.radius <= self.margin
+        if not close:
+            reach = self.radius + self.margin
+            close = any(math.hypot(x - ox, y - oy) - (reach + orad) <= 0.0 for ox, oy, orad in others)
+        status = world.index.region_status[:, world.index.cell(x, y)].tolist()  # rows in world.regions order
+        inside = set()
+        point = None
+        for (name, reg), known in zip(world.regions.items(), status, strict=True):
+            if known == 1:
+                inside.add(name)
+            elif known == 2:
+                if point is None:
+                    point = (np.array([x]), np.array([y]))
+                if reg.contains(*point)[0]:
+                    inside.add(name)
+        state = {
+            "orientation": compass_degrees_of(heading),
+            "inside": inside,
+            "outside": set(world.region_names) - inside,
+            "dangerously_close": {OBSTACLES} if close else set(),
+        }
+        if clearance:  # as `label` computes it: the smallest gap, less the margin
+            gap = min([wall - self.radius]
+                      + [math.hypot(x - ox, y - oy) - (self.radius + orad) for ox, oy, orad in others])
+            state["clearance"] = float(gap - self.margin)
+        return state
 
     def observe(self, x: float, y: float, heading: float, others, clearance: bool = True) -> dict:
         """The monitor state of one real pose; `others` are (x, y, radius) of other robots;
@@ -254,6 +321,8 @@ class Labeller:
         Same tests as `label`, written for a single point (this runs once per robot and step).
         """
         world = self.world
+        if self.fast:
+            return self._observe_fast(x, y, heading, others, clearance)
         px = np.array([x])
         py = np.array([y])
         self.last_wall_distance = world.walls.distance_to(float(x), float(y))
@@ -277,6 +346,138 @@ class Labeller:
                       + [math.hypot(x - ox, y - oy) - (self.radius + orad) for ox, oy, orad in others])
             state["clearance"] = float(gap - self.margin)
         return state
+
+
+@dataclass
+class MapLabels:
+    """What `Labeller.label` finds of rollouts from the map alone: the walls and the
+    regions, before other robots are added (`Labeller.with_obstacles`). Read-only: the
+    planner may combine them with two sets of obstacles."""
+
+    x: np.ndarray
+    y: np.ndarray
+    orientation: np.ndarray
+    inside: dict[str, np.ndarray]
+    close: np.ndarray  # dangerously close to a wall
+    wall_gap: np.ndarray
+
+
+# up to this many wall segments, the exact wall distances of several robots' points are
+# one (segments, points) pass, each point's minimum over its own robot's walls; beyond it,
+# each robot's points against its own subset of the walls
+_SHARED_WALLS_LIMIT = 96
+
+
+def _exact_wall_gaps(lab, jobs, members, bounds, needing, xs, ys, near, wall_gap) -> None:
+    """`label`'s exact wall gap of the points `near` a wall of the robots `needing` it (indices
+    into `members`), in one pass: per (segment, robot) `World.walls_near`'s test (the same
+    distance of the robot's start to the segment against its reach), per (segment, point)
+    `SegmentSet.distance`'s squared distance, and per point the least over the segments near
+    its robot (the same values as the robot's own subset gives: the minimum is exact, and a
+    segment left out counts as infinitely far, as an empty subset's distance is)."""
+    walls = lab.world.walls
+    x0 = np.array([jobs[members[j]][4] for j in needing])
+    y0 = np.array([jobs[members[j]][5] for j in needing])
+    reach = np.array([jobs[members[j]][6] for j in needing])
+    rx = x0 - walls.ax[:, None]
+    ry = y0 - walls.ay[:, None]
+    dx, dy = walls.dx[:, None], walls.dy[:, None]
+    t = np.minimum(np.maximum((rx * dx + ry * dy) * walls.inv_length2[:, None], 0.0), 1.0)
+    own = np.hypot(rx - t * dx, ry - t * dy) <= reach  # (segments, robots)
+    points = [np.flatnonzero(near[bounds[j][0]:bounds[j][1]]) + bounds[j][0] for j in needing]
+    owner = np.repeat(np.arange(len(needing)), [p.size for p in points])
+    points = np.concatenate(points)
+    px = xs[points][None, :]
+    py = ys[points][None, :]
+    rx = px - walls.ax[:, None]
+    ry = py - walls.ay[:, None]
+    t = np.minimum(np.maximum((rx * dx + ry * dy) * walls.inv_length2[:, None], 0.0), 1.0)
+    ex = rx - t * dx
+    ey = ry - t * dy
+    d2 = np.where(own[:, owner], ex * ex + ey * ey, np.inf)
+    wall_gap[points] = np.sqrt(np.minimum.reduce(d2, axis=0)) - lab.radius
+
+
+def label_map(jobs: list[tuple]) -> list[MapLabels]:
+    """`MapLabels` of several robots' rollouts at once; each job is (labeller, x, y,
+    orientation, x0, y0, reach, regions): rollouts x, y (N, T) starting near (x0, y0), the
+    walls within `reach` of it and the `regions` (`World.regions_near`) as `label_rollouts`
+    takes them. The numbers are `Labeller.label`'s, each point's worked out by the same
+    operations: robots with the same labelling tables (world, radius and margin) share one
+    pass over their points (map cells, the tables' wall gap and nearness, the regions'
+    statuses, the exact point-in-region tests of the cells near a boundary), each robot's
+    points near a wall get the exact distance to the walls near that robot, as in `label`.
+    The numpy calls are then per step rather than per robot."""
+    out: list[MapLabels | None] = [None] * len(jobs)
+    groups: dict[tuple, list[int]] = {}
+    for k, job in enumerate(jobs):
+        lab = job[0]
+        groups.setdefault((id(lab.world), lab.radius, lab.margin), []).append(k)
+    for members in groups.values():
+        lab = jobs[members[0]][0]
+        world, index = lab.world, lab.world.index
+        if len(members) == 1:
+            xs, ys = jobs[members[0]][1], jobs[members[0]][2]
+            bounds = [(0, xs.size)]
+        else:
+            xs = np.concatenate([jobs[k][1].reshape(-1) for k in members])
+            ys = np.concatenate([jobs[k][2].reshape(-1) for k in members])
+            ends = np.cumsum([jobs[k][1].size for k in members]).tolist()
+            bounds = list(zip([0, *ends[:-1]], ends, strict=True))
+        cells = index.cells(xs, ys)
+        wall_gap = lab._cell_gap[cells]
+        near = lab._cell_near[cells]
+        if len(members) == 1:
+            any_near = [bool(np.logical_or.reduce(near, axis=None))]
+        else:
+            any_near = np.logical_or.reduceat(near, [a for a, _ in bounds]).tolist()
+        needing = [j for j, needed in enumerate(any_near) if needed]
+        walls = world.walls
+        if len(needing) > 1 and isinstance(walls, SegmentSet) and 0 < len(walls) <= _SHARED_WALLS_LIMIT:
+            _exact_wall_gaps(lab, jobs, members, bounds, needing, xs, ys, near, wall_gap)
+            any_near = [False] * len(members)
+        for k, (a, b), needed in zip(members, bounds, any_near, strict=True):
+            if needed:
+                _, jx, jy, _, x0, y0, reach, _ = jobs[k]
+                walls = world.walls_near(x0, y0, reach)
+                if len(members) == 1:
+                    wall_gap[near] = walls.distance(jx[near], jy[near]) - lab.radius
+                else:
+                    part, part_near = wall_gap[a:b], near[a:b]
+                    part[part_near] = walls.distance(xs[a:b][part_near], ys[a:b][part_near]) - lab.radius
+        close = wall_gap <= lab.margin
+        # the regions any member labels, in the map's order
+        wanted = {r.name: r for k in members for r in jobs[k][7]}
+        regions = sorted(wanted.values(), key=lambda r: index.region_row[r.name])
+        if regions:
+            key = tuple(r.name for r in regions)
+            rows = lab._region_rows.get(key)
+            if rows is None:
+                rows = lab._region_rows[key] = np.array([index.region_row[name] for name in key])
+            flat_cells = cells.reshape(-1)
+            status = index.region_status[rows[:, None], flat_cells]  # (regions, points)
+            unsure = status == 2
+            inside_all = status == 1
+            flat_x, flat_y = xs.reshape(-1), ys.reshape(-1)
+            for reg, a, doubt, any_doubt in zip(regions, inside_all, unsure, np.logical_or.reduce(unsure, axis=1),
+                                                strict=True):
+                if any_doubt:
+                    a[doubt] = reg.contains(flat_x[doubt], flat_y[doubt])
+            row_of = {r.name: j for j, r in enumerate(regions)}
+        for k, (a, b) in zip(members, bounds, strict=True):
+            _, jx, jy, orientation, _, _, _, own = jobs[k]
+            shape = jx.shape
+            inside = {r.name: inside_all[row_of[r.name], a:b].reshape(shape) for r in own}
+            out[k] = MapLabels(jx, jy, orientation, inside, close.reshape(-1)[a:b].reshape(shape),
+                               wall_gap.reshape(-1)[a:b].reshape(shape))
+    return out
+
+
+def compass_degrees_of(heading: float) -> float:
+    """`compass_degrees` of one heading on Python floats: `math.degrees` multiplies by the
+    same 180 / pi as numpy's `degrees`, and a float's `%` is numpy's `mod` (fmod, then the
+    sign of the divisor), so the same number (tested)."""
+    return math.degrees(heading) % 360.0
 
 
 def batch_inputs(labels: Labels, region_names: tuple[str, ...], reads=None, margin: float = 0.0) -> dict:
