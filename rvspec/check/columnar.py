@@ -679,7 +679,14 @@ class _Checker:
         """The pattern of ``_read_whole_lines``: the template's text, at each colon a
         value (``_JSON_FLAT_COLONS`` where no property reads it, text without a colon
         where one does), and the line's newline if it has one."""
-        cache_key = ("colons", template.head, tuple(template.cells), tuple(reads))
+        return self._line_pattern(template, reads, "[^:\n]*", _JSON_FLAT_COLONS, "\n?$")
+
+    def _line_pattern(self, template, reads, read_value: str, unread_value: str,
+                      tail: str) -> str:
+        """The template's text as a pattern, at each colon ``read_value`` where the
+        check reads the value and ``unread_value`` where no property does; cached."""
+        cache_key = (read_value, unread_value, tail, template.head, tuple(template.cells),
+                     tuple(reads))
         pattern = self.whole_patterns.get(cache_key)
         if pattern is None:
             parts = [re.escape(template.head)]
@@ -687,9 +694,9 @@ class _Checker:
                 if start is None:
                     parts.append(":" + re.escape(end))
                 else:
-                    value = "[^:\n]*" if read else _JSON_FLAT_COLONS
+                    value = read_value if read else unread_value
                     parts.append(f":{re.escape(start)}{value}{re.escape(end)}")
-            pattern = self.whole_patterns[cache_key] = "^" + "".join(parts) + "\n?$"
+            pattern = self.whole_patterns[cache_key] = "^" + "".join(parts) + tail
         return pattern
 
     def _reads_key(self, key) -> bool:
@@ -709,17 +716,7 @@ class _Checker:
         Each such line has exactly the template's colons, so pyarrow cuts it
         where the pattern does, and its values no property reads are JSON the
         exact reader decodes (``_unread_values_ok`` says why)."""
-        cache_key = (template.head, tuple(template.cells), tuple(reads))
-        pattern = self.whole_patterns.get(cache_key)
-        if pattern is None:
-            parts = [re.escape(template.head)]
-            for (start, end, _), read in zip(template.cells, reads, strict=True):
-                if start is None:
-                    parts.append(":" + re.escape(end))
-                else:
-                    value = "[^:]*" if read else _JSON_FLAT
-                    parts.append(f":{re.escape(start)}{value}{re.escape(end)}")
-            pattern = self.whole_patterns[cache_key] = "^" + "".join(parts) + "$"
+        pattern = self._line_pattern(template, reads, "[^:]*", _JSON_FLAT, "$")
         texts = block.split(b"\n")
         if texts[-1] == b"":
             texts.pop()
