@@ -186,6 +186,7 @@ def _in_domain(value, domain: frozenset) -> bool:
 
 
 _UNSEEN = object()
+_MAX_PASSED = 4096
 
 
 def _validated(module, steps, trace_name: str, strict: bool, ignored: set | None):
@@ -193,9 +194,11 @@ def _validated(module, steps, trace_name: str, strict: bool, ignored: set | None
     allowed = _declared_values(module)
     # What validate_declared already passed: key -> None where its outcome depends on the
     # key alone (an undeclared key, which it only ever adds to ``ignored``, a no-op the
-    # second time; a declared signal; the time), or the set of a predicate's values found
-    # in their domains. A step whose every key passes by this is one validate_declared
-    # would pass unchanged, so it is not called for it.
+    # second time; a declared signal; a predicate with no argument in a finite domain; the
+    # time), or the set of a predicate's values found in their domains, kept to at most
+    # _MAX_PASSED values a key (memory stays bounded on a stream of ever new values; past
+    # that, the new ones are validated at each step). A step whose every key passes by
+    # this is one validate_declared would pass unchanged, so it is not called for it.
     passed: dict = {}
     for line, state in steps:
         for key, value in state.items():
@@ -214,13 +217,15 @@ def _validated(module, steps, trace_name: str, strict: bool, ignored: set | None
             validate_declared(module, state, trace_name, line, None, strict, ignored)
         for key, value in state.items():
             types = allowed.get(key)
-            if not types:  # undeclared (None), or a declared signal (())
+            if not types or all(t is None for t in types):  # nothing checked of its values
                 passed[key] = None
             elif isinstance(value, (set, frozenset)):
-                try:
-                    passed.setdefault(key, set()).update(value)
-                except TypeError:  # unhashable values: validated at every step
-                    pass
+                known = passed.setdefault(key, set())
+                if len(known) < _MAX_PASSED:
+                    try:
+                        known.update(value)
+                    except TypeError:  # unhashable values: validated at every step
+                        pass
         yield line, state
 
 

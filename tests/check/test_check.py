@@ -91,3 +91,22 @@ def test_check_error_golden(name, golden):
         else:
             run_check(m, numbered(states, start=5), "t.jsonl")
     golden(f"check_{name}", e.value.format())
+
+
+def test_declared_values_passed_once_are_remembered_boundedly():
+    """Steps whose keys and values were validated already skip validation; the memory of
+    what passed stays bounded on a stream of ever new values, and a value outside its domain
+    is refused after any number of them."""
+    from rvspec.check import run as check_run
+
+    text = ("domain D = {a, b}\ninput p(D, any), q(any), s: bool\n"
+            "property P = s or (exists X. p(a, X) or q(X))\n")
+    module = load_spec_text(text, "v.rv")
+    n = check_run._MAX_PASSED + 500
+    steps = [(i + 1, {"s": True, "p": {("a", i), ("b", i)}, "q": {i}}) for i in range(n)]
+    steps.append((n + 1, {"s": True, "p": {("c", 0)}, "q": set()}))
+    seen = []
+    with pytest.raises(TraceError, match="'c' is not in the domain of argument 1 of 'p'"):
+        for line, _ in check_run.validated(module, iter(steps), "v.jsonl"):
+            seen.append(line)
+    assert seen == list(range(1, n + 1))
