@@ -2472,14 +2472,13 @@ def _monitor_explain(history, steps, formulas, rules, name, missions=None):
     """Monitor.explain: the proof of property ``name``'s verdict at the last step, from
     the last ``len(history)`` steps kept (``steps``: all the monitor has seen); for a
     mission, the proof of its death."""
-    if missions and name in missions:
-        if steps == 0:
-            raise ValueError("explain needs a step first")
-        return _monitor_explain_mission(history, steps, missions[name], rules, name)
-    if name not in formulas:
+    mission = missions.get(name) if missions else None
+    if mission is None and name not in formulas:
         raise KeyError(f"no property or mission named {name!r}")
     if steps == 0:
         raise ValueError("explain needs a step first")
+    if mission is not None:
+        return _monitor_explain_mission(history, steps, mission, rules, name)
     f = formulas[name]
     need = _xp_lookback(f)
     span = steps if need == _math.inf else min(steps, int(need) + 1)
